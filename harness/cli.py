@@ -18,6 +18,7 @@ def _commands() -> dict[str, tuple[str, str]]:
         "runup": ("harness.runup_job", "run-up through the FMU: order tracking, resonance table, report (main job)"),
         "excitation": ("harness.excitation_job", "mesh excitation: stiffness, STE, friction tables and report"),
         "modes": ("harness.modes_job", "modal analysis of the structural model (natural frequencies, mode shapes)"),
+        "housing": ("harness.housing_job", "housing superelement: build/refresh, mesh and mode summary, export (npz/mtx/op4)"),
         "calibrate": ("harness.calibrate_job", "model updating of the structural model against the study's modal table"),
         "doe": ("harness.doe_job", "sensitivity study (Latin hypercube through the FMU, contributions, Pareto charts)"),
     }

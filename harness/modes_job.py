@@ -1,7 +1,9 @@
 """Modal analysis of the reducer's structural model with the mean mesh stiffness (eq. 39).
 
 ``reducer modes MODEL`` prints the natural frequencies with a description of each
-mode's dominant motion; ``--json`` prints them as a JSON list of objects with
+mode's dominant motion (shaft bending/axial/torsion, gear torsion/mesh, driveline torsion,
+housing wall, housing on mounts), and for a reducer-form model the housing superelement's
+own modes on its mounts; ``--json`` prints them as a JSON list of objects with
 ``order``, ``frequency_hz``, ``description``; ``--plot N --out DIR`` writes the
 mode-shape plot of mode N to ``DIR/mode_N.png``.
 """
@@ -35,11 +37,22 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(rows, indent=1))
     else:
-        print(f"{model.source}: {structure.n_dof} DOF, mean mesh stiffness "
+        form = ("reducer form: shafts + housing superelement on its feet + driveline"
+                if structure.form == "reducer" else "study form (eq. 37)")
+        print(f"{model.source}: {structure.n_dof} DOF, {form}, mean mesh stiffness "
               f"{structure.k_mesh_transverse:.4g} N/m (transverse)")
         print(" mode   frequency Hz  description")
         for r in rows:
             print(f"{r['order']:5d} {r['frequency_hz']:14.2f}  {r['description']}")
+        se = structure.superelement
+        if se is not None and not args.no_mounts:
+            from .housing_job import mounted_housing_modes
+
+            f, d = mounted_housing_modes(model, se, n=min(args.modes, 10))
+            print(f"housing superelement ({se.reduction}, {len(se.nodes)} interface nodes, {se.n_modal} "
+                  f"fixed-interface modes up to {se.top_fixed_interface_hz:.0f} Hz); the housing alone on its mounts:")
+            for k, (fk, dk) in enumerate(zip(f, d)):
+                print(f"{k + 1:5d} {fk:14.2f}  {dk}")
     if args.plot is not None:
         if not 1 <= args.plot <= len(result.frequencies_hz):
             print(f"reducer modes: --plot must be 1..{len(result.frequencies_hz)}", file=sys.stderr)

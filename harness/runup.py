@@ -98,16 +98,18 @@ def sensor_band(x, sample_rate: float, band=SENSOR_BAND_HZ, order: int = 4):
     return sosfiltfilt(sos, np.asarray(x, dtype=float), axis=0)
 
 
-def resonance_table(rpm, amplitude, order: float, natural_hz, descriptions, peaks_by_channel) -> list[dict]:
-    """Rows of the study's result table: per seat and direction, the speed of the order's maximum.
+def resonance_table(rpm, amplitude, order: float, natural_hz, descriptions, peaks_by_channel,
+                    channels=CHANNELS) -> list[dict]:
+    """Rows of the study's result table: per seat (or sensor) and direction, the speed of the order's maximum.
 
-    ``amplitude`` (n_rpm, 12) order cut per channel (:data:`CHANNELS` order);
-    ``peaks_by_channel`` a list of 12 lists of peak rpm values. For each peak the
-    excitation frequency ``order rpm / 60`` is matched to the nearest natural frequency.
+    ``amplitude`` (n_rpm, n_channels) order cut per channel (``channels`` order: the 12
+    seat channels :data:`CHANNELS`, then any sensor's); ``peaks_by_channel`` a list of
+    lists of peak rpm values, one per channel. For each peak the excitation frequency
+    ``order rpm / 60`` is matched to the nearest natural frequency.
     """
     natural_hz = np.asarray(natural_hz, dtype=float)
     rows = []
-    for c, name in enumerate(CHANNELS):
+    for c, name in enumerate(channels):
         _, seat, ax = name.split(".")
         k = int(np.argmax(amplitude[:, c]))
         peaks = []
@@ -118,7 +120,7 @@ def resonance_table(rpm, amplitude, order: float, natural_hz, descriptions, peak
                           "natural_frequency_hz": float(natural_hz[j]), "mode": j + 1,
                           "mode_description": descriptions[j],
                           "relative_difference": float((f - natural_hz[j]) / natural_hz[j])})
-        rows.append({"seat": seat, "direction": ax[-1].upper(), "channel": name,
+        rows.append({"seat": seat, "direction": ax[-1].upper(), "channel": name, "is_seat": seat in SEAT_ORDER,
                      "rpm_at_max": float(rpm[k]), "max_amplitude_m_per_s2": float(amplitude[k, c]),
                      "peaks": peaks})
     return rows

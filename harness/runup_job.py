@@ -9,8 +9,11 @@ channels, the order map, the Campbell diagram (PNG) and ``report.html``.
 """
 from __future__ import annotations
 
+import atexit
 import json
 import math
+import shutil
+import tempfile
 import multiprocessing
 import sys
 import time
@@ -25,8 +28,10 @@ from reducer_fmu.model import RPM, load_model, parse_model
 from . import order_plots, orders
 from .cli import DEFAULT_MODEL
 from .progress import Progress
-from .runup import CHANNELS, OptionError, check_options, default_duration, format_resonance_table, \
+from .runup import OptionError, check_options, default_duration, format_resonance_table, \
     input_signal, resonance_table, sensor_band
+
+MAP_CHANNEL = "housing.output_right.ay"  # the study's headline seat: order map and Campbell diagram
 
 CACHE_DIR = Path("build") / "fmu-cache"
 # 2.56 x the FMU's default 20 kHz modal cut-off: at 20 kHz the response above 10 kHz
@@ -56,15 +61,28 @@ def add_arguments(p) -> None:
 
 # ---------------------------------------------------------------------------- FMU
 def model_from_fmu(fmu_path) -> tuple:
-    """The model file bundled in an FMU (resources/*.toml): (Model, text)."""
+    """The model file bundled in an FMU (resources/*.toml): (Model, text).
+
+    The FMU's ``resources/model/`` folder (the model file and the housing files it refers
+    to) is extracted to a temporary folder removed at exit, so the model's relative
+    paths (its housing superelement) resolve as they do inside the FMU.
+    """
     with zipfile.ZipFile(fmu_path) as z:
         names = [n for n in z.namelist() if n.startswith("resources/") and n.endswith(".toml")]
         if not names:
             raise OptionError(f"{fmu_path}: no model file in the FMU's resources (not a reducer FMU?)")
         text = z.read(names[0]).decode("utf-8")
+        folder = Path(tempfile.mkdtemp(prefix="reducer_fmu_model_"))
+        atexit.register(shutil.rmtree, folder, True)
+        prefix = names[0].rsplit("/", 1)[0] + "/"
+        for n in z.namelist():
+            if n.startswith(prefix) and not n.endswith("/"):
+                target = folder / n[len(prefix):]
+                target.parent.mkdir(parents=True, exist_ok=True)
+                target.write_bytes(z.read(n))
     import tomllib
 
-    return parse_model(tomllib.loads(text), f"{fmu_path}!{names[0]}"), text
+    return parse_model(tomllib.loads(text), str(folder / names[0][len(prefix):])), text
 
 
 def model_and_fmu(model_path, fmu_path=None):
@@ -105,7 +123,7 @@ def cached_fmu(model_path, cache_dir: Path = CACHE_DIR, quiet: bool = False) -> 
 
 
 def _simulate_worker(fmu_path: str, signal: np.ndarray, stop_time: float, output_interval: float,
-                     show_progress: bool):
+                     show_progress: bool, channels):
     """Run fmpy in a fresh process: a pythonfmu FMU must not share the module cache of a builder."""
     import fmpy
 
@@ -119,7 +137,7 @@ def _simulate_worker(fmu_path: str, signal: np.ndarray, stop_time: float, output
         return True
 
     res = fmpy.simulate_fmu(fmu_path, start_time=0.0, stop_time=stop_time, output_interval=output_interval,
-                            input=signal, output=["motor_speed", *CHANNELS, "dte", "mesh_force",
+                            input=signal, output=["motor_speed", *channels, "dte", "mesh_force",
                                                   "output_speed", "output_torque", "mesh_power_loss"],
                             step_finished=step_finished, fmi_type="CoSimulation")
     if show_progress:
@@ -127,12 +145,21 @@ def _simulate_worker(fmu_path: str, signal: np.ndarray, stop_time: float, output
     return res
 
 
-def simulate(fmu_path, signal: np.ndarray, output_interval: float, show_progress: bool = True) -> np.ndarray:
-    """fmpy.simulate_fmu of ``fmu_path`` with ``signal`` in a worker process; checks it ran to the end."""
+def simulate(fmu_path, signal: np.ndarray, output_interval: float, show_progress: bool = True,
+             channels=None) -> np.ndarray:
+    """fmpy.simulate_fmu of ``fmu_path`` with ``signal`` in a worker process; checks it ran to the end.
+
+    ``channels``: the housing acceleration outputs to record (default: the bundled model's).
+    """
+    if channels is None:
+        from reducer_fmu.dynamics import acc_output_names
+
+        channels = acc_output_names(model_from_fmu(fmu_path)[0])
     stop = float(signal["time"][-1])
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
-        res = pool.submit(_simulate_worker, str(fmu_path), signal, stop, output_interval, show_progress).result()
+        res = pool.submit(_simulate_worker, str(fmu_path), signal, stop, output_interval, show_progress,
+                          tuple(channels)).result()
     if res["time"][-1] < stop - 0.5 * output_interval:
         raise RuntimeError(f"the FMU stopped at t = {res['time'][-1]:.6g} s of {stop:.6g} s "
                            f"(fmi2Discard: see the FMU log; an input left the model's range?)")
@@ -140,19 +167,26 @@ def simulate(fmu_path, signal: np.ndarray, output_interval: float, show_progress
 
 
 # ----------------------------------------------------------------------- analysis
+def channels_of(res: np.ndarray) -> tuple:
+    """The housing acceleration channels of a run-up result, in output order (seats first)."""
+    return tuple(n for n in res.dtype.names if n.startswith("housing."))
+
+
 def analyse(res: np.ndarray, track: list[float], scaling: str, sample_rate: float, with_sensor: bool) -> dict:
     """Order cuts, map, Campbell and peaks of a run-up result (structured array)."""
     t = res["time"]
     speed = res["motor_speed"]
-    acc = np.column_stack([res[c] for c in CHANNELS])
+    channels = channels_of(res)
+    acc = np.column_stack([res[c] for c in channels])
     keep = speed > 0
     t, speed, acc = t[keep], speed[keep], acc[keep]
     if with_sensor:
         acc = sensor_band(acc, sample_rate)
     rpm, cut = orders.order_cut(t, acc, speed, track, scaling=scaling)  # (blocks, orders, 12)
     peaks = orders.resonance_peaks(rpm, cut[:, 0, :], track[0])
-    o_axis, m_rpm, omap = orders.order_map(t, acc[:, -2], speed, max_order=1.1 * max(track), scaling=scaling)
-    f, c_rpm, camp = orders.campbell(t, acc[:, -2], speed, scaling=scaling)
+    mc = channels.index(MAP_CHANNEL)
+    o_axis, m_rpm, omap = orders.order_map(t, acc[:, mc], speed, max_order=1.1 * max(track), scaling=scaling)
+    f, c_rpm, camp = orders.campbell(t, acc[:, mc], speed, scaling=scaling)
     return {"rpm": rpm, "cut": cut, "peaks": peaks, "map": (o_axis, m_rpm, omap), "campbell": (f, c_rpm, camp)}
 
 
@@ -198,7 +232,10 @@ def run(args) -> int:
         print(f"run-up {args.rpm_from:g} -> {args.rpm_to:g} rpm in {duration:.2f} s at {args.torque:g} N.m, "
               f"{args.sample_rate:g} Hz, FMU {fmu}", file=sys.stderr)
     t1 = time.perf_counter()
-    res = simulate(fmu, signal, 1.0 / args.sample_rate, show_progress=not args.quiet)
+    from reducer_fmu.dynamics import acc_output_names
+
+    channels = acc_output_names(model)
+    res = simulate(fmu, signal, 1.0 / args.sample_rate, show_progress=not args.quiet, channels=channels)
     t_sim = time.perf_counter() - t1
 
     import fmpy.util
@@ -211,8 +248,9 @@ def run(args) -> int:
     ana = analyse(res, track, args.scaling, args.sample_rate, args.sensor_band)
     peaks = ana["peaks"]
     by_channel = [[(r, a) for ch, r, a in zip(peaks.channel, peaks.rpm, peaks.amplitude) if ch == c]
-                  for c in range(len(CHANNELS))]
-    rows = resonance_table(ana["rpm"], ana["cut"][:, 0, :], track[0], nat_hz, descriptions, by_channel)
+                  for c in range(len(channels))]
+    rows = resonance_table(ana["rpm"], ana["cut"][:, 0, :], track[0], nat_hz, descriptions, by_channel,
+                           channels=channels)
     summary = {
         "order": track[0], "orders_tracked": track, "scaling": args.scaling,
         "sensor_band_hz": [2.0, 15000.0] if args.sensor_band else None,
@@ -223,7 +261,8 @@ def run(args) -> int:
     }
     (out / "resonances.json").write_text(json.dumps(summary, indent=2) + "\n")
     label = "sensor band 2-15000 Hz" if args.sensor_band else "unfiltered"
-    labels = [f"{c.split('.')[1]} {c.split('.')[2][-1].upper()}" for c in CHANNELS]
+    labels = [f"{c.split('.')[1]} {c.split('.')[2][-1].upper()}" for c in channels]
+    map_label = labels[channels.index(MAP_CHANNEL)]
     files = []
     for k, o in enumerate(track):
         files.append(order_plots.plot_order_cuts(
@@ -231,10 +270,10 @@ def run(args) -> int:
             peaks=peaks if k == 0 else None, title=f"Order {o:g} cut of the housing accelerations ({label})"))
     o_axis, m_rpm, omap = ana["map"]
     files.append(order_plots.plot_order_map(out / "order_map.png", o_axis, m_rpm, omap, scaling=args.scaling,
-                                            channel_label=labels[-2]))
+                                            channel_label=map_label))
     f, c_rpm, camp = ana["campbell"]
     files.append(order_plots.plot_campbell(out / "campbell.png", f, c_rpm, camp, natural_freqs_hz=nat_hz[nat_hz < 0.5 * args.sample_rate],
-                                           scaling=args.scaling, channel_label=labels[-2],
+                                           scaling=args.scaling, channel_label=map_label,
                                            max_frequency_hz=0.5 * args.sample_rate))
     print(format_resonance_table(rows, track[0], args.scaling))
     report = write_report(out, model, summary, files)

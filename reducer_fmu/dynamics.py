@@ -19,9 +19,11 @@ enters through the loaded STE (the parametric term ``(km - k_mean) delta`` is
 second order and left out).
 
 Modal model (eqs. 40-41). Mass-normalised modes of the mounted structure up to a
-cut-off frequency; modal damping from the diagonal of ``Phi^T C Phi`` (Rayleigh
-plus mesh damping; the off-diagonal coupling the mesh damper adds is neglected,
-as modal integration needs). Modes above the cut-off respond quasi-statically: their
+cut-off frequency; modal damping from the diagonal of ``Phi^T C Phi``: the structural
+damping (exact per-mode ratios by default, or Rayleigh; reducer_fmu.structure.damping)
+plus the mesh damper's share (the off-diagonal coupling the mesh damper adds is
+neglected, as modal integration needs). A Craig-Bampton housing must carry
+fixed-interface modes up to 1.5 x the cut-off (checked). Modes above the cut-off respond quasi-statically: their
 static contribution to the mesh approach is kept (residual compliance
 ``V^T (K^-1 - Phi Omega^-2 Phi^T) V``); their acceleration is not.
 
@@ -67,8 +69,9 @@ class DynamicModel:
     ``omega``, ``zeta`` (n_modes,): modal circular frequencies (rad/s) and damping
     ratios; ``gamma`` (n_modes,): modal force per metre of transverse STE fluctuation
     (``Phi^T V k_t / cos(beta_b)``); ``v_modes`` (n_modes,): normal mesh approach per
-    unit modal coordinate (``V Phi``); ``phi_out`` (12, n_modes): x, y, z translations
-    of the 4 bearing seats in :data:`SEAT_ORDER`; ``r_mesh``: residual normal compliance
+    unit modal coordinate (``V Phi``); ``phi_out`` (n_acc, n_modes): x, y, z translations
+    of the acceleration outputs ``acc_names``: the 4 bearing seats in :data:`SEAT_ORDER`,
+    then the model's sensors (C1 of CONTRACTS.md); ``r_mesh``: residual normal compliance
     of the truncated modes along V (m/N). Tables, one row per (torque, speed) column and
     the angle along the row, padded with the first angles repeated so windows never
     wrap: ``dste_t`` STE minus its angle mean (m), ``loss_t`` sliding loss (W);
@@ -82,7 +85,7 @@ class DynamicModel:
     v_modes: np.ndarray
     phi_out: np.ndarray
     r_mesh: float
-    r_out: np.ndarray  # (12,) residual static displacement of the seats per newton along V
+    r_out: np.ndarray  # (n_acc,) residual static displacement of the outputs per newton along V
     k_t: float
     k_n: float
     c_n: float
@@ -104,10 +107,20 @@ class DynamicModel:
     speed_axis: tuple
     sub_steps: np.ndarray  # 0, 1, 2, ... (sub-step counter)
     window_x: np.ndarray  # 0, 1, 2, ... (angle-table positions of a window)
+    acc_names: tuple = tuple(f"housing.{seat}.{ax}" for seat in SEAT_ORDER for ax in ("ax", "ay", "az"))
 
     @property
     def n_modes(self) -> int:
         return self.omega.size
+
+    @property
+    def n_acc(self) -> int:
+        return len(self.acc_names)
+
+    @property
+    def output_names(self) -> tuple:
+        """This model's outputs, in :func:`step`'s order: ``acc_names`` then :data:`SCALAR_OUTPUTS`."""
+        return tuple(self.acc_names) + SCALAR_OUTPUTS
 
 
 
@@ -141,6 +154,11 @@ def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure) -
     if np.any(omega <= 0.0):
         raise ValueError("the mounted structure has a rigid-body mode; the FMU needs a grounded model")
     zeta = modal_damping_ratios(st, res)[keep]
+    se = st.superelement
+    if se is not None and se.reduction == "craig_bampton" and se.top_fixed_interface_hz < 1.5 * cutoff_hz:
+        raise ValueError(f"the housing superelement's fixed-interface modes reach {se.top_fixed_interface_hz:.0f} Hz, "
+                         f"below 1.5 x the cut-off {cutoff_hz:g} Hz: lower the cut-off or rebuild the housing with "
+                         f"[housing].mode_cutoff_hz >= {1.5 * cutoff_hz:g}")
     mesh = st.mesh
     V = np.zeros(st.n_dof)
     V[mesh.dof_map()] = mesh.V
@@ -150,7 +168,8 @@ def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure) -
     gamma = v_modes * (k_t / cb)
     # residual (static) response of the discarded modes to a unit force along V: full
     # static solution minus the kept modes' static part
-    rows = [st.dof(node, d) for node in st.seat_nodes for d in ("x", "y", "z")]
+    rows = [d for _, dofs in st.acc_outputs for d in dofs]
+    acc_names = tuple(f"housing.{name}.{ax}" for name, _ in st.acc_outputs for ax in OUTPUT_AXES)
     q_static = scipy.linalg.solve(st.K, V, assume_a="sym")
     kept_static = Phi @ (v_modes / omega**2)
     r_mesh = float(V @ q_static) - float(np.sum(v_modes**2 / omega**2))
@@ -177,7 +196,7 @@ def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure) -
         torque=np.asarray(tables["torque"], dtype=float), speed=speed_axis,
         d_angle=d_angle, period=float(tables["period"]), excitation_gain=float(excitation_gain),
         torque_axis=tuple(float(v) for v in tables["torque"]), speed_axis=tuple(float(v) for v in speed_axis),
-        sub_steps=np.arange(pad, dtype=float), window_x=np.arange(pad + 2, dtype=float))
+        sub_steps=np.arange(pad, dtype=float), window_x=np.arange(pad + 2, dtype=float), acc_names=acc_names)
 
 
 def modal_damping_ratios(structure, modal) -> np.ndarray:
@@ -199,15 +218,15 @@ class Propagator:
     the ``m + 1`` sub-step ends (m), the new state is ``G @ [x, u]``: the per-mode 2x2
     transition of the whole step and the exact first-order-hold response to the
     piecewise-linear ``u`` (the modal force is ``gamma u``) in one matrix.
-    ``O @ [x, u_end]`` gives the 12 seat accelerations, the normal mesh approach and
+    ``O @ [x, u_end]`` gives the n_acc accelerations, the normal mesh approach and
     its rate at the step end.
     """
 
     h: float
     m: int
     G: np.ndarray  # (2 n, 2 n + m + 1)
-    O: np.ndarray  # (14, 2 n + 1)
-    H: np.ndarray  # (2 n + 14, 2 n + m + 1): [G; O acting through G], one product per step
+    O: np.ndarray  # (n_acc + 2, 2 n + 1)
+    H: np.ndarray  # (2 n + n_acc + 2, 2 n + m + 1): [G; O acting through G], one product per step
 
 
 def propagator(dm: DynamicModel, h: float) -> Propagator:
@@ -238,13 +257,14 @@ def propagator(dm: DynamicModel, h: float) -> Propagator:
             G[i * n + idx, k * n + idx] = powers[m][i, k]
     G[:, 2 * n:] = W.reshape(2 * n, m + 1)
     # outputs: eta'' = gain u - 2 zeta w eta' - w^2 eta; approach = V Phi eta + residual
-    O = np.zeros((14, 2 * n + 1))
-    O[:12, :n] = dm.phi_out * -(dm.omega**2)
-    O[:12, n:2 * n] = dm.phi_out * -(2.0 * dm.zeta * dm.omega)
-    O[:12, 2 * n] = dm.phi_out @ gain
-    O[12, :n] = dm.v_modes
-    O[12, 2 * n] = dm.excitation_gain * dm.r_mesh * dm.k_n * dm.cos_beta_b
-    O[13, n:2 * n] = dm.v_modes
+    na = dm.n_acc
+    O = np.zeros((na + 2, 2 * n + 1))
+    O[:na, :n] = dm.phi_out * -(dm.omega**2)
+    O[:na, n:2 * n] = dm.phi_out * -(2.0 * dm.zeta * dm.omega)
+    O[:na, 2 * n] = dm.phi_out @ gain
+    O[na, :n] = dm.v_modes
+    O[na, 2 * n] = dm.excitation_gain * dm.r_mesh * dm.k_n * dm.cos_beta_b
+    O[na + 1, n:2 * n] = dm.v_modes
     # outputs at the step end in terms of the step's inputs [x_old, u]: O [G z, u_m]
     H_out = O[:, :2 * n] @ G
     H_out[:, -1] += O[:, 2 * n]
@@ -336,15 +356,23 @@ def _scalar_at(dm: DynamicModel, table_t: np.ndarray, angle: float, cols, weight
     return float(v0 + (a0 - i0) * (v1 - v0))
 
 
-OUTPUT_NAMES = tuple(f"housing.{seat}.{ax}" for seat in SEAT_ORDER for ax in OUTPUT_AXES) + (
-    "dte", "mesh_force", "output_speed", "output_torque", "mesh_power_loss", "ste")
+SCALAR_OUTPUTS = ("dte", "mesh_force", "output_speed", "output_torque", "mesh_power_loss", "ste")
+# the outputs of a model without sensors (the study form); a model's own list is
+# DynamicModel.output_names (seat rows first, its sensors appended, then SCALAR_OUTPUTS)
+OUTPUT_NAMES = tuple(f"housing.{seat}.{ax}" for seat in SEAT_ORDER for ax in OUTPUT_AXES) + SCALAR_OUTPUTS
+
+
+def acc_output_names(model) -> tuple:
+    """Acceleration output names of a model file without building it: the seats, then ``[[sensors]]``."""
+    names = tuple(SEAT_ORDER) + tuple(s.name for s in getattr(model, "sensors", ()))
+    return tuple(f"housing.{name}.{ax}" for name in names for ax in OUTPUT_AXES)
 
 
 def step(dm: DynamicModel, prop: Propagator, state: np.ndarray, speed: float, torque: float):
     """Advance one communication step ``prop.h`` with pinion speed (rad/s) and torque (N.m) held.
 
-    Returns ``(new_state, y)``; ``y`` (18,) in the order of :data:`OUTPUT_NAMES`:
-    12 housing accelerations at the bearing seats (m/s2), ``dte`` dynamic transmission
+    Returns ``(new_state, y)``; ``y`` in the order of ``dm.output_names``: the housing
+    accelerations (m/s2; the 4 seats' x, y, z, then each sensor's), ``dte`` dynamic transmission
     error along the transverse line of action (m), ``mesh_force`` contact force along
     the contact normal (N), ``output_speed`` (rad/s), ``output_torque`` (N.m, after the
     sliding loss), ``mesh_power_loss`` (W), ``ste`` loaded static TE at the new angle
@@ -365,20 +393,21 @@ def step(dm: DynamicModel, prop: Propagator, state: np.ndarray, speed: float, to
 
 
 def _outputs(dm, lin, angle, speed, torque, du, rows, w) -> np.ndarray:
-    """Assemble :data:`OUTPUT_NAMES` from the linear outputs ``lin`` = (12 accelerations,
+    """Assemble ``dm.output_names`` from the linear outputs ``lin`` = (n_acc accelerations,
     normal approach, its rate) at the step end, the pinion angle and the STE fluctuation there."""
-    y = np.empty(len(OUTPUT_NAMES))
-    y[:12] = lin[:12]
+    na = dm.n_acc
+    y = np.empty(na + len(SCALAR_OUTPUTS))
+    y[:na] = lin[:na]
     e_n = dm.cos_beta_b * dm.excitation_gain * du
     ste_mean = _mean_ste(dm, rows, w)
-    y[12] = ste_mean + lin[12] / dm.cos_beta_b
-    y[13] = torque / (dm.rb1 * dm.cos_beta_b) + dm.k_n * (lin[12] - e_n) + dm.c_n * lin[13]
+    y[na] = ste_mean + lin[na] / dm.cos_beta_b
+    y[na + 1] = torque / (dm.rb1 * dm.cos_beta_b) + dm.k_n * (lin[na] - e_n) + dm.c_n * lin[na + 1]
     out_speed = speed / dm.ratio
     loss = _scalar_at(dm, dm.loss_t, angle, rows, w) if speed > 0.0 else 0.0
-    y[14] = out_speed
-    y[15] = (torque * speed - loss) / out_speed if speed > 0.0 else torque * dm.ratio
-    y[16] = loss
-    y[17] = ste_mean + du
+    y[na + 2] = out_speed
+    y[na + 3] = (torque * speed - loss) / out_speed if speed > 0.0 else torque * dm.ratio
+    y[na + 4] = loss
+    y[na + 5] = ste_mean + du
     return y
 
 
@@ -392,7 +421,7 @@ def mean_ste(dm: DynamicModel, torque: float, speed: float) -> float:
 
 
 def outputs(dm: DynamicModel, prop: Propagator, state: np.ndarray, speed: float, torque: float) -> np.ndarray:
-    """Outputs (:data:`OUTPUT_NAMES`) at ``state`` for the held inputs, without stepping."""
+    """Outputs (``dm.output_names``) at ``state`` for the held inputs, without stepping."""
     rows, w = _columns(dm, torque, speed)
     du = _scalar_at(dm, dm.dste_t, float(state[0]), rows, w)
     lin = prop.O @ np.append(state[STATE_SIZE_FIXED:], du)
@@ -400,9 +429,9 @@ def outputs(dm: DynamicModel, prop: Propagator, state: np.ndarray, speed: float,
 
 
 def seat_response(dm: DynamicModel, state: np.ndarray, torque: float, speed: float) -> dict:
-    """Displacement (m), velocity (m/s) and acceleration (m/s2) of the 4 bearing seats in x, y, z.
+    """Displacement (m), velocity (m/s) and acceleration (m/s2) of the acceleration outputs.
 
-    Arrays (12,) in :data:`OUTPUT_NAMES` order of the seats. The displacement includes
+    Arrays (n_acc,) in ``dm.acc_names`` order (seats, then sensors). The displacement includes
     the static (residual) response of the discarded modes to the dynamic mesh force;
     velocity and acceleration are the kept modes' (the discarded ones respond
     quasi-statically, so their rates scale with the excitation's, below the cut-off).
@@ -420,7 +449,7 @@ def seat_response(dm: DynamicModel, state: np.ndarray, torque: float, speed: flo
 def simulate(dm: DynamicModel, speed, torque, h: float, state=None):
     """Run :func:`step` over input sequences (rad/s, N.m), one communication step each.
 
-    Returns ``(times (n+1,), y (n+1, len(OUTPUT_NAMES)), final state)``; row 0 is the
+    Returns ``(times (n+1,), y (n+1, len(dm.output_names)), final state)``; row 0 is the
     initial state (quasi-static, :func:`initial_state`, unless given).
     """
     speed = np.asarray(speed, dtype=float)

@@ -55,19 +55,46 @@ def _copy_package(dest: Path) -> None:
 
 
 def _copy_model(m, model_path: Path, dest: Path) -> str:
-    """Copy the model file (and a file housing's matrices) to ``dest``; return its name."""
+    """Copy the model file and the housing files it needs to ``dest``; return its name.
+
+    A file housing's matrices (and, in the reducer form, the interface map of a .mtx/.op4
+    superelement) keep their relative paths; a built-in solid housing's superelement is
+    copied (from the shipped file or the cache, whichever matched) to
+    ``[housing].superelement_file``, so the FMU never needs the FE mesher.
+    """
     dest.mkdir(parents=True)
     shutil.copy2(model_path, dest / model_path.name)
-    if m.housing is not None and m.housing.source == "file":
-        for name in (m.housing.stiffness_file, m.housing.mass_file):
-            if not name:
-                continue
-            rel = Path(name)
-            if rel.is_absolute() or ".." in rel.parts:
-                raise ModelError(f"{model_path}: [housing] file {name!r} must be relative and inside the "
-                                 f"model's folder to be bundled in the FMU")
-            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(model_path.parent / rel, dest / rel)
+    h = m.housing
+    if h is None:
+        return model_path.name
+
+    def bundle(name: str, source: Path) -> None:
+        rel = Path(name)
+        if rel.is_absolute() or ".." in rel.parts:
+            raise ModelError(f"{model_path}: [housing] file {name!r} must be relative and inside the "
+                             f"model's folder to be bundled in the FMU")
+        (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(source, dest / rel)
+
+    if h.source == "file":
+        for name in (h.stiffness_file, h.mass_file):
+            if name:
+                bundle(name, model_path.parent / name)
+        if m.structure is not None and m.structure.form == "reducer":
+            from .structure.superelement_io import interface_path
+
+            ip = interface_path(Path(h.stiffness_file))
+            if (model_path.parent / ip).exists():
+                bundle(str(ip), model_path.parent / ip)
+    elif h.source == "solid":
+        from .structure.superelement import superelement_path
+
+        if not h.superelement_file:
+            raise ModelError(f"{model_path}: [housing].superelement_file: required to bundle the housing in the FMU")
+        found = superelement_path(m)
+        if found is None:
+            raise ModelError(f"{model_path}: the housing superelement was not built (run reducer housing MODEL)")
+        bundle(h.superelement_file, found)
     return model_path.name
 
 

@@ -10,15 +10,18 @@ file, its excitation tables (``tables.npz``) and ``build_info.json``. The physic
 Interface (SI on the wire; rpm, um, deg are display units only)
 ---------------------------------------------------------------
 Inputs, held over a communication step: ``motor_speed`` (rad/s, pinion), ``motor_torque``
-(N.m, input torque). Outputs (:data:`OUTPUTS`): the 12 housing accelerations at the
-bearing seats (m/s2, :data:`reducer_fmu.dynamics.OUTPUT_NAMES`), ``dte`` (m),
+(N.m, input torque). Outputs (:func:`model_outputs` of the bundled model): the housing
+accelerations (m/s2), the 12 at the bearing seats first, then 3 per ``[[sensors]]``
+entry (``housing.<sensor>.a<x,y,z>``), ``dte`` (m),
 ``mesh_force`` (N), ``output_speed`` (rad/s), ``output_torque`` (N.m), ``mesh_power_loss``
 (W), ``ste`` (m) and ``pinion_angle`` (rad, accumulated since the start, not wrapped).
 Parameters (:data:`PARAMETERS`, variability fixed: set them before
 ``fmi2ExitInitializationMode``; the start values are the model file's): ``Ra``,
 ``waviness_pp``, ``waviness_angle``, ``waviness_waves_per_rev`` (the pinion flank's
 waviness; the gear's stays as in the model file), ``mesh_damping_ratio``,
-``modal_damping_ratio_1``/``_2`` (the two Rayleigh target ratios of ``[damping]``),
+``modal_damping_ratio`` (modal damping, ``[damping].modal_ratio``) or
+``modal_damping_ratio_1``/``_2`` (the two Rayleigh target ratios of ``[damping]``): a
+parameter whose model-file key the bundled model does not have is not offered,
 ``cutoff_frequency`` (Hz) and ``excitation_gain`` (1 physical, 0 none).
 
 Initialisation
@@ -119,7 +122,25 @@ CACHE_SIZE = 4
 UNCHANGED_RTOL = 1e-12
 
 SEATS = ("input_left", "input_right", "output_left", "output_right")
-OUTPUTS = tuple(dynamics.OUTPUT_NAMES) + ("pinion_angle",)
+OUTPUTS = tuple(dynamics.OUTPUT_NAMES) + ("pinion_angle",)  # a model without sensors (study form)
+
+
+def model_outputs(m) -> tuple:
+    """The FMU's outputs for model ``m``: its accelerations (seats, then sensors), the scalars, pinion_angle."""
+    return dynamics.acc_output_names(m) + dynamics.SCALAR_OUTPUTS + ("pinion_angle",)
+
+
+def model_parameters(m) -> tuple:
+    """The :data:`PARAMETERS` that apply to model ``m`` (those whose model-file key it has)."""
+    out = []
+    for p in PARAMETERS:
+        if p.key is not None:
+            try:
+                _raw_get(m.raw, p.key)
+            except KeyError:
+                continue
+        out.append(p)
+    return tuple(out)
 INPUTS = ("motor_speed", "motor_torque")
 
 
@@ -147,6 +168,8 @@ PARAMETERS = (
               "waviness waves around the whole pinion", integer=True),
     Parameter("mesh_damping_ratio", "damping.mesh_damping_ratio", 1.0, None, None,
               "mesh damping ratio zeta_m (eq. 32)"),
+    Parameter("modal_damping_ratio", "damping.modal_ratio", 1.0, None, None,
+              "modal damping ratio of every structural mode ([damping] model = modal)"),
     Parameter("modal_damping_ratio_1", "damping.ratio_1", 1.0, None, None,
               "Rayleigh damping target ratio at [damping].frequency_1_hz (eq. 29)"),
     Parameter("modal_damping_ratio_2", "damping.ratio_2", 1.0, None, None,
@@ -300,7 +323,9 @@ class EVReducer(Fmi2Slave):
         self._info = info
         self._base = base
         self.version = info.get("package_version")
-        self._y = np.zeros(len(dynamics.OUTPUT_NAMES))  # dynamics.step's outputs
+        self._outputs = model_outputs(base)
+        self._parameters = model_parameters(base)
+        self._y = np.zeros(len(self._outputs) - 1)  # dynamics.step's outputs
         self._x = np.zeros(dynamics.STATE_SIZE_FIXED)  # pinion_angle is x[0]
         self._dm = None
         self._props = OrderedDict()  # canonical step -> (propagator, chunks)
@@ -313,7 +338,7 @@ class EVReducer(Fmi2Slave):
         self.motor_speed = float(base.operating.speed)
         self.motor_torque = float(base.operating.torque)
         self._defaults = {}
-        for p in PARAMETERS:
+        for p in self._parameters:
             if p.key is not None:
                 value = _raw_get(base.raw, p.key)
                 value = int(value) if p.integer else float(value) * p.scale
@@ -327,12 +352,12 @@ class EVReducer(Fmi2Slave):
             self.register_variable(Real(name, causality=Fmi2Causality.input,
                                         variability=Fmi2Variability.continuous,
                                         setter=lambda v, name=name: setattr(self, name, float(v))))
-        for p in PARAMETERS:
+        for p in self._parameters:
             cls = Integer if p.integer else Real
             self.register_variable(cls(p.name, causality=Fmi2Causality.parameter,
                                        variability=Fmi2Variability.fixed,
                                        setter=lambda v, p=p: self._set_parameter(p, v)))
-        for i, name in enumerate(OUTPUTS):
+        for i, name in enumerate(self._outputs):
             # dotted names are not attribute paths: nested=False and an explicit getter
             getter = (lambda i=i: self._y[i]) if name != "pinion_angle" else (lambda: self._x[0])
             self.register_variable(Real(name, causality=Fmi2Causality.output,
@@ -359,7 +384,7 @@ class EVReducer(Fmi2Slave):
         from reducer_fmu.fmi_description import VariableMeta
 
         tables = _bundled_tables(self._res)
-        knowns = INPUTS + tuple(p.name for p in PARAMETERS)
+        knowns = INPUTS + tuple(p.name for p in self._parameters)
         top = float(np.max(tables["speed"]))
         table = {
             "motor_speed": VariableMeta(
@@ -371,18 +396,18 @@ class EVReducer(Fmi2Slave):
                 nominal=float(self._base.operating.torque),
                 description="input shaft torque, drive flank (> 0; coast is not modelled)"),
         }
-        for p in PARAMETERS:
+        for p in self._parameters:
             lo, hi = _bounds(p)
             if p.integer:
                 table[p.name] = VariableMeta(description=p.description)
             else:
                 table[p.name] = VariableMeta(unit=p.unit, display_unit=p.display_unit, min=lo, max=hi,
                                              description=p.description)
-        for name in OUTPUTS:
+        for name in self._outputs:
             if name.startswith("housing."):
                 _, seat, axis = name.split(".")
-                unit, display, text = "m/s2", None, (f"housing acceleration at bearing seat {seat}, "
-                                                     f"global {axis[1]} axis")
+                where = f"bearing seat {seat}" if seat in SEATS else f"sensor {seat}"
+                unit, display, text = "m/s2", None, f"housing acceleration at {where}, global {axis[1]} axis"
             else:
                 unit, display, text = _OUTPUT_TEXT[name]
             # computed in do_step only: no direct feed-through at a communication point
@@ -413,7 +438,7 @@ class EVReducer(Fmi2Slave):
 
     def _overrides(self) -> tuple[dict, list]:
         overrides, changed = {}, []
-        for p in PARAMETERS:
+        for p in self._parameters:
             value = getattr(self, p.name)
             if p.integer:
                 value = int(value)

@@ -8,6 +8,12 @@ that says which keys exist, their unit, their type and their physical bounds.
 Every defect of a model file raises one :class:`ModelError` whose message names
 the file and the key path, e.g. ``models/x.toml: [pair].helix_angle_deg: must be
 < 90, got 95``.
+
+A key with a ``default`` may be left out (older files keep loading with the behaviour
+they had: e.g. ``[structure].form`` defaults to the study's 180-DOF form); a key whose
+default is None is "required only where a cross-check says so" (the attribute is then
+None). An ``array`` table is a TOML array of tables (``[[sensors]]``): a tuple of
+dataclasses, empty when absent.
 """
 from __future__ import annotations
 
@@ -30,6 +36,9 @@ class ModelError(ValueError):
     """A model file is malformed; the message names the file and the key."""
 
 
+REQUIRED = object()  # marker: a key without a default
+
+
 # --------------------------------------------------------------------------- schema
 @dataclass(frozen=True)
 class Key:
@@ -46,6 +55,7 @@ class Key:
     choices: tuple[str, ...] = ()
     length: int | None = None  # for float_list
     doc: str = ""
+    default: Any = REQUIRED  # file-unit value used when the key is absent (REQUIRED: must be given)
 
 
 @dataclass(frozen=True)
@@ -56,6 +66,7 @@ class Table:
     keys: tuple[Key, ...]
     subtables: tuple[tuple[str, "Table"], ...] = ()
     optional: bool = False  # whole table may be absent (then the attribute is None)
+    array: bool = False  # a TOML array of tables ([[name]]): a tuple, () when absent
 
 
 def _waviness_table(name: str) -> Table:
@@ -126,6 +137,9 @@ STRUCTURE_TABLES = (
             doc="mounting angle of the output-shaft centre relative to the input shaft, from +x about +z"),
         Key("pinion_hand", "pinion_hand", "choice", choices=("right", "left")),
         Key("shear_model", "shear_model", "choice", choices=("hutchinson", "cowper")),
+        Key("form", "form", "choice", choices=("study", "reducer"), default="study",
+            doc="study: eq. 37's 180-DOF assembly (4 housing nodes, mounts and k_rr at the seats); "
+                "reducer: housing superelement mounted at its feet, driveline, sensors"),
     ), optional=True)),
     ("shafts", Table("Shafts", (), subtables=(
         ("input", _shaft_table("input")), ("output", _shaft_table("output"))), optional=True)),
@@ -135,40 +149,103 @@ STRUCTURE_TABLES = (
         (n, _bearing_table(n)) for n in ("input_left", "input_right", "output_left", "output_right")),
         optional=True)),
     ("housing", Table("HousingData", (
-        Key("source", "source", "choice", choices=("parametric", "file")),
+        Key("source", "source", "choice", choices=("parametric", "file", "solid"),
+            doc="parametric: the study form's beam-frame box; solid: the built-in die-cast housing "
+                "(solid FE, [housing.solid]); file: a reduced housing exported from an FE code"),
         Key("stiffness_file", "stiffness_file", "str",
-            doc="with source = file: .mtx/.npz of K_h (24 x 24, SI), relative to the model file"),
+            doc="with source = file: study form, .mtx/.npz of K_h (24 x 24, SI); reducer form, the "
+                "superelement (.npz, .mtx, .op4 with its interface map), relative to the model file"),
         Key("mass_file", "mass_file", "str", doc="with source = file: M_h likewise ('' = K file holds both)"),
         Key("youngs_modulus_pa", "E", "float", gt=0.0),
         Key("poisson_ratio", "nu", "float", gt=-1.0, lt=0.5),
         Key("density_kg_per_m3", "rho", "float", gt=0.0),
-        Key("wall_outer_diameter_mm", "wall_outer_diameter", "float", MM, gt=0.0),
-        Key("wall_inner_diameter_mm", "wall_inner_diameter", "float", MM, ge=0.0),
-        Key("plate_outer_diameter_mm", "plate_outer_diameter", "float", MM, gt=0.0),
-        Key("plate_inner_diameter_mm", "plate_inner_diameter", "float", MM, ge=0.0),
-        Key("plate_margin_mm", "plate_margin", "float", MM, gt=0.0),
-        Key("lumped_mass_kg", "lumped_mass", "float", ge=0.0),
-        Key("wall_stiffness_scale", "wall_stiffness_scale", "float", gt=0.0),
-        Key("plate_stiffness_scale", "plate_stiffness_scale", "float", gt=0.0),
-        Key("mass_scale", "mass_scale", "float", gt=0.0),
-        Key("wall_divisions", "wall_divisions", "int", ge=1, le=50),
-    ), optional=True)),
+        # the beam frame (source = parametric) only
+        Key("wall_outer_diameter_mm", "wall_outer_diameter", "float", MM, gt=0.0, default=None),
+        Key("wall_inner_diameter_mm", "wall_inner_diameter", "float", MM, ge=0.0, default=None),
+        Key("plate_outer_diameter_mm", "plate_outer_diameter", "float", MM, gt=0.0, default=None),
+        Key("plate_inner_diameter_mm", "plate_inner_diameter", "float", MM, ge=0.0, default=None),
+        Key("plate_margin_mm", "plate_margin", "float", MM, gt=0.0, default=None),
+        Key("lumped_mass_kg", "lumped_mass", "float", ge=0.0, default=None),
+        Key("wall_stiffness_scale", "wall_stiffness_scale", "float", gt=0.0, default=None),
+        Key("plate_stiffness_scale", "plate_stiffness_scale", "float", gt=0.0, default=None),
+        Key("mass_scale", "mass_scale", "float", gt=0.0, default=None),
+        Key("wall_divisions", "wall_divisions", "int", ge=1, le=50, default=None),
+        # the reducer form's superelement
+        Key("reduction", "reduction", "choice", choices=("craig_bampton", "static"), default="static",
+            doc="craig_bampton: constraint modes + fixed-interface modes up to mode_cutoff_hz; "
+                "static: static (Guyan) condensation to the interface (the study's eq. 36)"),
+        Key("mode_cutoff_hz", "mode_cutoff", "float", 2.0 * math.pi, gt=0.0, default=None,
+            doc="fixed-interface modes kept up to this frequency (stored as rad/s); at least 1.5 x "
+                "the FMU's integration cut-off"),
+        Key("seat_coupling", "seat_coupling", "choice", choices=("distributing", "rigid"),
+            default="distributing", doc="bearing seat master node to its bore surface: RBE3-like "
+                                        "distributing or RBE2-like rigid coupling"),
+        Key("superelement_file", "superelement_file", "str", default="",
+            doc="shipped/cached reduced housing (.npz) next to the model file; used when its input "
+                "hash matches, rebuilt otherwise"),
+    ), subtables=(("solid", Table("SolidHousing", (
+        Key("wall_thickness_mm", "wall_thickness", "float", MM, gt=0.0, doc="side walls, top and bottom"),
+        Key("end_wall_thickness_mm", "end_wall_thickness", "float", MM, gt=0.0,
+            doc="the two end walls carrying the bearing bosses"),
+        Key("boss_wall_thickness_mm", "boss_wall_thickness", "float", MM, gt=0.0,
+            doc="radial wall of each bearing boss around its bore"),
+        Key("cavity_margin_mm", "cavity_margin", "float", MM, gt=0.0,
+            doc="radial clearance from the gear tip circles to the inner walls"),
+        Key("seat_bore_diameter_mm", "seat_bore_diameter", "float_list", MM, gt=0.0, length=4,
+            doc="bore (bearing outer ring) diameter of each seat, seat order"),
+        Key("seat_width_mm", "seat_width", "float_list", MM, gt=0.0, length=4,
+            doc="axial width of each bore (bearing width), seat order"),
+        Key("foot_diameter_mm", "foot_size", "float", MM, gt=0.0,
+            doc="round mounting pads at the bottom corners; the pad face is the bolted, clamped area"),
+        Key("foot_height_mm", "foot_height", "float", MM, gt=0.0, doc="pad height below the bottom wall"),
+        Key("element_size_mm", "element_size", "float", MM, gt=0.0, doc="gmsh target element size"),
+    ), optional=True)),), optional=True)),
     ("mounts", Table("Mounts", (
         Key("translational_stiffness_n_per_m", "translational", "float_list", ge=0.0, length=3,
-            doc="x, y, z stiffness to ground at each of the 4 housing master nodes"),
+            doc="x, y, z stiffness to ground at each mount point (study form: the 4 housing master "
+                "nodes; reducer form: each foot's bolt node)"),
         Key("rotational_stiffness_nm_per_rad", "rotational", "float_list", ge=0.0, length=3,
-            doc="thx, thy, thz stiffness to ground at each housing master node"),
+            doc="thx, thy, thz stiffness to ground at each mount point"),
+    ), optional=True)),
+    ("driveline", Table("Driveline", (
+        Key("rotor_inertia_kg_m2", "rotor_inertia", "float", gt=0.0, doc="e-motor rotor polar inertia"),
+        Key("coupling_stiffness_nm_per_rad", "coupling_stiffness", "float", gt=0.0,
+            doc="rotor shaft + input spline torsional stiffness, rotor to the input shaft's motor end"),
+        Key("differential_mass_kg", "differential_mass", "float", ge=0.0,
+            doc="differential case and gears, a rigid body on the output gear node"),
+        Key("differential_polar_inertia_kg_m2", "differential_polar", "float", ge=0.0),
+        Key("differential_diametral_inertia_kg_m2", "differential_diametral", "float", ge=0.0),
+        Key("half_shaft_stiffness_nm_per_rad", "half_shaft_stiffness", "float", gt=0.0,
+            doc="each half shaft, from an output-shaft end to its wheel"),
+        Key("wheel_inertia_kg_m2", "wheel_inertia", "float", gt=0.0, doc="each wheel with tyre and hub"),
+        Key("tyre_stiffness_nm_per_rad", "tyre_stiffness", "float", gt=0.0,
+            doc="each tyre's torsional (carcass + tread) stiffness from the wheel to the road (ground)"),
     ), optional=True)),
     ("damping", Table("Damping", (
-        Key("rayleigh_from", "rayleigh_from", "choice", choices=("coefficients", "modal_ratios")),
-        Key("rayleigh_alpha_per_s", "alpha", "float", ge=0.0, doc="C = alpha M + beta K (eq. 29)"),
-        Key("rayleigh_beta_s", "beta", "float", ge=0.0),
-        Key("ratio_1", "ratio_1", "float", ge=0.0, lt=1.0),
-        Key("frequency_1_hz", "omega_1", "float", 2.0 * math.pi, gt=0.0),
-        Key("ratio_2", "ratio_2", "float", ge=0.0, lt=1.0),
-        Key("frequency_2_hz", "omega_2", "float", 2.0 * math.pi, gt=0.0),
+        Key("model", "model", "choice", choices=("rayleigh", "modal"), default="rayleigh",
+            doc="modal: a ratio per mode (modal_ratio or [damping.bands]); rayleigh: eq. 29"),
+        Key("modal_ratio", "modal_ratio", "float", ge=0.0, lt=1.0, default=None,
+            doc="with model = modal: the ratio of every mode ([damping.bands] overrides it by band)"),
+        Key("rayleigh_from", "rayleigh_from", "choice", choices=("coefficients", "modal_ratios"), default=None),
+        Key("rayleigh_alpha_per_s", "alpha", "float", ge=0.0, default=None, doc="C = alpha M + beta K (eq. 29)"),
+        Key("rayleigh_beta_s", "beta", "float", ge=0.0, default=None),
+        Key("ratio_1", "ratio_1", "float", ge=0.0, lt=1.0, default=None),
+        Key("frequency_1_hz", "omega_1", "float", 2.0 * math.pi, gt=0.0, default=None),
+        Key("ratio_2", "ratio_2", "float", ge=0.0, lt=1.0, default=None),
+        Key("frequency_2_hz", "omega_2", "float", 2.0 * math.pi, gt=0.0, default=None),
         Key("mesh_damping_ratio", "zeta_m", "float", ge=0.03, le=0.17, doc="zeta_m of eq. 32"),
-    ), optional=True)),
+    ), subtables=(("bands", Table("DampingBands", (
+        Key("upper_frequency_hz", "upper", "float_list", gt=0.0,
+            doc="upper edge of each band, increasing (the last band extends to infinity)"),
+        Key("ratio", "ratio", "float_list", ge=0.0, lt=1.0, doc="modal damping ratio in each band"),
+    ), optional=True)),), optional=True)),
+    ("sensors", Table("Sensor", (
+        Key("name", "name", "str", doc="output name part: housing.<name>.a<x,y,z>"),
+        Key("position_mm", "position", "float_list", MM, length=3,
+            doc="a point on the housing surface, global frame (the gear plane is z = 0)"),
+        Key("patch_diameter_mm", "patch_diameter", "float", MM, gt=0.0, default=10.0,
+            doc="accelerometer base: the sensor reads the mean motion of this surface patch"),
+    ), array=True)),
     ("calibration", Table("CalibrationData", (
         Key("target_frequencies_hz", "target_frequencies", "float_list", 2.0 * math.pi, gt=0.0,
             doc="reference natural frequencies (stored as rad/s), paired with the model's by order"),
@@ -253,7 +330,8 @@ class Model:
     Attributes mirror the TOML tables (``pair``, ``material``, ``lubricant``,
     ``surface``, ``friction``, ``operating``, ``numerics``, ``tables`` and the optional
     structural-model tables ``structure``, ``shafts``, ``gear_blanks``, ``bearings``,
-    ``housing``, ``mounts``, ``damping``, ``calibration``, None when absent);
+    ``housing``, ``mounts``, ``damping``, ``calibration``, ``driveline``, None when absent,
+    and ``sensors``, a tuple, empty when absent);
     ``source`` is the file it came from and ``raw`` the parsed TOML (file units).
     """
 
@@ -275,6 +353,8 @@ class Model:
     mounts: Any = None
     damping: Any = None
     calibration: Any = None
+    driveline: Any = None
+    sensors: tuple = ()
     source: str = ""
     raw: dict = field(default_factory=dict, repr=False, compare=False)
 
@@ -353,15 +433,27 @@ def _build(table: Table, data: Any, path: str, src: str) -> Any:
     for key in table.keys:
         where = (lambda m, key=key: ModelError(f"{src}: {label}.{key.name}: {m}"))
         if key.name not in data:
-            raise ModelError(f"{src}: {label}.{key.name}: missing key")
+            if key.default is REQUIRED:
+                raise ModelError(f"{src}: {label}.{key.name}: missing key")
+            values[key.attr] = None if key.default is None else _convert(key, key.default, where)
+            continue
         values[key.attr] = _convert(key, data[key.name], where)
     for name, sub in table.subtables:
         sub_path = f"{path}.{name}" if path else name
         if name not in data:
+            if sub.array:
+                values[name] = ()
+                continue
             if sub.optional:
                 values[name] = None
                 continue
             raise ModelError(f"{src}: [{sub_path}]: missing table")
+        if sub.array:
+            items = data[name]
+            if not isinstance(items, list):
+                raise ModelError(f"{src}: [[{sub_path}]]: must be an array of tables, got {_type_name(items)}")
+            values[name] = tuple(_build(sub, item, f"{sub_path}[{i}]", src) for i, item in enumerate(items))
+            continue
         values[name] = _build(sub, data[name], sub_path, src)
     if table is SCHEMA:
         return values
@@ -424,17 +516,95 @@ def _check_structure(m: Model, src: str) -> None:
                 raise ModelError(f"{src}: [gear_blanks.{name}]: need bore <= hub outer <= rim inner <= "
                                  f"reference diameter ({mt * z / MM:.3f} mm), got "
                                  + ", ".join(f"{r / MM:g}" for r in radii[:3]))
-    if m.damping is not None and m.damping.rayleigh_from == "modal_ratios" \
-            and m.damping.omega_1 == m.damping.omega_2:
-        raise ModelError(f"{src}: [damping].frequency_2_hz: must differ from frequency_1_hz")
+    if m.damping is not None:
+        _check_damping(m.damping, f"{src}: [damping]")
     if m.housing is not None:
-        h = m.housing
-        if h.source == "file" and not h.stiffness_file:
-            raise ModelError(f"{src}: [housing].stiffness_file: required with source = \"file\"")
+        _check_housing(m, src)
+    form = m.structure.form if m.structure is not None else "study"
+    names = set()
+    for i, sensor in enumerate(m.sensors):
+        where = f"{src}: [[sensors]][{i}].name"
+        if not sensor.name.isidentifier() or not sensor.name.isascii():
+            raise ModelError(f"{where}: must be a plain identifier (letters, digits, _), got {sensor.name!r}")
+        if sensor.name in names or sensor.name in _SEATS:
+            raise ModelError(f"{where}: {sensor.name!r} is used twice (or is a bearing-seat name)")
+        names.add(sensor.name)
+    if form == "study":
+        if m.sensors:
+            raise ModelError(f"{src}: [[sensors]]: the study form has only the 4 seat nodes on the housing; "
+                             f"sensors need [structure].form = \"reducer\"")
+        if m.driveline is not None:
+            raise ModelError(f"{src}: [driveline]: the study form has no driveline (k_rr stands in for it); "
+                             f"use [structure].form = \"reducer\"")
+    elif m.structure is not None:
+        if m.driveline is None:
+            raise ModelError(f"{src}: [driveline]: missing table (the reducer form needs it)")
+        if m.bearings is not None:
+            for seat in _SEATS:
+                if getattr(m.bearings, seat).k_rr != 0.0:
+                    raise ModelError(f"{src}: [bearings.{seat}].k_rr_nm_per_rad: must be 0 in the reducer form "
+                                     f"(a ball bearing has no torsional stiffness; [driveline] restrains the "
+                                     f"gear train)")
+        if m.housing is not None and m.housing.source == "parametric":
+            raise ModelError(f"{src}: [housing].source: the beam frame belongs to the study form; use "
+                             f"\"solid\" or \"file\" with [structure].form = \"reducer\"")
+
+
+_SEATS = ("input_left", "input_right", "output_left", "output_right")
+_FRAME_KEYS = ("wall_outer_diameter", "wall_inner_diameter", "plate_outer_diameter", "plate_inner_diameter",
+               "plate_margin", "lumped_mass", "wall_stiffness_scale", "plate_stiffness_scale", "mass_scale",
+               "wall_divisions")
+_RAYLEIGH_KEYS = ("rayleigh_from", "alpha", "beta", "ratio_1", "omega_1", "ratio_2", "omega_2")
+
+
+def _file_key(table: Table, attr: str) -> str:
+    return next(k.name for k in table.keys if k.attr == attr)
+
+
+def _check_damping(d, where: str) -> None:
+    table = dict(STRUCTURE_TABLES)["damping"]
+    if d.model == "rayleigh":
+        for attr in _RAYLEIGH_KEYS:
+            if getattr(d, attr) is None:
+                raise ModelError(f"{where}.{_file_key(table, attr)}: missing key (needed with model = \"rayleigh\")")
+        if d.rayleigh_from == "modal_ratios" and d.omega_1 == d.omega_2:
+            raise ModelError(f"{where}.frequency_2_hz: must differ from frequency_1_hz")
+        return
+    if d.modal_ratio is None:
+        raise ModelError(f"{where}.modal_ratio: missing key (needed with model = \"modal\")")
+    if d.bands is not None:
+        up, ratio = d.bands.upper, d.bands.ratio
+        if len(up) != len(ratio):
+            raise ModelError(f"{where}.bands.ratio: needs one ratio per band ({len(up)}), got {len(ratio)}")
+        if list(up) != sorted(set(up)):
+            raise ModelError(f"{where}.bands.upper_frequency_hz: must be strictly increasing")
+
+
+def _check_housing(m, src: str) -> None:
+    h = m.housing
+    table = dict(STRUCTURE_TABLES)["housing"]
+    where = f"{src}: [housing]"
+    frame = h.source == "parametric"
+    for attr in _FRAME_KEYS:
+        given = getattr(h, attr) is not None
+        if frame and not given:
+            raise ModelError(f"{where}.{_file_key(table, attr)}: missing key (needed with source = \"parametric\")")
+        if given and not frame:
+            raise ModelError(f"{where}.{_file_key(table, attr)}: used only with source = \"parametric\" "
+                             f"(the beam frame); remove it")
+    if frame:
         for part in ("wall", "plate"):
             if not getattr(h, f"{part}_inner_diameter") < getattr(h, f"{part}_outer_diameter"):
-                raise ModelError(f"{src}: [housing].{part}_inner_diameter_mm: must be below "
-                                 f"{part}_outer_diameter_mm")
+                raise ModelError(f"{where}.{part}_inner_diameter_mm: must be below {part}_outer_diameter_mm")
+    if h.source == "file" and not h.stiffness_file:
+        raise ModelError(f"{where}.stiffness_file: required with source = \"file\"")
+    if h.source == "solid":
+        if h.solid is None:
+            raise ModelError(f"{where}.solid: missing table (needed with source = \"solid\")")
+        if h.reduction == "craig_bampton" and h.mode_cutoff is None:
+            raise ModelError(f"{where}.mode_cutoff_hz: missing key (needed with reduction = \"craig_bampton\")")
+    elif h.solid is not None:
+        raise ModelError(f"{where}.solid: used only with source = \"solid\"; remove it")
 
 
 def parse_model(data: dict, source: str = "<model>") -> Model:

@@ -85,9 +85,16 @@ class Structure:
     seat_nodes, bearing_nodes : (4,) int arrays (housing master nodes, shaft bearing nodes),
         in :data:`SEAT_ORDER`.
     k_mesh_transverse : float, mean mesh stiffness along the transverse line of action (N/m).
-    rayleigh : (alpha, beta), 1/s and s.
+    rayleigh : (alpha, beta), 1/s and s (NaN with modal damping).
     elements : tuple of every element (for inspection).
     geometry : PairGeometry.
+    acc_outputs : ((name, (dof_x, dof_y, dof_z)), ...), the acceleration outputs: the 4
+        seats in :data:`SEAT_ORDER`, then the sensors (reducer form).
+    dof_groups : dict name -> global DOF ids of DOFs that are not 6-DOF nodes' (reducer
+        form: "housing" = every superelement DOF, "housing modes", "sensors",
+        "driveline").
+    superelement : the placed :class:`.superelement.Superelement` (reducer form) or None.
+    form : "study" or "reducer".
     """
 
     M: np.ndarray
@@ -106,6 +113,10 @@ class Structure:
     rayleigh: tuple
     elements: tuple = field(repr=False)
     geometry: PairGeometry = field(repr=False)
+    acc_outputs: tuple = ()  # ((name, (dof_x, dof_y, dof_z)), ...): seats first, then sensors
+    dof_groups: dict = field(default_factory=dict)  # extra DOF groups (reducer form): name -> DOF ids
+    superelement: object = None  # the placed housing superelement (reducer form)
+    form: str = "study"
 
     @property
     def n_dof(self) -> int:
@@ -246,8 +257,74 @@ def _require(model, names):
                          + ", ".join(f"[{n}]" for n in missing))
 
 
+@dataclass(frozen=True, eq=False)
+class Drivetrain:
+    """The shafts, gear bodies and their nodes, shared by both forms (global node ids)."""
+
+    elements: tuple  # shaft elements (their matrices are in shaft_blocks)
+    shaft_blocks: tuple  # (first node, M, K) per shaft
+    coordinates: np.ndarray  # (2n, 3)
+    gear_nodes: list
+    bearing_nodes: list
+    bodies: tuple  # the two gear-body elements
+    blank_polar: tuple  # their polar inertias, kg m^2
+
+
+def drivetrain(model, g: PairGeometry | None = None) -> Drivetrain:
+    """Shaft elements (cached per shaft) and the rigid gear bodies of ``model`` (nodes 0 .. 2n-1)."""
+    g = pair_geometry(model.pair) if g is None else g
+    st = model.structure
+    n = st.nodes_per_shaft
+    centres = shaft_centres(model)
+    elements, coords, gear_nodes, bearing_nodes, shaft_blocks = [], [], [], [], []
+    for s_idx, shaft in enumerate((model.shafts.input, model.shafts.output)):
+        z = shaft_node_positions(shaft, n)
+        first = s_idx * n
+        shaft_elements, Ms, Ks = _shaft_matrices(shaft, n, st.shear_model, first)
+        elements += shaft_elements
+        shaft_blocks.append((first, Ms, Ks))
+        zg = z - shaft.gear_position
+        coords.append(centres[s_idx][None, :] + zg[:, None] * np.array([0.0, 0.0, 1.0]))
+        gear_nodes.append(first + _node_at(z, shaft.gear_position))
+        bearing_nodes += [first + _node_at(z, zb) for zb in shaft.bearing_positions]
+    bodies, polar = [], []
+    for node, blank, r_ref in ((gear_nodes[0], model.gear_blanks.pinion, g.r1),
+                               (gear_nodes[1], model.gear_blanks.gear, g.r2)):
+        props = blank_properties(r_ref, g.b, blank.rim_inner_d / 2, blank.web_width, blank.hub_outer_d / 2,
+                                 blank.hub_width, blank.bore_d / 2, model.material.rho)
+        body = gear_body(node, props, blank.added_mass, blank.added_polar, blank.added_diametral)
+        bodies.append(body)
+        polar.append(body.polar_inertia)
+    return Drivetrain(elements=tuple(elements), shaft_blocks=tuple(shaft_blocks), coordinates=np.vstack(coords),
+                      gear_nodes=gear_nodes, bearing_nodes=bearing_nodes, bodies=tuple(bodies),
+                      blank_polar=tuple(polar))
+
+
+def add_blocks(M, K, shaft_blocks, n: int) -> None:
+    """Add the cached shaft matrices into global M, K in place (nodes ``first .. first + n - 1``)."""
+    for first, Ms, Ks in shaft_blocks:
+        sl = slice(6 * first, 6 * (first + n))
+        M[sl, sl] += Ms
+        K[sl, sl] += Ks
+
+
+def structural_damping(model, M, K_s, K_mesh):
+    """``(C_s, (alpha, beta))``: Rayleigh (eq. 29) or the exact modal damping matrix of (K_s + K_mesh, M)."""
+    d = model.damping
+    if d.model == "modal":
+        from .damping import modal_damping_matrix
+
+        C, _, _ = modal_damping_matrix(K_s + K_mesh, M, d)
+        return C, (float("nan"), float("nan"))
+    if d.rayleigh_from == "coefficients":
+        alpha, beta = d.alpha, d.beta
+    else:
+        alpha, beta = rayleigh_coefficients(d.ratio_1, d.omega_1, d.ratio_2, d.omega_2)
+    return alpha * M + beta * K_s, (float(alpha), float(beta))
+
+
 def build_structure(model, k_mesh: float | None = None, mounts: bool = True,
-                    housing: tuple[np.ndarray, np.ndarray] | None = None) -> Structure:
+                    housing: tuple[np.ndarray, np.ndarray] | None = None, superelement=None) -> Structure:
     """Assemble the reducer's M, K, C from a model (SI :class:`reducer_fmu.model.Model`).
 
     Parameters
@@ -261,47 +338,40 @@ def build_structure(model, k_mesh: float | None = None, mounts: bool = True,
     mounts : bool
         False leaves the housing free (for the rigid-body check).
     housing : (K_h, M_h) or None
-        Precomputed housing matrices (24 x 24); None builds them from ``[housing]``.
+        Study form: precomputed housing matrices (24 x 24); None builds them from ``[housing]``.
+    superelement : Superelement or None
+        Reducer form: the housing superelement (at the model's E and rho); None finds or
+        builds it (:func:`.superelement.housing_superelement`).
 
     Returns
     -------
     Structure
     """
     _require(model, ("structure", "shafts", "gear_blanks", "bearings", "housing", "mounts", "damping"))
+    if model.structure.form == "reducer":
+        from .reducer_assembly import build_reducer_structure  # the reducer form builds on this module
+
+        return build_reducer_structure(model, k_mesh=k_mesh, mounts=mounts, superelement=superelement)
+    if superelement is not None:
+        raise ValueError("a superelement housing needs [structure].form = \"reducer\"")
     g = pair_geometry(model.pair)
     st = model.structure
     n = st.nodes_per_shaft
     centres = shaft_centres(model)
-
-    elements = []
-    coords = []
-    gear_nodes, bearing_nodes, shaft_blocks = [], [], []
-    for s_idx, (name, shaft) in enumerate((("input", model.shafts.input), ("output", model.shafts.output))):
-        z = shaft_node_positions(shaft, n)
-        first = s_idx * n
-        shaft_elements, Ms, Ks = _shaft_matrices(shaft, n, st.shear_model, first)
-        elements += shaft_elements
-        shaft_blocks.append((first, Ms, Ks))
-        zg = z - shaft.gear_position
-        coords.append(centres[s_idx][None, :] + zg[:, None] * np.array([0.0, 0.0, 1.0]))
-        gear_nodes.append(first + _node_at(z, shaft.gear_position))
-        bearing_nodes += [first + _node_at(z, zb) for zb in shaft.bearing_positions]
+    dt = drivetrain(model, g)
+    elements, gear_nodes, bearing_nodes, shaft_blocks = (list(dt.elements), dt.gear_nodes, dt.bearing_nodes,
+                                                         dt.shaft_blocks)
     seat_nodes = np.arange(2 * n, 2 * n + 4)
     seat_xyz = seat_positions(model)
-    coords = np.vstack(coords + [seat_xyz])
+    coords = np.vstack([dt.coordinates, seat_xyz])
     n_dof = 6 * coords.shape[0]
 
     # gear bodies: rim up to the reference radius (gear module docstring). Their polar
     # inertias J_i give the mesh damping's equivalent masses J_i / rb_i^2 (eq. 32); the
-    # shafts' own polar inertia is left out of that estimate.
-    polar = []
-    for node, blank, r_ref in ((gear_nodes[0], model.gear_blanks.pinion, g.r1),
-                               (gear_nodes[1], model.gear_blanks.gear, g.r2)):
-        props = blank_properties(r_ref, g.b, blank.rim_inner_d / 2, blank.web_width, blank.hub_outer_d / 2,
-                                 blank.hub_width, blank.bore_d / 2, model.material.rho)
-        body = gear_body(node, props, blank.added_mass, blank.added_polar, blank.added_diametral)
-        elements.append(body)
-        polar.append(body.polar_inertia)
+    # shafts' own polar inertia is left out of that estimate (the study form keeps this;
+    # the reducer form uses the whole gear body, reducer_assembly).
+    polar = list(dt.blank_polar)
+    elements += dt.bodies
 
     for seat, (bnode, hnode) in enumerate(zip(bearing_nodes, seat_nodes)):
         b = getattr(model.bearings, SEAT_ORDER[seat])
@@ -315,10 +385,7 @@ def build_structure(model, k_mesh: float | None = None, mounts: bool = True,
 
     beams = sum(isinstance(e, ShaftElement) for e in elements)
     M, K_s, C_el = assemble(elements[beams:], n_dof)
-    for first, Ms, Ks in shaft_blocks:  # shaft matrices assembled once per shaft geometry (cached)
-        sl = slice(6 * first, 6 * (first + n))
-        M[sl, sl] += Ms
-        K_s[sl, sl] += Ks
+    add_blocks(M, K_s, shaft_blocks, n)
 
     k_t = mean_mesh_stiffness(model, g) if k_mesh is None else float(k_mesh)
     mesh = mesh_element(g, k_t, model.damping.zeta_m, tuple(polar), tuple(gear_nodes),
@@ -328,17 +395,19 @@ def build_structure(model, k_mesh: float | None = None, mounts: bool = True,
     K_mesh[ix] = mesh.K()
     C_mesh[ix] = mesh.C()
 
-    d = model.damping
-    if d.rayleigh_from == "coefficients":
-        alpha, beta = d.alpha, d.beta
-    else:
-        alpha, beta = rayleigh_coefficients(d.ratio_1, d.omega_1, d.ratio_2, d.omega_2)
     K = K_s + K_mesh
-    C = alpha * M + beta * K_s + C_el + C_mesh
+    C_s, (alpha, beta) = structural_damping(model, M, K_s, K_mesh)
+    C = C_s + C_el + C_mesh
     sym = lambda A: 0.5 * (A + A.T)  # noqa: E731 - remove round-off asymmetry
     groups = {"input shaft": np.arange(0, n), "output shaft": np.arange(n, 2 * n), "housing": seat_nodes}
     return Structure(M=sym(M), K=sym(K), C=sym(C), K_mesh=K_mesh, C_mesh=C_mesh, mesh=mesh,
                      coordinates=coords, node_groups=groups, pinion_node=gear_nodes[0],
                      gear_node=gear_nodes[1], seat_nodes=seat_nodes,
                      bearing_nodes=np.array(bearing_nodes), k_mesh_transverse=k_t,
-                     rayleigh=(float(alpha), float(beta)), elements=tuple(elements) + (mesh,), geometry=g)
+                     rayleigh=(float(alpha), float(beta)), elements=tuple(elements) + (mesh,), geometry=g,
+                     acc_outputs=seat_outputs(seat_nodes))
+
+
+def seat_outputs(seat_nodes) -> tuple:
+    """``((name, (dof_x, dof_y, dof_z)), ...)`` of the 4 seats in :data:`SEAT_ORDER`."""
+    return tuple((name, tuple(6 * int(node) + i for i in range(3))) for name, node in zip(SEAT_ORDER, seat_nodes))

@@ -9,7 +9,8 @@ Each mode gets a short description of its dominant motion from the distribution 
 its modal *kinetic energy* over DOF groups: for mass-normalised ``phi`` the fractions
 ``e_j = phi_j (M phi)_j`` sum to 1; they are summed over the groups of
 :data:`GROUPS` (per shaft: bending in the xz plane = x and thy, bending in the yz
-plane = y and thx, axial = z, torsion = thz; the housing master nodes: all DOF). The
+plane = y and thx, axial = z, torsion = thz; the housing: its master nodes' DOF, in the
+reducer form every superelement DOF; the driveline's rotor and wheel angles). The
 description names the largest group, adds the next one when it holds more than
 :data:`SECOND_SHARE` of the energy, and appends "+ mesh" when the mesh spring stores
 more than :data:`MESH_SHARE` of the modal strain energy ``phi^T K_mesh phi / w^2``
@@ -37,6 +38,7 @@ GROUPS = (
     ("output shaft axial", "output shaft", (2,)),
     ("output shaft torsion", "output shaft", (5,)),
     ("housing", "housing", (0, 1, 2, 3, 4, 5)),
+    ("driveline", "driveline", None),
 )
 SECOND_SHARE = 0.25
 MESH_SHARE = 0.30
@@ -62,6 +64,7 @@ class ModalResult:
     energy: np.ndarray
     mesh_energy: np.ndarray
     descriptions: tuple
+    housing_elastic: np.ndarray | None = None  # share of the housing's kinetic energy in its own modes
 
     def table(self, n: int | None = None) -> list[dict]:
         """``[{"order", "frequency_hz", "description"}, ...]`` for the first ``n`` modes (order from 1)."""
@@ -71,19 +74,43 @@ class ModalResult:
 
 
 def group_dofs(structure: Structure) -> list[np.ndarray]:
-    """Global DOF indices of each group of :data:`GROUPS`."""
+    """Global DOF indices of each group of :data:`GROUPS` (the reducer form's housing group is
+    every superelement DOF; a group the structure lacks is empty)."""
     out = []
+    extra = getattr(structure, "dof_groups", {}) or {}
     for _, group, local in GROUPS:
-        nodes = structure.node_groups[group]
-        out.append((6 * nodes[:, None] + np.asarray(local)[None, :]).ravel())
+        if group in extra:
+            out.append(np.asarray(extra[group], dtype=np.int64))
+        elif group in structure.node_groups and local is not None:
+            nodes = structure.node_groups[group]
+            out.append((6 * nodes[:, None] + np.asarray(local)[None, :]).ravel())
+        else:
+            out.append(np.zeros(0, dtype=np.int64))
     return out
 
 
-def describe(energy_row: np.ndarray, mesh_share: float, rigid: bool = False) -> str:
-    """Description of one mode from its group energy fractions and mesh strain-energy share."""
+def describe(energy_row: np.ndarray, mesh_share: float, rigid: bool = False,
+             housing_elastic: float | None = None) -> str:
+    """Description of one mode from its group energy fractions and mesh strain-energy share.
+
+    ``housing_elastic``: the share of the housing's kinetic energy in its own (fixed-
+    interface) modes; with it the housing is named "housing wall" (> 0.5: the walls
+    deform) or "housing on mounts" (the housing moves nearly rigidly on its mounts).
+    """
     labels = [g[0] for g in GROUPS]
     order = np.argsort(energy_row)[::-1]
     first = labels[order[0]]
+    if first == "driveline" and not rigid:
+        text = "driveline torsion"
+        if energy_row[order[1]] > SECOND_SHARE:
+            text += f" + {labels[order[1]]}"
+        return text
+    if first == "housing" and housing_elastic is not None:
+        first = "housing wall" if housing_elastic > 0.5 else "housing on mounts"
+        labels = [first if x == "housing" else x for x in labels]
+    elif housing_elastic is not None:
+        name = "housing wall" if housing_elastic > 0.5 else "housing on mounts"
+        labels = [name if x == "housing" else x for x in labels]
     torsion = {"input shaft torsion", "output shaft torsion"}
     if rigid:
         if energy_row[[labels.index(t) for t in torsion]].sum() > 0.5:
@@ -104,6 +131,33 @@ def describe(energy_row: np.ndarray, mesh_share: float, rigid: bool = False) -> 
     if mesh_share > MESH_SHARE:
         text += " + mesh"
     return text
+
+
+def housing_elastic_share(se, Phi) -> np.ndarray:
+    """Per mode, the share of the housing's kinetic energy that is not rigid-body motion.
+
+    ``se`` is the placed superelement, ``Phi`` global mode shapes. The rigid part is the
+    mass-weighted projection of the housing's motion on its 6 rigid-body motions (which
+    the constraint modes hold exactly: each interface node's rigid motion, modal
+    coordinates 0): ``E_rigid = a^T (R^T M R)^-1 a``, ``a = R^T M phi``.
+    """
+    R = np.zeros((se.n_dof, 6))
+    row = 0
+    for nd in se.nodes:
+        x = np.asarray(nd.xyz)
+        block = np.zeros((nd.n_dof, 6))
+        block[:3, :3] = np.eye(3)
+        block[:3, 3:] = -np.array([[0, -x[2], x[1]], [x[2], 0, -x[0]], [-x[1], x[0], 0]])
+        if nd.n_dof == 6:
+            block[3:, 3:] = np.eye(3)
+        R[row:row + nd.n_dof] = block
+        row += nd.n_dof
+    P = Phi[se.global_dofs]
+    MP = se.M @ P
+    total = np.einsum("im,im->m", P, MP)
+    a = R.T @ MP
+    rigid = np.einsum("im,im->m", a, np.linalg.solve(R.T @ se.M @ R, a))
+    return np.clip(1.0 - rigid / np.maximum(total, 1e-300), 0.0, 1.0)
 
 
 def modal_analysis(structure: Structure, n_modes: int | None = None, rigid_tol: float = 1e-10) -> ModalResult:
@@ -133,9 +187,12 @@ def modal_analysis(structure: Structure, n_modes: int | None = None, rigid_tol: 
     energy = np.stack([ke[d].sum(axis=0) for d in group_dofs(structure)], axis=1)
     strain_mesh = np.einsum("im,ij,jm->m", Phi, structure.K_mesh, Phi)
     mesh = np.where(rigid, 0.0, strain_mesh / np.where(rigid, 1.0, w2))
-    desc = tuple(describe(energy[i], mesh[i], bool(rigid[i])) for i in range(len(w2)))
+    se = getattr(structure, "superelement", None)
+    elastic = None if se is None else housing_elastic_share(se, Phi)
+    desc = tuple(describe(energy[i], mesh[i], bool(rigid[i]), None if elastic is None else float(elastic[i]))
+                 for i in range(len(w2)))
     return ModalResult(omega2=w2, frequencies_hz=freq, Phi=Phi, energy=energy, mesh_energy=mesh,
-                       descriptions=desc)
+                       descriptions=desc, housing_elastic=elastic)
 
 
 def plot_mode(structure: Structure, result: ModalResult, mode: int, path, title: str | None = None):
@@ -156,7 +213,7 @@ def plot_mode(structure: Structure, result: ModalResult, mode: int, path, title:
         raise ValueError(f"mode {mode} out of range 1..{result.Phi.shape[1]}")
     phi = result.Phi[:, i]
     X = structure.coordinates
-    u = phi.reshape(-1, 6)[:, :3]
+    u = phi[:6 * X.shape[0]].reshape(-1, 6)[:, :3]  # node DOFs come first (both forms)
     scale = 0.1 * structure.geometry.a / max(np.abs(u).max(), 1e-300)
     Y = X + scale * u
     mm = 1e3

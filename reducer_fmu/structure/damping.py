@@ -1,0 +1,43 @@
+"""Structural damping: modal ratios per mode (default of the reducer form) or Rayleigh (eq. 29).
+
+Modal damping (``[damping].model = "modal"``): every mode of the assembled, mounted
+model with natural frequency ``f_i`` gets the ratio ``zeta(f_i)``: ``modal_ratio``, or the
+ratio of the band of ``[damping.bands]`` that holds ``f_i`` (band ``j`` is
+``upper_{j-1} < f <= upper_j``; above the last edge the last band's ratio). It is
+applied exactly: with ``K Phi = M Phi Omega^2`` and ``Phi^T M Phi = I`` (all modes of the
+model) the structural damping matrix is ``C_s = M Phi diag(2 zeta_i w_i) Phi^T M``, so
+``Phi^T C_s Phi = diag(2 zeta_i w_i)``: each mode decays with exactly its ratio, and
+nothing is assumed about how damping varies with frequency. The mesh damper (eq. 32)
+adds its own ``C_m`` on top (not proportional; its diagonal modal share is what the
+time integration keeps, :func:`reducer_fmu.dynamics.modal_damping_ratios`).
+
+Rayleigh (``model = "rayleigh"``, the study's eq. 29): ``C_s = alpha M + beta K_s``,
+with alpha, beta given or solved from two target ratios; the ratio then varies as
+``alpha / (2 w) + beta w / 2`` (below 1.5 % between the two target frequencies of the
+study model, ~9 % at 20 kHz).
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+
+def modal_ratios(damping, frequencies_hz) -> np.ndarray:
+    """Requested modal damping ratio at each frequency (Hz) of a ``model = "modal"`` table."""
+    f = np.asarray(frequencies_hz, dtype=float)
+    if damping.bands is None:
+        return np.full(f.shape, float(damping.modal_ratio))
+    up = np.asarray(damping.bands.upper)
+    ratio = np.asarray(damping.bands.ratio)
+    return ratio[np.minimum(np.searchsorted(up, f, side="left"), ratio.size - 1)]
+
+
+def modal_damping_matrix(K, M, damping, rigid_tol: float = 1e-10):
+    """``(C_s, omega, zeta)``: the exact modal damping matrix of (K, M) (module docstring)."""
+    w2, Phi = scipy.linalg.eigh(K, M)
+    rigid = np.abs(w2) < rigid_tol * np.abs(w2).max()
+    w = np.sqrt(np.where(rigid, 0.0, np.maximum(w2, 0.0)))
+    zeta = np.where(rigid, 0.0, modal_ratios(damping, w / (2 * np.pi)))
+    MP = M @ Phi
+    C = (MP * (2.0 * zeta * w)) @ MP.T
+    return 0.5 * (C + C.T), w, zeta

@@ -1,0 +1,114 @@
+"""Build the built-in housing's superelement: mesh, solid FE, couplings, reduction.
+
+The source of this module and of :mod:`.housing_solid`, :mod:`.solid_fe` and
+:mod:`.craig_bampton` enters the housing's input hash (:func:`.superelement.code_digest`,
+docstrings and comments excluded): changing how the reduced matrices are computed
+invalidates every stored superelement, the shipped one included (a test checks it).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from .superelement import SEAT_NAMES, InterfaceNode, Superelement
+
+
+def solid_spec(model, seats, geometry) -> dict:
+    """Plain-data description of everything that shapes the built-in housing's reduced matrices."""
+    h = model.housing
+    g = geometry
+    return {"geometry": {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(g).items()},
+            "nu": h.nu, "seat_coupling": h.seat_coupling, "reduction": h.reduction,
+            "mode_cutoff": h.mode_cutoff if h.reduction == "craig_bampton" else None,
+            "sensors": [[s.name, list(s.position), s.patch_diameter] for s in model.sensors],
+            "seats": np.asarray(seats).tolist()}
+
+
+def build_solid(geometry, E, nu, rho, seat_coupling, sensors, reduction, omega_cut, spec_hash="",
+                progress=None) -> Superelement:
+    """Mesh, assemble, couple and reduce the built-in housing (minutes at the default mesh).
+
+    ``sensors``: sequence of (name, position (3,) m, patch diameter m). Raises ValueError
+    naming a sensor that is not on the housing surface.
+    """
+    from . import craig_bampton, solid_fe
+    from .housing_solid import FOOT_NAMES, mesh_housing
+
+    say = progress or (lambda s: None)
+    t0 = time.perf_counter()
+    points, tets = mesh_housing(geometry)
+    t_mesh = time.perf_counter() - t0
+    say(f"housing mesh: {points.shape[0]} vertices, {tets.shape[0]} tetrahedra ({t_mesh:.1f} s)")
+    t1 = time.perf_counter()
+    fe = solid_fe.solid_fe(points, tets, E, nu, rho)
+    t_asm = time.perf_counter() - t1
+    say(f"housing FE: {fe.n_dof} DOF, quadratic tetrahedra ({t_asm:.1f} s)")
+    tol = 1e-6 + 1e-3 * geometry.element_size
+    couplings = []
+    seats = np.asarray(geometry.seats)
+    for k, name in enumerate(SEAT_NAMES):
+        f = solid_fe.boundary_facets_where(fe, lambda X, k=k: geometry.on_bore(k, X, tol))
+        if f.size == 0:
+            raise ValueError(f"housing: no mesh facets on the {name} bore")
+        couplings.append(solid_fe.Coupling(name, "seat", tuple(seats[k]), f, seat_coupling))
+    for k, (name, c) in enumerate(zip(FOOT_NAMES, geometry.foot_centres())):
+        f = solid_fe.boundary_facets_where(fe, lambda X, k=k: geometry.on_foot_patch(k, X, tol))
+        if f.size == 0:
+            raise ValueError(f"housing: no mesh facets on the {name} pad")
+        couplings.append(solid_fe.Coupling(name, "mount", tuple(c), f, "rigid"))
+    for name, pos, diameter in sensors:
+        f, centre = sensor_patch(fe, pos, diameter, geometry.element_size)
+        couplings.append(solid_fe.Coupling(name, "sensor", tuple(centre), f, "distributing", rotations=False))
+    system = solid_fe.couple(fe, couplings)
+    t2 = time.perf_counter()
+    red = craig_bampton.reduce(system.K, system.M, system.n_boundary, reduction, omega_cut, progress=say)
+    t_red = time.perf_counter() - t2
+    mass, cg, inertia = fe.mass_properties()
+    nodes = tuple(InterfaceNode(c.name, c.kind, tuple(float(v) for v in c.xyz), c.n_dof) for c in couplings)
+    info = {"n_vertices": int(points.shape[0]), "n_tetrahedra": int(tets.shape[0]), "n_fe_dof": int(fe.n_dof),
+            "mass_kg": mass, "centre_of_mass_m": cg.tolist(), "inertia_kg_m2": inertia.tolist(),
+            "seconds": {"mesh": t_mesh, "assembly": t_asm, "reduction": t_red},
+            "element": "quadratic tetrahedra (scikit-fem ElementTetP2)", "versions": _versions()}
+    return Superelement(K=red.K, M=red.M, nodes=nodes, n_modal=red.omega_fixed.size, reduction=reduction,
+                        omega_fixed=red.omega_fixed, E_ref=float(E), rho_ref=float(rho), input_hash=spec_hash,
+                        info=info)
+
+
+def sensor_patch(fe, position, diameter, element_size):
+    """Boundary facets of a sensor's base around ``position`` and the patch centre (m).
+
+    The patch is the boundary facets whose centroid lies within the base radius of the
+    nearest surface point, on the same face (normal within 30 deg of the nearest
+    facet's). Raises ValueError when the point is farther than one element from the
+    surface.
+    """
+    mesh = fe.mesh
+    facets = mesh.boundary_facets()
+    P = mesh.p.T
+    tri = P[mesh.facets[:, facets].T]  # (n, 3, 3)
+    centroid = tri.mean(axis=1)
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    normal /= np.linalg.norm(normal, axis=1)[:, None]
+    x = np.asarray(position, dtype=float)
+    d = np.linalg.norm(centroid - x, axis=1)
+    j = int(np.argmin(d))
+    if d[j] > element_size + diameter:
+        raise ValueError(f"sensor at {np.round(x * 1e3, 2).tolist()} mm is {d[j] * 1e3:.1f} mm from the housing "
+                         f"surface: give a point on the surface")
+    n0 = normal[j]
+    foot = x - np.dot(x - centroid[j], n0) * n0
+    near = (np.linalg.norm(centroid - foot, axis=1) <= max(diameter / 2, 0.6 * element_size)) \
+        & (np.abs(normal @ n0) > math.cos(math.radians(30)))
+    return facets[near], foot
+
+
+def _versions() -> dict:
+    out = {}
+    for mod in ("gmsh", "skfem", "scipy", "numpy"):
+        try:
+            out[mod] = __import__(mod).__version__
+        except Exception:  # noqa: BLE001 - a version string is informative only
+            out[mod] = "?"
+    return out

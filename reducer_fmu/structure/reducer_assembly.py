@@ -1,0 +1,165 @@
+"""The reducer form: shafts + housing superelement mounted at its feet + driveline (default model).
+
+``[structure].form = "reducer"``. Against the study's 180-DOF form (:mod:`.assembly`):
+
+* the housing is a superelement (:mod:`.superelement`): the solid FE housing reduced by
+  Craig-Bampton (or statically) to its interface nodes, the 4 bearing seats, the mount
+  points (feet) and the sensors, plus its fixed-interface modal coordinates;
+* the mounts are ``[mounts]`` springs to ground at the mount points, not at the seats
+  (equal to springs inside the FE model before the reduction: :mod:`.craig_bampton`);
+* the bearings carry no torsional stiffness (``k_rr = 0``, checked by the model loader):
+  the driveline (:mod:`.driveline`) restrains the gear train: the e-motor rotor on the
+  input shaft's motor end (node 0) through the coupling, a half shaft from each output
+  shaft end to its wheel, each tyre to ground; the differential is a rigid body on the
+  gear node. The reaction torque reaches the ground through the bearings, the housing
+  and the mounts;
+* the mesh damper's equivalent masses use the whole gear bodies (eq. 32): the blank plus
+  the shaft inside it over the blank's axial extent (max of face width and hub width),
+  for the integral pinion its core (issue 14; the study form keeps the rim only);
+* damping per ``[damping]`` (modal by default, :mod:`.damping`).
+
+Node and DOF numbering (n = ``nodes_per_shaft``; m mount points, s sensors, q housing
+modal coordinates):
+
+=====================  ==============================================================
+nodes 0 .. n-1          input shaft (6 DOF each, DOF 6 node + [x y z thx thy thz])
+nodes n .. 2n-1         output shaft
+nodes 2n .. 2n+3        bearing seats, :data:`.assembly.SEAT_ORDER`
+nodes 2n+4 .. 2n+3+m    mount points (feet), in the superelement's order
+next 3 s DOF            sensors, [x y z] each, in ``[[sensors]]`` order
+next q DOF              housing fixed-interface modal coordinates
+last 3 DOF              rotor angle, left wheel angle, right wheel angle
+=====================  ==============================================================
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..geometry import pair_geometry
+from ..model import ModelError
+from .assembly import (SEAT_ORDER, Structure, add_blocks, assemble, drivetrain, mean_mesh_stiffness,
+                       seat_outputs, seat_positions, structural_damping)
+from .bearing import Bearing
+from .beam import ShaftElement, section_properties
+from .driveline import TorsionalInertia, TorsionalSpring
+from .gear import GearBody
+from .mesh import mesh_element
+from .superelement import SuperelementElement
+
+SEAT_TOLERANCE_M = 1e-3  # an imported housing's seat may sit this far from the model's bearing centre
+
+
+def gear_body_polar(model, shaft, blank, blank_polar: float, face_width: float) -> float:
+    """Polar inertia (kg m^2) of a whole gear body for the mesh damper: the blank plus the shaft
+    material under it over ``max(face width, hub width)`` centred on the gear plane."""
+    w = max(face_width, blank.hub_width)
+    z0, z1 = shaft.gear_position - w / 2, shaft.gear_position + w / 2
+    J = blank_polar
+    b = shaft.section_bounds
+    for i in range(len(b) - 1):
+        lo, hi = max(b[i], z0), min(b[i + 1], z1)
+        if hi > lo:
+            _, _, Jp = section_properties(shaft.section_D[i], shaft.section_d[i])
+            J += shaft.rho * float(Jp) * (hi - lo)
+    return J
+
+
+def build_reducer_structure(model, k_mesh=None, mounts: bool = True, superelement=None) -> Structure:
+    """Assemble the reducer form (module docstring); arguments as :func:`.assembly.build_structure`."""
+    from .superelement import housing_superelement
+
+    if model.driveline is None:
+        raise ModelError(f"{model.source}: [driveline]: missing table (the reducer form needs it)")
+    g = pair_geometry(model.pair)
+    st = model.structure
+    n = st.nodes_per_shaft
+    se = housing_superelement(model) if superelement is None else superelement
+    dt = drivetrain(model, g)
+    seats_xyz = seat_positions(model)
+    for k, name in enumerate(SEAT_ORDER):
+        xyz = np.asarray(next(nd.xyz for nd in se.nodes if nd.name == name))
+        if np.linalg.norm(xyz - seats_xyz[k]) > SEAT_TOLERANCE_M:
+            raise ModelError(f"{model.source}: the housing's seat {name} is at {np.round(xyz * 1e3, 3).tolist()} mm, "
+                             f"the model's bearing centre at {np.round(seats_xyz[k] * 1e3, 3).tolist()} mm")
+    mount_nodes_se = se.of_kind("mount")
+    sensors_se = se.of_kind("sensor")
+    wanted = [s.name for s in model.sensors]
+    missing = [w for w in wanted if w not in {nd.name for nd in sensors_se}]
+    if missing:
+        raise ModelError(f"{model.source}: [[sensors]] {', '.join(missing)} not in the housing superelement "
+                         f"(its sensors: {', '.join(nd.name for nd in sensors_se) or 'none'})")
+    seat_nodes = np.arange(2 * n, 2 * n + 4)
+    mount_nodes = np.arange(2 * n + 4, 2 * n + 4 + len(mount_nodes_se))
+    n_node_dof = 6 * (2 * n + 4 + len(mount_nodes_se))
+    sensor_dofs = {nd.name: n_node_dof + 3 * i + np.arange(3) for i, nd in enumerate(sensors_se)}
+    first_modal = n_node_dof + 3 * len(sensors_se)
+    modal_dofs = first_modal + np.arange(se.n_modal)
+    rotor, wheel_l, wheel_r = first_modal + se.n_modal + np.arange(3)
+    n_dof = int(wheel_r) + 1
+
+    # superelement DOFs -> global
+    place = np.empty(se.n_dof, dtype=np.int64)
+    for name, node in zip(SEAT_ORDER, seat_nodes):
+        place[se.rows(name)] = 6 * node + np.arange(6)
+    for nd, node in zip(mount_nodes_se, mount_nodes):
+        place[se.rows(nd.name)] = 6 * node + np.arange(6)
+    for nd in sensors_se:
+        place[se.rows(nd.name)] = sensor_dofs[nd.name]
+    place[se.n_interface:] = modal_dofs
+    se = se.placed(place)
+
+    elements = list(dt.elements) + list(dt.bodies)
+    for seat, (bnode, hnode) in enumerate(zip(dt.bearing_nodes, seat_nodes)):
+        b = getattr(model.bearings, SEAT_ORDER[seat])
+        elements.append(Bearing((bnode, int(hnode)), (b.kxx, b.kyy, b.kzz, b.k_thx, b.k_thy, b.k_rr)))
+    elements.append(SuperelementElement(se))
+    if mounts:
+        km = tuple(model.mounts.translational) + tuple(model.mounts.rotational)
+        elements += [Bearing((int(node),), km) for node in mount_nodes]
+    dl = model.driveline
+    thz = lambda node: 6 * int(node) + 5  # noqa: E731
+    out_first, out_last = n, 2 * n - 1
+    elements += [
+        TorsionalInertia(int(rotor), dl.rotor_inertia),
+        TorsionalSpring((int(rotor), thz(0)), dl.coupling_stiffness),
+        GearBody(nodes=(dt.gear_nodes[1],), mass=dl.differential_mass, polar_inertia=dl.differential_polar,
+                 diametral_inertia=dl.differential_diametral),
+        TorsionalSpring((thz(out_first), int(wheel_l)), dl.half_shaft_stiffness),
+        TorsionalSpring((thz(out_last), int(wheel_r)), dl.half_shaft_stiffness),
+        TorsionalInertia(int(wheel_l), dl.wheel_inertia),
+        TorsionalInertia(int(wheel_r), dl.wheel_inertia),
+        TorsionalSpring((int(wheel_l),), dl.tyre_stiffness),
+        TorsionalSpring((int(wheel_r),), dl.tyre_stiffness),
+    ]
+    beams = sum(isinstance(e, ShaftElement) for e in elements)
+    M, K_s, C_el = assemble(elements[beams:], n_dof)
+    add_blocks(M, K_s, dt.shaft_blocks, n)
+
+    polar = (gear_body_polar(model, model.shafts.input, model.gear_blanks.pinion, dt.blank_polar[0], g.b),
+             gear_body_polar(model, model.shafts.output, model.gear_blanks.gear, dt.blank_polar[1], g.b)
+             + dl.differential_polar)
+    k_t = mean_mesh_stiffness(model, g) if k_mesh is None else float(k_mesh)
+    centres = dt.coordinates[[0, n]] * np.array([1.0, 1.0, 0.0])
+    mesh = mesh_element(g, k_t, model.damping.zeta_m, polar, tuple(dt.gear_nodes), st.mounting_angle,
+                        st.pinion_hand, pinion_centre=centres[0])
+    K_mesh, C_mesh = (np.zeros((n_dof, n_dof)) for _ in range(2))
+    ix = np.ix_(mesh.dof_map(), mesh.dof_map())
+    K_mesh[ix] = mesh.K()
+    C_mesh[ix] = mesh.C()
+    K = K_s + K_mesh
+    C_s, rayleigh = structural_damping(model, M, K_s, K_mesh)
+    C = C_s + C_el + C_mesh
+    sym = lambda A: 0.5 * (A + A.T)  # noqa: E731
+    coords = np.vstack([dt.coordinates, seats_xyz, [nd.xyz for nd in mount_nodes_se]]).reshape(-1, 3)
+    housing_nodes = np.concatenate([seat_nodes, mount_nodes])
+    groups = {"input shaft": np.arange(0, n), "output shaft": np.arange(n, 2 * n), "housing": housing_nodes}
+    sensor_all = np.concatenate([sensor_dofs[nd.name] for nd in sensors_se]) if sensors_se else np.zeros(0, int)
+    dof_groups = {"housing": np.sort(place), "housing modes": modal_dofs, "sensors": sensor_all,
+                  "driveline": np.array([rotor, wheel_l, wheel_r]), "rotor": np.array([rotor]),
+                  "wheels": np.array([wheel_l, wheel_r])}
+    acc = seat_outputs(seat_nodes) + tuple((name, tuple(int(d) for d in sensor_dofs[name])) for name in wanted)
+    return Structure(M=sym(M), K=sym(K), C=sym(C), K_mesh=K_mesh, C_mesh=C_mesh, mesh=mesh, coordinates=coords,
+                     node_groups=groups, pinion_node=dt.gear_nodes[0], gear_node=dt.gear_nodes[1],
+                     seat_nodes=seat_nodes, bearing_nodes=np.array(dt.bearing_nodes), k_mesh_transverse=k_t,
+                     rayleigh=rayleigh, elements=tuple(elements) + (mesh,), geometry=g, acc_outputs=acc,
+                     dof_groups=dof_groups, superelement=se, form="reducer")
