@@ -1,12 +1,14 @@
 """Model updating of the structural model against the study's natural frequencies.
 
 ``reducer calibrate MODEL --out FILE`` (or ``--in-place``) identifies the bearing,
-housing, mount and driveline-restraint parameters
-(:data:`reducer_fmu.structure.calibration.DEFAULT_PARAMETERS`) so that the model's
+housing and mount parameters of the model's form
+(:func:`reducer_fmu.structure.calibration.default_parameters`) so that the model's
 natural frequencies match ``[calibration].target_frequencies_hz`` paired by order,
 prints the per-mode errors and writes the model file with only the calibrated values
-rewritten (comments kept, lines marked CALIBRATED). The written file is re-loaded
-and its frequencies are checked against the reported ones.
+rewritten (comments kept, lines marked CALIBRATED). A result with a parameter at a
+physical bound is a failure: it is reported and nothing is written (exit status 1). The
+report gives each parameter's 95 % interval and the Jacobian's singular values. The
+written file is re-loaded and its frequencies are checked against the reported ones.
 """
 from __future__ import annotations
 
@@ -48,11 +50,14 @@ def run(args) -> int:
                                    max_nfev=args.max_nfev, seed=args.seed, rounds=args.rounds,
                                    stop_at_goal=not args.keep_going, progress=say)
     print("\n".join(calibration.report_lines(result)))
+    if result.at_bounds:
+        print(f"reducer calibrate: FAILED: {', '.join(result.at_bounds)} at a physical bound: the fit is not "
+              f"a physical model; nothing written", file=sys.stderr)
+        return 1
     target = Path(args.model) if args.in_place else Path(args.out)
     calibration.write_calibrated(args.model, target, result)
     back = load_model(target)
-    f = calibration.elastic_frequencies(back, calibration.mean_mesh_stiffness(back),
-                                        n=len(result.frequencies_hz))
+    f = calibration.paired_frequencies(back, result.params, n=len(result.frequencies_hz))
     if not np.allclose(f, result.frequencies_hz, rtol=1e-6):
         print(f"reducer calibrate: {target} does not reproduce the reported frequencies "
               f"(max deviation {np.abs(f / result.frequencies_hz - 1).max():.3g})", file=sys.stderr)

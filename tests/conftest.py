@@ -1,13 +1,24 @@
-"""Shared fixtures: the default model file, loaded model and its gear-pair geometry."""
+"""Shared fixtures: the default model file, loaded model and its gear-pair geometry; the study-form
+model; a coarse-mesh reducer-form model for the housing tests.
+
+Built housings go to a per-session cache folder (REDUCER_FMU_CACHE), never to the user's.
+"""
+import os
+import tempfile
 from pathlib import Path
 
 import pytest
+
+os.environ["REDUCER_FMU_CACHE"] = tempfile.mkdtemp(prefix="reducer_fmu_test_cache_")
 
 from reducer_fmu.geometry import pair_geometry
 from reducer_fmu.model import load_model
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_MODEL = ROOT / "models" / "ev_reducer.toml"
+STUDY_MODEL = ROOT / "models" / "ev_reducer_study.toml"
+COARSE = {"housing.solid.element_size_mm": 30.0, "housing.mode_cutoff_hz": 9000.0,
+          "housing.superelement_file": ""}  # a fast housing: ~18k FE DOF, modes to 9 kHz
 
 
 @pytest.fixture(scope="session")
@@ -18,3 +29,16 @@ def model():
 @pytest.fixture(scope="session")
 def geometry(model):
     return pair_geometry(model.pair)
+
+
+@pytest.fixture(scope="session")
+def study_model():
+    return load_model(STUDY_MODEL)
+
+
+@pytest.fixture(scope="session")
+def coarse_model(model):
+    """The default model with a coarse housing mesh (built once per session, ~20 s)."""
+    from reducer_fmu.model import with_overrides
+
+    return with_overrides(model, **COARSE)

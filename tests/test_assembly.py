@@ -12,6 +12,12 @@ from reducer_fmu.structure.gear import blank_properties
 from reducer_fmu.structure.housing import parametric_housing
 
 
+
+@pytest.fixture(scope="module")
+def model(study_model):
+    """These tests are of the study's 180-DOF form (models/ev_reducer_study.toml)."""
+    return study_model
+
 @pytest.fixture(scope="module")
 def k_mesh(model):
     return assembly.mean_mesh_stiffness(model)

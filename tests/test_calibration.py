@@ -10,7 +10,13 @@ from reducer_fmu.model import load_model
 from reducer_fmu.structure import assembly, calibration
 from reducer_fmu.structure.calibration import CALIBRATED_MARK, DEFAULT_PARAMETERS, rewrite_values
 
-from conftest import DEFAULT_MODEL
+from conftest import STUDY_MODEL
+
+
+@pytest.fixture(scope="module")
+def model(study_model):
+    """These tests are of the study's 180-DOF form (models/ev_reducer_study.toml)."""
+    return study_model
 
 TEXT = """# top comment
 [a]
@@ -51,8 +57,8 @@ def test_every_parameter_key_is_in_the_default_model(model):
 
 
 def test_calibrated_lines_of_the_default_model_are_marked():
-    text = DEFAULT_MODEL.read_text()
-    m = load_model(DEFAULT_MODEL)
+    text = STUDY_MODEL.read_text()
+    m = load_model(STUDY_MODEL)
     marked = [line for line in text.splitlines() if CALIBRATED_MARK in line]
     n_keys = len({re.sub(r"\[\d+\]$", "", k) for p in DEFAULT_PARAMETERS for k in p.keys})
     assert len(marked) == n_keys
@@ -87,7 +93,7 @@ def test_calibrate_cli_round_trip(tmp_path, capsys):
     """`reducer calibrate --out` writes a file that loads and reproduces the printed frequencies;
     lines of non-calibrated keys are unchanged."""
     out = tmp_path / "cal.toml"
-    rc = main(["calibrate", str(DEFAULT_MODEL), "--out", str(out), "--global-points", "0",
+    rc = main(["calibrate", str(STUDY_MODEL), "--out", str(out), "--global-points", "0",
                "--local-runs", "0", "--max-nfev", "2", "--quiet"])
     assert rc == 0
     printed = capsys.readouterr().out
@@ -97,7 +103,7 @@ def test_calibrate_cli_round_trip(tmp_path, capsys):
     back = load_model(out)
     f = calibration.elastic_frequencies(back, assembly.mean_mesh_stiffness(back), n=20)
     np.testing.assert_allclose(f, f_printed, atol=0.006)  # printed with 2 decimals
-    old, new = DEFAULT_MODEL.read_text().splitlines(), out.read_text().splitlines()
+    old, new = STUDY_MODEL.read_text().splitlines(), out.read_text().splitlines()
     assert len(old) == len(new)
     changed = [(a, b) for a, b in zip(old, new) if a != b]
     assert all(CALIBRATED_MARK in b for _, b in changed)

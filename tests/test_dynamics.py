@@ -10,7 +10,6 @@ from reducer_fmu.model import RPM, with_overrides
 from reducer_fmu.structure.assembly import build_structure
 from reducer_fmu.structure.integrators import exact_coefficients, exact_step
 
-N = dynamics.OUTPUT_NAMES
 
 
 @pytest.fixture(scope="module")
@@ -44,9 +43,11 @@ def test_collapsed_substeps_equal_a_loop_of_exact_foh_steps(dm):
     np.testing.assert_allclose(new, x.ravel(), rtol=1e-10, atol=1e-12 * np.abs(x).max())
 
 
-def test_modal_sum_converges_to_full_dof_frequency_response(model, small_tables, structure):
+def test_modal_sum_converges_to_full_dof_frequency_response(study_model, small_tables):
     # harmonic mesh excitation at 2 kHz: full-DOF (K - w^2 M + i w C)^-1 F against the modal sum
-    st = structure
+    # (the study form: all its modes can be kept; a Craig-Bampton housing bounds the cut-off)
+    model = study_model
+    st = build_structure(model)
     V = np.zeros(st.n_dof)
     V[st.mesh.dof_map()] = st.mesh.V
     w = 2 * math.pi * 2000.0
@@ -77,8 +78,8 @@ def test_constant_ste_gives_static_mesh_force_and_no_vibration(model, small_tabl
     d = dynamics.build_dynamic_model(model, flat, structure=structure)
     _, y, _ = dynamics.simulate(d, np.full(400, 3000 * RPM), 50.0, 5e-5)
     p_n = 50.0 / (d.rb1 * d.cos_beta_b)
-    np.testing.assert_allclose(y[:, N.index("mesh_force")], p_n, rtol=1e-12)
-    assert np.abs(y[:, :12]).max() < 1e-15  # rounding of the angle mean only (m/s2)
+    np.testing.assert_allclose(y[:, d.output_names.index("mesh_force")], p_n, rtol=1e-12)
+    assert np.abs(y[:, :d.n_acc]).max() < 1e-15  # rounding of the angle mean only (m/s2)
 
 
 def test_quasi_static_limit_follows_the_static_deflection(dm, structure):
@@ -90,6 +91,7 @@ def test_quasi_static_limit_follows_the_static_deflection(dm, structure):
     flex = V @ np.linalg.solve(st.K, V)
     speed = 0.5 * RPM
     _, y, _ = dynamics.simulate(dm, np.full(200, speed), 50.0, 1e-3)
+    N = dm.output_names
     ste = y[:, N.index("ste")]
     ste_mean = dynamics.mean_ste(dm, 50.0, speed)
     e_n = dm.cos_beta_b * (ste - ste_mean)
@@ -103,7 +105,7 @@ def test_ideal_teeth_vibrate_at_mesh_orders(model, structure):
     d = dynamics.build_dynamic_model(ideal, tab, structure=structure)
     rpm, h, n = 4000.0, 5e-5, 8192
     _, y, _ = dynamics.simulate(d, np.full(n, rpm * RPM), 50.0, h)
-    acc = y[n // 4:, N.index("housing.output_right.ay")]
+    acc = y[n // 4:, d.output_names.index("housing.output_right.ay")]
     spec = np.abs(np.fft.rfft(acc * np.hanning(len(acc))))
     f = np.fft.rfftfreq(len(acc), h)
     orders = f / (rpm / 60.0)
@@ -146,6 +148,7 @@ def test_deterministic_and_restartable(dm):
 def test_power_flow_and_outputs_consistent(dm):
     speed = 3000 * RPM
     _, y, _ = dynamics.simulate(dm, np.full(50, speed), 50.0, 5e-5)
+    N = dm.output_names
     out_speed, out_torque, loss = (y[:, N.index(k)] for k in ("output_speed", "output_torque", "mesh_power_loss"))
     np.testing.assert_allclose(out_speed, speed * 23 / 62, rtol=1e-14)
     np.testing.assert_allclose(out_torque * out_speed + loss, 50.0 * speed, rtol=1e-12)
@@ -158,7 +161,7 @@ def test_seat_response_static_limit_and_consistency(dm, structure):
     V = np.zeros(st.n_dof)
     V[st.mesh.dof_map()] = st.mesh.V
     q = np.linalg.solve(st.K, V)
-    rows = [st.dof(nd, d) for nd in st.seat_nodes for d in ("x", "y", "z")]
+    rows = [d for _, dofs in st.acc_outputs for d in dofs]
     state = dynamics.initial_state(dm, 100.0, 50.0, angle=0.3)
     r = dynamics.seat_response(dm, state, 50.0, 100.0)
     u = dynamics._scalar_at(dm, dm.dste_t, 0.3, *dynamics._columns(dm, 50.0, 100.0))
@@ -168,8 +171,9 @@ def test_seat_response_static_limit_and_consistency(dm, structure):
     # the accelerations agree with the FMU-facing outputs after a step
     prop = dynamics.propagator(dm, 5e-5)
     new, y = dynamics.step(dm, prop, state, 100.0, 50.0)
-    np.testing.assert_allclose(dynamics.seat_response(dm, new, 50.0, 100.0)["acceleration"], y[:12],
-                               rtol=1e-12, atol=1e-12 * np.abs(y[:12]).max())
+    na = dm.n_acc
+    np.testing.assert_allclose(dynamics.seat_response(dm, new, 50.0, 100.0)["acceleration"], y[:na],
+                               rtol=1e-12, atol=1e-12 * np.abs(y[:na]).max())
 
 
 def test_modal_model_is_bit_identical_whatever_the_blas_thread_count(model, small_tables, tmp_path):

@@ -25,11 +25,13 @@ import pytest
 
 from reducer_fmu import dynamics, excitation
 from reducer_fmu.fmu_build import build_fmu, read_build_info
-from reducer_fmu.fmu_slave import OUTPUTS, STATE_SCHEMA, EVReducer, package_digest
+from reducer_fmu.fmu_slave import STATE_SCHEMA, EVReducer, model_outputs, package_digest
 from reducer_fmu.geometry import pair_geometry
 from reducer_fmu.model import RPM, load_model, with_overrides
 
 from conftest import DEFAULT_MODEL, ROOT
+
+OUTPUTS = model_outputs(load_model(DEFAULT_MODEL))  # the default model's: seats, its sensors, the scalars
 
 H = 5e-5
 N_STEPS = 600
@@ -534,21 +536,24 @@ def test_model_description_is_complete(fmu_path, default_model, built):
                       "dte": ("m", "um"), "mesh_force": ("N", None), "output_speed": ("rad/s", "rpm"),
                       "output_torque": ("N.m", None), "mesh_power_loss": ("W", None), "ste": ("m", "um"),
                       "pinion_angle": ("rad", "deg")}
-    expected_units |= {n: ("m/s2", None) for n in dynamics.OUTPUT_NAMES[:12]}
+    expected_units |= {n: ("m/s2", None) for n in dynamics.acc_output_names(default_model)}
+    assert "housing.output_bearing.ay" in expected_units  # the model's sensors are outputs too
     for name, (unit, display) in expected_units.items():
         real = by_name[name][1].find("Real")
         assert (real.get("unit"), real.get("displayUnit")) == (unit, display), name
     # causality / variability
     params = ["Ra", "waviness_pp", "waviness_angle", "waviness_waves_per_rev", "mesh_damping_ratio",
-              "modal_damping_ratio_1", "modal_damping_ratio_2", "cutoff_frequency", "excitation_gain"]
+              "modal_damping_ratio", "cutoff_frequency", "excitation_gain"]
+    # the Rayleigh targets are not offered: the default model has modal damping
+    assert "modal_damping_ratio_1" not in by_name
     for p in params:
         assert (by_name[p][1].get("causality"), by_name[p][1].get("variability")) == ("parameter", "fixed")
     assert by_name["waviness_waves_per_rev"][1].find("Integer").get("start") == "70"
     # start values are the model file's, exactly
     m = default_model
     starts = {"Ra": m.surface.ra, "waviness_pp": m.surface.pinion.pp, "waviness_angle": m.surface.pinion.theta,
-              "mesh_damping_ratio": m.damping.zeta_m, "modal_damping_ratio_1": m.damping.ratio_1,
-              "modal_damping_ratio_2": m.damping.ratio_2, "cutoff_frequency": dynamics.DEFAULT_CUTOFF_HZ,
+              "mesh_damping_ratio": m.damping.zeta_m, "modal_damping_ratio": m.damping.modal_ratio,
+              "cutoff_frequency": dynamics.DEFAULT_CUTOFF_HZ,
               "excitation_gain": 1.0, "motor_speed": m.operating.speed, "motor_torque": m.operating.torque}
     for name, value in starts.items():
         assert float(by_name[name][1].find("Real").get("start")) == value, name

@@ -9,7 +9,13 @@ from harness.cli import main
 from reducer_fmu.structure import assembly
 from reducer_fmu.structure.modal import GROUPS, describe, modal_analysis
 
-from conftest import DEFAULT_MODEL
+from conftest import STUDY_MODEL
+
+
+@pytest.fixture(scope="module")
+def model(study_model):
+    """These tests are of the study's 180-DOF form (models/ev_reducer_study.toml)."""
+    return study_model
 
 # The study's first 20 natural frequencies, Hz (method.md section 7). Kept here, not read
 # from the model file, so that editing the model's [calibration] table cannot move the goal.
@@ -89,13 +95,13 @@ def test_mesh_stiffness_moves_the_mesh_mode(model, structure, modes):
 
 
 def test_modes_cli_text_json_and_plot(tmp_path, capsys):
-    assert main(["modes", str(DEFAULT_MODEL), "--json", "-n", "5", "--plot", "3", "--out", str(tmp_path)]) == 0
+    assert main(["modes", str(STUDY_MODEL), "--json", "-n", "5", "--plot", "3", "--out", str(tmp_path)]) == 0
     rows = json.loads(capsys.readouterr().out)
     assert [r["order"] for r in rows] == [1, 2, 3, 4, 5]
     assert all(set(r) == {"order", "frequency_hz", "description"} for r in rows)
     assert rows[0]["frequency_hz"] == pytest.approx(STUDY_HZ[0], rel=0.03)
     png = tmp_path / "mode_3.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert main(["modes", str(DEFAULT_MODEL), "-n", "3"]) == 0
+    assert main(["modes", str(STUDY_MODEL), "-n", "3"]) == 0
     text = capsys.readouterr().out
     assert "180 DOF" in text and len(text.strip().splitlines()) == 5

@@ -166,6 +166,19 @@ def elastic_frequencies(model: Model, k_mesh: float, housing=None, n: int | None
     return f if n is None else f[:n]
 
 
+def paired_frequencies(model: Model, params=None, n: int = 20) -> np.ndarray:
+    """The model's frequencies (Hz) as the calibration pairs them with the table (first ``n``)."""
+    params = tuple(default_parameters(model) if params is None else params)
+    targets = np.asarray(model.calibration.target_frequencies)[:n] / (2.0 * math.pi)
+    k_mesh = mean_mesh_stiffness(model)
+    if model.structure.form == "reducer":
+        from .reducer_calibration import LinearObjective
+
+        obj = LinearObjective(model, params, targets, tolerances(model, targets.size), k_mesh)
+        return obj.frequencies(np.log10(parameter_values(model, params)))
+    return elastic_frequencies(model, k_mesh, n=n)
+
+
 def tolerances(model: Model, n: int) -> np.ndarray:
     c = model.calibration
     tol = np.full(n, c.tolerance)
@@ -231,6 +244,8 @@ class CalibrationResult:
     evaluations: int
     seconds: float
     at_bounds: tuple
+    singular_values: np.ndarray = field(default_factory=lambda: np.zeros(0))  # of d r / d log10 p
+    intervals: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # 95 % (file units)
 
     @property
     def meets_goal(self) -> bool:
@@ -246,7 +261,16 @@ def _lhs_starts(lo, hi, n, seed):
     return qmc.scale(sampler.random(n), lo, hi)
 
 
-def calibrate(model: Model, params=DEFAULT_PARAMETERS, n_global: int = 64, n_local: int = 6,
+def default_parameters(model: Model) -> tuple:
+    """The parameter set of the model's form (study: :data:`DEFAULT_PARAMETERS`)."""
+    if model.structure is not None and model.structure.form == "reducer":
+        from .reducer_calibration import REDUCER_PARAMETERS
+
+        return REDUCER_PARAMETERS
+    return DEFAULT_PARAMETERS
+
+
+def calibrate(model: Model, params=None, n_global: int = 64, n_local: int = 6,
               max_nfev: int = 80, seed: int = 0, rounds: int = 3, stop_at_goal: bool = True,
               k_mesh: float | None = None, progress: Callable[[str], None] | None = None) -> CalibrationResult:
     """Identify ``params`` so the model's first natural frequencies match ``[calibration]``.
@@ -255,7 +279,8 @@ def calibrate(model: Model, params=DEFAULT_PARAMETERS, n_global: int = 64, n_loc
     ----------
     model : Model
         Full structural model with a ``[calibration]`` table.
-    params : sequence of Parameter
+    params : sequence of Parameter or None
+        None: :func:`default_parameters` of the model's form.
     n_global : int
         Latin-hypercube points per round (0: local search from the file's values only).
     n_local : int
@@ -284,15 +309,20 @@ def calibrate(model: Model, params=DEFAULT_PARAMETERS, n_global: int = 64, n_loc
         raise ValueError(f"{model.source}: calibration needs a [calibration] table")
     t0 = time.perf_counter()
     say = progress or (lambda s: None)
-    params = tuple(params)
+    params = tuple(default_parameters(model) if params is None else params)
     targets = np.asarray(model.calibration.target_frequencies) / (2.0 * math.pi)
     tol = tolerances(model, targets.size)
     k_mesh = mean_mesh_stiffness(model) if k_mesh is None else k_mesh
-    obj = Objective(model, params, targets, tol, k_mesh)
+    if model.structure.form == "reducer":
+        from .reducer_calibration import LinearObjective
+
+        obj = LinearObjective(model, params, targets, tol, k_mesh)
+    else:
+        obj = Objective(model, params, targets, tol, k_mesh)
     lo = np.log10([p.lower for p in params])
     hi = np.log10([p.upper for p in params])
     x_file = np.clip(np.log10(parameter_values(model, params)), lo, hi)
-    start_hz = elastic_frequencies(model, k_mesh, n=targets.size)
+    start_hz = obj.frequencies(np.log10(parameter_values(model, params)))
 
     def local(x0, nfev, label):
         sol = scipy.optimize.least_squares(obj, x0, bounds=(lo, hi), method="trf", x_scale=1.0,
@@ -346,10 +376,14 @@ def calibrate(model: Model, params=DEFAULT_PARAMETERS, n_global: int = 64, n_loc
     errors = f / targets - 1.0
     at_bounds = tuple(p.name for p, x, a, b in zip(params, best.x, lo, hi)
                       if x - a < 1e-3 or b - x < 1e-3)
+    from .reducer_calibration import identifiability
+
+    sv, intervals = identifiability(np.asarray(best.jac), np.asarray(best.fun), best.x)
     return CalibrationResult(params=params, values=values, start_values=10.0 ** x_file,
                              targets_hz=targets, start_hz=start_hz, frequencies_hz=f, errors=errors,
                              tol=tol, cost=float(best.cost), evaluations=obj.evaluations,
-                             seconds=time.perf_counter() - t0, at_bounds=at_bounds)
+                             seconds=time.perf_counter() - t0, at_bounds=at_bounds, singular_values=sv,
+                             intervals=intervals)
 
 
 # ------------------------------------------------------------------ writing back
@@ -439,10 +473,16 @@ def write_calibrated(source: str | Path, target: str | Path, result: Calibration
 
 def report_lines(result: CalibrationResult) -> list[str]:
     """Human-readable table of parameters and per-mode errors."""
-    out = ["parameter                              start          calibrated     bounds"]
-    for p, v0, v in zip(result.params, result.start_values, result.values):
-        flag = "  (at bound)" if p.name in result.at_bounds else ""
-        out.append(f"  {p.name:<36s} {v0:<14.4g} {v:<14.4g} [{p.lower:g}, {p.upper:g}] {p.unit}{flag}")
+    out = ["parameter                              start          calibrated     95 % interval              bounds"]
+    iv = result.intervals if len(result.intervals) else np.full((len(result.params), 2), np.nan)
+    for p, v0, v, (a, b) in zip(result.params, result.start_values, result.values, iv):
+        flag = "  (AT BOUND)" if p.name in result.at_bounds else ""
+        out.append(f"  {p.name:<36s} {v0:<14.4g} {v:<14.4g} [{a:<10.4g}, {b:<10.4g}]  "
+                   f"[{p.lower:g}, {p.upper:g}] {p.unit}{flag}")
+    if len(result.singular_values):
+        sv = result.singular_values
+        out.append("Jacobian singular values (d residual / d log10 parameter): "
+                   + ", ".join(f"{v:.3g}" for v in sv) + f"; condition number {sv[0] / max(sv[-1], 1e-300):.3g}")
     out.append("mode  target Hz   start Hz    model Hz   error %  tolerance %")
     for i, (ft, f0, f, e, t) in enumerate(zip(result.targets_hz, result.start_hz, result.frequencies_hz,
                                               result.errors, result.tol)):

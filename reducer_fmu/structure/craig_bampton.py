@@ -99,6 +99,10 @@ def reduce(K, M, n_boundary: int, method: str = "craig_bampton", omega_cut: floa
     lu = _factor(K_ii)
     say(f"factorised K_ii ({n_i} interior DOF, {lu.L.nnz + lu.U.nnz} factor entries)")
     psi = -lu.solve(K_ib)
+    # one step of iterative refinement: K_ii is SPD but badly conditioned (kappa ~ 1e10), and
+    # without it a rigid boundary motion left a residual of ~1e-6 in K_r (its rigid-body
+    # content must be exact: the mass properties and the free-free null space)
+    psi -= lu.solve(K_ii @ psi + K_ib)
     Kb = K_bb + K_ib.T @ psi
     MP = M_ii @ psi
     Mb = M_bb + M_ib.T @ psi + psi.T @ M_ib + psi.T @ MP

@@ -11,9 +11,8 @@ order "interface nodes, each x y z [thx thy thz], then the modal coordinates", a
 ``.mtx`` (Matrix Market, dense or sparse, general or symmetric): the stiffness file,
     the mass file, and the interface map as JSON next to the stiffness file:
     ``<stem>.interface.json``.
-``.op4`` (Nastran OUTPUT4, via pyNastran; ASCII or binary, dense or sparse): matrices
-    ``KAA`` and ``MAA`` in one file (or ``KHH``/``MHH``, or the mass in its own file),
-    and ``<stem>.interface.json``.
+``.op4`` (Nastran OUTPUT4, formatted, :mod:`.op4`): matrices ``KAA`` and ``MAA`` in one
+    file (or ``KHH``/``MHH``, or the mass in its own file), and ``<stem>.interface.json``.
 
 Interface map JSON::
 
@@ -75,17 +74,19 @@ def _read_interface(path: Path) -> dict:
 
 
 def _read_op4(path: Path, names) -> np.ndarray:
-    from pyNastran.op4.op4 import read_op4
+    from .op4 import OP4Error, read_op4
 
     try:
-        mats = read_op4(str(path), debug=False)
+        mats = read_op4(path)
+    except (OP4Error, OSError) as exc:
+        raise SuperelementError(f"cannot read as Nastran OP4: {exc}") from None
     except Exception as exc:  # noqa: BLE001 - any parser failure is a malformed file
         raise SuperelementError(f"{path}: cannot read as Nastran OP4: {exc}") from None
     for name in names:
         if name in mats:
-            return _dense(mats[name].data).astype(float)
-    if len(mats) == 1 and len(names) == 1:
-        return _dense(next(iter(mats.values())).data).astype(float)
+            return mats[name]
+    if len(mats) == 1:
+        return next(iter(mats.values()))
     raise SuperelementError(f"{path}: no matrix {' or '.join(names)} (matrices: {', '.join(mats) or 'none'})")
 
 
@@ -211,7 +212,7 @@ def write_superelement(se: Superelement, path, fmt: str | None = None) -> list[P
     """Write ``se`` to ``path`` in ``fmt`` (npz/mtx/op4, default from the suffix); return the files.
 
     mtx: ``path`` is the stiffness, the mass goes to ``<stem>.M.mtx``; mtx and op4 write
-    ``<stem>.interface.json`` beside. OP4 is written as ASCII, dense, double precision.
+    ``<stem>.interface.json`` beside. OP4 is written formatted (ASCII), double precision.
     """
     from .superelement import save_npz
 
@@ -229,10 +230,9 @@ def write_superelement(se: Superelement, path, fmt: str | None = None) -> list[P
         scipy.io.mmwrite(str(pM), np.asarray(se.M), precision=17)
         files += [path, pM]
     else:
-        from pyNastran.op4.op4 import OP4
+        from .op4 import write_op4
 
-        OP4().write_op4(str(path), {"KAA": (6, np.asarray(se.K)), "MAA": (6, np.asarray(se.M))},
-                        name_order=["KAA", "MAA"], precision="double", is_binary=False)
+        write_op4(path, {"KAA": se.K, "MAA": se.M})
         files.append(path)
     ip = interface_path(path)
     ip.write_text(json.dumps(interface_map(se), indent=1), encoding="utf-8")
