@@ -45,7 +45,7 @@ def run(args) -> int:
     model = load_model(args.model)
     say = (lambda s: None) if args.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
     say(f"calibrating {model.source} against {len(model.calibration.target_frequencies)} target "
-        f"frequencies, {len(calibration.DEFAULT_PARAMETERS)} parameters")
+        f"frequencies, {len(calibration.default_parameters(model))} parameters")
     result = calibration.calibrate(model, n_global=args.global_points, n_local=args.local_runs,
                                    max_nfev=args.max_nfev, seed=args.seed, rounds=args.rounds,
                                    stop_at_goal=not args.keep_going, progress=say)

@@ -63,7 +63,7 @@ FACTOR_PARAMETERS: dict[str, tuple[str, float]] = {
     "waviness_pp_um": ("waviness_pp", UM),
     "waviness_angle_deg": ("waviness_angle", DEG),
 }
-DAMPING_PARAMETERS = ("mesh_damping_ratio", "modal_damping_ratio_1", "modal_damping_ratio_2")
+DAMPING_PARAMETERS = ("mesh_damping_ratio", "modal_damping_ratio", "modal_damping_ratio_1", "modal_damping_ratio_2")
 
 
 def add_arguments(p) -> None:

@@ -40,11 +40,12 @@ def mounted_housing_modes(model, se, n: int = 12):
     for nd in se.of_kind("mount"):
         r = se.rows(nd.name)
         K[r, r] += km
-    w2, V = scipy.linalg.eigh(K, se.M)
-    f = np.sqrt(np.maximum(w2, 0.0))[:n] / (2 * math.pi)
-    ke = V * (se.M @ V)
-    elastic = ke[se.n_interface:].sum(axis=0)[:n]
-    return f, ["housing wall" if e > 0.5 else "housing on mounts" for e in elastic]
+    from reducer_fmu.structure.modal import housing_elastic_share
+
+    w2, V = scipy.linalg.eigh(K, se.M, subset_by_index=[0, min(n, K.shape[0]) - 1])
+    f = np.sqrt(np.maximum(w2, 0.0)) / (2 * math.pi)
+    elastic = housing_elastic_share(se, V, local=True)
+    return f, ["housing wall" if e > 0.5 else "housing on mounts (nearly rigid)" for e in elastic]
 
 
 def run(args) -> int:

@@ -45,7 +45,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 from threadpoolctl import threadpool_limits
 
 from .structure.assembly import SEAT_ORDER, build_structure
@@ -166,14 +165,18 @@ def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure) -
     cb = math.cos(mesh.beta_b)
     k_t = st.k_mesh_transverse
     gamma = v_modes * (k_t / cb)
-    # residual (static) response of the discarded modes to a unit force along V: full
-    # static solution minus the kept modes' static part
+    # residual (static) response of the discarded modes to a unit force along V: their
+    # static modal sum (every mode of the model is known). The same as the full static
+    # solution minus the kept modes' part, without that subtraction's cancellation: the
+    # reducer form's soft driveline makes K ill-conditioned (~1e13)
     rows = [d for _, dofs in st.acc_outputs for d in dofs]
     acc_names = tuple(f"housing.{name}.{ax}" for name, _ in st.acc_outputs for ax in OUTPUT_AXES)
-    q_static = scipy.linalg.solve(st.K, V, assume_a="sym")
-    kept_static = Phi @ (v_modes / omega**2)
-    r_mesh = float(V @ q_static) - float(np.sum(v_modes**2 / omega**2))
-    r_out = q_static[rows] - kept_static[rows]
+    drop = ~keep
+    if np.any(res.omega2[drop] <= 0.0):
+        raise ValueError("the mounted structure has a rigid-body mode; the FMU needs a grounded model")
+    v_drop = V @ res.Phi[:, drop]
+    r_mesh = float(np.sum(v_drop**2 / res.omega2[drop]))
+    r_out = res.Phi[rows][:, drop] @ (v_drop / res.omega2[drop])
     n_angle = len(tables["angle"])
     nts = len(tables["torque"]) * len(tables["speed"])
     speed_axis = np.asarray(tables["speed"], dtype=float)

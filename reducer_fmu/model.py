@@ -589,7 +589,7 @@ def _check_housing(m, src: str) -> None:
         given = getattr(h, attr) is not None
         if frame and not given:
             raise ModelError(f"{where}.{_file_key(table, attr)}: missing key (needed with source = \"parametric\")")
-        if given and not frame:
+        if given and h.source == "solid":
             raise ModelError(f"{where}.{_file_key(table, attr)}: used only with source = \"parametric\" "
                              f"(the beam frame); remove it")
     if frame:

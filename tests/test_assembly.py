@@ -13,7 +13,7 @@ from reducer_fmu.structure.housing import parametric_housing
 
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def model(study_model):
     """These tests are of the study's 180-DOF form (models/ev_reducer_study.toml)."""
     return study_model

@@ -13,7 +13,7 @@ from reducer_fmu.structure.calibration import CALIBRATED_MARK, DEFAULT_PARAMETER
 from conftest import STUDY_MODEL
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def model(study_model):
     """These tests are of the study's 180-DOF form (models/ev_reducer_study.toml)."""
     return study_model
@@ -89,9 +89,11 @@ def test_short_calibration_recovers_from_a_perturbed_start(model, k_mesh):
                                    calibration.apply_parameters(bad, params, res.values), k_mesh, n=20))
 
 
-def test_calibrate_cli_round_trip(tmp_path, capsys):
+def test_calibrate_cli_round_trip(tmp_path, capsys, monkeypatch):
     """`reducer calibrate --out` writes a file that loads and reproduces the printed frequencies;
-    lines of non-calibrated keys are unchanged."""
+    lines of non-calibrated keys are unchanged. (The bearing parameters only: the shipped study
+    model's mount axial stiffness sits at its bound, and a result at a bound is not written.)"""
+    monkeypatch.setattr(calibration, "default_parameters", lambda model: calibration.BEARING_PARAMETERS)
     out = tmp_path / "cal.toml"
     rc = main(["calibrate", str(STUDY_MODEL), "--out", str(out), "--global-points", "0",
                "--local-runs", "0", "--max-nfev", "2", "--quiet"])

@@ -161,6 +161,7 @@ def test_seat_response_static_limit_and_consistency(dm, structure):
     V = np.zeros(st.n_dof)
     V[st.mesh.dof_map()] = st.mesh.V
     q = np.linalg.solve(st.K, V)
+    q += np.linalg.solve(st.K, V - st.K @ q)  # one refinement: K is ill-conditioned (soft driveline)
     rows = [d for _, dofs in st.acc_outputs for d in dofs]
     state = dynamics.initial_state(dm, 100.0, 50.0, angle=0.3)
     r = dynamics.seat_response(dm, state, 50.0, 100.0)

@@ -12,7 +12,7 @@ from reducer_fmu.structure.modal import GROUPS, describe, modal_analysis
 from conftest import STUDY_MODEL
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def model(study_model):
     """These tests are of the study's 180-DOF form (models/ev_reducer_study.toml)."""
     return study_model

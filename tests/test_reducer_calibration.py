@@ -1,6 +1,5 @@
 """Calibration of the reducer form: exact linear parametrisation, bounds as failures, identifiability."""
 import numpy as np
-import pytest
 
 from harness.cli import main
 from reducer_fmu.structure import calibration

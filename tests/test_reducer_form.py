@@ -105,7 +105,7 @@ def test_driveline_torsion_against_the_closed_form_chain(modes, model, k_mesh):
     r = g.z1 / g.z2
     th = lambda node: 6 * node + 5  # noqa: E731
     n = model.structure.nodes_per_shaft
-    M, K = structure.M, structure.K
+    M = structure.M
     # the gear train as one rigid torsional body: every shaft node's thz in the ratio
     psi = np.zeros(structure.n_dof)
     psi[[th(k) for k in range(n)]] = 1.0
@@ -213,7 +213,6 @@ def test_shipped_superelement_is_what_the_builder_makes(model):
     rigid-body motion equal the FE mesh's (gmsh re-meshes the geometry here, ~1 s)."""
     from reducer_fmu.structure import solid_fe
     from reducer_fmu.structure.housing_solid import mesh_housing
-    from reducer_fmu.structure.modal import housing_elastic_share  # noqa: F401 (same rigid motions)
 
     path = ROOT / "models" / model.housing.superelement_file
     se = read_superelement(path)

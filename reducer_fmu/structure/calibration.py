@@ -76,7 +76,7 @@ def _bearing_keys(shaft: str, keys: tuple[str, ...]) -> tuple[str, ...]:
 # 0.5-2 x nominal; bolted-flange mounts 1e6-1e10 N/m and 1e3-1e8 N m/rad per seat.
 # k_rr stands in for the torsional restraint of the driveline (motor rotor, half
 # shafts) that the 180-DOF model leaves out; 1e2-1e6 N m/rad.
-DEFAULT_PARAMETERS = (
+BEARING_PARAMETERS = (  # both forms
     Parameter("input bearing radial", _bearing_keys("input", ("kxx_n_per_m", "kyy_n_per_m")), 1e7, 5e9, "N/m"),
     Parameter("output bearing radial", _bearing_keys("output", ("kxx_n_per_m", "kyy_n_per_m")), 1e7, 5e9, "N/m"),
     Parameter("input bearing axial", _bearing_keys("input", ("kzz_n_per_m",)), 1e6, 5e9, "N/m"),
@@ -85,6 +85,8 @@ DEFAULT_PARAMETERS = (
               1e3, 1e7, "N m/rad"),
     Parameter("output bearing tilting", _bearing_keys("output", ("k_thx_nm_per_rad", "k_thy_nm_per_rad")),
               1e3, 1e7, "N m/rad"),
+)
+DEFAULT_PARAMETERS = BEARING_PARAMETERS + (
     Parameter("driveline torsional restraint k_rr",
               _bearing_keys("input", ("k_rr_nm_per_rad",)) + _bearing_keys("output", ("k_rr_nm_per_rad",)),
               1e2, 1e6, "N m/rad"),

@@ -212,29 +212,33 @@ def _read_matrix(path: Path, key: str, single: bool) -> np.ndarray:
     raise ValueError(f"{path}: no array named {key!r} (arrays: {', '.join(names) or 'none'})")
 
 
-def _check_matrix(a: np.ndarray, path: Path, name: str, rtol: float, definite: bool) -> np.ndarray:
+def _check_matrix(a: np.ndarray, path: Path, name: str, rtol: float, definite: bool, n: int = N_MASTER_DOF,
+                  size_text: str = "24 x 24 (4 seats x 6 DOF)", error=ValueError) -> np.ndarray:
+    """``a`` symmetrised, after checks that raise ``error`` naming ``path``: shape (n, n), real,
+    finite, not all zero, symmetric to ``rtol``, positive (semi-)definite (the superelement
+    reader uses it too, with its own size and error class)."""
     where = f"{path}: housing {name}"
-    if a.ndim != 2 or a.shape != (N_MASTER_DOF, N_MASTER_DOF):
-        raise ValueError(f"{where} must be 24 x 24 (4 seats x 6 DOF), got shape {a.shape}")
+    if a.ndim != 2 or a.shape != (n, n):
+        raise error(f"{where} must be {size_text}, got shape {a.shape}")
     if np.iscomplexobj(a):
-        raise ValueError(f"{where} must be real")
+        raise error(f"{where} must be real")
     a = a.astype(float)
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"{where} has {np.count_nonzero(~np.isfinite(a))} non-finite entries (NaN/inf)")
+        raise error(f"{where} has {np.count_nonzero(~np.isfinite(a))} non-finite entries (NaN/inf)")
     scale = np.abs(a).max()
     if scale == 0.0:
-        raise ValueError(f"{where} is all zeros")
+        raise error(f"{where} is all zeros")
     asym = np.abs(a - a.T).max() / scale
     if asym > rtol:
         i, j = np.unravel_index(np.argmax(np.abs(a - a.T)), a.shape)
-        raise ValueError(f"{where} is not symmetric: max |A - A^T| / max |A| = {asym:.3g} > {rtol:g} "
+        raise error(f"{where} is not symmetric: max |A - A^T| / max |A| = {asym:.3g} > {rtol:g} "
                          f"(at row {i}, column {j})")
     a = 0.5 * (a + a.T)
     w = np.linalg.eigvalsh(a)
     if definite and not w[0] > 1e-12 * w[-1]:
-        raise ValueError(f"{where} is not positive definite: smallest eigenvalue {w[0]:.6g}, largest {w[-1]:.6g}")
+        raise error(f"{where} is not positive definite: smallest eigenvalue {w[0]:.6g}, largest {w[-1]:.6g}")
     if not definite and w[0] < -max(rtol, 1e-8) * w[-1]:
-        raise ValueError(f"{where} is not positive semi-definite: smallest eigenvalue {w[0]:.6g}, "
+        raise error(f"{where} is not positive semi-definite: smallest eigenvalue {w[0]:.6g}, "
                          f"largest {w[-1]:.6g}")
     return a
 

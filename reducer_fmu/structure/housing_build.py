@@ -77,7 +77,7 @@ def build_solid(geometry, E, nu, rho, seat_coupling, sensors, reduction, omega_c
 
 
 def sensor_patch(fe, position, diameter, element_size):
-    """Boundary facets of a sensor's base around ``position`` and the patch centre (m).
+    """Boundary facets of a sensor's base around ``position`` and the patch's area centroid (m).
 
     The patch is the boundary facets whose centroid lies within the base radius of the
     nearest surface point, on the same face (normal within 30 deg of the nearest
@@ -101,7 +101,10 @@ def sensor_patch(fe, position, diameter, element_size):
     foot = x - np.dot(x - centroid[j], n0) * n0
     near = (np.linalg.norm(centroid - foot, axis=1) <= max(diameter / 2, 0.6 * element_size)) \
         & (np.abs(normal @ n0) > math.cos(math.radians(30)))
-    return facets[near], foot
+    # a translations-only coupling reads the patch's mean motion: the motion of its area
+    # centroid under a rigid motion, so the master sits there (not at the requested point)
+    area = 0.5 * np.linalg.norm(np.cross(tri[near, 1] - tri[near, 0], tri[near, 2] - tri[near, 0]), axis=1)
+    return facets[near], (centroid[near] * area[:, None]).sum(axis=0) / area.sum()
 
 
 def _versions() -> dict:

@@ -133,10 +133,11 @@ def describe(energy_row: np.ndarray, mesh_share: float, rigid: bool = False,
     return text
 
 
-def housing_elastic_share(se, Phi) -> np.ndarray:
+def housing_elastic_share(se, Phi, local: bool = False) -> np.ndarray:
     """Per mode, the share of the housing's kinetic energy that is not rigid-body motion.
 
-    ``se`` is the placed superelement, ``Phi`` global mode shapes. The rigid part is the
+    ``se`` is the placed superelement, ``Phi`` global mode shapes (``local``: in the
+    superelement's own DOF order, e.g. the housing alone). The rigid part is the
     mass-weighted projection of the housing's motion on its 6 rigid-body motions (which
     the constraint modes hold exactly: each interface node's rigid motion, modal
     coordinates 0): ``E_rigid = a^T (R^T M R)^-1 a``, ``a = R^T M phi``.
@@ -152,7 +153,7 @@ def housing_elastic_share(se, Phi) -> np.ndarray:
             block[3:, 3:] = np.eye(3)
         R[row:row + nd.n_dof] = block
         row += nd.n_dof
-    P = Phi[se.global_dofs]
+    P = Phi if local else Phi[se.global_dofs]
     MP = se.M @ P
     total = np.einsum("im,im->m", P, MP)
     a = R.T @ MP

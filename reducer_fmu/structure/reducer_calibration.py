@@ -28,17 +28,9 @@ import numpy as np
 import scipy.linalg
 
 from .assembly import build_structure
-from .calibration import Parameter, _bearing_keys, apply_parameters, parameter_values
+from .calibration import BEARING_PARAMETERS, Parameter, apply_parameters, parameter_values
 
-REDUCER_PARAMETERS = (
-    Parameter("input bearing radial", _bearing_keys("input", ("kxx_n_per_m", "kyy_n_per_m")), 1e7, 5e9, "N/m"),
-    Parameter("output bearing radial", _bearing_keys("output", ("kxx_n_per_m", "kyy_n_per_m")), 1e7, 5e9, "N/m"),
-    Parameter("input bearing axial", _bearing_keys("input", ("kzz_n_per_m",)), 1e6, 5e9, "N/m"),
-    Parameter("output bearing axial", _bearing_keys("output", ("kzz_n_per_m",)), 1e6, 5e9, "N/m"),
-    Parameter("input bearing tilting", _bearing_keys("input", ("k_thx_nm_per_rad", "k_thy_nm_per_rad")),
-              1e3, 1e7, "N m/rad"),
-    Parameter("output bearing tilting", _bearing_keys("output", ("k_thx_nm_per_rad", "k_thy_nm_per_rad")),
-              1e3, 1e7, "N m/rad"),
+REDUCER_PARAMETERS = BEARING_PARAMETERS + (
     Parameter("housing Young's modulus", ("housing.youngs_modulus_pa",), 6.5e10, 7.8e10, "Pa"),
     Parameter("housing density", ("housing.density_kg_per_m3",), 2600.0, 2800.0, "kg/m3"),
     Parameter("mount stiffness per pad", ("mounts.translational_stiffness_n_per_m[0]",
@@ -132,4 +124,6 @@ def identifiability(jac: np.ndarray, residuals: np.ndarray, x: np.ndarray, confi
     except np.linalg.LinAlgError:
         cov = np.full((n, n), np.inf)
     d = student.ppf(0.5 + confidence / 2, dof) * np.sqrt(np.abs(np.diag(cov)))
-    return sv, np.column_stack([10.0 ** (x - d), 10.0 ** (x + d)])
+    d = np.minimum(d, 300.0)  # beyond 1e300 the interval is unbounded either way
+    lo, hi = 10.0 ** (x - d), 10.0 ** (x + d)
+    return sv, np.column_stack([np.where(d >= 300.0, 0.0, lo), np.where(d >= 300.0, np.inf, hi)])

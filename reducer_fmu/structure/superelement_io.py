@@ -149,28 +149,10 @@ def read_superelement(path, mass_path=None) -> Superelement:
 
 
 def _check_matrix(a, n, path, name, definite):
-    where = f"{path}: housing {name}"
-    if a.ndim != 2 or a.shape != (n, n):
-        raise SuperelementError(f"{where} must be {n} x {n} (the interface map's DOF + modal coordinates), "
-                                f"got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise SuperelementError(f"{where} has {np.count_nonzero(~np.isfinite(a))} non-finite entries")
-    scale = np.abs(a).max()
-    if scale == 0.0:
-        raise SuperelementError(f"{where} is all zeros")
-    asym = np.abs(a - a.T).max() / scale
-    if asym > SYMMETRY_RTOL:
-        i, j = np.unravel_index(np.argmax(np.abs(a - a.T)), a.shape)
-        raise SuperelementError(f"{where} is not symmetric: max |A - A^T| / max |A| = {asym:.3g} > "
-                                f"{SYMMETRY_RTOL:g} (at row {i}, column {j})")
-    a = 0.5 * (a + a.T)
-    w = np.linalg.eigvalsh(a)
-    if definite and not w[0] > 1e-12 * w[-1]:
-        raise SuperelementError(f"{where} is not positive definite: smallest eigenvalue {w[0]:.6g}")
-    if not definite and w[0] < -1e-8 * w[-1]:
-        raise SuperelementError(f"{where} is not positive semi-definite: smallest eigenvalue {w[0]:.6g}, "
-                                f"largest {w[-1]:.6g}")
-    return a
+    from .housing import _check_matrix as check
+
+    return check(a, path, name, SYMMETRY_RTOL, definite, n=n,
+                 size_text=f"{n} x {n} (the interface map's DOF + modal coordinates)", error=SuperelementError)
 
 
 def _validated(K, M, meta, pK, pM, extra) -> Superelement:
