@@ -298,3 +298,38 @@ def test_housing_rescales_exactly_with_modulus_and_density(model, k_mesh, struct
     se0, se1 = structure.superelement, superelement.housing_superelement(m2)
     np.testing.assert_allclose(se1.K, 1.1 * se0.K, rtol=1e-14, atol=0)
     np.testing.assert_allclose(se1.M, 0.9 * se0.M, rtol=1e-14, atol=0)
+
+
+def test_modes_and_housing_commands_describe_both_kinds_of_modes(tmp_path, capsys):
+    from harness.cli import main
+
+    assert main(["modes", str(ROOT / "models" / "ev_reducer.toml"), "-n", "30"]) == 0
+    text = capsys.readouterr().out
+    assert "reducer form" in text and "433 DOF" in text
+    for kind in ("driveline torsion", "drivetrain torsion", "output shaft axial", "shaft bending",
+                 "housing wall", "housing on mounts", "the housing alone on its mounts"):
+        assert kind in text, kind
+    assert main(["housing", str(ROOT / "models" / "ev_reducer.toml"), "--export", str(tmp_path / "h.op4"),
+                 "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["modal_coordinates"] == 220 and not summary["built_now"]
+    assert [n["kind"] for n in summary["interface"]].count("sensor") == 2
+    assert (tmp_path / "h.op4").exists() and (tmp_path / "h.interface.json").exists()
+
+
+@pytest.mark.slow
+def test_the_study_form_runs_through_the_fmu(tmp_path):
+    """The study's 180-DOF form builds an FMU with the 12 seat outputs and runs in fmpy."""
+    import subprocess
+    import sys
+
+    from reducer_fmu.fmu_build import build_fmu
+
+    fmu = build_fmu(ROOT / "models" / "ev_reducer_study.toml", tmp_path)
+    code = ("import fmpy, numpy as np, os, sys; "
+            f"r = fmpy.simulate_fmu({str(fmu)!r}, stop_time=0.01, output_interval=5e-5, "
+            "start_values={'motor_speed': 300.0, 'motor_torque': 50.0}); "
+            "print(len([n for n in r.dtype.names if n.startswith('housing.')]), r['time'][-1], "
+            "float(np.abs(r['housing.output_right.ay']).max())); sys.stdout.flush(); os._exit(0)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600).stdout.split()
+    assert int(out[0]) == 12 and float(out[1]) == pytest.approx(0.01) and float(out[2]) > 0.0

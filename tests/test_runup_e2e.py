@@ -36,7 +36,7 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
     for key in ("order", "orders_tracked", "scaling", "rpm_from", "rpm_to", "torque_Nm", "duration_s",
                 "sample_rate_hz", "natural_frequencies_hz", "channels", "model_hash"):
         assert key in summary, key
-    assert len(summary["channels"]) == 12
+    assert len(summary["channels"]) == 12 + 3 * len(model.sensors)  # the seats, then the sensors
     for row in summary["channels"]:
         for key in ("seat", "direction", "rpm_at_max", "max_amplitude_m_per_s2", "peaks"):
             assert key in row
