@@ -166,8 +166,14 @@ def test_seat_response_static_limit_and_consistency(dm, structure):
     state = dynamics.initial_state(dm, 100.0, 50.0, angle=0.3)
     r = dynamics.seat_response(dm, state, 50.0, 100.0)
     u = dynamics._scalar_at(dm, dm.dste_t, 0.3, *dynamics._columns(dm, 50.0, 100.0))
+    # precision scale: the modal sum adds terms of either sign; in the reducer form the soft
+    # driveline modes' terms (~2e-7 m here) are 1e15 x their sum at the seats (~1e-22 m, the
+    # excitation is nearly zero at this angle), and mode shapes of the ill-conditioned model
+    # are good to ~1e-12 of those terms: the sum is checked to 1e-10 of them
+    n = dm.n_modes
+    terms = np.abs(dm.phi_out) @ np.abs(state[2:2 + n]) + np.abs(dm.r_out) * dm.k_n * dm.cos_beta_b * abs(u)
     np.testing.assert_allclose(r["displacement"], q[rows] * dm.k_n * dm.cos_beta_b * u, rtol=1e-9,
-                               atol=1e-12 * np.abs(q[rows]).max() * dm.k_n * abs(u))
+                               atol=1e-12 * np.abs(q[rows]).max() * dm.k_n * abs(u) + 1e-10 * terms.max())
     assert np.all(r["velocity"] == 0.0)
     # the accelerations agree with the FMU-facing outputs after a step
     prop = dynamics.propagator(dm, 5e-5)
