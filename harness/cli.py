@@ -19,6 +19,8 @@ def _commands() -> dict[str, tuple[str, str]]:
         "excitation": ("harness.excitation_job", "mesh excitation: stiffness, STE, friction tables and report"),
         "modes": ("harness.modes_job", "modal analysis of the structural model (natural frequencies, mode shapes)"),
         "calibrate": ("harness.calibrate_job", "model updating of the structural model against the study's modal table"),
+        "orders": ("harness.orders_job", "steady-state order response of the model at every speed (no time "
+                                         "simulation): the run-up's reference"),
         "doe": ("harness.doe_job", "sensitivity study (Latin hypercube through the FMU, contributions, Pareto charts)"),
     }
 

@@ -71,8 +71,8 @@ def add_arguments(p) -> None:
     p.add_argument("--rpm", type=float, default=4400.0, help="pinion speed, rpm (default 4400; one per call)")
     p.add_argument("--torque", type=float, default=50.0, help="input torque, N.m (default 50)")
     p.add_argument("--samples", type=int, default=DEFAULT_SAMPLES,
-                   help=f"Latin-hypercube runs (default {DEFAULT_SAMPLES}; contributions need more than "
-                        f"the quadratic's 1 + 2k + k(k-1)/2 terms, 11 for 3 factors)")
+                   help=f"Latin-hypercube runs (default {DEFAULT_SAMPLES}; at least one more than the "
+                        f"quadratic's 1 + 2k + k(k-1)/2 terms: 11 for 3 factors, refused below)")
     p.add_argument("--seed", type=int, default=0, help="design seed (default 0); run ids depend on it")
     p.add_argument("--factor", action="append", default=[], metavar="NAME=LOW:HIGH",
                    help="override or add a factor (repeatable), e.g. ra_um=0.4:1.6 or mesh_damping_ratio=0.03:0.1")
@@ -154,6 +154,40 @@ def _least_damped_model(model, factors, variables):
                 low = max(low, vmin)  # runs below the FMU's minimum fail; they do not settle slower
             overrides[keys[f.parameter].key] = low / keys[f.parameter].scale
     return with_overrides(model, **overrides) if overrides else model
+
+
+def minimum_samples(n_factors: int) -> int:
+    """Fewest runs the contribution analysis takes: one more than the full quadratic's
+    ``1 + 2k + k(k-1)/2`` terms (the leave-one-out Q2 needs a spare run), 11 for 3 factors."""
+    from .contributions import quadratic_terms
+
+    return len(quadratic_terms(range(int(n_factors)))) + 1
+
+
+def _factor_count(factor_specs) -> int:
+    """How many factors ``--factor`` leaves, known before the FMU is built: the defaults, plus every
+    name that neither overrides a default nor sets a default's FMU parameter (which replaces it)."""
+    from .doe_design import DEFAULT_FACTORS, parse_factor
+
+    names = set(DEFAULT_FACTORS)
+    replaced = {FACTOR_PARAMETERS[n][0] for n in DEFAULT_FACTORS if n in FACTOR_PARAMETERS}
+    for spec in factor_specs or ():
+        try:
+            name = parse_factor(spec)[0]
+        except ValueError:
+            continue  # reported with its text by the full resolution
+        if name not in names and name not in replaced:
+            names.add(name)
+    return len(names)
+
+
+def check_sample_count(samples: int, n_factors: int) -> None:
+    """Refuse a design too small for the analysis, before anything is built or run."""
+    need = minimum_samples(n_factors)
+    if samples < need:
+        raise OptionError(f"--samples {samples} is too few: the contribution analysis of {n_factors} factors fits a "
+                          f"full quadratic of {need - 1} terms and needs at least {need} runs; use --samples {need} "
+                          f"or more (default {DEFAULT_SAMPLES})")
 
 
 def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, torque: float = 50.0,
@@ -424,9 +458,11 @@ def study_json(study: Study, run=None, extra=None) -> dict:
 def run(args) -> int:
     t0 = time.perf_counter()
     try:
+        check_sample_count(args.samples, _factor_count(args.factor))  # before the FMU is even built
         study = prepare_study(args.model, args.fmu, args.rpm, args.torque, args.samples, args.seed, args.factor,
                               args.settling_time_constants, args.settling_time, args.mesh_cycles,
                               args.sample_rate, quiet=args.quiet)
+        check_sample_count(args.samples, len(study.factors))
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         runner.check_study_file(out / "study.json", study.identity)

@@ -14,10 +14,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
-def _save(fig, path) -> Path:
+def _save(fig, path, tight: bool = True, dpi: int = 130) -> Path:
+    """Write ``fig`` as PNG and close it; ``tight=False`` keeps a layout the caller set (cheaper
+    for figures with many panels)."""
     path = Path(path)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    if tight:
+        fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
 
@@ -72,15 +75,18 @@ def plot_contact_conditions(path, s, mu, sr, film_parameter, label_op: str):
 def plot_waviness_map(path, rho, z, eps, contact_lines, title: str):
     """Waviness of one developed flank (colour, um) with instantaneous contact lines drawn on it.
 
-    ``contact_lines`` is a list of (rho_line, z_line) arrays in m.
+    ``contact_lines`` is a list of (rho_line, z_line) arrays in m. Drawn at equal scale in
+    both directions, so the crest and contact-line angles on the plot are the true ones.
     """
-    fig, ax = plt.subplots(figsize=(7, 5))
+    ratio = float(np.ptp(rho) / np.ptp(z)) if np.ptp(z) > 0 else 1.0
+    fig, ax = plt.subplots(figsize=(8.0, min(10.0, 1.6 + 5.6 * ratio)))
     pcm = ax.pcolormesh(z * 1e3, rho * 1e3, eps * 1e6, shading="auto", cmap="RdBu_r")
-    fig.colorbar(pcm, ax=ax, label="waviness deviation (um)")
+    fig.colorbar(pcm, ax=ax, label="waviness (um)", shrink=min(1.0, 0.3 + ratio))
     for rl, zl in contact_lines:
         ax.plot(zl * 1e3, rl * 1e3, color="k", lw=1.0)
     ax.set_ylim(rho.min() * 1e3, rho.max() * 1e3)
     ax.set_xlim(z.min() * 1e3, z.max() * 1e3)
+    ax.set_aspect("equal")
     ax.set_xlabel("axial position across the face width (mm)")
     ax.set_ylabel("roll distance on the flank (mm)")
     ax.set_title(title)

@@ -1,4 +1,9 @@
-"""A dependency-free progress bar for long jobs (stderr, one line, overwritten in place)."""
+"""A dependency-free progress bar for long jobs (stderr, one line, overwritten in place).
+
+The time left is estimated from the rate since the first update, not since the bar was
+created, so start-up work (building an FMU, loading tables) does not distort it; until
+two updates have arrived it is shown as unknown.
+"""
 from __future__ import annotations
 
 import sys
@@ -6,21 +11,40 @@ import time
 
 
 class Progress:
-    """Callable ``progress(done, total)`` that draws ``label [#####.....] done/total  t s``."""
+    """Callable ``progress(done, total)`` drawing ``label [#####.....] done/total unit, t s, ~t s left``.
 
-    def __init__(self, label: str, unit: str = "", stream=None, width: int = 30, enabled: bool = True):
-        self.label, self.unit, self.width, self.enabled = label, unit, width, enabled
+    ``done`` and ``total`` may be floats (e.g. seconds simulated of the run's duration);
+    ``fmt`` is their format spec (default: ``"g"``).
+    """
+
+    def __init__(self, label: str, unit: str = "", stream=None, width: int = 30, enabled: bool = True,
+                 fmt: str = "g"):
+        self.label, self.unit, self.width, self.enabled, self.fmt = label, unit, width, enabled, fmt
         self.stream = stream or sys.stderr
         self.t0 = time.perf_counter()
+        self._first = None  # (time, done) of the first update
 
-    def __call__(self, done: int, total: int) -> None:
+    def time_left(self, done: float, total: float, now: float | None = None) -> float:
+        """Seconds left at the rate observed since the first update (nan until it is known)."""
+        now = time.perf_counter() if now is None else now
+        if self._first is None or done <= self._first[1] or now <= self._first[0]:
+            return float("nan")
+        rate = (done - self._first[1]) / (now - self._first[0])
+        return max(0.0, (total - done) / rate)
+
+    def __call__(self, done: float, total: float) -> None:
         if not self.enabled or total <= 0:
             return
-        filled = int(self.width * done / total)
-        elapsed = time.perf_counter() - self.t0
-        eta = elapsed / done * (total - done) if done else float("nan")
+        now = time.perf_counter()
+        if self._first is None:
+            self._first = (now, done)
+        frac = min(1.0, max(0.0, done / total))
+        filled = int(self.width * frac)
+        left = self.time_left(done, total, now)
+        left_text = "time left unknown" if left != left else f"~{left:.0f} s left"
         self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] "
-                          f"{done}/{total} {self.unit}  {elapsed:.1f} s, {eta:.1f} s left ")
+                          f"{done:{self.fmt}}/{total:{self.fmt}} {self.unit}, {now - self.t0:.0f} s, "
+                          f"{left_text}   ")
         if done >= total:
             self.stream.write("\n")
         self.stream.flush()

@@ -38,15 +38,17 @@ figure{margin:1em 0}img{max-width:100%;border:1px solid #eee}figcaption{color:#5
 
 
 def write_report(path, title: str, sections: list[dict]) -> Path:
-    """Write ``path`` with ``sections``: each a dict with ``heading`` and any of ``text`` (str),
+    """Write ``path`` with ``sections``: each a dict with ``heading`` and any of ``text`` (str or list of
+    paragraphs),
     ``table`` ((rows, columns) for :func:`_table`), ``images`` ([(png_path, caption), ...]),
     ``json`` (an object shown pretty-printed)."""
     parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
              f"<style>{STYLE}</style></head><body><h1>{html.escape(title)}</h1>"]
     for sec in sections:
         parts.append(f"<h2>{html.escape(sec['heading'])}</h2>")
-        if sec.get("text"):
-            parts.append(f"<p class='note'>{html.escape(sec['text'])}</p>")
+        texts = sec.get("text") or []
+        for t in [texts] if isinstance(texts, str) else texts:
+            parts.append(f"<p class='note'>{html.escape(t)}</p>")
         if sec.get("table"):
             parts.append(_table(*sec["table"]))
         for png, caption in sec.get("images", []):

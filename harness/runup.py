@@ -51,14 +51,24 @@ def check_options(rpm_from: float, rpm_to: float, torque: float, duration: float
 
 
 def default_duration(natural_hz, zeta, order: float, rpm_from: float, rpm_to: float,
-                     n_time_constants: float = 5.0, minimum: float = 1.0) -> float:
-    """Shortest run-up (s) that passes every resonance of ``order`` quasi-statically.
+                     n_time_constants: float = 5.0, minimum: float = 1.0, revs_per_block: float | None = None,
+                     smear_fraction: float = 0.5) -> float:
+    """Shortest run-up (s) whose order cut reads every resonance of ``order`` at its steady-state height.
 
-    A linear ramp sweeps the order's frequency at ``df/dt = order (rpm_to - rpm_from)
-    / 60 / T``. Crossing the half-power band ``2 zeta f_n`` of a mode then takes
-    ``2 zeta f_n / (df/dt)``; asking that to last ``n_time_constants`` decay times
-    ``1 / (2 pi zeta f_n)`` gives ``df/dt <= 4 pi zeta^2 f_n^2 / n``. The slowest-allowed
-    rate over the modes the order crosses sets ``T`` (the lowest, least damped mode).
+    Two conditions, each on every mode the order crosses (docs/method.md section 9):
+
+    * Physical: a linear ramp sweeps the order's frequency at ``df/dt = order (rpm_to -
+      rpm_from) / 60 / T``; crossing the half-power band ``2 zeta f_n`` of a mode then
+      takes ``2 zeta f_n / (df/dt)``, and asking that to last ``n_time_constants`` decay
+      times ``1 / (2 pi zeta f_n)`` gives ``df/dt <= 4 pi zeta^2 f_n^2 / n``.
+    * Analysis (when ``revs_per_block`` is given): an order-tracking block of ``R``
+      revolutions lasts ``R O / f_n`` at the speed where the order meets the mode, so
+      the shaft accelerates by ``a R O / f_n`` (rev/s, ``a`` in rev/s^2) over it and the
+      order's frequency by ``a R O^2 / f_n``; this speed smear must stay within
+      ``smear_fraction`` of the half-power band: ``a <= 2 smear_fraction zeta f_n^2 /
+      (R O^2)``.
+
+    The slowest-allowed ramp over the crossed modes sets ``T`` (at least ``minimum``).
     """
     natural_hz = np.atleast_1d(np.asarray(natural_hz, dtype=float))
     zeta = np.broadcast_to(np.asarray(zeta, dtype=float), natural_hz.shape)
@@ -66,8 +76,11 @@ def default_duration(natural_hz, zeta, order: float, rpm_from: float, rpm_to: fl
     crossed = (natural_hz >= f_lo) & (natural_hz <= f_hi)
     if not crossed.any():
         return minimum
-    rate = np.min(4.0 * math.pi * zeta[crossed] ** 2 * natural_hz[crossed] ** 2 / n_time_constants)
-    return max(minimum, (f_hi - f_lo) / rate)
+    fn, z = natural_hz[crossed], zeta[crossed]
+    rev_rate = np.min(4.0 * math.pi * z**2 * fn**2 / n_time_constants) / order  # rev/s^2
+    if revs_per_block is not None:
+        rev_rate = min(rev_rate, float(np.min(2.0 * smear_fraction * z * fn**2 / (revs_per_block * order**2))))
+    return max(minimum, (rpm_to - rpm_from) / 60.0 / rev_rate)
 
 
 def input_signal(rpm_from: float, rpm_to: float, duration: float, torque: float, sample_rate: float) -> np.ndarray:
@@ -98,38 +111,76 @@ def sensor_band(x, sample_rate: float, band=SENSOR_BAND_HZ, order: int = 4):
     return sosfiltfilt(sos, np.asarray(x, dtype=float), axis=0)
 
 
-def resonance_table(rpm, amplitude, order: float, natural_hz, descriptions, peaks_by_channel) -> list[dict]:
-    """Rows of the study's result table: per seat and direction, the speed of the order's maximum.
+def _nearest_steady_peak(steady_peaks, c: int, rpm: float, window_rpm: float):
+    """The steady-state peak of channel ``c`` nearest ``rpm`` within ``window_rpm``, or None."""
+    if steady_peaks is None:
+        return None
+    cand = steady_peaks.of_channel(c)
+    if not cand:
+        return None
+    r, a = min(cand, key=lambda p: abs(p[0] - rpm))
+    return (r, a) if abs(r - rpm) <= window_rpm else None
 
-    ``amplitude`` (n_rpm, 12) order cut per channel (:data:`CHANNELS` order);
-    ``peaks_by_channel`` a list of 12 lists of peak rpm values. For each peak the
-    excitation frequency ``order rpm / 60`` is matched to the nearest natural frequency.
+
+def resonance_table(order: float, rpm_at_max, max_amplitude, peaks, natural_hz, descriptions,
+                    channels=CHANNELS, smear=None, steady_peaks=None, steady_window: float = 0.05) -> list[dict]:
+    """Rows of the study's result table for one order: per channel, its maximum and its peaks.
+
+    Parameters
+    ----------
+    order : the order of the cut.
+    rpm_at_max, max_amplitude : (n_channels,) the channel maxima of the cut
+        (:func:`harness.order_peaks.cut_maximum`), rpm and m/s2.
+    peaks : :class:`harness.order_peaks.ResonancePeaks` of the same cut (same estimator).
+    natural_hz, descriptions : natural frequencies (Hz) of the modes a peak may sit on,
+        their descriptions; mode numbers count from 1 in this list.
+    channels : channel names ``housing.<seat>.a<x|y|z>``.
+    smear : optional ``(rpm, smear_rpm)`` of the cut's blocks: the speed change over the
+        block at each peak is interpolated from it.
+    steady_peaks : optional ResonancePeaks of the steady-state reference of the same order;
+        each peak gets the steady-state peak of its channel within ``steady_window``
+        (relative, in rpm) and the ratio run-up / steady state.
+
+    For each peak the excitation frequency ``order rpm / 60`` (eq. 43) is matched to the
+    nearest natural frequency.
     """
     natural_hz = np.asarray(natural_hz, dtype=float)
     rows = []
-    for c, name in enumerate(CHANNELS):
+    for c, name in enumerate(channels):
         _, seat, ax = name.split(".")
-        k = int(np.argmax(amplitude[:, c]))
-        peaks = []
-        for p_rpm, p_amp in peaks_by_channel[c]:
+        out = []
+        for p_rpm, p_amp in peaks.of_channel(c):
             f = order * p_rpm / 60.0
-            j = int(np.argmin(np.abs(natural_hz - f)))
-            peaks.append({"rpm": float(p_rpm), "amplitude_m_per_s2": float(p_amp), "excitation_hz": f,
-                          "natural_frequency_hz": float(natural_hz[j]), "mode": j + 1,
-                          "mode_description": descriptions[j],
-                          "relative_difference": float((f - natural_hz[j]) / natural_hz[j])})
+            j = int(np.argmin(np.abs(np.log(natural_hz / f))))
+            entry = {"rpm": p_rpm, "amplitude_m_per_s2": p_amp, "excitation_hz": f,
+                     "natural_frequency_hz": float(natural_hz[j]), "mode": j + 1,
+                     "mode_description": descriptions[j],
+                     "relative_difference": float((f - natural_hz[j]) / natural_hz[j])}
+            if smear is not None:
+                entry["speed_smear_rpm"] = float(np.interp(p_rpm, *smear))
+            ss = _nearest_steady_peak(steady_peaks, c, p_rpm, steady_window * p_rpm)
+            if steady_peaks is not None:
+                entry["steady_state"] = None if ss is None else {
+                    "rpm": ss[0], "amplitude_m_per_s2": ss[1], "ratio": p_amp / ss[1] if ss[1] > 0 else None}
+            out.append(entry)
         rows.append({"seat": seat, "direction": ax[-1].upper(), "channel": name,
-                     "rpm_at_max": float(rpm[k]), "max_amplitude_m_per_s2": float(amplitude[k, c]),
-                     "peaks": peaks})
+                     "rpm_at_max": float(rpm_at_max[c]), "max_amplitude_m_per_s2": float(max_amplitude[c]),
+                     "peaks": out})
     return rows
 
 
-def format_resonance_table(rows, order: float, scaling: str) -> str:
-    """The resonance table as text, laid out like the study's result tables."""
-    lines = [f"Order {order:g} ({scaling}): speed at maximum amplitude per bearing seat and direction",
+def largest_peak(row: dict):
+    """The peak of a resonance-table row with the largest amplitude, or None."""
+    return max(row["peaks"], key=lambda p: p["amplitude_m_per_s2"]) if row["peaks"] else None
+
+
+def format_resonance_table(rows, order: float, scaling: str, label: str = "") -> str:
+    """The resonance table of one order as text, laid out like the study's result tables."""
+    title = f"Order {order:g}" + (f" ({label})" if label else "")
+    lines = [f"{title}, {scaling.upper()}: speed at maximum amplitude per bearing seat and direction",
              f"{'bearing seat':<14}{'dir':>4}{'speed (rpm)':>13}{'amplitude (m/s2)':>18}  nearest mode of the largest peak"]
     for r in rows:
-        best = max(r["peaks"], key=lambda p: p["amplitude_m_per_s2"]) if r["peaks"] else None
+        best = largest_peak(r)
         mode = (f"{best['natural_frequency_hz']:.0f} Hz (mode {best['mode']}, {best['mode_description']})"
                 if best else "-")
         lines.append(f"{r['seat']:<14}{r['direction']:>4}{r['rpm_at_max']:>13.0f}"

@@ -2,13 +2,26 @@
 
 ``reducer runup [MODEL | --fmu PATH] --out DIR`` drives the reducer FMU with fmpy
 through a speed ramp at constant input torque (default: the study's 600 -> 6000 rpm at
-50 N.m, method.md section 8), tracks the mesh order (23) and the orders asked for, and
-writes: the raw result (``runup.csv`` in fmpy's CSV format and ``runup.npz``),
-``resonances.json`` and the printed resonance table, order cuts of the 12 housing
-channels, the order map, the Campbell diagram (PNG) and ``report.html``.
+50 N.m, docs/method.md section 8), tracks every order the model excites
+(:func:`harness.model_orders.tracked_orders`: mesh orders, waviness orders and their
+sidebands, plus ``--orders``), computes the steady-state reference of each order from
+the modal model (:mod:`reducer_fmu.steady_state`) and writes:
+
+* ``runup.npz`` (the raw result), ``runup.csv`` with ``--csv``, ``runup.mf4`` (ASAM MDF4)
+  with ``--mdf``;
+* ``resonances.json`` and the printed resonance table of the mesh order;
+* ``order_cuts.uff`` and ``spectra.uff`` (universal file type 58, :mod:`harness.nvh_files`);
+* an order-cut PNG per tracked order, the order map, the Campbell diagram and
+  ``report.html`` (:mod:`harness.runup_report`).
+
+Processing settings (docs/method.md section 9): order cuts from Hann blocks of
+:data:`CUT_REVS` revolutions every :data:`CUT_HOP_REVS` revolution, the order map from
+blocks of :data:`MAP_REVS` revolutions (finer order resolution), the Campbell diagram and
+spectra at 10 Hz resolution. All of them are written into resonances.json and the report.
 """
 from __future__ import annotations
 
+import io
 import json
 import math
 import multiprocessing
@@ -16,13 +29,15 @@ import sys
 import time
 import zipfile
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from reducer_fmu.model import RPM, load_model, parse_model
 
-from . import order_plots, orders
+from . import model_orders, order_peaks, order_spectra
+from .campbell import campbell
 from .cli import DEFAULT_MODEL
 from .progress import Progress
 from .runup import CHANNELS, OptionError, check_options, default_duration, format_resonance_table, \
@@ -33,6 +48,18 @@ CACHE_DIR = Path("build") / "fmu-cache"
 # (modes up to the cut-off, high waviness orders) aliased into descending lines on the
 # Campbell diagram, ~20 dB below the tracked orders
 DEFAULT_SAMPLE_RATE = 51200.0
+# order cuts: 2-revolution blocks resolve orders 1 apart (Hann: 2 bins, its first zero)
+# and smear the speed 4x less than 8-revolution ones; hop half a revolution
+CUT_REVS = 2.0
+CUT_HOP_REVS = 0.5
+MAP_REVS = 8.0  # the order map: 1/8-order resolution, a picture rather than numbers
+MAP_HOP_REVS = 1.0
+SPECTRUM_RESOLUTION_HZ = 10.0
+DEFAULT_MAP_CHANNEL = "housing.output_right.ay"  # the study's accelerometer, near the output-side seat
+STEADY_RPM_STEP = 1.0
+OUTPUTS = ("motor_speed", *CHANNELS, "dte", "mesh_force", "output_speed", "output_torque", "mesh_power_loss")
+UNITS = {"time": "s", "motor_speed": "rad/s", "dte": "m", "mesh_force": "N", "output_speed": "rad/s",
+         "output_torque": "N.m", "mesh_power_loss": "W", **{c: "m/s2" for c in CHANNELS}}
 
 
 def add_arguments(p) -> None:
@@ -41,17 +68,55 @@ def add_arguments(p) -> None:
     p.add_argument("--rpm-to", type=float, default=6000.0, help="end speed of the pinion, rpm (default 6000)")
     p.add_argument("--torque", type=float, default=50.0, help="input torque, N.m (default 50)")
     p.add_argument("--duration", type=float, default=None,
-                   help="ramp duration, s (default: shortest that passes every resonance of the mesh "
-                        "order quasi-statically, see harness.runup.default_duration)")
+                   help="ramp duration, s (default: the shortest that reads every resonance of the mesh order at "
+                        "its steady-state height, harness.runup.default_duration)")
     p.add_argument("--sample-rate", type=float, default=DEFAULT_SAMPLE_RATE,
                    help=f"FMU communication and output rate, Hz (default {DEFAULT_SAMPLE_RATE:g}: the usual NVH "
                         "acquisition rate, 2.56 x the FMU's 20 kHz modal cut-off, so no modal response aliases)")
-    p.add_argument("--orders", default="23,46,69",
-                   help="orders to track, comma separated; the first is the report's order (default 23,46,69)")
+    p.add_argument("--orders", default="",
+                   help="orders to track besides those derived from the model (mesh, waviness, sidebands), "
+                        "comma separated, e.g. 11.5,35")
+    p.add_argument("--max-order", type=float, default=None,
+                   help="highest derived order (default: 3 mesh harmonics and every waviness order with its "
+                        "first sideband)")
     p.add_argument("--scaling", choices=("rms", "peak"), default="rms", help="order amplitude: RMS (default) or peak")
     p.add_argument("--sensor-band", action="store_true",
                    help="apply the study's accelerometer band (2 - 15000 Hz, Table 6) to the accelerations")
+    p.add_argument("--map-channel", default=DEFAULT_MAP_CHANNEL,
+                   help="channel of the order map and Campbell diagram, e.g. output_right.y or "
+                        f"housing.input_left.az (default {DEFAULT_MAP_CHANNEL})")
+    p.add_argument("--db-range", default=None, metavar="LOW:HIGH",
+                   help="fixed colour scale of the order map and Campbell diagram, dB re 1 m/s2, e.g. -40:40 "
+                        "(default: the data maximum rounded up to 5 dB, 60 dB range)")
+    p.add_argument("--cut-scale", choices=("own", "shared"), default="own",
+                   help="y-scale of the order-cut panels: each its own (default) or one for all channels of an order")
+    p.add_argument("--csv", action="store_true", help="also write runup.csv (fmpy's CSV format; large)")
+    p.add_argument("--mdf", action="store_true", help="also write runup.mf4 (ASAM MDF4 of the time channels)")
+    p.add_argument("--no-uff", action="store_true", help="do not write the UFF 58 files")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def parse_channel(text: str, channels=CHANNELS) -> str:
+    """The channel named by ``text``: a full name, ``seat.axis`` (``output_right.y``) or ``seat axis``."""
+    t = text.strip().replace(" ", ".").lower()
+    for c in channels:
+        _, seat, ax = c.split(".")
+        if t in (c.lower(), f"{seat}.{ax}", f"{seat}.{ax[-1]}"):
+            return c
+    raise OptionError(f"--map-channel {text!r}: not a channel; use one of "
+                      f"{', '.join(c.split('.', 1)[1] for c in channels)}")
+
+
+def parse_db_range(text):
+    if text is None:
+        return None
+    try:
+        lo, hi = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise OptionError(f"--db-range must be LOW:HIGH in dB, got {text!r}") from None
+    if not hi > lo:
+        raise OptionError(f"--db-range: HIGH must be above LOW, got {text!r}")
+    return lo, hi
 
 
 # ---------------------------------------------------------------------------- FMU
@@ -104,26 +169,48 @@ def cached_fmu(model_path, cache_dir: Path = CACHE_DIR, quiet: bool = False) -> 
     return Path(build_fmu(model_path, target))
 
 
+def fmu_dynamic_model(fmu_path, model):
+    """The FMU's modal model, built in-process from the tables and parameter defaults it carries.
+
+    Used for the steady-state reference and the mode table, so both describe exactly what
+    the FMU integrates.
+    """
+    import fmpy
+
+    from reducer_fmu import dynamics, excitation
+    from reducer_fmu.fmu_build import TABLES_FILE
+
+    with zipfile.ZipFile(fmu_path) as z:
+        name = next(n for n in z.namelist() if n.endswith("/" + TABLES_FILE))
+        with np.load(io.BytesIO(z.read(name)), allow_pickle=False) as data:
+            tables = {k: data[k] for k in data.files}
+    if str(tables.get("format", "")) != excitation.TABLE_FORMAT:
+        raise OptionError(f"{fmu_path}: {name} is not a reducer-fmu excitation table file")
+    start = {v.name: v.start for v in fmpy.read_model_description(str(fmu_path)).modelVariables}
+    cutoff = float(start.get("cutoff_frequency") or dynamics.DEFAULT_CUTOFF_HZ)
+    gain = float(start.get("excitation_gain") or 1.0)
+    return dynamics.build_dynamic_model(model, tables, cutoff_hz=cutoff, excitation_gain=gain), tables
+
+
 def _simulate_worker(fmu_path: str, signal: np.ndarray, stop_time: float, output_interval: float,
                      show_progress: bool):
     """Run fmpy in a fresh process: a pythonfmu FMU must not share the module cache of a builder."""
     import fmpy
 
-    bar = Progress("run-up", "s simulated", enabled=show_progress)
-    last = [0.0]
+    bar = Progress("run-up", "s simulated", enabled=show_progress, fmt=".2f")
+    last = [-math.inf]
 
     def step_finished(t, recorder):
-        if show_progress and t - last[0] >= stop_time / 100:
+        if show_progress and t - last[0] >= stop_time / 200:
             last[0] = t
-            bar(round(t / stop_time * 100), 100)
+            bar(min(t, stop_time), stop_time)
         return True
 
     res = fmpy.simulate_fmu(fmu_path, start_time=0.0, stop_time=stop_time, output_interval=output_interval,
-                            input=signal, output=["motor_speed", *CHANNELS, "dte", "mesh_force",
-                                                  "output_speed", "output_torque", "mesh_power_loss"],
-                            step_finished=step_finished, fmi_type="CoSimulation")
+                            input=signal, output=list(OUTPUTS), step_finished=step_finished,
+                            fmi_type="CoSimulation")
     if show_progress:
-        bar(100, 100)
+        bar(float(res["time"][-1]), stop_time)
     return res
 
 
@@ -140,20 +227,230 @@ def simulate(fmu_path, signal: np.ndarray, output_interval: float, show_progress
 
 
 # ----------------------------------------------------------------------- analysis
-def analyse(res: np.ndarray, track: list[float], scaling: str, sample_rate: float, with_sensor: bool) -> dict:
-    """Order cuts, map, Campbell and peaks of a run-up result (structured array)."""
+@dataclass
+class RunupAnalysis:
+    """Everything the files and plots of a run-up are made from (one estimator for all of them).
+
+    ``cut``: :class:`harness.order_spectra.OrderCut` of every tracked order and channel;
+    ``peaks`` / ``maxima``: per order, :func:`harness.order_peaks.resonance_peaks` and
+    :func:`harness.order_peaks.cut_maximum` of its cut; ``steady``: the steady-state
+    reference (:class:`reducer_fmu.steady_state.SteadyState`, or None) and
+    ``steady_peaks`` its peaks per order; ``map`` / ``campbell``: (axis, rpm, amplitude)
+    of the map channel; ``spectra``: (frequency, rpm, amplitude (n_f, n_seg, n_channels)).
+    """
+
+    tracked: list
+    channels: tuple
+    map_channel: str
+    cut: object
+    peaks: list
+    maxima: list
+    steady: object
+    steady_peaks: list
+    map: tuple
+    campbell: tuple
+    spectra: tuple
+    band_hz: float
+    sample_rate: float
+
+
+def analysis_band_hz(tracked, rpm_to: float, sample_rate: float, cutoff_hz: float) -> float:
+    """Top of the frequency band the run-up is read in: 10 % above the highest tracked order at
+    the top speed, within the modal cut-off and the Nyquist frequency."""
+    top = 1.1 * max(t.order for t in tracked) * rpm_to / 60.0
+    return float(min(top, cutoff_hz, 0.5 * sample_rate))
+
+
+def analyse(res: np.ndarray, tracked, scaling: str, sample_rate: float, with_sensor: bool,
+            map_channel: str = DEFAULT_MAP_CHANNEL, dm=None, torque: float | None = None,
+            band_hz: float | None = None, channels=CHANNELS) -> RunupAnalysis:
+    """Order cuts, peaks, steady state, map, Campbell and spectra of a run-up result (structured array)."""
     t = res["time"]
     speed = res["motor_speed"]
-    acc = np.column_stack([res[c] for c in CHANNELS])
+    acc = np.column_stack([res[c] for c in channels])
     keep = speed > 0
     t, speed, acc = t[keep], speed[keep], acc[keep]
     if with_sensor:
         acc = sensor_band(acc, sample_rate)
-    rpm, cut = orders.order_cut(t, acc, speed, track, scaling=scaling)  # (blocks, orders, 12)
-    peaks = orders.resonance_peaks(rpm, cut[:, 0, :], track[0])
-    o_axis, m_rpm, omap = orders.order_map(t, acc[:, -2], speed, max_order=1.1 * max(track), scaling=scaling)
-    f, c_rpm, camp = orders.campbell(t, acc[:, -2], speed, scaling=scaling)
-    return {"rpm": rpm, "cut": cut, "peaks": peaks, "map": (o_axis, m_rpm, omap), "campbell": (f, c_rpm, camp)}
+    orders = np.array([o.order for o in tracked])
+    max_order = 1.1 * orders.max()
+    cut = order_spectra.track_orders(t, acc, speed, orders, revs_per_block=CUT_REVS, hop_revs=CUT_HOP_REVS,
+                                     scaling=scaling, max_order=max_order)
+    peaks = [order_peaks.resonance_peaks(cut.rpm, cut.amplitude[:, k, :], o) for k, o in enumerate(orders)]
+    maxima = [order_peaks.cut_maximum(cut.rpm, cut.amplitude[:, k, :]) for k in range(orders.size)]
+    steady, steady_peaks = None, [None] * orders.size
+    if dm is not None:
+        from reducer_fmu.steady_state import steady_state_orders
+
+        lo, hi = cut.record_rpm
+        grid = np.arange(max(lo, STEADY_RPM_STEP), hi + 0.5 * STEADY_RPM_STEP, STEADY_RPM_STEP)
+        steady = steady_state_orders(dm, orders, grid * RPM, torque, scaling=scaling, step_size=1.0 / sample_rate)
+        steady_peaks = [order_peaks.resonance_peaks(steady.rpm, steady.amplitude[:, k, :], o)
+                        for k, o in enumerate(orders)]
+    m = channels.index(map_channel)
+    o_axis, m_rpm, omap = order_spectra.order_map(t, acc[:, m], speed, max_order=max_order, revs_per_block=MAP_REVS,
+                                                  hop_revs=MAP_HOP_REVS, scaling=scaling)
+    nseg = int(round(sample_rate / SPECTRUM_RESOLUTION_HZ))
+    band = band_hz if band_hz is not None else 0.5 * sample_rate
+    camp = campbell(t, acc[:, m], speed, nperseg=nseg, scaling=scaling, max_frequency_hz=band)
+    spectra = campbell(t, acc, speed, nperseg=nseg, overlap=0.0, scaling=scaling, max_frequency_hz=band)
+    return RunupAnalysis(list(tracked), tuple(channels), map_channel, cut, peaks, maxima, steady, steady_peaks,
+                         (o_axis, m_rpm, omap), camp, spectra, float(band), float(sample_rate))
+
+
+def order_sections(ana: RunupAnalysis, natural_hz, descriptions) -> list[dict]:
+    """resonances.json's per-order sections: order, label, kind and the channel rows."""
+    out = []
+    smear = (ana.cut.rpm, ana.cut.speed_smear_rpm)
+    for k, tr in enumerate(ana.tracked):
+        rows = resonance_table(tr.order, ana.maxima[k][0], ana.maxima[k][1], ana.peaks[k], natural_hz, descriptions,
+                               ana.channels, smear=smear, steady_peaks=ana.steady_peaks[k])
+        ratios = [p["steady_state"]["ratio"] for r in rows for p in r["peaks"]
+                  if p.get("steady_state") and p["steady_state"]["ratio"] is not None]
+        section = {"order": tr.order, "label": tr.label, "kind": tr.kind, "channels": rows}
+        if ana.steady is not None:
+            section["steady_state_comparison"] = {
+                "n_peaks_matched": len(ratios),
+                "worst_ratio": max(ratios, key=lambda r: abs(r - 1.0)) if ratios else None,
+                "within_5_percent": bool(ratios) and all(abs(r - 1.0) <= 0.05 for r in ratios)}
+        out.append(section)
+    return out
+
+
+def processing_settings(ana: RunupAnalysis) -> dict:
+    """The processing settings of a run-up, as resonances.json and the report state them."""
+    c = ana.cut
+    pk_rpm = np.concatenate([p.rpm for p in ana.peaks]) if ana.peaks else np.zeros(0)
+    return {
+        "order_cut": {**c.settings.as_dict(), "estimator": "single-frequency DFT at the exact order per block "
+                      "(harness.order_spectra.order_amplitudes), window-corrected",
+                      "speed_smear_rpm": {"min": float(c.speed_smear_rpm.min()), "max": float(c.speed_smear_rpm.max()),
+                                          "definition": "speed change from the first to the last sample of a block"},
+                      "covered_rpm": [float(c.rpm[0]), float(c.rpm[-1])], "record_rpm": list(c.record_rpm)},
+        "order_map": {"revs_per_block": MAP_REVS, "hop_revs": MAP_HOP_REVS, "window": "hann",
+                      "order_resolution": 1.0 / MAP_REVS, "channel": ana.map_channel},
+        "campbell": {"resolution_hz": SPECTRUM_RESOLUTION_HZ, "segment_s": 1.0 / SPECTRUM_RESOLUTION_HZ,
+                     "overlap": 0.5, "window": "hann", "band_hz": [0.0, ana.band_hz], "channel": ana.map_channel},
+        "spectra_uff": {"resolution_hz": SPECTRUM_RESOLUTION_HZ, "overlap": 0.0, "band_hz": [0.0, ana.band_hz]},
+        "peak_estimator": order_peaks.PEAK_ESTIMATOR,
+        "peak_selection": "scipy.signal.find_peaks: height >= 20 % and prominence >= 10 % of the channel maximum",
+        "n_peaks": int(pk_rpm.size),
+    }
+
+
+# -------------------------------------------------------------------------- job
+def _parse_orders(text: str) -> list[float]:
+    try:
+        return [float(o) for o in text.split(",") if o.strip()]
+    except ValueError:
+        raise OptionError(f"--orders must be numbers separated by commas, got {text!r}") from None
+
+
+def run(args) -> int:
+    from . import nvh_files, runup_report
+
+    try:
+        extra = _parse_orders(args.orders)
+        if any(o <= 0 for o in extra):
+            raise OptionError(f"--orders must be positive, got {args.orders!r}")
+        map_channel = parse_channel(args.map_channel)
+        db_range = parse_db_range(args.db_range)
+        model, fmu = model_and_fmu(args.model, args.fmu)
+        tracked = model_orders.tracked_orders(model, args.max_order, extra)
+        if not tracked:
+            raise OptionError(f"no order to track below --max-order {args.max_order:g}")
+        nat_hz, descriptions, zeta = modal_table(model)
+        duration = args.duration
+        if duration is None:
+            duration = default_duration(nat_hz, zeta, model.pair.z1, args.rpm_from, args.rpm_to,
+                                        revs_per_block=CUT_REVS)
+        check_options(args.rpm_from, args.rpm_to, args.torque, duration, args.sample_rate,
+                      [t.order for t in tracked], model.pair.z1, table_rpm_max=model.tables.speed[-1] / RPM,
+                      table_torque=(model.tables.torque[0], model.tables.torque[-1]))
+    except OptionError as exc:
+        print(f"reducer runup: error: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    if fmu is None:
+        fmu = cached_fmu(args.model, quiet=args.quiet)
+    t_build = time.perf_counter() - t0
+    dm, tables = fmu_dynamic_model(fmu, model)
+    signal = input_signal(args.rpm_from, args.rpm_to, duration, args.torque, args.sample_rate)
+    if not args.quiet:
+        print(f"run-up {args.rpm_from:g} -> {args.rpm_to:g} rpm in {duration:.2f} s at {args.torque:g} N.m, "
+              f"{args.sample_rate:g} Hz, {len(tracked)} orders ({', '.join(f'{t.order:g}' for t in tracked)}), "
+              f"FMU {fmu}", file=sys.stderr)
+    t1 = time.perf_counter()
+    res = simulate(fmu, signal, 1.0 / args.sample_rate, show_progress=not args.quiet)
+    t_sim = time.perf_counter() - t1
+
+    t2 = time.perf_counter()
+    band = analysis_band_hz(tracked, args.rpm_to, args.sample_rate, dm.cutoff_hz)
+    ana = analyse(res, tracked, args.scaling, args.sample_rate, args.sensor_band, map_channel, dm, args.torque, band)
+    modes = runup_report.mode_rows(dm, model.pair.z1, args.rpm_from, args.rpm_to)
+    integrated = [m for m in modes if m["integrated"]]
+    nat_int = np.array([m["frequency_hz"] for m in integrated])
+    desc_int = [m["description"] for m in integrated]
+    sections = order_sections(ana, nat_int, desc_int)
+    mesh = next(s for s in sections if s["order"] == model.pair.z1) if any(
+        s["order"] == model.pair.z1 for s in sections) else sections[0]
+    t_ana = time.perf_counter() - t2
+    written = write_result_files(out, res, args, ana, model, nvh_files)
+    summary = {
+        "order": mesh["order"], "order_label": mesh["label"], "channels": mesh["channels"],
+        "orders_tracked": [t.order for t in tracked], "orders": sections,
+        "scaling": args.scaling, "amplitude_unit": "m/s2",
+        "sensor_band_hz": [2.0, 15000.0] if args.sensor_band else None,
+        "rpm_from": args.rpm_from, "rpm_to": args.rpm_to, "torque_Nm": args.torque, "duration_s": duration,
+        "duration_rule": None if args.duration is not None else (
+            f"harness.runup.default_duration: every resonance of order {model.pair.z1} crossed in >= 5 decay times "
+            f"and within half its half-power band of block speed smear ({CUT_REVS:g}-revolution blocks)"),
+        "sample_rate_hz": args.sample_rate, "fmu": str(fmu), "model_hash": model.hash,
+        "processing": processing_settings(ana),
+        "steady_state": {"method": "reducer_fmu.steady_state (docs/method.md section 10): modal frequency response "
+                                   "at order x speed times the order's Fourier coefficient of the excitation tables",
+                         "rpm_step": STEADY_RPM_STEP, "step_size_s": 1.0 / args.sample_rate},
+        "modes": modes, "natural_frequencies_hz": [m["frequency_hz"] for m in integrated],
+        "validity": runup_report.validity_flags(tables, args.torque, args.rpm_from, args.rpm_to),
+        "fmu_build_seconds": t_build, "simulation_seconds": t_sim, "analysis_seconds": t_ana,
+    }
+    files = runup_report.write_plots(out, ana, summary, db_range, shared_y=args.cut_scale == "shared")
+    if not args.no_uff:
+        written += runup_report.write_uff(out, ana, model, nvh_files)
+    summary["files"] = {p.name: p.stat().st_size for p in [*written, *(f for f, _ in files)]}
+    report = runup_report.write_report(out, model, summary, files, fmu)
+    summary["files"][report.name] = report.stat().st_size
+    (out / "resonances.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(format_resonance_table(mesh["channels"], mesh["order"], args.scaling, mesh["label"]))
+    print(runup_report.steady_state_line(sections, model.pair.z1))
+    for p in [*written, out / "resonances.json", *(f for f, _ in files), report]:
+        print(f"  wrote {p} ({p.stat().st_size / 1e6:.2f} MB)")
+    print(f"  FMU build {t_build:.1f} s, simulation {t_sim:.1f} s, analysis {t_ana:.1f} s, "
+          f"total {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def write_result_files(out: Path, res, args, ana, model, nvh_files) -> list[Path]:
+    """runup.npz (always), runup.csv (--csv) and runup.mf4 (--mdf): the time channels."""
+    names = res.dtype.names
+    # time and speed in double precision (the shaft angle integrates the speed); the
+    # responses in float32 (7 significant digits, below any measurement's resolution)
+    arrays = {n: (res[n] if n in ("time", "motor_speed") else res[n].astype(np.float32)) for n in names}
+    np.savez_compressed(out / "runup.npz", **arrays, units=np.str_(json.dumps({n: UNITS.get(n, "") for n in names})))
+    files = [out / "runup.npz"]
+    if args.csv:
+        import fmpy.util
+
+        fmpy.util.write_csv(out / "runup.csv", res)
+        files.append(out / "runup.csv")
+    if args.mdf:
+        chans = {n: (res[n], UNITS.get(n, "").replace("m/s2", "m/s^2"), n) for n in names if n != "time"}
+        files.append(nvh_files.write_mdf(out / "runup.mf4", res["time"], chans,
+                                         comment=f"reducer-fmu run-up {args.rpm_from:g} -> {args.rpm_to:g} rpm at "
+                                                 f"{args.torque:g} N.m, model {model.meta.name} ({model.hash})"))
+    return files
 
 
 def modal_table(model):
@@ -165,121 +462,3 @@ def modal_table(model):
     st = build_structure(model)
     res = modal_analysis(st)
     return res.frequencies_hz, res.descriptions, modal_damping_ratios(st, res)
-
-
-# -------------------------------------------------------------------------- job
-def run(args) -> int:
-    try:
-        track = [float(o) for o in args.orders.split(",") if o.strip()]
-    except ValueError:
-        print(f"reducer runup: error: --orders must be numbers separated by commas, got {args.orders!r}",
-              file=sys.stderr)
-        return 2
-    try:
-        model, fmu = model_and_fmu(args.model, args.fmu)
-        nat_hz, descriptions, zeta = modal_table(model)
-        duration = args.duration
-        if duration is None:
-            duration = default_duration(nat_hz, zeta, track[0], args.rpm_from, args.rpm_to)
-        check_options(args.rpm_from, args.rpm_to, args.torque, duration, args.sample_rate, track, model.pair.z1,
-                      table_rpm_max=model.tables.speed[-1] / RPM,
-                      table_torque=(model.tables.torque[0], model.tables.torque[-1]))
-    except OptionError as exc:
-        print(f"reducer runup: error: {exc}", file=sys.stderr)
-        return 2
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    if fmu is None:
-        fmu = cached_fmu(args.model, quiet=args.quiet)
-    t_build = time.perf_counter() - t0
-    signal = input_signal(args.rpm_from, args.rpm_to, duration, args.torque, args.sample_rate)
-    if not args.quiet:
-        print(f"run-up {args.rpm_from:g} -> {args.rpm_to:g} rpm in {duration:.2f} s at {args.torque:g} N.m, "
-              f"{args.sample_rate:g} Hz, FMU {fmu}", file=sys.stderr)
-    t1 = time.perf_counter()
-    res = simulate(fmu, signal, 1.0 / args.sample_rate, show_progress=not args.quiet)
-    t_sim = time.perf_counter() - t1
-
-    import fmpy.util
-
-    fmpy.util.write_csv(out / "runup.csv", res)
-    np.savez_compressed(out / "runup.npz", **{name: res[name] for name in res.dtype.names},
-                        units=np.str_(json.dumps({"time": "s", "motor_speed": "rad/s", "housing.*": "m/s2",
-                                                  "dte": "m", "mesh_force": "N", "output_speed": "rad/s",
-                                                  "output_torque": "N.m", "mesh_power_loss": "W"})))
-    ana = analyse(res, track, args.scaling, args.sample_rate, args.sensor_band)
-    peaks = ana["peaks"]
-    by_channel = [[(r, a) for ch, r, a in zip(peaks.channel, peaks.rpm, peaks.amplitude) if ch == c]
-                  for c in range(len(CHANNELS))]
-    rows = resonance_table(ana["rpm"], ana["cut"][:, 0, :], track[0], nat_hz, descriptions, by_channel)
-    summary = {
-        "order": track[0], "orders_tracked": track, "scaling": args.scaling,
-        "sensor_band_hz": [2.0, 15000.0] if args.sensor_band else None,
-        "rpm_from": args.rpm_from, "rpm_to": args.rpm_to, "torque_Nm": args.torque, "duration_s": duration,
-        "sample_rate_hz": args.sample_rate, "fmu": str(fmu), "model_hash": model.hash,
-        "natural_frequencies_hz": [float(f) for f in nat_hz[:40]],
-        "channels": rows, "fmu_build_seconds": t_build, "simulation_seconds": t_sim,
-    }
-    (out / "resonances.json").write_text(json.dumps(summary, indent=2) + "\n")
-    label = "sensor band 2-15000 Hz" if args.sensor_band else "unfiltered"
-    labels = [f"{c.split('.')[1]} {c.split('.')[2][-1].upper()}" for c in CHANNELS]
-    files = []
-    for k, o in enumerate(track):
-        files.append(order_plots.plot_order_cuts(
-            out / f"order_cut_{o:g}.png", ana["rpm"], ana["cut"][:, k, :], labels, o, scaling=args.scaling,
-            peaks=peaks if k == 0 else None, title=f"Order {o:g} cut of the housing accelerations ({label})"))
-    o_axis, m_rpm, omap = ana["map"]
-    files.append(order_plots.plot_order_map(out / "order_map.png", o_axis, m_rpm, omap, scaling=args.scaling,
-                                            channel_label=labels[-2]))
-    f, c_rpm, camp = ana["campbell"]
-    files.append(order_plots.plot_campbell(out / "campbell.png", f, c_rpm, camp, natural_freqs_hz=nat_hz[nat_hz < 0.5 * args.sample_rate],
-                                           scaling=args.scaling, channel_label=labels[-2],
-                                           max_frequency_hz=0.5 * args.sample_rate))
-    print(format_resonance_table(rows, track[0], args.scaling))
-    report = write_report(out, model, summary, files)
-    for p in [out / "runup.csv", out / "runup.npz", out / "resonances.json", *files, report]:
-        print(f"  wrote {p}")
-    print(f"  FMU build {t_build:.1f} s, simulation {t_sim:.1f} s")
-    return 0
-
-
-def write_report(out: Path, model, summary: dict, files: list[Path]) -> Path:
-    """report.html: model summary, excitation plots (rebuilt here), run-up plots and tables."""
-    from . import excitation_job
-    from .report import write_report as write_html
-
-    exc_dir = out / "excitation"
-    exc_dir.mkdir(exist_ok=True)
-    exc_summary, curves = excitation_job.summarise(model)
-    exc_files = excitation_job.write_plots(model, exc_dir, curves)
-    p = model.pair
-    gear_rows = [{"quantity": k, "value": v} for k, v in (
-        ("teeth (pinion / gear)", f"{p.z1} / {p.z2}"), ("normal module (mm)", f"{p.mn * 1e3:g}"),
-        ("face width (mm)", f"{p.b * 1e3:g}"), ("helix angle (deg)", f"{math.degrees(p.beta):g}"),
-        ("Ra (um)", f"{model.surface.ra * 1e6:g}"),
-        ("pinion waviness PP (um) / angle (deg) / waves per rev",
-         f"{model.surface.pinion.pp * 1e6:g} / {math.degrees(model.surface.pinion.theta):g} / "
-         f"{model.surface.pinion.waves_per_rev}"),
-        ("mean mesh stiffness (N/m)", f"{exc_summary['mean_mesh_stiffness_N_per_m']:.4g}"),
-        ("contact ratios (transverse / overlap)",
-         f"{exc_summary['contact_ratio_transverse']:.3f} / {exc_summary['contact_ratio_overlap']:.3f}"),
-        ("model hash", model.hash))]
-    res_rows = [{"seat": r["seat"], "dir": r["direction"], "rpm": r["rpm_at_max"], "amp": r["max_amplitude_m_per_s2"],
-                 "mode": (lambda b: f"{b['natural_frequency_hz']:.0f} Hz, {b['mode_description']}" if b else "-")(
-                     max(r["peaks"], key=lambda q: q["amplitude_m_per_s2"]) if r["peaks"] else None)}
-                for r in summary["channels"]]
-    order = summary["order"]
-    sections = [
-        {"heading": "Model", "table": (gear_rows, [("quantity", "quantity", ""), ("value", "value", "")])},
-        {"heading": f"Resonances of order {order:g}",
-         "text": (f"{summary['rpm_from']:g} -> {summary['rpm_to']:g} rpm in {summary['duration_s']:.2f} s at "
-                  f"{summary['torque_Nm']:g} N.m; amplitudes {summary['scaling'].upper()}; mesh frequency = "
-                  f"{order:g} x rpm / 60 (eq. 43)."),
-         "table": (res_rows, [("seat", "bearing seat", ""), ("dir", "direction", ""), ("rpm", "speed (rpm)", ".0f"),
-                              ("amp", "amplitude (m/s2)", ".4g"), ("mode", "natural frequency of the largest peak", "")])},
-        {"heading": "Run-up", "images": [(f, f.stem.replace("_", " ")) for f in files]},
-        {"heading": "Excitation at the operating point", "images": [(f, f.stem.replace("_", " ")) for f in exc_files]},
-        {"heading": "Natural frequencies (Hz)", "json": summary["natural_frequencies_hz"][:20]},
-    ]
-    return write_html(out / "report.html", f"reducer-fmu run-up: {model.meta.name}", sections)

@@ -333,7 +333,7 @@ def test_killed_study_resumes_with_every_run_once(fmu_file, tmp_path):
     from harness.cli import main
 
     out = tmp_path / "study"
-    args = ["--fmu", fmu_file, "--samples", 6, "--seed", 4, "--out", out, "--settling-time", 0.005, "--quiet"]
+    args = ["--fmu", fmu_file, "--samples", 11, "--seed", 4, "--out", out, "--settling-time", 0.005, "--quiet"]
     proc = _cli([*args, "--workers", 2])
     csv_path, t0 = out / "runs.csv", time.monotonic()
     try:
@@ -347,13 +347,13 @@ def test_killed_study_resumes_with_every_run_once(fmu_file, tmp_path):
     finally:
         proc.wait(timeout=30)
     before = csv_path.read_text().splitlines()
-    assert 3 <= len(before) < 7, "the kill must come mid-study"
+    assert 3 <= len(before) < 12, "the kill must come mid-study"
     assert main(["doe", *map(str, args), "--workers", "0"]) == 0
     after = csv_path.read_text().splitlines()
     assert after[:len(before)] == before  # finished runs are kept as they were
-    study = _study(fmu_file, 6, seed=4, settling_time=0.005)
+    study = _study(fmu_file, 11, seed=4, settling_time=0.005)
     rows = runner.read_runs(csv_path, study.columns).rows
-    assert len(rows) == len(after) - 1 == 6
+    assert len(rows) == len(after) - 1 == 11
     assert sorted(r["run_id"] for r in rows) == sorted(s.run_id for s in study.specs)
     assert all(r["status"] == "ok" for r in rows)
     assert (out / "contributions.json").exists() and (out / "doe_report.html").exists()
@@ -361,27 +361,27 @@ def test_killed_study_resumes_with_every_run_once(fmu_file, tmp_path):
 
 @pytest.mark.slow
 def test_failing_runs_are_recorded_and_the_study_completes(fmu_file, tmp_path, capsys):
-    """mesh_damping_ratio over 0-0.06 with 6 LHS runs: the 3 strata below the model's
-    minimum 0.03 (eq. 32 range) fail at initialisation, the other 3 run."""
+    """mesh_damping_ratio over 0-0.06 with 16 LHS runs (the fewest a 4-factor study takes): the 8
+    strata below the model's minimum 0.03 (eq. 32 range) fail at initialisation, the other 8 run."""
     from harness.cli import main
 
     out = tmp_path / "fail"
-    args = ["doe", "--fmu", str(fmu_file), "--samples", "6", "--out", str(out), "--workers", "0",
+    args = ["doe", "--fmu", str(fmu_file), "--samples", "16", "--out", str(out), "--workers", "0",
             "--settling-time", "0.005", "--factor", "mesh_damping_ratio=0.0:0.06", "--quiet"]
     assert main(args) == 0
     assert "runs outside it will fail" in capsys.readouterr().err
-    study = _study(fmu_file, 6, seed=0, settling_time=0.005, factor_specs=["mesh_damping_ratio=0.0:0.06"])
+    study = _study(fmu_file, 16, seed=0, settling_time=0.005, factor_specs=["mesh_damping_ratio=0.0:0.06"])
     rows = runner.read_runs(out / "runs.csv", study.columns).rows
-    assert len(rows) == 6
+    assert len(rows) == 16
     for r in rows:
         if r["mesh_damping_ratio"] < 0.03:
             assert r["status"] == "failed" and "mesh_damping_ratio" in r["error"], r
             assert math.isnan(r[study.metric_names[0]])
         else:
             assert r["status"] == "ok" and all(math.isfinite(r[m]) for m in study.metric_names)
-    assert sum(r["status"] == "failed" for r in rows) == 3
+    assert sum(r["status"] == "failed" for r in rows) == 8
     res = json.loads((out / "contributions.json").read_text())
-    assert all("error" in m and m["definition"] for m in res["metrics"].values())  # 3 ok runs < 15 terms
+    assert all("error" in m and m["definition"] for m in res["metrics"].values())  # 8 ok runs < 15 terms
     assert (out / "doe_report.html").exists()
     # resume: failed runs are kept, not re-run; --retry-failed runs them again (they fail again)
     before = (out / "runs.csv").read_text()
@@ -389,4 +389,4 @@ def test_failing_runs_are_recorded_and_the_study_completes(fmu_file, tmp_path, c
     assert main(args + ["--retry-failed"]) == 0
     rows = runner.read_runs(out / "runs.csv", study.columns).rows
     assert sorted(r["run_id"] for r in rows) == sorted(s.run_id for s in study.specs)
-    assert sum(r["status"] == "failed" for r in rows) == 3
+    assert sum(r["status"] == "failed" for r in rows) == 8
