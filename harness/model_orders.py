@@ -19,8 +19,8 @@ cycles per revolution of the input shaft (the run-up's reference shaft, eq. 43).
   (:func:`reducer_fmu.surface.excitation_period`), whose fundamental order they are
   multiples of.
 
-Only orders ``0 < O <= max_order`` are kept, and sidebands only of the mesh harmonics
-``z1 k <= max_order``. An order produced by several rules is listed once, under the
+Only derived orders ``0 < O <= max_order`` are kept, and sidebands only of the mesh
+harmonics ``z1 k <= max_order``; user orders (``extra``) are kept whatever their value. An order produced by several rules is listed once, under the
 first of: mesh, waviness, sideband, hunting, user.
 """
 from __future__ import annotations
@@ -95,7 +95,7 @@ def derive_orders(z1: int, z2: int, pinion_waves=(), gear_waves=(), max_order: f
     found: list[TrackedOrder] = []
 
     def add(order: float, label: str, kind: str) -> None:
-        if order <= _TOL or order > max_order + _TOL:
+        if order <= _TOL or (order > max_order + _TOL and kind != "user"):
             return
         for i, o in enumerate(found):
             if abs(o.order - order) < _TOL:
@@ -122,7 +122,7 @@ def derive_orders(z1: int, z2: int, pinion_waves=(), gear_waves=(), max_order: f
                         add(m + c, f"hunting {text}+{m}", "hunting")
                         add(abs(m - c), f"hunting {m}-({text})", "hunting")
     for o in extra:
-        add(float(o), f"order {_fmt(float(o))}", "user")
+        add(float(o), f"order {float(o):g}", "user")
     return sorted(found, key=lambda t: t.order)
 
 

@@ -122,11 +122,12 @@ def plot_order_cuts(path, rpm, amplitude, channel_labels, order: float, scaling:
         if c >= n:
             ax.set_visible(False)
             continue
+        ax.set_title(channel_labels[c], fontsize=9)
         _gap_shading(ax, rpm, record_rpm)
         if record_rpm is None:
             ax.set_xlim(rpm[0], rpm[-1])  # final limits before the labels are spread in them
         if steady is not None:
-            ax.plot(steady[0], np.asarray(steady[1])[:, c], color="0.45", lw=0.9, ls="--",
+            ax.plot(steady[0], np.asarray(steady[1])[:, c], color="0.72", lw=3.0, solid_capstyle="butt",
                     label="steady state" if c == 0 else None, zorder=1)
         ax.plot(rpm, a[:, c], lw=1.1, color="C0", label=curve_label if c == 0 else None, zorder=2)
         top = float(np.nanmax(a[:, c])) if a.size else 1.0
@@ -144,7 +145,6 @@ def plot_order_cuts(path, rpm, amplitude, channel_labels, order: float, scaling:
             keep = sel[np.argsort(peaks.amplitude[sel])[::-1][:max_labels]]
             keep = keep[np.argsort(peaks.rpm[keep])]
             _label_peaks(ax, peaks.rpm[keep], peaks.amplitude[keep], peaks.frequency_hz[keep])
-        ax.set_title(channel_labels[c], fontsize=9)
         ax.grid(alpha=0.3)
         if c % ncols == 0:
             ax.set_ylabel(_amp_label(scaling, unit), fontsize=8)
@@ -158,7 +158,7 @@ def plot_order_cuts(path, rpm, amplitude, channel_labels, order: float, scaling:
     if handles:
         fig.legend(handles, labels, loc="upper right", fontsize=8, ncol=len(labels), frameon=False)
     fig.suptitle(title or f"Order {order:g} cut ({'RMS' if scaling == 'rms' else 'peak'})", x=0.02, ha="left")
-    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.07, top=0.9, hspace=0.38, wspace=0.2)
+    fig.subplots_adjust(left=0.06, right=0.98, bottom=0.07, top=0.9, hspace=0.38, wspace=0.2)
     return _save(fig, path, tight=False, dpi=110)
 
 
@@ -213,7 +213,8 @@ def plot_order_map(path, orders, rpm, amplitude, scaling: str = "rms", unit: str
                     color=KIND_LINES.get(t.kind, "k"), annotation_clip=False,
                     arrowprops=dict(arrowstyle="-", lw=0.6, color="0.5", shrinkA=0, shrinkB=0))
     ax.set_yticks([t.order for t in shown if t.kind == "mesh"] + [0])
-    fig.colorbar(m, ax=ax, label=clabel, pad=0.28, fraction=0.04)
+    ax.set_facecolor("0.85")  # no full block at the ramp ends
+    fig.colorbar(m, ax=ax, label=clabel, pad=0.22, fraction=0.04)
     ax.set_xlabel("pinion speed (rpm)")
     ax.set_ylabel("pinion order (cycles/rev)")
     ax.set_title(f"Order map, {channel_label}".strip(", ") + "; tracked orders named on the right")
@@ -250,7 +251,7 @@ def plot_campbell(path, frequency_hz, rpm, amplitude, natural_freqs_hz=(), natur
     top_labels, right_labels = [], []
     for t in tracked:
         o = t.order
-        ax.plot(r, o * r / 60.0, color=KIND_COLOURS.get(t.kind, "c"), lw=0.6, ls=(0, (4, 4)), alpha=0.7)
+        ax.plot(r, o * r / 60.0, color=KIND_COLOURS.get(t.kind, "c"), lw=0.6, ls=(0, (4, 4)), alpha=0.45)
         r_end = 60.0 * f_top / o
         (top_labels if r_end < r[1] else right_labels).append((t, r_end))
     # rays leaving through the top: labels above the axes, spread in rpm
@@ -260,28 +261,32 @@ def plot_campbell(path, frequency_hz, rpm, amplitude, natural_freqs_hz=(), natur
                     va="bottom", color=KIND_LINES.get(t.kind, "k"), annotation_clip=False,
                     arrowprops=dict(arrowstyle="-", lw=0.5, color="0.5", shrinkA=0, shrinkB=0))
     labels = natural_labels if natural_labels is not None else [""] * len(natural_freqs_hz)
-    ys, texts = [], []
-    for fn, lab in zip(natural_freqs_hz, labels):
-        if fn <= f_top:
-            ax.axhline(fn, color="w", lw=0.5, alpha=0.6)
-            ys.append(fn)
-            texts.append((lab, "0.2"))
-    for t, _ in right_labels:  # rays leaving through the right edge: labelled there too
-        ys.append(t.order * r[1] / 60.0)
-        texts.append((f"order {t.order:g}", KIND_LINES.get(t.kind, "k")))
-    y_lab = spread(ys, 0.026 * (f_top - f[0]), f[0], f_top)
-    for y, yl, (txt, col) in zip(ys, y_lab, texts):
-        if txt:
-            ax.annotate(txt, xy=(1.0, y), xycoords=("axes fraction", "data"), xytext=(1.012, yl),
-                        textcoords=("axes fraction", "data"), fontsize=7.5, va="center", color=col,
-                        annotation_clip=False,
-                        arrowprops=dict(arrowstyle="-", lw=0.5, color="0.5", shrinkA=0, shrinkB=0))
-    fig.colorbar(m, ax=ax, label=clabel, pad=0.12, fraction=0.04)
+    gap = 0.026 * (f_top - f[0])
+    shown = [(fn, lab) for fn, lab in zip(natural_freqs_hz, labels) if fn <= f_top]
+    for fn, _ in shown:
+        ax.axhline(fn, color="w", lw=0.5, alpha=0.6)
+    # modes: numbered inside the left edge, where the rays are still low
+    y_lab = spread([fn for fn, _ in shown], gap, f[0] + 0.5 * gap, f_top - 0.5 * gap)
+    for (fn, lab), yl in zip(shown, y_lab):
+        if lab:
+            ax.annotate(lab, xy=(0.0, fn), xycoords=("axes fraction", "data"), xytext=(0.012, yl),
+                        textcoords=("axes fraction", "data"), fontsize=7, va="center", color="w",
+                        arrowprops=dict(arrowstyle="-", lw=0.4, color="0.8", shrinkA=0, shrinkB=0))
+    # orders whose ray leaves through the right edge: named there
+    ys = [t.order * r[1] / 60.0 for t, _ in right_labels]
+    y_lab = spread(ys, gap, f[0], f_top)
+    for (t, _), y, yl in zip(right_labels, ys, y_lab):
+        ax.annotate(f"{t.order:g} {t.label}", xy=(1.0, y), xycoords=("axes fraction", "data"), xytext=(1.012, yl),
+                    textcoords=("axes fraction", "data"), fontsize=8, va="center",
+                    color=KIND_LINES.get(t.kind, "k"), annotation_clip=False,
+                    arrowprops=dict(arrowstyle="-", lw=0.5, color="0.5", shrinkA=0, shrinkB=0))
+    fig.colorbar(m, ax=ax, label=clabel, pad=0.2, fraction=0.04)
     ax.set_xlim(r)
     ax.set_ylim(f[0], f_top)
     ax.set_xlabel("pinion speed (rpm)")
     ax.set_ylabel("frequency (Hz)")
     ax.set_title(f"Campbell diagram, {channel_label}".strip(", ")
-                 + "\nwhite lines: natural frequencies of the integrated modes (numbered right); dashed: orders",
+                 + "\nwhite lines: natural frequencies of the integrated modes (numbered on the left); dashed: "
+                   "tracked orders (named on the right)",
                  fontsize=10, pad=22)
     return _save(fig, path)

@@ -6,6 +6,7 @@ two updates have arrived it is shown as unknown.
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 
@@ -23,6 +24,8 @@ class Progress:
         self.stream = stream or sys.stderr
         self.t0 = time.perf_counter()
         self._first = None  # (time, done) of the first update
+        self._last = None  # time (terminal) or tenth (log) of the last line drawn
+        self._finished = False
 
     def time_left(self, done: float, total: float, now: float | None = None) -> float:
         """Seconds left at the rate observed since the first update (nan until it is known)."""
@@ -33,18 +36,25 @@ class Progress:
         return max(0.0, (total - done) / rate)
 
     def __call__(self, done: float, total: float) -> None:
-        if not self.enabled or total <= 0:
+        if not self.enabled or total <= 0 or self._finished:
             return
         now = time.perf_counter()
         if self._first is None:
             self._first = (now, done)
         frac = min(1.0, max(0.0, done / total))
+        # a terminal is redrawn at most 5 times a second; a log file gets a line per 10 %
+        tty = getattr(self.stream, "isatty", lambda: False)()
+        mark = now if tty else math.floor(10.0 * frac)
+        if done < total and self._last is not None and (now - self._last < 0.2 if tty else mark == self._last):
+            return
+        self._last = mark
+        self._finished = done >= total
         filled = int(self.width * frac)
         left = self.time_left(done, total, now)
         left_text = "time left unknown" if left != left else f"~{left:.0f} s left"
-        self.stream.write(f"\r{self.label} [{'#' * filled}{'.' * (self.width - filled)}] "
+        self.stream.write(f"{chr(13) if tty else ''}{self.label} [{'#' * filled}{'.' * (self.width - filled)}] "
                           f"{done:{self.fmt}}/{total:{self.fmt}} {self.unit}, {now - self.t0:.0f} s, "
                           f"{left_text}   ")
-        if done >= total:
+        if done >= total or not tty:
             self.stream.write("\n")
         self.stream.flush()

@@ -21,7 +21,12 @@ def _table(rows: list[dict], columns: list[tuple[str, str, str]]) -> str:
         cells = []
         for key, _, fmt in columns:
             v = r.get(key, "")
-            cells.append(f"<td>{html.escape(format(v, fmt) if fmt and isinstance(v, (int, float)) else str(v))}</td>")
+            if isinstance(v, (list, tuple)):  # one line per item
+                cells.append(f"<td class='text'>{'<br>'.join(html.escape(str(x)) for x in v)}</td>")
+            elif isinstance(v, (int, float)) and not isinstance(v, bool):
+                cells.append(f"<td>{html.escape(format(v, fmt) if fmt else str(v))}</td>")
+            else:
+                cells.append(f"<td class='text'>{html.escape(str(v))}</td>")
         body.append("<tr>" + "".join(cells) + "</tr>")
     return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
 
@@ -31,7 +36,7 @@ body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;color:#22
 h1{font-size:1.6em}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
 table{border-collapse:collapse;margin:1em 0;font-size:.9em}
 td,th{border:1px solid #ccc;padding:.25em .6em;text-align:right}th{background:#f3f3f3}
-td:first-child,th:first-child{text-align:left}
+td:first-child,th:first-child,td.text{text-align:left}
 figure{margin:1em 0}img{max-width:100%;border:1px solid #eee}figcaption{color:#555;font-size:.9em}
 .note{color:#555;font-size:.9em}
 """

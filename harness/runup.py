@@ -186,3 +186,26 @@ def format_resonance_table(rows, order: float, scaling: str, label: str = "") ->
         lines.append(f"{r['seat']:<14}{r['direction']:>4}{r['rpm_at_max']:>13.0f}"
                      f"{r['max_amplitude_m_per_s2']:>18.4g}  {mode}")
     return "\n".join(lines)
+
+
+def simulate_in_process(dm, signal: np.ndarray, outputs=CHANNELS) -> np.ndarray:
+    """The run-up of :func:`input_signal` through the FMU's physics in this process (no FMI).
+
+    ``dm`` is the FMU's :class:`reducer_fmu.dynamics.DynamicModel`; the result is a
+    structured array like fmpy's (``time``, ``motor_speed`` and ``outputs``), one row per
+    communication point. Each step holds the inputs of its start, as the FMU does; the
+    FMU equals this in-process model bit for bit (tests/test_fmu.py), so tests and
+    studies that need many run-ups can skip the FMI layer.
+    """
+    from reducer_fmu import dynamics
+
+    t = signal["time"]
+    h = float(t[1] - t[0])
+    times, y, _ = dynamics.simulate(dm, signal["motor_speed"][:-1], signal["motor_torque"][:-1], h)
+    names = dynamics.OUTPUT_NAMES
+    res = np.zeros(times.size, dtype=[("time", float), ("motor_speed", float)] + [(n, float) for n in outputs])
+    res["time"] = times
+    res["motor_speed"] = signal["motor_speed"]
+    for n in outputs:
+        res[n] = y[:, names.index(n)]
+    return res

@@ -298,19 +298,53 @@ def analyse(res: np.ndarray, tracked, scaling: str, sample_rate: float, with_sen
                          (o_axis, m_rpm, omap), camp, spectra, float(band), float(sample_rate))
 
 
+#: a reading below this fraction of the strongest tracked order in the same block and channel is
+#: at the floor: the run-up's accelerations carry content locked to no order at 1e-5 to 1e-4 of
+#: the strongest order (wandering between orders 0.3 and 3.5 with speed in the default run-up,
+#: absent at constant speed; docs/method.md section 9), and the tracker itself reaches -100 dB
+FLOOR_FRACTION = 1e-3
+#: a tracked order within this distance and this many times stronger leaks into the reading
+LEAK_DISTANCE, LEAK_RATIO = 1.5, 10.0
+
+
+def reading_limit(cut_amplitude, orders, k: int, c: int, block: int):
+    """Why a peak of order ``orders[k]`` in channel ``c`` at ``block`` may not be the order's own
+    amplitude, or None: the tracker's floor, or leakage from a much stronger order next to it
+    (2-revolution blocks separate orders one apart only while the neighbour changes slowly)."""
+    a = cut_amplitude[block, :, c]
+    if a[k] < FLOOR_FRACTION * a.max():
+        return "analysis floor"
+    near = [j for j in range(len(orders)) if j != k and abs(orders[j] - orders[k]) <= LEAK_DISTANCE]
+    if near:
+        j = max(near, key=lambda i: a[i])
+        if a[j] > LEAK_RATIO * a[k]:
+            return f"leakage from order {orders[j]:g} ({a[j] / a[k]:.0f}x stronger)"
+    return None
+
+
 def order_sections(ana: RunupAnalysis, natural_hz, descriptions) -> list[dict]:
-    """resonances.json's per-order sections: order, label, kind and the channel rows."""
+    """resonances.json's per-order sections: order, label, kind, the channel rows and the
+    comparison with the steady state (peaks whose reading is limited are flagged and left out
+    of the comparison)."""
     out = []
     smear = (ana.cut.rpm, ana.cut.speed_smear_rpm)
+    orders = [t.order for t in ana.tracked]
     for k, tr in enumerate(ana.tracked):
-        rows = resonance_table(tr.order, ana.maxima[k][0], ana.maxima[k][1], ana.peaks[k], natural_hz, descriptions,
+        pk = ana.peaks[k]
+        rows = resonance_table(tr.order, ana.maxima[k][0], ana.maxima[k][1], pk, natural_hz, descriptions,
                                ana.channels, smear=smear, steady_peaks=ana.steady_peaks[k])
+        for c, r in enumerate(rows):
+            for p, block in zip(r["peaks"], pk.index[pk.channel == c]):
+                p["reading_limit"] = reading_limit(ana.cut.amplitude, orders, k, c, int(block))
+            at_max = int(np.argmin(np.abs(ana.cut.rpm - r["rpm_at_max"])))
+            r["max_reading_limit"] = reading_limit(ana.cut.amplitude, orders, k, c, at_max)
         ratios = [p["steady_state"]["ratio"] for r in rows for p in r["peaks"]
-                  if p.get("steady_state") and p["steady_state"]["ratio"] is not None]
+                  if p.get("steady_state") and p["steady_state"]["ratio"] is not None and not p["reading_limit"]]
         section = {"order": tr.order, "label": tr.label, "kind": tr.kind, "channels": rows}
         if ana.steady is not None:
             section["steady_state_comparison"] = {
                 "n_peaks_matched": len(ratios),
+                "n_peaks_limited": sum(bool(p["reading_limit"]) for r in rows for p in r["peaks"]),
                 "worst_ratio": max(ratios, key=lambda r: abs(r - 1.0)) if ratios else None,
                 "within_5_percent": bool(ratios) and all(abs(r - 1.0) <= 0.05 for r in ratios)}
         out.append(section)

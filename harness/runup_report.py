@@ -87,7 +87,10 @@ def _peak_text(p: dict) -> str:
     ss = p.get("steady_state")
     if ss:
         s += f" (steady {ss['amplitude_m_per_s2']:.3g}, {100 * (ss['ratio'] - 1):+.1f} %)"
-    return s + f" [mode {p['mode']}]"
+    s += f" [mode {p['mode']}]"
+    if p.get("reading_limit"):
+        s += f" - {p['reading_limit']}"
+    return s
 
 
 def steady_state_line(sections: list[dict], z1: int) -> str:
@@ -212,18 +215,39 @@ def _summary_rows(summary: dict) -> list[dict]:
         best = max(sec["channels"], key=lambda r: r["max_amplitude_m_per_s2"])
         cmp_ = sec.get("steady_state_comparison") or {}
         worst = cmp_.get("worst_ratio")
+        text = "-" if worst is None else f"{100 * (worst - 1):+.1f} %"
+        if cmp_.get("n_peaks_limited"):
+            text += f" ({cmp_['n_peaks_limited']} peaks limited by leakage or the floor)"
+        where = f"{best['seat']} {best['direction']}"
+        if best.get("max_reading_limit"):
+            where += f" ({best['max_reading_limit']})"
         rows.append({"order": sec["order"], "label": sec["label"], "max": best["max_amplitude_m_per_s2"],
-                     "where": f"{best['seat']} {best['direction']}", "rpm": best["rpm_at_max"],
-                     "ss": "-" if worst is None else f"{100 * (worst - 1):+.1f} %"})
+                     "where": where, "rpm": best["rpm_at_max"], "ss": text})
     return rows
 
 
 def _order_table(sec: dict):
-    rows = [{"seat": r["seat"], "dir": r["direction"], "rpm": r["rpm_at_max"], "amp": r["max_amplitude_m_per_s2"],
-             "peaks": "; ".join(_peak_text(p) for p in r["peaks"]) or "-"} for r in sec["channels"]]
+    rows = []
+    for r in sec["channels"]:
+        shown = [p for p in r["peaks"] if p.get("reading_limit") != "analysis floor"]
+        text = [_peak_text(p) for p in shown] or ["-"]
+        if len(shown) < len(r["peaks"]):
+            text.append(f"+ {len(r['peaks']) - len(shown)} peaks at the analysis floor")
+        rows.append({"seat": r["seat"], "dir": r["direction"], "rpm": r["rpm_at_max"],
+                     "amp": r["max_amplitude_m_per_s2"], "peaks": text})
     cols = [("seat", "bearing seat", ""), ("dir", "direction", ""), ("rpm", "speed at maximum (rpm)", ".0f"),
-            ("amp", "maximum (m/s2)", ".4g"), ("peaks", "peaks: speed: amplitude (steady state, difference) [mode]", "")]
+            ("amp", "maximum (m/s2)", ".4g"),
+            ("peaks", "peaks - speed: amplitude (steady state, difference) [mode]", "")]
     return rows, cols
+
+
+def _ordered_sections(summary: dict, z1: int) -> list[dict]:
+    """The mesh order first, then the others by their largest amplitude."""
+    secs = summary["orders"]
+    mesh = [s for s in secs if s["order"] == z1]
+    rest = sorted((s for s in secs if s["order"] != z1),
+                  key=lambda s: -max(r["max_amplitude_m_per_s2"] for r in s["channels"]))
+    return mesh + rest
 
 
 def write_report(out: Path, model, summary: dict, figures: list[tuple[Path, str]], fmu=None) -> Path:
@@ -252,33 +276,40 @@ def write_report(out: Path, model, summary: dict, figures: list[tuple[Path, str]
         "table": (_summary_rows(summary), [("order", "order", "g"), ("label", "what excites it", ""),
                                            ("max", f"largest {sc} (m/s2)", ".4g"), ("where", "channel", ""),
                                            ("rpm", "at (rpm)", ".0f"), ("ss", "run-up vs steady peaks", "")]),
-    }, {
-        "heading": "Modes of the structure",
-        "text": "Natural frequencies of the reducer model with the mean mesh stiffness (eq. 39). The FMU "
-                "integrates the modes up to its cut-off "
-                f"({max(m['frequency_hz'] for m in summary['modes'] if m['integrated']):.0f} Hz is the last); the "
-                "others respond quasi-statically. The last column gives the speed at which the mesh order meets "
-                "the mode inside this run.",
-        "table": ([{**m, "integrated": "yes" if m["integrated"] else "no",
-                    "damping_ratio": "-" if m["damping_ratio"] is None else f"{100 * m['damping_ratio']:.2f} %",
-                    "mesh_order_rpm": "-" if m["mesh_order_rpm"] is None else f"{m['mesh_order_rpm']:.0f}"}
-                   for m in summary["modes"]],
-                  [("mode", "mode", ""), ("frequency_hz", "frequency (Hz)", ".1f"), ("description", "description", ""),
-                   ("integrated", "integrated", ""), ("damping_ratio", "damping", ""),
-                   ("mesh_order_rpm", f"order {p.z1} crosses at (rpm)", "")]),
     }]
-    for sec in summary["orders"]:
+    for sec in _ordered_sections(summary, p.z1):
         fig = fig_by_name.get(f"order_cut_{sec['order']:g}.png")
         cmp_ = sec.get("steady_state_comparison")
-        note = (f"{sc} amplitude of order {sec['order']:g} ({sec['kind']}): maximum per channel and every peak "
-                f"above 20 % of it, with the steady-state peak nearest in speed and the difference.")
+        note = [f"{sc} amplitude of order {sec['order']:g} ({sec['kind']}): maximum per channel and every peak "
+                f"above 20 % of it, with the steady-state peak nearest in speed and the difference."]
         if cmp_ and cmp_["n_peaks_matched"] and not cmp_["within_5_percent"]:
-            note += (f" Deficit: the run-up reads up to {100 * (cmp_['worst_ratio'] - 1):+.1f} % off the steady "
-                     f"state at this sweep rate (per peak in the table).")
+            note.append(f"Deficit: at this sweep rate the run-up reads up to {100 * (cmp_['worst_ratio'] - 1):+.1f} % "
+                        f"off the steady state (per peak in the table).")
+        if cmp_ and cmp_.get("n_peaks_limited"):
+            note.append(f"{cmp_['n_peaks_limited']} peaks are not this order's own amplitude: either leakage from a "
+                        f"much stronger order one order away while it crosses a resonance (the 2-revolution blocks "
+                        f"separate such orders only while they change slowly), or below the floor of the run-up "
+                        f"(1e-3 of the strongest order at that speed and channel: the accelerations also carry "
+                        f"content locked to no order at 1e-5 to 1e-4 of it). They are flagged and left out of the "
+                        f"comparison; the steady state gives the order's own level.")
         sections.append({"heading": f"Order {sec['order']:g}: {sec['label']}", "text": note,
                          "table": _order_table(sec), "images": [fig] if fig else []})
     sections.append({"heading": "Order map and Campbell diagram",
                      "images": [fig_by_name[n] for n in ("order_map.png", "campbell.png") if n in fig_by_name]})
+    integrated = [m for m in summary["modes"] if m["integrated"]]
+    n_out = len(summary["modes"]) - len(integrated)
+    sections.append({
+        "heading": "Modes of the structure",
+        "text": f"Natural frequencies of the reducer model with the mean mesh stiffness (eq. 39): the {len(integrated)} "
+                f"modes the FMU integrates (up to {integrated[-1]['frequency_hz']:.0f} Hz, below its cut-off); "
+                f"{n_out} more up to twice the cut-off respond quasi-statically and are not listed. The last "
+                f"column gives the speed at which the mesh order meets the mode inside this run.",
+        "table": ([{**m, "damping_ratio": f"{100 * m['damping_ratio']:.2f} %",
+                    "mesh_order_rpm": "-" if m["mesh_order_rpm"] is None else f"{m['mesh_order_rpm']:.0f}"}
+                   for m in integrated],
+                  [("mode", "mode", ""), ("frequency_hz", "frequency (Hz)", ".1f"), ("description", "description", ""),
+                   ("damping_ratio", "damping ratio", ""), ("mesh_order_rpm", f"order {p.z1} crosses at (rpm)", "")]),
+    })
     rpms = [max(summary["rpm_from"], 1.0), summary["rpm_to"]]
     sections.append({"heading": f"Excitation at the run's torque ({summary['torque_Nm']:g} N.m) and speeds",
                      "text": f"The excitation tables the FMU reads, at the first and last speed of the ramp "

@@ -18,3 +18,19 @@ def model():
 @pytest.fixture(scope="session")
 def geometry(model):
     return pair_geometry(model.pair)
+
+
+@pytest.fixture(scope="session")
+def default_tables(model):
+    """The excitation tables of the default model (as the FMU bundles them)."""
+    from reducer_fmu import excitation
+
+    return excitation.build_tables(model)
+
+
+@pytest.fixture(scope="session")
+def default_dm(model, default_tables):
+    """The FMU's modal model of the default model (default cut-off and gain)."""
+    from reducer_fmu import dynamics
+
+    return dynamics.build_dynamic_model(model, default_tables)

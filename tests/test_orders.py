@@ -1,4 +1,5 @@
-"""Order analysis (harness/orders.py) on synthetic run-ups with known orders and resonances.
+"""Order analysis (harness/angle_domain, order_spectra, campbell, order_peaks through harness/orders)
+on synthetic run-ups with known orders and resonances.
 
 The reference signals are built from the exact shaft angle of a linear speed ramp,
 ``theta(t) = w0 t + a t^2 / 2``, so every expected amplitude, order and speed is known
@@ -125,7 +126,7 @@ def test_block_speed_is_the_speed_at_the_block_centre_angle(run_up):
     rpm, _ = o.order_cut(t, x, speed, 23, revs_per_block=revs)
     s = o.samples_per_rev_for(1.1 * 23, speed.min(), speed.max())
     n_blocks = rpm.size
-    hop = s * revs // 2
+    hop = s  # one revolution, the default
     centre = (np.arange(n_blocks) * hop + 0.5 * s * revs) * 2 * np.pi / s
     expected = (600.0 * RPM + 5400.0 * RPM / 2.0 * time_at_angle(centre)) / RPM
     np.testing.assert_allclose(rpm, expected, rtol=1e-6)
@@ -234,10 +235,55 @@ def test_samples_per_rev_for_is_the_smallest_that_works():
     assert (s - 8 - 69) * 10.0 < 1.25 * 69 * 100.0
 
 
-def test_order_cut_rejects_an_order_off_the_bins(run_up):
-    t, speed, _, x = run_up
+def test_order_off_the_bins_is_read_at_its_own_frequency():
+    # a gear waviness order in pinion orders, 150 x 23 / 62, is not on a bin of any whole-revolution block
+    t, speed, theta = ramp(duration=2.0)
+    g = 150 * 23 / 62
+    x = 1.5 * np.cos(g * theta + 0.2) + 0.8 * np.cos(23 * theta)
+    rpm, amp = o.order_cut(t, x, speed, [g, 23.0], revs_per_block=8, scaling="peak")
+    np.testing.assert_allclose(amp[:, 0], 1.5, rtol=0.02)
+    np.testing.assert_allclose(amp[:, 1], 0.8, rtol=0.02)
+    # the nearest bin (55.625) reads less: the exact-frequency estimator matters
+    _, near = o.order_cut(t, x, speed, 55.625, revs_per_block=8, scaling="peak")
+    assert near.max() < 0.995 * 1.5
+    # the power sum needs the bins
     with pytest.raises(ValueError, match="bins"):
-        o.order_cut(t, x, speed, 23.1, revs_per_block=8)
+        o.order_cut(t, x, speed, g, revs_per_block=8, half_width_bins=1)
+
+
+def test_ghost_orders_23_47_70_tracked_within_2_percent_beside_their_neighbours():
+    """The run-up's settings (2-revolution Hann blocks every half revolution) separate orders one apart:
+    a weak order 69 beside a 15x stronger order 70 and order 46 beside 47 read their own amplitude."""
+    from harness.runup_job import CUT_HOP_REVS, CUT_REVS
+
+    t, speed, theta = ramp(duration=3.0)
+    amps = {23: 1.0, 46: 0.3, 47: 0.5, 69: 0.2, 70: 3.0}
+    x = sum(a * np.cos(k * theta + 0.1 * k) for k, a in amps.items())
+    cut = o.track_orders(t, x, speed, list(amps), revs_per_block=CUT_REVS, hop_revs=CUT_HOP_REVS, scaling="peak")
+    assert cut.amplitude.shape == (cut.rpm.size, len(amps))
+    for k, a in enumerate(amps.values()):
+        np.testing.assert_allclose(cut.amplitude[:, k], a, rtol=0.02)
+    # the test can fail: one-revolution blocks (order resolution 1) mix 69 and 70
+    coarse = o.track_orders(t, x, speed, [69.0], revs_per_block=1, hop_revs=0.5, scaling="peak")
+    assert np.abs(coarse.amplitude[:, 0] / 0.2 - 1).max() > 0.5
+    # hop and speed smear as documented: a block every half revolution, smear = speed change over it
+    assert np.all(np.diff(cut.rpm) > 0) and cut.settings.overlap == pytest.approx(0.75)
+    np.testing.assert_allclose(cut.speed_smear_rpm, cut.rpm_end - cut.rpm_start)
+    accel = 5400.0 / 3.0  # rpm/s
+    rev_s = cut.rpm / 60.0
+    np.testing.assert_allclose(cut.speed_smear_rpm, accel * CUT_REVS / rev_s, rtol=0.02)
+
+
+def test_campbell_speed_is_the_speed_at_the_segment_centre_on_a_ramp():
+    t, speed, _ = ramp(duration=2.0)
+    nperseg, hop = 5120, 2560
+    _, rpm, _ = o.campbell(t, np.sin(2 * np.pi * 1000 * t), speed, nperseg=nperseg, overlap=0.5)
+    starts = np.arange(rpm.size) * hop
+    centre_time = t[0] + (starts + nperseg / 2) / FS
+    expected = 600.0 + 5400.0 * centre_time / 2.0
+    np.testing.assert_allclose(rpm, expected, rtol=1e-9)
+    # at the segment start the label would be 0.05 s x 2700 rpm/s = 135 rpm low
+    assert np.all(rpm - (600.0 + 5400.0 * (t[starts] / 2.0)) > 130.0)
 
 
 # --------------------------------------------------------------------------- resonance peaks
@@ -321,3 +367,27 @@ def test_order_plots_write_pngs(tmp_path, run_up):
         assert p.exists() and p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with pytest.raises(ValueError):
         order_plots.plot_order_cuts(tmp_path / "bad.png", rpm, cut, labels[:3], 23)
+
+
+def test_campbell_frequency_axis_ends_within_the_band(tmp_path, monkeypatch, run_up):
+    from harness.model_orders import derive_orders
+    from harness.runup_job import analysis_band_hz
+
+    t, speed, _, x = run_up
+    figs = []
+    monkeypatch.setattr(order_plots, "_save", lambda fig, path, **kw: figs.append(fig) or path)
+    tracked = derive_orders(23, 62, [70])
+    band = analysis_band_hz(tracked, 6000.0, FS, cutoff_hz=20000.0)
+    assert band == pytest.approx(1.1 * 93 * 100)  # 10 % above order 93 at 6000 rpm, below 25.6 kHz and 20 kHz
+    assert analysis_band_hz(tracked, 6000.0, FS, cutoff_hz=8000.0) == 8000.0
+    modes = [713.0, 2207.0, 9000.0, 12000.0, 24000.0]
+    order_plots.plot_campbell(tmp_path / "c.png", *o.campbell(t, x, speed, nperseg=4096), natural_freqs_hz=modes,
+                              natural_labels=[str(i + 1) for i in range(5)], tracked=tracked, max_frequency_hz=band)
+    ax = figs[0].axes[0]
+    lo, hi = ax.get_ylim()
+    assert hi <= band and hi > 0.98 * band
+    lines = [ln.get_ydata()[0] for ln in ax.get_lines() if len(set(ln.get_ydata())) == 1]
+    assert sorted(lines) == [713.0, 2207.0, 9000.0]  # only the modes inside the band are drawn
+    labels = {a.get_text() for a in ax.texts}
+    assert {"1", "2", "3"} <= labels and "4" not in labels
+    assert any("70 waviness pinion q=70" == s for s in labels)  # every tracked order named

@@ -42,6 +42,57 @@ def test_default_duration_meets_the_sweep_criterion():
     assert runup.default_duration([50000.0], [0.01], 23, 600, 6000) == 1.0
 
 
+def test_default_duration_also_bounds_the_block_speed_smear():
+    fn, zeta, R, order = np.array([713.0, 2000.0]), np.array([0.02, 0.03]), 2.0, 23
+    T = runup.default_duration(fn, zeta, order, 600, 6000, revs_per_block=R, smear_fraction=0.5)
+    a = (6000 - 600) / 60 / T  # rev/s^2
+    # at the lowest mode's crossing a block lasts R O / f_n and the order's frequency moves a R O^2 / f_n
+    smear_hz = a * R * order**2 / 713.0
+    assert smear_hz == pytest.approx(0.5 * 2 * 0.02 * 713.0, rel=1e-12)
+    assert T > runup.default_duration(fn, zeta, order, 600, 6000)  # here the tighter condition
+    # the default model: 9.36 s (the physical condition alone gave 4.05 s)
+    from harness.runup_job import CUT_REVS, modal_table
+    from reducer_fmu.model import load_model
+
+    from conftest import DEFAULT_MODEL
+
+    nat, _, z = modal_table(load_model(DEFAULT_MODEL))
+    assert runup.default_duration(nat, z, 23, 600, 6000) == pytest.approx(4.05, abs=0.01)
+    assert runup.default_duration(nat, z, 23, 600, 6000, revs_per_block=CUT_REVS) == pytest.approx(9.36, abs=0.01)
+
+
+def test_progress_counts_seconds_simulated_and_estimates_from_the_rate():
+    import io
+
+    from harness.progress import Progress
+
+    stream = io.StringIO()
+    bar = Progress("run-up", "s simulated", stream=stream, fmt=".2f")
+    bar.t0 -= 30.0  # 30 s of start-up before the first update do not count in the rate
+    bar(0.0, 9.36)
+    t_first = bar._first[0]
+    assert bar.time_left(2.34, 9.36, now=t_first + 10.0) == pytest.approx(30.0)  # 2.34 s per 10 s wall
+    for done in np.linspace(0.0, 9.36, 50):
+        bar(done, 9.36)
+    lines = stream.getvalue().splitlines()
+    assert 10 <= len(lines) <= 12  # not a terminal: one line per tenth
+    assert lines[-1].startswith("run-up [" + "#" * 30 + "] 9.36/9.36 s simulated")
+    assert "0.00/9.36 s simulated" in lines[0] and "time left unknown" in lines[0]
+
+
+def test_map_channel_and_db_range_options():
+    from harness.runup_job import parse_channel, parse_db_range
+
+    assert parse_channel("output_right.y") == "housing.output_right.ay"
+    assert parse_channel("input_left Z") == "housing.input_left.az"
+    assert parse_channel("housing.output_left.ax") == "housing.output_left.ax"
+    with pytest.raises(runup.OptionError, match="not a channel"):
+        parse_channel("gearbox.y")
+    assert parse_db_range("-40:35") == (-40.0, 35.0) and parse_db_range(None) is None
+    with pytest.raises(runup.OptionError):
+        parse_db_range("10:0")
+
+
 def test_input_signal_ramp():
     sig = runup.input_signal(600, 6000, 2.0, 50.0, 1000.0)
     assert sig["time"][-1] == pytest.approx(2.0)

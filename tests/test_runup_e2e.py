@@ -1,4 +1,5 @@
-"""The run-up job end to end through the real FMU (issue 5): files, JSON fields, peaks on modes."""
+"""The run-up job end to end: through the real FMU (files, JSON, peaks on modes, steady state) and
+the study's waviness factor through the FMU's physics in-process."""
 import json
 
 import numpy as np
@@ -18,45 +19,103 @@ def test_bad_options_are_refused_before_any_simulation(tmp_path, capsys):
     assert "coast is not modelled" in capsys.readouterr().err
     assert main(["runup", str(DEFAULT_MODEL), "--out", str(out), "--sample-rate", "8000"]) == 2
     assert "Nyquist" in capsys.readouterr().err
+    assert main(["runup", str(DEFAULT_MODEL), "--out", str(out), "--map-channel", "gearbox.q"]) == 2
+    assert "not a channel" in capsys.readouterr().err
     assert not out.exists()  # nothing was built or simulated
 
 
 @pytest.mark.slow
 def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_path, model):
+    from harness import nvh_files
+
     out = tmp_path / "runup"
-    # a shortened run-up at the default (quasi-static) sweep rate for this speed range
-    rpm_from, rpm_to = 2000.0, 5000.0
+    # a sub-range around the 1018 Hz mode (order 23 at 2656 rpm) at the default sweep rate
+    rpm_from, rpm_to = 2400.0, 3000.0
     assert main(["runup", str(DEFAULT_MODEL), "--out", str(out), "--rpm-from", str(rpm_from),
-                 "--rpm-to", str(rpm_to), "--quiet"]) == 0
-    for name in ("runup.csv", "runup.npz", "resonances.json", "order_cut_23.png", "order_cut_46.png",
-                 "order_cut_69.png", "order_map.png", "campbell.png", "report.html"):
+                 "--rpm-to", str(rpm_to), "--quiet", "--mdf", "--csv", "--map-channel", "input_left.y"]) == 0
+    orders = [1, 22, 23, 24, 46, 47, 69, 70, 92, 93]
+    for name in ("runup.npz", "runup.csv", "runup.mf4", "order_cuts.uff", "spectra.uff", "resonances.json",
+                 *(f"order_cut_{o}.png" for o in orders), "order_map.png", "campbell.png", "report.html"):
         assert (out / name).stat().st_size > 1000, name
     summary = json.loads((out / "resonances.json").read_text())
-    duration = summary["duration_s"]
-    for key in ("order", "orders_tracked", "scaling", "rpm_from", "rpm_to", "torque_Nm", "duration_s",
-                "sample_rate_hz", "natural_frequencies_hz", "channels", "model_hash"):
+    from harness.runup import default_duration
+
+    nat, _, zeta = modal_table(model)
+    # the default: set by the modes this sub-range crosses (here only the 1018 Hz mode)
+    assert summary["duration_s"] == pytest.approx(default_duration(nat, zeta, 23, rpm_from, rpm_to,
+                                                                   revs_per_block=2.0), rel=1e-9)
+    for key in ("order", "orders_tracked", "orders", "scaling", "rpm_from", "rpm_to", "torque_Nm", "duration_s",
+                "sample_rate_hz", "natural_frequencies_hz", "channels", "model_hash", "processing", "modes",
+                "steady_state", "files"):
         assert key in summary, key
-    assert len(summary["channels"]) == 12
-    for row in summary["channels"]:
-        for key in ("seat", "direction", "rpm_at_max", "max_amplitude_m_per_s2", "peaks"):
-            assert key in row
-    html = (out / "report.html").read_text()
-    assert html.count("data:image/png;base64,") >= 8
-    # every order-23 peak above 20 % of its channel maximum sits where 23 n / 60 meets a
-    # natural frequency, within the order cut's speed resolution: the speed span of one
-    # order-tracking block (8 revolutions), over which a block averages
-    # (a peak between two close modes, e.g. 1827 Hz between 1798 and 2215 Hz on output_left Y,
-    # sits about 1.6 % off the nearer mode: modal interference, inside that span)
-    nat, _, _ = modal_table(model)
-    ramp = (rpm_to - rpm_from) / duration  # rpm/s
+    assert summary["orders_tracked"] == orders and summary["processing"]["order_map"]["channel"] == \
+        "housing.input_left.ay"
+    cut = summary["processing"]["order_cut"]
+    assert cut["hop_revs"] <= 1 and cut["revs_per_block"] == 2 and cut["window"] == "hann"
+    # the per-order section; the top-level order-23 list stays for compatibility
+    sections = {s["order"]: s for s in summary["orders"]}
+    assert sections[70]["label"] == "waviness pinion q=70" and sections[47]["label"] == "sideband 70-23"
+    assert summary["channels"] == sections[23]["channels"] and len(summary["channels"]) == 12
+    for s in summary["orders"]:
+        for row in s["channels"]:
+            for key in ("seat", "direction", "rpm_at_max", "max_amplitude_m_per_s2", "peaks"):
+                assert key in row
+    # every order-23 peak sits where 23 n / 60 meets a natural frequency, within the peak's speed
+    # smear (one block), and reads within 5 % of the steady state at the default sweep rate
     checked = 0
     for row in summary["channels"]:
-        top = row["max_amplitude_m_per_s2"]
         for p in row["peaks"]:
-            if p["amplitude_m_per_s2"] < 0.2 * top:
-                continue
-            smear_rpm = ramp * 8 * 60.0 / p["rpm"]  # speed change over one block
-            tol_hz = 23 / 60.0 * smear_rpm
+            tol_hz = 23 / 60.0 * p["speed_smear_rpm"]
             assert np.min(np.abs(nat - p["excitation_hz"])) <= tol_hz, (row["channel"], p)
+            assert abs(p["steady_state"]["ratio"] - 1) < 0.05, (row["channel"], p)
             checked += 1
     assert checked >= 12
+    # the files: UFF holds every order cut of every channel with its steady state, MDF the time channels
+    sets = nvh_files.read_uff(out / "order_cuts.uff")
+    assert len(sets) == len(orders) * 12 * 2
+    npz = np.load(out / "runup.npz")
+    k = orders.index(23)
+    c = 7  # output_left Y
+    got = sets[(k * 12 + c) * 2]
+    assert got["id2"].strip() == "housing.output_left.ay"
+    assert got["data"].max() == pytest.approx(summary["channels"][c]["max_amplitude_m_per_s2"], rel=0.02)
+    mdf = nvh_files.read_mdf(out / "runup.mf4", ["housing.output_left.ay"])["housing.output_left.ay"]
+    np.testing.assert_allclose(mdf[1], npz["housing.output_left.ay"], rtol=0, atol=1e-6)
+    html = (out / "report.html").read_text()
+    assert html.count("data:image/png;base64,") >= 10 + 2 + 4
+    for text in ("Modes of the structure", "Order 70: waviness pinion q=70", "ASSUMPTION", "Processing",
+                 "Hann blocks of 2 revolutions", "Validity of the linear model", "steady state"):
+        assert text in html, text
+
+
+@pytest.mark.slow
+def test_waviness_raises_the_waviness_orders_not_the_mesh_order(model, default_tables):
+    """Raising the pinion waviness from 2.5 to 10 um (the study's range) raises every tracked waviness
+    order that stands above the run-up's floor at least 2x, while order 23 changes less than 20 %:
+    the default run-up's sweep rate and analysis through the FMU's physics in-process, over the
+    2400-3000 rpm part of the ramp (the 1018 Hz resonance of order 23)."""
+    from harness import model_orders, runup, runup_job
+    from reducer_fmu import dynamics, excitation
+    from reducer_fmu.model import with_overrides
+
+    tracked = model_orders.tracked_orders(model)
+    nat, _, zeta = modal_table(model)
+    duration = runup.default_duration(nat, zeta, 23, 600, 6000, revs_per_block=runup_job.CUT_REVS) * 600 / 5400
+    sig = runup.input_signal(2400.0, 3000.0, duration, 50.0, 51200.0)
+    maxima = {}
+    for pp in (2.5, 10.0):
+        m = with_overrides(model, **{"surface.pinion.waviness_pp_um": pp})
+        tables = default_tables if pp == 2.5 else excitation.build_tables(m)
+        dm = dynamics.build_dynamic_model(m, tables)
+        ana = runup_job.analyse(runup.simulate_in_process(dm, sig), tracked, "rms", 51200.0, False,
+                                band_hz=3000.0)
+        sections = runup_job.order_sections(ana, nat[:dm.n_modes], [""] * dm.n_modes)
+        maxima[pp] = {s["order"]: max(s["channels"], key=lambda r: r["max_amplitude_m_per_s2"]) for s in sections}
+    ratios = {o: maxima[10.0][o]["max_amplitude_m_per_s2"] / maxima[2.5][o]["max_amplitude_m_per_s2"]
+              for o in maxima[2.5]}
+    assert abs(ratios[23] - 1) < 0.2, ratios
+    wavy = [t.order for t in tracked if t.kind in ("waviness", "sideband")]
+    clean = [o for o in wavy if not maxima[2.5][o]["max_reading_limit"]]
+    assert {70, 47, 93} <= set(clean)  # the waviness order and its sidebands of the mesh order
+    for o in clean:
+        assert ratios[o] >= 2.0, (o, ratios)
