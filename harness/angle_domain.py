@@ -2,7 +2,7 @@
 
 Arrays in, arrays out, in the style of :mod:`scipy.signal`. The order spectra, cuts and
 maps of the resampled signal are in :mod:`harness.order_spectra`; docs/method.md
-section 9 gives the processing chain and its settings.
+section 8 gives the processing chain and its settings.
 
 Conventions
 -----------

@@ -10,7 +10,7 @@ cycles per revolution of the input shaft (the run-up's reference shaft, eq. 43).
   frequency, :func:`harness.order_spectra.order_amplitudes`).
 * Sidebands ``z1 k +/- q`` (and ``z1 k +/- g``): the mesh stiffness changes periodically
   at the mesh order, so the STE of a waviness component is modulated by it (docs/method.md
-  section 9). Differences are taken in absolute value (``|z1 k - q|``: a negative order
+  section 8). Differences are taken in absolute value (``|z1 k - q|``: a negative order
   is the same line).
 * Hunting-related orders, only when both members carry waviness: the combination orders
   ``q + g`` and ``|q - g|`` of a pinion and a gear component and their mesh sidebands.

@@ -3,7 +3,7 @@
 Arrays in, arrays out, in the style of :mod:`scipy.signal`. The time signal is first
 resampled to a grid uniform in shaft angle (:mod:`harness.angle_domain`, which also states
 the unit and order conventions); this module reads orders off that angle-domain signal in
-blocks of whole revolutions. docs/method.md section 9 describes the chain and its
+blocks of whole revolutions. docs/method.md section 8 describes the chain and its
 settings.
 
 Blocks

@@ -55,7 +55,7 @@ def default_duration(natural_hz, zeta, order: float, rpm_from: float, rpm_to: fl
                      smear_fraction: float = 0.5) -> float:
     """Shortest run-up (s) whose order cut reads every resonance of ``order`` at its steady-state height.
 
-    Two conditions, each on every mode the order crosses (docs/method.md section 9):
+    Two conditions, each on every mode the order crosses (docs/method.md section 8):
 
     * Physical: a linear ramp sweeps the order's frequency at ``df/dt = order (rpm_to -
       rpm_from) / 60 / T``; crossing the half-power band ``2 zeta f_n`` of a mode then

@@ -14,7 +14,7 @@ the modal model (:mod:`reducer_fmu.steady_state`) and writes:
 * an order-cut PNG per tracked order, the order map, the Campbell diagram and
   ``report.html`` (:mod:`harness.runup_report`).
 
-Processing settings (docs/method.md section 9): order cuts from Hann blocks of
+Processing settings (docs/method.md section 8): order cuts from Hann blocks of
 :data:`CUT_REVS` revolutions every :data:`CUT_HOP_REVS` revolution, the order map from
 blocks of :data:`MAP_REVS` revolutions (finer order resolution), the Campbell diagram and
 spectra at 10 Hz resolution. All of them are written into resonances.json and the report.
@@ -301,7 +301,7 @@ def analyse(res: np.ndarray, tracked, scaling: str, sample_rate: float, with_sen
 #: a reading below this fraction of the strongest tracked order in the same block and channel is
 #: at the floor: the run-up's accelerations carry content locked to no order at 1e-5 to 1e-4 of
 #: the strongest order (wandering between orders 0.3 and 3.5 with speed in the default run-up,
-#: absent at constant speed; docs/method.md section 9), and the tracker itself reaches -100 dB
+#: absent at constant speed; docs/method.md section 8), and the tracker itself reaches -100 dB
 FLOOR_FRACTION = 1e-3
 #: a tracked order within this distance and this many times stronger leaks into the reading
 LEAK_DISTANCE, LEAK_RATIO = 1.5, 10.0
