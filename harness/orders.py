@@ -13,12 +13,43 @@ that ``from harness import orders`` keeps working:
 """
 from __future__ import annotations
 
-from .angle_domain import (RPM_PER_RAD_S, TWO_PI, AntiAliasDesign, anti_alias_design,  # noqa: F401
+from .angle_domain import (RPM_PER_RAD_S, TWO_PI, AntiAliasDesign, anti_alias_design,
                            anti_alias_filter, excitation_frequency_hz, order_of, resample_angle,
                            samples_per_rev_for, shaft_angle)
-from .campbell import campbell  # noqa: F401
-from .model_orders import TrackedOrder, tracked_orders  # noqa: F401
-from .order_peaks import (PEAK_ESTIMATOR, FrequencyMatches, ResonancePeaks, cut_maximum,  # noqa: F401
+from .campbell import campbell
+from .model_orders import TrackedOrder, tracked_orders
+from .order_peaks import (PEAK_ESTIMATOR, FrequencyMatches, ResonancePeaks, cut_maximum,
                           match_natural_frequencies, parabolic_vertex, resonance_peaks)
-from .order_spectra import (SCALINGS, BlockSettings, OrderCut, order_amplitudes, order_cut,  # noqa: F401
+from .order_spectra import (SCALINGS, BlockSettings, OrderCut, order_amplitudes, order_cut,
                             order_map, order_spectra, track_orders)
+
+__all__ = [
+    "RPM_PER_RAD_S",
+    "TWO_PI",
+    "AntiAliasDesign",
+    "anti_alias_design",
+    "anti_alias_filter",
+    "excitation_frequency_hz",
+    "order_of",
+    "resample_angle",
+    "samples_per_rev_for",
+    "shaft_angle",
+    "campbell",
+    "TrackedOrder",
+    "tracked_orders",
+    "PEAK_ESTIMATOR",
+    "FrequencyMatches",
+    "ResonancePeaks",
+    "cut_maximum",
+    "match_natural_frequencies",
+    "parabolic_vertex",
+    "resonance_peaks",
+    "SCALINGS",
+    "BlockSettings",
+    "OrderCut",
+    "order_amplitudes",
+    "order_cut",
+    "order_map",
+    "order_spectra",
+    "track_orders",
+]

@@ -393,7 +393,7 @@ def run(args) -> int:
         tracked = model_orders.tracked_orders(model, args.max_order, extra)
         if not tracked:
             raise OptionError(f"no order to track below --max-order {args.max_order:g}")
-        nat_hz, descriptions, zeta = modal_table(model)
+        nat_hz, _, zeta = modal_table(model)
         duration = args.duration
         if duration is None:
             duration = default_duration(nat_hz, zeta, model.pair.z1, args.rpm_from, args.rpm_to,
@@ -428,10 +428,9 @@ def run(args) -> int:
     nat_int = np.array([m["frequency_hz"] for m in integrated])
     desc_int = [m["description"] for m in integrated]
     sections = order_sections(ana, nat_int, desc_int)
-    mesh = next(s for s in sections if s["order"] == model.pair.z1) if any(
-        s["order"] == model.pair.z1 for s in sections) else sections[0]
+    mesh = next((s for s in sections if s["order"] == model.pair.z1), sections[0])
     t_ana = time.perf_counter() - t2
-    written = write_result_files(out, res, args, ana, model, nvh_files)
+    written = write_result_files(out, res, args, model, nvh_files)
     summary = {
         "order": mesh["order"], "order_label": mesh["label"], "channels": mesh["channels"],
         "orders_tracked": [t.order for t in tracked], "orders": sections,
@@ -466,7 +465,7 @@ def run(args) -> int:
     return 0
 
 
-def write_result_files(out: Path, res, args, ana, model, nvh_files) -> list[Path]:
+def write_result_files(out: Path, res, args, model, nvh_files) -> list[Path]:
     """runup.npz (always), runup.csv (--csv) and runup.mf4 (--mdf): the time channels."""
     names = res.dtype.names
     # time and speed in double precision (the shaft angle integrates the speed); the

@@ -10,7 +10,6 @@ validity flags of the linear model (CONTRACTS.md C3).
 """
 from __future__ import annotations
 
-import math
 import re
 from pathlib import Path
 
@@ -19,6 +18,7 @@ import numpy as np
 from . import order_plots
 
 STEADY_TOLERANCE = 0.05  # the run-up's peaks are to be within 5 % of the steady state
+MAX_TABLE_PEAKS = 6  # per channel in the report's tables (all of them are in resonances.json)
 
 
 def channel_label(name: str) -> str:
@@ -128,8 +128,8 @@ def write_plots(out: Path, ana, summary: dict, db_range=None, shared_y: bool = F
             title=f"Order {tr.order:g} ({tr.label}) of the housing accelerations, {scaling}, {filt}")
         figures.append((path, (
             f"Order {tr.order:g} ({tr.label}): {scaling} amplitude of the order at the 4 bearing seats (rows) in "
-            f"X, Y, Z (columns) against pinion speed; blue the run-up, dashed grey the steady state at each "
-            f"constant speed (reducer orders); triangles the peaks of the table, labelled with speed, "
+            f"X, Y, Z (columns) against pinion speed; blue the run-up, the wide grey line under it the steady "
+            f"state at each constant speed (reducer orders); triangles the peaks of the table, labelled with speed, "
             f"excitation frequency and amplitude; diamond the channel maximum; grey bands the ramp ends no "
             f"full {cs.revs_per_block:g}-revolution block covers.")))
     o_axis, m_rpm, omap = ana.map
@@ -229,10 +229,15 @@ def _summary_rows(summary: dict) -> list[dict]:
 def _order_table(sec: dict):
     rows = []
     for r in sec["channels"]:
-        shown = [p for p in r["peaks"] if p.get("reading_limit") != "analysis floor"]
+        own = [p for p in r["peaks"] if not p.get("reading_limit")]
+        limited = [p for p in r["peaks"] if p.get("reading_limit")]
+        shown = sorted(sorted(own, key=lambda p: -p["amplitude_m_per_s2"])[:MAX_TABLE_PEAKS], key=lambda p: p["rpm"])
+        if not shown:  # nothing of the order's own: show the largest limited ones, flagged
+            shown = sorted(sorted(limited, key=lambda p: -p["amplitude_m_per_s2"])[:2], key=lambda p: p["rpm"])
         text = [_peak_text(p) for p in shown] or ["-"]
         if len(shown) < len(r["peaks"]):
-            text.append(f"+ {len(r['peaks']) - len(shown)} peaks at the analysis floor")
+            text.append(f"+ {len(r['peaks']) - len(shown)} more peaks in resonances.json"
+                        + (f" ({len(limited)} limited by leakage or the floor)" if limited else ""))
         rows.append({"seat": r["seat"], "dir": r["direction"], "rpm": r["rpm_at_max"],
                      "amp": r["max_amplitude_m_per_s2"], "peaks": text})
     cols = [("seat", "bearing seat", ""), ("dir", "direction", ""), ("rpm", "speed at maximum (rpm)", ".0f"),
