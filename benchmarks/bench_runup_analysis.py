@@ -70,7 +70,7 @@ def main(sweeps: bool) -> None:
         t_mdf, _ = best_of(lambda: nvh_files.write_mdf(Path(d) / "r.mf4", res["time"], chans), 1)
     print(f"1 s of run-up simulated in-process (51200 steps): {t_sim:.2f} s")
     print(f"steady state, {orders.size} orders x {grid.size} speeds: {t_ss * 1e3:.0f} ms "
-          f"({t_sim / t_ss:.0f}x faster than simulating 1 s)")
+          f"({t_sim * full / t_ss:.0f}x faster than simulating the {full:.2f} s default run-up in-process)")
     print(f"order tracking of 1 s ({orders.size} orders x 12 channels, {cut.rpm.size} blocks): {t_cut:.2f} s "
           f"({t_cut / t_sim:.2f} x the simulation)")
     print(f"order map: {t_map:.2f} s, spectra of 12 channels: {t_camp:.2f} s")
