@@ -307,10 +307,16 @@ FLOOR_FRACTION = 1e-3
 LEAK_DISTANCE, LEAK_RATIO = 1.5, 10.0
 
 
-def reading_limit(cut_amplitude, orders, k: int, c: int, block: int):
+#: a peak this many times above the steady state of its order at that speed is not the order's
+#: own response (a swept resonance reads a few per cent either side of it, never this much)
+ABOVE_STEADY_RATIO = 3.0
+
+
+def reading_limit(cut_amplitude, orders, k: int, c: int, block: int, steady=None):
     """Why a peak of order ``orders[k]`` in channel ``c`` at ``block`` may not be the order's own
-    amplitude, or None: the tracker's floor, or leakage from a much stronger order next to it
-    (2-revolution blocks separate orders one apart only while the neighbour changes slowly)."""
+    amplitude, or None: the floor, leakage from a much stronger order next to it (2-revolution
+    blocks separate orders one apart only while the neighbour changes slowly), or a reading far
+    above ``steady``, the order's steady-state amplitude at that speed (when known)."""
     a = cut_amplitude[block, :, c]
     if a[k] < FLOOR_FRACTION * a.max():
         return "analysis floor"
@@ -319,6 +325,9 @@ def reading_limit(cut_amplitude, orders, k: int, c: int, block: int):
         j = max(near, key=lambda i: a[i])
         if a[j] > LEAK_RATIO * a[k]:
             return f"leakage from order {orders[j]:g} ({a[j] / a[k]:.0f}x stronger)"
+    if steady is not None and a[k] > ABOVE_STEADY_RATIO * steady:
+        return (f"{a[k] / steady:.0f}x the steady state: not this order's own response (content locked to "
+                f"no order, or leakage)") if steady > 0 else "no steady-state response: not this order's own"
     return None
 
 
@@ -334,10 +343,14 @@ def order_sections(ana: RunupAnalysis, natural_hz, descriptions) -> list[dict]:
         rows = resonance_table(tr.order, ana.maxima[k][0], ana.maxima[k][1], pk, natural_hz, descriptions,
                                ana.channels, smear=smear, steady_peaks=ana.steady_peaks[k])
         for c, r in enumerate(rows):
+            def limit(block):
+                ss = None if ana.steady is None else float(np.interp(ana.cut.rpm[block], ana.steady.rpm,
+                                                                     ana.steady.amplitude[:, k, c]))
+                return reading_limit(ana.cut.amplitude, orders, k, c, block, ss)
+
             for p, block in zip(r["peaks"], pk.index[pk.channel == c]):
-                p["reading_limit"] = reading_limit(ana.cut.amplitude, orders, k, c, int(block))
-            at_max = int(np.argmin(np.abs(ana.cut.rpm - r["rpm_at_max"])))
-            r["max_reading_limit"] = reading_limit(ana.cut.amplitude, orders, k, c, at_max)
+                p["reading_limit"] = limit(int(block))
+            r["max_reading_limit"] = limit(int(np.argmin(np.abs(ana.cut.rpm - r["rpm_at_max"]))))
         ratios = [p["steady_state"]["ratio"] for r in rows for p in r["peaks"]
                   if p.get("steady_state") and p["steady_state"]["ratio"] is not None and not p["reading_limit"]]
         section = {"order": tr.order, "label": tr.label, "kind": tr.kind, "channels": rows}

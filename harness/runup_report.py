@@ -217,7 +217,7 @@ def _summary_rows(summary: dict) -> list[dict]:
         worst = cmp_.get("worst_ratio")
         text = "-" if worst is None else f"{100 * (worst - 1):+.1f} %"
         if cmp_.get("n_peaks_limited"):
-            text += f" ({cmp_['n_peaks_limited']} peaks limited by leakage or the floor)"
+            text += f" ({cmp_['n_peaks_limited']} peaks flagged: not the order's own response)"
         where = f"{best['seat']} {best['direction']}"
         if best.get("max_reading_limit"):
             where += f" ({best['max_reading_limit']})"
@@ -237,7 +237,7 @@ def _order_table(sec: dict):
         text = [_peak_text(p) for p in shown] or ["-"]
         if len(shown) < len(r["peaks"]):
             text.append(f"+ {len(r['peaks']) - len(shown)} more peaks in resonances.json"
-                        + (f" ({len(limited)} limited by leakage or the floor)" if limited else ""))
+                        + (f" ({len(limited)} flagged: not the order's own response)" if limited else ""))
         rows.append({"seat": r["seat"], "dir": r["direction"], "rpm": r["rpm_at_max"],
                      "amp": r["max_amplitude_m_per_s2"], "peaks": text})
     cols = [("seat", "bearing seat", ""), ("dir", "direction", ""), ("rpm", "speed at maximum (rpm)", ".0f"),
@@ -291,11 +291,12 @@ def write_report(out: Path, model, summary: dict, figures: list[tuple[Path, str]
             note.append(f"Deficit: at this sweep rate the run-up reads up to {100 * (cmp_['worst_ratio'] - 1):+.1f} % "
                         f"off the steady state (per peak in the table).")
         if cmp_ and cmp_.get("n_peaks_limited"):
-            note.append(f"{cmp_['n_peaks_limited']} peaks are not this order's own amplitude: either leakage from a "
-                        f"much stronger order one order away while it crosses a resonance (the 2-revolution blocks "
-                        f"separate such orders only while they change slowly), or below the floor of the run-up "
-                        f"(1e-3 of the strongest order at that speed and channel: the accelerations also carry "
-                        f"content locked to no order at 1e-5 to 1e-4 of it). They are flagged and left out of the "
+            note.append(f"{cmp_['n_peaks_limited']} peaks are not this order's own amplitude: leakage from a much "
+                        f"stronger order one order away while it crosses a resonance (the 2-revolution blocks "
+                        f"separate such orders only while they change slowly), a reading below 1e-3 of the "
+                        f"strongest order at that speed and channel, or one more than 3x the order's steady state "
+                        f"(the run-up's accelerations also carry content locked to no order, about 1e-4 to 1e-3 "
+                        f"m/s2 in the default run-up). They are flagged and left out of the "
                         f"comparison; the steady state gives the order's own level.")
         sections.append({"heading": f"Order {sec['order']:g}: {sec['label']}", "text": note,
                          "table": _order_table(sec), "images": [fig] if fig else []})
