@@ -72,13 +72,12 @@ def assumptions(text: str) -> list[dict]:
         if m:
             table = m.group(1)
             continue
-        if "ASSUMPTION:" not in s:
-            continue
         code, _, comment = s.partition("#")
+        if "ASSUMPTION:" not in comment or "=" not in code:  # a value's comment, not prose about them
+            continue
         reason = comment.split("ASSUMPTION:", 1)[1].strip()
         key, _, value = code.partition("=")
-        out.append({"key": f"[{table}].{key.strip()}" if key.strip() else f"[{table}]",
-                    "value": value.strip(), "reason": reason})
+        out.append({"key": f"[{table}].{key.strip()}", "value": value.strip(), "reason": reason})
     return out
 
 

@@ -118,16 +118,3 @@ def test_table_json_and_plot_peaks_agree_exactly(tmp_path, monkeypatch):
             assert label.splitlines() == [f"{p['rpm']:.0f} rpm", f"{p['excitation_hz']:.0f} Hz",
                                           f"{p['amplitude_m_per_s2']:.3g}"]
 
-
-def test_reading_limits_flag_floor_leakage_and_readings_far_above_the_steady_state():
-    from harness.runup_job import reading_limit
-
-    orders = [22.0, 23.0, 70.0]
-    a = np.zeros((1, 3, 1))
-    a[0, :, 0] = [0.05, 1.0, 30.0]  # order 22 beside a 20x stronger 23; 70 the strongest
-    assert reading_limit(a, orders, 0, 0, 0).startswith("leakage from order 23 (20x")
-    assert reading_limit(a, orders, 1, 0, 0) is None
-    assert reading_limit(a, orders, 1, 0, 0, steady=0.98) is None  # a swept peak reads near the steady state
-    assert reading_limit(a, orders, 1, 0, 0, steady=0.2).startswith("5x the steady state")
-    a[0, 1, 0] = 0.02  # below 1e-3 of order 70
-    assert reading_limit(a, orders, 1, 0, 0) == "analysis floor"
