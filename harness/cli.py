@@ -20,6 +20,8 @@ def _commands() -> dict[str, tuple[str, str]]:
         "modes": ("harness.modes_job", "modal analysis of the structural model (natural frequencies, mode shapes)"),
         "housing": ("harness.housing_job", "housing superelement: build/refresh, mesh and mode summary, export (npz/mtx/op4)"),
         "calibrate": ("harness.calibrate_job", "model updating of the structural model against the study's modal table"),
+        "orders": ("harness.orders_job", "steady-state order response of the model at every speed (no time "
+                                         "simulation): the run-up's reference"),
         "doe": ("harness.doe_job", "sensitivity study (Latin hypercube through the FMU, contributions, Pareto charts)"),
     }
 

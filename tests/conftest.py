@@ -42,3 +42,19 @@ def coarse_model(model):
     from reducer_fmu.model import with_overrides
 
     return with_overrides(model, **COARSE)
+
+
+@pytest.fixture(scope="session")
+def default_tables(model):
+    """The excitation tables of the default model (as the FMU bundles them)."""
+    from reducer_fmu import excitation
+
+    return excitation.build_tables(model)
+
+
+@pytest.fixture(scope="session")
+def default_dm(model, default_tables):
+    """The FMU's modal model of the default model (default cut-off and gain)."""
+    from reducer_fmu import dynamics
+
+    return dynamics.build_dynamic_model(model, default_tables)
