@@ -50,13 +50,14 @@ def test_default_duration_also_bounds_the_block_speed_smear():
     smear_hz = a * R * order**2 / 713.0
     assert smear_hz == pytest.approx(0.5 * 2 * 0.02 * 713.0, rel=1e-12)
     assert T > runup.default_duration(fn, zeta, order, 600, 6000)  # here the tighter condition
-    # the default model: 9.36 s (the physical condition alone gave 4.05 s)
+    # the study form (the figures issue 11 measured on the then default model): 9.36 s (the
+    # physical condition alone gave 4.05 s)
     from harness.runup_job import CUT_REVS, modal_table
     from reducer_fmu.model import load_model
 
-    from conftest import DEFAULT_MODEL
+    from conftest import DEFAULT_MODEL, STUDY_MODEL
 
-    nat, _, z = modal_table(load_model(DEFAULT_MODEL))
+    nat, _, z = modal_table(load_model(STUDY_MODEL))
     assert runup.default_duration(nat, z, 23, 600, 6000) == pytest.approx(4.05, abs=0.01)
     assert runup.default_duration(nat, z, 23, 600, 6000, revs_per_block=CUT_REVS) == pytest.approx(9.36, abs=0.01)
 
