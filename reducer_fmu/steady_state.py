@@ -80,10 +80,11 @@ def excitation_channels(dm) -> list[Channel]:
 
 def acceleration_outputs(dm) -> tuple[tuple[str, ...], np.ndarray]:
     """Names and modal rows (n_out, n_modes) of the acceleration outputs of a dynamic model."""
-    names = getattr(dm, "acceleration_names", None)
-    if names is not None:
-        return tuple(names), np.asarray(dm.phi_out, dtype=float)
-    return tuple(dynamics.OUTPUT_NAMES[:dm.phi_out.shape[0]]), np.asarray(dm.phi_out, dtype=float)
+    # the 12 bearing-seat rows, which the run-up harness reads (a model's sensor rows follow
+    # them in dm.acc_names, CONTRACTS.md C1)
+    names = tuple(getattr(dm, "acc_names", dynamics.OUTPUT_NAMES[:dm.phi_out.shape[0]]))
+    seats = [i for i, n in enumerate(names) if n.split(".")[1] in dynamics.SEAT_ORDER]
+    return tuple(names[i] for i in seats), np.asarray(dm.phi_out, dtype=float)[seats]
 
 
 def _period_of(dm, table_t) -> np.ndarray:

@@ -52,11 +52,13 @@ def test_order_response_of_one_mode_is_the_sdof_frequency_response():
 @pytest.mark.parametrize("samples_per_rev", [1138, 512])  # 2699.5 and 6000 rpm
 def test_steady_state_equals_a_time_simulation_at_constant_speed(default_dm, samples_per_rev):
     """Independent check: simulate the FMU's model at constant speed until the transient has died
-    (0.1 s = 9 time constants of the slowest mode) and take the exact DFT over 10 revolutions."""
+    (9 time constants 1/(zeta w) of the slowest mode: 0.1 s for the study form, 2.2 s for the
+    reducer form's 32 Hz driveline mode) and take the exact DFT over 10 revolutions."""
     dm = default_dm
     rev_s = FS / samples_per_rev
     speed = 2 * np.pi * rev_s
-    settle, nrev = int(math.ceil(0.1 * rev_s)), 10
+    settle_s = 9.0 / float(np.min(dm.zeta * dm.omega))
+    settle, nrev = int(math.ceil(settle_s * rev_s)), 10
     _, y, _ = dynamics.simulate(dm, np.full((settle + nrev) * samples_per_rev, speed), 50.0, 1 / FS)
     acc = y[-nrev * samples_per_rev:, :12]
     orders = np.array([22.0, 23.0, 24.0, 46.0, 47.0, 69.0, 70.0, 92.0, 93.0])
