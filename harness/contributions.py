@@ -1,167 +1,119 @@
-"""Contribution of each input to a DOE output: quadratic response surface + variance shares.
+"""Contribution of each factor to a DOE metric, from a validated surrogate, with intervals.
 
 Method.md section 9 asks for the "contribution of each input by analysis of variance"
-without defining it. The definition used here (:data:`CONTRIBUTION_DEFINITION`, written
-into every result and on every chart):
+without defining it. Definitions used (written into every result and on every chart):
 
-1. Code the inputs to ``x in [-1, 1]`` from the design ranges and fit the full
-   quadratic surface by least squares,
-   ``y ~ b0 + sum_i b_i x_i + sum_i b_ii x_i^2 + sum_{i<j} b_ij x_i x_j``.
-2. Treat the coded inputs as independent uniform on [-1, 1] (the box the Latin
-   hypercube fills) and decompose the variance of the fitted surface (functional
-   ANOVA / Hoeffding decomposition). With the Legendre polynomials ``P1 = x``,
-   ``P2 = (3 x^2 - 1)/2`` (orthogonal under the uniform law, ``E[P1^2] = 1/3``,
-   ``E[P2^2] = 1/5``), ``x^2 = (2 P2 + 1)/3`` and the surface is a sum of mutually
-   orthogonal terms, so exactly::
+Headline contribution (:data:`CONTRIBUTION_DEFINITION`)
+    The factors are independent and uniform over the design box. The contribution of a
+    factor is its first-order Sobol index ``S1_i = Var(E[y | x_i]) / Var(y)`` as a
+    percentage, and "interactions" is ``1 - sum S1_i``, so the Pareto bars add up to
+    100 %; the Sobol chart shows the same ``S1`` with the total indices ``ST_i``. Both
+    are computed on ONE surrogate (:mod:`harness.surrogates`), the candidate with the
+    highest cross-validated Q2, and they are the study's answer only if that Q2 >= 0.9
+    (``validated``); otherwise they are reported as not validated and the study should
+    be extended (``reducer doe --max-samples``).
+    Estimator: Saltelli's pick-freeze design (SALib ``sample.sobol``, ``N (k + 2)``
+    points) with SALib's first- and total-order estimators (Saltelli et al. 2010).
+    Up to 4 factors the indices are computed by exact quadrature of the surrogate on a
+    tensor grid (no sampling noise); with more, by Saltelli's pick-freeze design (SALib).
+    Interval (95 %, :func:`surrogate_indices`): from the variance over posterior
+    realizations of the surrogate plus the jackknife variance over groups of runs.
 
-       V_i  = b_i^2 / 3 + 4 b_ii^2 / 45      (main + quadratic of input i)
-       V_ij = b_ij^2 / 9                    (interaction i-j)
-       V    = sum_i V_i + sum_{i<j} V_ij
+The study's quadratic ANOVA (:data:`QUADRATIC_ANOVA_DEFINITION`, kept for comparison)
+    Code the inputs to ``x in [-1, 1]``, fit the full quadratic by least squares and
+    decompose its variance exactly with Legendre terms ``P1 = x``, ``P2 = (3x^2 - 1)/2``
+    (``E[P1^2] = 1/3``, ``E[P2^2] = 1/5``, ``x^2 = (2 P2 + 1)/3``)::
 
-   Contribution of input i = 100 V_i / V, of interaction i-j = 100 V_ij / V; they sum
-   to 100 %. ``V_i / V`` and ``(V_i + sum_j V_ij) / V`` are the exact first-order and
-   total Sobol indices of the fitted surface.
+        V_i  = b_i^2 / 3 + 4 b_ii^2 / 45      (main + quadratic of input i)
+        V_ij = b_ij^2 / 9                    (interaction i-j)
 
-Why not shares of the sample sums of squares: in a finite Latin hypercube the
-regressors ``x_i``, ``x_i^2``, ``x_i x_j`` are not orthogonal, so sequential (type-I)
-sums of squares depend on the term order and type-III ones do not add up to the
-explained sum of squares. The decomposition above is order free, adds up, and is the
-large-design limit of the sample ANOVA.
-
-Fit quality: R^2 and the leave-one-out Q^2 = 1 - PRESS/SS_tot, PRESS from the hat
-matrix in closed form (``e_i / (1 - h_ii)``). If either is below
-:data:`FIT_THRESHOLD`, the result is flagged (``fit_poor``) and the Sobol indices are
-computed on a Gaussian-process surrogate (scipy only) instead of the quadratic surface;
-the quadratic shares are still reported, with the flag. Sobol indices are estimated
-with SALib (Saltelli sampling ``SALib.sample.sobol.sample`` + ``SALib.analyze.sobol``),
-with bootstrap confidence intervals.
+    Shares ``100 V_i / V`` and ``100 V_ij / V`` sum to 100 %; they are the exact Sobol
+    indices of the fitted quadratic, valid as the metric's only when the quadratic's Q2
+    is high. Its R2 and Q2 are given with it; intervals from the coefficients' posterior.
+    (Shares of sample sums of squares are not used: in a finite design the regressors are
+    not orthogonal, so type-I sums depend on the term order and type-III ones do not add
+    up.)
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
 from itertools import combinations
 
 import numpy as np
-from scipy import linalg, optimize
 
-#: The definition of "contribution" used in every result dict and on every chart.
+from .surrogates import CANDIDATES, Q2_TARGET, choose, fit_candidates, fit_quadratic
+
 CONTRIBUTION_DEFINITION = (
-    "Contribution = share (%) of the variance of the fitted full quadratic response "
-    "surface over the design box (inputs coded to x in [-1, 1], independent uniform; "
-    "exact functional-ANOVA / Sobol decomposition via Legendre terms): an input's share "
-    "= its linear + quadratic terms; each two-factor interaction x_i*x_j reported "
-    "separately; all shares sum to 100 %."
+    "Contribution = first-order Sobol index S1 of the factor (share, %, of the metric's variance over the "
+    "design box, factors independent uniform); 'interactions' = 1 - sum S1. Computed on the surrogate named "
+    "(highest cross-validated Q2), the study's answer only if Q2 >= 0.9. Error bars: 95 % intervals from the "
+    "surrogate's posterior realizations and a jackknife over the runs together."
 )
-
-#: R^2 or Q^2 below this flags the quadratic surface as a poor fit.
-FIT_THRESHOLD = 0.9
-
-
-# ------------------------------------------------------------------ quadratic surface
-
-
-def quadratic_terms(names) -> list[str]:
-    """Labels of the full quadratic basis, in the column order of :func:`quadratic_basis`."""
-    names = list(names)
-    return (["1"] + names + [f"{n}^2" for n in names]
-            + [f"{a}:{b}" for a, b in combinations(names, 2)])
+QUADRATIC_ANOVA_DEFINITION = (
+    "Study's definition, for comparison: share (%) of the variance of the fitted full quadratic response "
+    "surface over the design box (inputs coded to x in [-1, 1], independent uniform; exact functional-ANOVA "
+    "decomposition via Legendre terms): an input's share = its linear + quadratic terms; each two-factor "
+    "interaction separately; all shares sum to 100 %. Meaningful only where the quadratic's Q2 is high."
+)
+INTERVAL_LEVEL = 0.95
 
 
-def quadratic_basis(x) -> np.ndarray:
-    """Design matrix (n, 1 + 2k + k(k-1)/2) of the full quadratic on coded inputs x (n, k)."""
-    x = np.atleast_2d(np.asarray(x, dtype=float))
-    i, j = np.triu_indices(x.shape[1], k=1)
-    return np.hstack([np.ones((x.shape[0], 1)), x, x**2, x[:, i] * x[:, j]])
+def _coded(inputs, space: str, k: int, n: int) -> np.ndarray:
+    x = np.atleast_2d(np.asarray(inputs, dtype=float))
+    if x.shape != (n, k):
+        raise ValueError(f"inputs shape {x.shape} does not match y ({n},) and {k} names")
+    if not np.all(np.isfinite(x)):
+        raise ValueError("inputs contain non-finite values")
+    tol = 1e-9
+    if space == "unit":
+        if x.min() < -tol or x.max() > 1 + tol:
+            raise ValueError("space='unit' but inputs leave [0, 1] (coded inputs? pass space='coded')")
+        return 2.0 * x - 1.0
+    if space == "coded":
+        if x.min() < -1 - tol or x.max() > 1 + tol:
+            raise ValueError("space='coded' but inputs leave [-1, 1]")
+        return x
+    raise ValueError(f"space must be 'unit' or 'coded', got {space!r}")
 
 
-@dataclass(frozen=True)
-class QuadraticFit:
-    """Least-squares quadratic surface on coded inputs.
+# ------------------------------------------------------------------ Sobol indices
+def saltelli_points(k: int, n_base: int, seed: int = 0) -> np.ndarray:
+    """SALib's pick-freeze sample (``N (k + 2)`` rows, blocks ``A, AB_1..AB_k, B``) in [-1, 1]^k."""
+    from SALib.sample import sobol as sobol_sample
 
-    coef : coefficients in the order of :func:`quadratic_terms`
-    r2 : coefficient of determination 1 - SS_res/SS_tot
-    q2 : leave-one-out predictive R^2, 1 - PRESS/SS_tot (nan if a point has leverage 1)
-    leverage : diagonal of the hat matrix (n,)
-    """
-
-    coef: np.ndarray
-    r2: float
-    q2: float
-    leverage: np.ndarray
-
-    def __call__(self, x) -> np.ndarray:
-        return quadratic_basis(x) @ self.coef
+    if n_base < 2 or n_base & (n_base - 1):
+        raise ValueError(f"n_base must be a power of 2, got {n_base}")
+    problem = {"num_vars": k, "names": [f"x{i}" for i in range(k)], "bounds": [[-1.0, 1.0]] * k}
+    return sobol_sample.sample(problem, n_base, calc_second_order=False, seed=seed)
 
 
-def fit_quadratic(x, y) -> QuadraticFit:
-    """Least-squares fit of the full quadratic on coded inputs x (n, k) to y (n,).
+def sobol_from_values(values, k: int, rows=None) -> tuple[np.ndarray, np.ndarray]:
+    """First-order and total indices (k, R) from model values (N (k + 2), R) at
+    :func:`saltelli_points` (SALib's estimators); ``rows`` (N, R) resamples the base rows
+    per column (bootstrap), default all."""
+    from SALib.analyze.sobol import first_order, total_order
 
-    Q^2 uses the closed-form leave-one-out residual ``e_i / (1 - h_ii)``, exact for
-    linear least squares (PRESS statistic), ``h`` the hat-matrix diagonal.
-    Raises ValueError if n <= number of terms or the basis is rank deficient.
-    """
-    a = quadratic_basis(x)
-    y = np.asarray(y, dtype=float)
-    n, p = a.shape
-    if n <= p:
-        raise ValueError(f"full quadratic has {p} terms: need more than {p} runs, got {n}")
-    q, r = np.linalg.qr(a)
-    d = np.abs(np.diag(r))
-    if d.min() <= 1e-10 * d.max():
-        raise ValueError("design is degenerate for a full quadratic (rank-deficient basis)")
-    coef = linalg.solve_triangular(r, q.T @ y)
-    resid = y - a @ coef
-    h = np.sum(q**2, axis=1)
-    ss_tot = float(np.sum((y - y.mean()) ** 2))
-    r2 = 1.0 - float(resid @ resid) / ss_tot
-    if np.any(h > 1.0 - 1e-10):
-        q2 = float("nan")
-    else:
-        q2 = 1.0 - float(np.sum((resid / (1.0 - h)) ** 2)) / ss_tot
-    return QuadraticFit(coef, r2, q2, h)
-
-
-def quadratic_variance_decomposition(coef, k: int) -> tuple[np.ndarray, np.ndarray, float]:
-    """Exact functional-ANOVA variances of a quadratic on independent uniform [-1, 1] inputs.
-
-    Returns ``(v_main (k,), v_int (k*(k-1)/2,), v_total)`` in units of y^2, with
-    ``v_main_i = b_i^2/3 + 4 b_ii^2/45`` and ``v_int_ij = b_ij^2/9`` (module docstring);
-    ``v_int`` in the order of ``combinations(range(k), 2)``.
-    """
-    coef = np.asarray(coef, dtype=float)
-    lin, sq, inter = coef[1:1 + k], coef[1 + k:1 + 2 * k], coef[1 + 2 * k:]
-    v_main = lin**2 / 3.0 + 4.0 * sq**2 / 45.0
-    v_int = inter**2 / 9.0
-    return v_main, v_int, float(v_main.sum() + v_int.sum())
-
-
-# ------------------------------------------------------------------ Sobol via SALib
+    v = np.asarray(values, dtype=float)
+    if v.ndim == 1:
+        v = v[:, None]
+    n = v.shape[0] // (k + 2)
+    blocks = v.reshape(n, k + 2, v.shape[1])
+    if rows is not None:
+        blocks = np.take_along_axis(blocks, rows[:, None, :], axis=0)
+    a, b = blocks[:, 0, :], blocks[:, k + 1, :]
+    s1 = np.array([first_order(a, blocks[:, 1 + j, :], b) for j in range(k)])
+    st = np.array([total_order(a, blocks[:, 1 + j, :], b) for j in range(k)])
+    return s1, st
 
 
 def sobol_indices(func, bounds, names, n_base: int = 2**12, seed: int = 0,
                   conf_level: float = 0.95, num_resamples: int = 200) -> dict:
-    """First-order and total Sobol indices of ``func`` with SALib.
-
-    Parameters
-    ----------
-    func : vectorised callable, (m, k) array -> (m,) array.
-    bounds : k pairs (low, high) of independent uniform inputs.
-    names : k input names.
-    n_base : Saltelli base sample size (power of 2); func sees n_base (k + 2) points.
-    seed : seed of the Sobol-sequence scrambling and of the bootstrap.
-    conf_level : level of the bootstrap confidence intervals.
-
-    Returns
-    -------
-    dict with S1, S1_conf, ST, ST_conf (name -> float; *_conf = half-width of the
-    ``conf_level`` interval), conf_level, n_base, n_evaluations.
-    """
+    """First-order and total Sobol indices of a cheap function ``func`` with SALib
+    (its own bootstrap intervals: ``*_conf`` half-widths). Reference computations only."""
     from SALib.analyze import sobol as sobol_analyze
     from SALib.sample import sobol as sobol_sample
 
     names = list(names)
-    if n_base < 2 or n_base & (n_base - 1):
-        raise ValueError(f"n_base must be a power of 2, got {n_base}")
     problem = {"num_vars": len(names), "names": names, "bounds": [list(map(float, b)) for b in bounds]}
     pts = sobol_sample.sample(problem, n_base, calc_second_order=False, seed=seed)
     y = np.asarray(func(pts), dtype=float).ravel()
@@ -172,182 +124,245 @@ def sobol_indices(func, bounds, names, n_base: int = 2**12, seed: int = 0,
     return out
 
 
-# ------------------------------------------------------------------ Gaussian process
+def _interval(samples, level=INTERVAL_LEVEL):
+    lo, hi = np.percentile(samples, [50 * (1 - level), 50 * (1 + level)], axis=-1)
+    return lo, hi
 
 
-@dataclass(frozen=True)
-class GaussianProcess:
-    """Zero-mean GP on standardised y, squared-exponential ARD kernel + white noise.
+def _named(names, values):
+    return {n: float(v) for n, v in zip(names, values)}
 
-    k(x, x') = signal_var exp(-1/2 sum_d ((x_d - x'_d)/length_d)^2) + noise_var delta,
-    hyperparameters by maximum marginal likelihood; y standardised with its sample
-    mean and std (y_mean, y_std). q2 is the closed-form leave-one-out Q^2
-    (Rasmussen & Williams 2006, eq. 5.12).
+
+def _named_interval(names, lo, hi):
+    return {n: [float(a), float(b)] for n, a, b in zip(names, lo, hi)}
+
+
+#: Tensor quadrature nodes per factor by factor count (k <= 4; more factors: pick-freeze).
+GRID_NODES = {1: 96, 2: 96, 3: 24, 4: 12}
+_PANEL_POINTS = 4
+
+
+def tensor_grid(k: int, nodes_per_axis: int | None = None):
+    """Composite Gauss-Legendre nodes on [-1, 1] (panels of 4 points) and the tensor grid.
+
+    Returns ``(nodes (G,), weights (G,) summing to 1, points (G^k, k))``; panels keep a
+    sharp peak (the waviness-angle response) resolved where one high-order rule would not.
     """
-
-    x_train: np.ndarray
-    alpha: np.ndarray
-    length_scales: np.ndarray
-    signal_var: float
-    noise_var: float
-    y_mean: float
-    y_std: float
-    q2: float
-
-    def __call__(self, x) -> np.ndarray:
-        x = np.atleast_2d(np.asarray(x, dtype=float))
-        out = np.empty(x.shape[0])
-        for s in range(0, x.shape[0], 8192):  # bounded memory for large Saltelli samples
-            ks = _se_kernel(x[s:s + 8192], self.x_train, self.length_scales, self.signal_var)
-            out[s:s + 8192] = ks @ self.alpha
-        return self.y_mean + self.y_std * out
+    g = nodes_per_axis or GRID_NODES[k]
+    panels = max(1, g // _PANEL_POINTS)
+    t, w = np.polynomial.legendre.leggauss(_PANEL_POINTS)
+    edges = np.linspace(-1.0, 1.0, panels + 1)
+    half = 0.5 * np.diff(edges)
+    nodes = (0.5 * (edges[:-1] + edges[1:])[:, None] + half[:, None] * t[None, :]).ravel()
+    weights = (half[:, None] * w[None, :]).ravel() / 2.0
+    mesh = np.meshgrid(*([nodes] * k), indexing="ij")
+    return nodes, weights, np.column_stack([m.ravel() for m in mesh])
 
 
-def _se_kernel(a, b, length, signal_var):
-    d2 = np.sum(((a[:, None, :] - b[None, :, :]) / length) ** 2, axis=-1)
-    return signal_var * np.exp(-0.5 * d2)
+def anova_on_grid(values, weights, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """First-order and total Sobol indices (k, R) of values (G^k, R) on :func:`tensor_grid`,
+    by exact quadrature of the conditional means (no sampling noise)."""
+    v = np.asarray(values, dtype=float)
+    if v.ndim == 1:
+        v = v[:, None]
+    g = len(weights)
+    f = v.reshape((g,) * k + (v.shape[1],))
+    w = np.asarray(weights)
+
+    def mean_over(arr, axes):  # weighted mean over the given factor axes (the last axis is R)
+        for ax in sorted(axes, reverse=True):
+            arr = np.tensordot(arr, w, axes=([ax], [0]))
+        return arr
+
+    f0 = mean_over(f, range(k))
+    var = mean_over((f - f0) ** 2, range(k))
+    s1, st = np.empty((k, v.shape[1])), np.empty((k, v.shape[1]))
+    for i in range(k):
+        m_i = mean_over(f, [j for j in range(k) if j != i])  # (G, R)
+        s1[i] = (w[:, None] * (m_i - f0) ** 2).sum(axis=0) / var
+        m_not_i = mean_over(f, [i])  # (G,)*(k-1) + (R,)
+        st[i] = 1.0 - mean_over((m_not_i - f0) ** 2, range(k - 1)) / var
+    return s1, st
 
 
-def _gp_neg_log_likelihood(log_theta, x, y):
-    k = x.shape[1]
-    length, sf2, sn2 = np.exp(log_theta[:k]), np.exp(log_theta[k]), np.exp(log_theta[k + 1])
-    kmat = _se_kernel(x, x, length, sf2) + (sn2 + 1e-10) * np.eye(len(y))
-    try:
-        c = linalg.cho_factor(kmat, lower=True)
-    except linalg.LinAlgError:
-        return 1e25
-    alpha = linalg.cho_solve(c, y)
-    return 0.5 * y @ alpha + np.sum(np.log(np.diag(c[0]))) + 0.5 * len(y) * np.log(2 * np.pi)
+JACKKNIFE_FOLDS = 10
 
 
-def fit_gaussian_process(x, y, seed: int = 0, n_restarts: int = 6) -> GaussianProcess:
-    """Maximum-likelihood GP (see :class:`GaussianProcess`) on coded inputs x (n, k).
+def surrogate_indices(surrogate, names, x=None, y=None, n_realizations: int = 200, seed: int = 0,
+                      n_base: int = 2048, folds: int = JACKKNIFE_FOLDS) -> dict:
+    """S1, ST and the contribution shares of ``surrogate`` with 95 % intervals.
 
-    Length scales are searched in [0.05, 20] (coded units, the box is 2 wide), signal
-    variance in [0.01, 100] and noise variance in [1e-8, 1] (standardised y), by
-    L-BFGS-B from ``n_restarts`` seeded starting points; the best likelihood wins.
+    Up to 4 factors the indices are exact quadratures of the surrogate on a tensor grid
+    (:func:`anova_on_grid`); with more, SALib's pick-freeze estimator on ``n_base`` rows.
+    Interval: ``point +/- 1.96 sqrt(var_post + var_jack)``, clipped to the index's range:
+    ``var_post`` the variance over ``n_realizations`` posterior realizations of the
+    surrogate (each on a bootstrap resample of the base rows in the pick-freeze case, so
+    the Monte Carlo error is in it), ``var_jack`` the delete-a-group jackknife variance
+    over ``folds`` groups of the runs ``(x, y)``, the surrogate refitted without each
+    group with its structure and hyperparameters kept. The posterior alone was too
+    narrow to hold the known indices of the Ishigami function (the surrogate's error is
+    not all in its posterior); the jackknife adds how much the answer moves with the runs.
     """
-    x = np.atleast_2d(np.asarray(x, dtype=float))
-    y = np.asarray(y, dtype=float)
-    k = x.shape[1]
-    y_mean, y_std = float(y.mean()), float(y.std())
-    ys = (y - y_mean) / y_std
-    lb = np.log(np.r_[np.full(k, 0.05), 1e-2, 1e-8])
-    ub = np.log(np.r_[np.full(k, 20.0), 1e2, 1.0])
-    rng = np.random.default_rng(seed)
-    starts = [np.log(np.r_[np.full(k, 0.7), 1.0, 1e-3])]
-    starts += list(lb + rng.random((n_restarts - 1, k + 2)) * (ub - lb))
-    best = None
-    for s in starts:
-        r = optimize.minimize(_gp_neg_log_likelihood, s, args=(x, ys), method="L-BFGS-B",
-                              bounds=list(zip(lb, ub)))
-        if best is None or r.fun < best.fun:
-            best = r
-    length, sf2, sn2 = np.exp(best.x[:k]), float(np.exp(best.x[k])), float(np.exp(best.x[k + 1]))
-    kmat = _se_kernel(x, x, length, sf2) + (sn2 + 1e-10) * np.eye(len(ys))
-    c = linalg.cho_factor(kmat, lower=True)
-    alpha = linalg.cho_solve(c, ys)
-    kinv_diag = np.diag(linalg.cho_solve(c, np.eye(len(ys))))
-    loo_resid = alpha / kinv_diag  # y_i - mu_{-i}, R&W eq. 5.12
-    q2 = 1.0 - float(np.sum(loo_resid**2) / np.sum((ys - ys.mean()) ** 2))
-    return GaussianProcess(x, alpha, length, sf2, sn2, y_mean, y_std, q2)
-
-
-# ------------------------------------------------------------------ main entry
-
-
-def contributions(inputs, y, names, *, space: str = "unit", fit_threshold: float = FIT_THRESHOLD,
-                  n_sobol: int = 2**12, seed: int = 0) -> dict:
-    """Contribution of each input to one output of a DOE (definition: module docstring).
-
-    Parameters
-    ----------
-    inputs : (n, k) design points, either ``space="unit"`` (in [0, 1], as from
-        :func:`harness.doe_design.latin_hypercube`) or ``space="coded"`` (in [-1, 1],
-        see :func:`harness.doe_design.code_inputs`). Values outside the declared space
-        raise ValueError, so coded input passed as unit is caught.
-    y : (n,) output, any unit; runs with a non-finite y (failed runs) are excluded and
-        counted in ``n_excluded``.
-    names : k input names.
-    fit_threshold : R^2 or Q^2 below it sets ``fit_poor`` and switches the Sobol
-        indices to a Gaussian-process surrogate.
-    n_sobol : SALib base sample size (power of 2).
-    seed : seed of the SALib sampling/bootstrap and of the GP restarts.
-
-    Returns
-    -------
-    dict (JSON-serialisable): definition, names, n_runs, n_excluded, contributions_pct
-    (name -> %), interactions_pct ("a:b" -> %), variance_total (y^2), R2, Q2,
-    fit_threshold, fit_poor, warnings, response_surface (coded terms and coefficients),
-    S1, S1_conf, ST, ST_conf (SALib on the surrogate named in sobol_surrogate),
-    sobol_conf_level, sobol_n_base, S1_quadratic_exact, ST_quadratic_exact, gp.
-    """
-    names = list(names)
-    x = np.atleast_2d(np.asarray(inputs, dtype=float))
-    y = np.asarray(y, dtype=float).ravel()
     k = len(names)
-    if x.shape != (y.size, k):
-        raise ValueError(f"inputs shape {x.shape} does not match y ({y.size},) and {k} names")
-    if not np.all(np.isfinite(x)):
-        raise ValueError("inputs contain non-finite values")
-    tol = 1e-9
-    if space == "unit":
-        if x.min() < -tol or x.max() > 1 + tol:
-            raise ValueError("space='unit' but inputs leave [0, 1] (coded inputs? pass space='coded')")
-        x = 2.0 * x - 1.0
-    elif space == "coded":
-        if x.min() < -1 - tol or x.max() > 1 + tol:
-            raise ValueError("space='coded' but inputs leave [-1, 1]")
-    else:
-        raise ValueError(f"space must be 'unit' or 'coded', got {space!r}")
-    ok = np.isfinite(y)
-    x, y = x[ok], y[ok]
-    if y.size < 2 or np.ptp(y) == 0.0:
-        raise ValueError("y has no variance over the finished runs: contributions undefined")
+    rng = np.random.default_rng(seed)
+    if k in GRID_NODES:
+        _, weights, pts = tensor_grid(k)
 
+        def indices_of(values, rows=None):
+            return anova_on_grid(values, weights, k)
+        what = f"exact quadrature on a {len(weights)}^{k} composite Gauss-Legendre grid"
+    else:
+        pts = saltelli_points(k, n_base, seed)
+
+        def indices_of(values, rows=None):
+            return sobol_from_values(values, k, rows)
+        what = f"pick-freeze estimator (SALib, Saltelli 2010) on {n_base} base rows"
+    s1, st = (a[:, 0] for a in indices_of(surrogate.predict(pts)))
+    rows = rng.integers(0, n_base, size=(n_base, n_realizations)) if k not in GRID_NODES else None
+    s1_r, st_r = indices_of(surrogate.realizations(pts, n_realizations, rng), rows)
+    var = {"S1": np.var(s1_r, axis=1), "ST": np.var(st_r, axis=1), "I": np.var(1 - s1_r.sum(axis=0))}
+    n_jack = 0
+    if x is not None and surrogate.refit is not None and folds >= 2 and len(y) >= 2 * folds:
+        group = np.random.default_rng(seed + 1).permutation(len(y)) % folds
+        jk = [indices_of(surrogate.refit(x[group != g], y[group != g])(pts)) for g in range(folds)]
+        s1_j, st_j = np.array([a[0][:, 0] for a in jk]), np.array([a[1][:, 0] for a in jk])
+        factor = (folds - 1) / folds
+        var["S1"] = var["S1"] + factor * ((s1_j - s1_j.mean(0)) ** 2).sum(0)
+        var["ST"] = var["ST"] + factor * ((st_j - st_j.mean(0)) ** 2).sum(0)
+        i_j = 1 - s1_j.sum(axis=1)
+        var["I"] = var["I"] + factor * ((i_j - i_j.mean()) ** 2).sum()
+        n_jack = folds
+    z = 1.959963984540054
+    inter = 1.0 - s1.sum()
+
+    def band(v, point, lo=0.0, hi=1.0):
+        h = z * np.sqrt(v)
+        return np.clip(point - h, lo, hi), np.clip(point + h, lo, hi)
+
+    s1_lo, s1_hi = band(var["S1"], s1)
+    st_lo, st_hi = band(var["ST"], st)
+    in_lo, in_hi = band(var["I"], inter, -1.0, 1.0)
+    method = (f"indices by {what}; 95 % interval = point +/- 1.96 sqrt(posterior variance over "
+              f"{n_realizations} realizations + jackknife variance over {n_jack} groups of runs), clipped")
+    return {
+        "surrogate": surrogate.name,
+        "S1": _named(names, s1), "S1_interval": _named_interval(names, s1_lo, s1_hi),
+        "ST": _named(names, st), "ST_interval": _named_interval(names, st_lo, st_hi),
+        "contributions_pct": _named(names, 100 * s1),
+        "contributions_pct_interval": _named_interval(names, 100 * s1_lo, 100 * s1_hi),
+        "interactions_pct": float(100 * inter), "interactions_pct_interval": [float(100 * in_lo), float(100 * in_hi)],
+        "interval": {"level": INTERVAL_LEVEL, "method": method, "n_realizations": n_realizations,
+                     "jackknife_groups": n_jack, "n_evaluations": int(len(pts))},
+    }
+
+
+# ------------------------------------------------------------------ the study's quadratic ANOVA
+def quadratic_variance_decomposition(coef, k: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """Exact functional-ANOVA variances of a quadratic on independent uniform [-1, 1] inputs.
+
+    Returns ``(v_main (k,...), v_int (k*(k-1)/2,...), v_total)`` in units of y^2, with
+    ``v_main_i = b_i^2/3 + 4 b_ii^2/45`` and ``v_int_ij = b_ij^2/9`` (module docstring);
+    ``v_int`` in the order of ``combinations(range(k), 2)``. ``coef`` may carry trailing
+    axes (realizations).
+    """
+    coef = np.asarray(coef, dtype=float)
+    lin, sq, inter = coef[1:1 + k], coef[1 + k:1 + 2 * k], coef[1 + 2 * k:]
+    v_main = lin**2 / 3.0 + 4.0 * sq**2 / 45.0
+    v_int = inter**2 / 9.0
+    return v_main, v_int, v_main.sum(axis=0) + v_int.sum(axis=0)
+
+
+def quadratic_anova(x, y, names, n_realizations: int = 400, seed: int = 0) -> dict:
+    """The study's quadratic-ANOVA shares (:data:`QUADRATIC_ANOVA_DEFINITION`) on coded ``x``."""
+    k = len(names)
     fit = fit_quadratic(x, y)
     v_main, v_int, v_tot = quadratic_variance_decomposition(fit.coef, k)
+    rng = np.random.default_rng(seed)
+    chol = np.linalg.cholesky(fit.coef_cov + 1e-300 * np.eye(len(fit.coef)))
+    coefs = fit.coef[:, None] + chol @ rng.standard_normal((len(fit.coef), n_realizations))
+    vm_r, vi_r, vt_r = quadratic_variance_decomposition(coefs, k)
     pairs = [f"{names[i]}:{names[j]}" for i, j in combinations(range(k), 2)]
     v_int_by_input = np.zeros(k)
     for (i, j), v in zip(combinations(range(k), 2), v_int):
         v_int_by_input[[i, j]] += v
-
-    warnings = []
-    fit_poor = not (fit.r2 >= fit_threshold and fit.q2 >= fit_threshold)  # nan Q2 counts as poor
-    gp_info = None
-    if fit_poor:
-        warnings.append(f"quadratic surface fits poorly (R2={fit.r2:.3f}, Q2={fit.q2:.3f} < {fit_threshold}): "
-                        "contribution shares are unreliable; Sobol indices from a Gaussian-process surrogate")
-        gp = fit_gaussian_process(x, y, seed=seed)
-        surrogate, surrogate_name = gp, "gaussian process (SE-ARD kernel, ML hyperparameters)"
-        gp_info = {"Q2_loo": gp.q2, "length_scales_coded": dict(zip(names, gp.length_scales.tolist())),
-                   "signal_var_std": gp.signal_var, "noise_var_std": gp.noise_var}
-        if gp.q2 < fit_threshold:
-            warnings.append(f"Gaussian-process surrogate also fits poorly (Q2={gp.q2:.3f}): Sobol indices unreliable")
-    else:
-        surrogate, surrogate_name = fit, "quadratic response surface"
-    sob = sobol_indices(surrogate, [(-1.0, 1.0)] * k, names, n_base=n_sobol, seed=seed)
-
+    m_lo, m_hi = _interval(100 * vm_r / vt_r)
+    i_lo, i_hi = _interval(100 * vi_r / vt_r) if len(pairs) else (np.zeros(0), np.zeros(0))
     return {
-        "definition": CONTRIBUTION_DEFINITION,
-        "names": names,
-        "n_runs": int(y.size),
-        "n_excluded": int((~ok).sum()),
-        "contributions_pct": {n: float(100 * v / v_tot) for n, v in zip(names, v_main)},
+        "definition": QUADRATIC_ANOVA_DEFINITION, "surrogate": "quadratic",
+        "R2": fit.r2, "Q2": fit.q2, "validated": bool(np.isfinite(fit.q2) and fit.q2 >= Q2_TARGET),
+        "contributions_pct": _named(names, 100 * v_main / v_tot),
+        "contributions_pct_interval": _named_interval(names, m_lo, m_hi),
         "interactions_pct": {p: float(100 * v / v_tot) for p, v in zip(pairs, v_int)},
-        "variance_total": v_tot,
-        "R2": fit.r2,
-        "Q2": fit.q2,
-        "fit_threshold": fit_threshold,
-        "fit_poor": bool(fit_poor),
-        "warnings": warnings,
-        "response_surface": {"inputs": "coded x in [-1, 1]", "terms": quadratic_terms(names),
-                             "coefficients": fit.coef.tolist()},
-        "S1": sob["S1"], "S1_conf": sob["S1_conf"], "ST": sob["ST"], "ST_conf": sob["ST_conf"],
-        "sobol_surrogate": surrogate_name,
-        "sobol_conf_level": sob["conf_level"],
-        "sobol_n_base": sob["n_base"],
-        "S1_quadratic_exact": {n: float(v / v_tot) for n, v in zip(names, v_main)},
-        "ST_quadratic_exact": {n: float((v + w) / v_tot) for n, v, w in zip(names, v_main, v_int_by_input)},
-        "gp": gp_info,
+        "interactions_pct_interval": {p: [float(a), float(b)] for p, a, b in zip(pairs, i_lo, i_hi)},
+        "variance_total": float(v_tot),
+        "S1_exact": _named(names, v_main / v_tot),
+        "ST_exact": _named(names, (v_main + v_int_by_input) / v_tot),
+        "response_surface": {"inputs": "coded x in [-1, 1]", "coefficients": fit.coef.tolist()},
+        "interval": {"level": INTERVAL_LEVEL, "method": "percentiles over draws of the coefficients' "
+                     "posterior N(b, s^2 (A^T A)^-1)", "n_realizations": n_realizations},
     }
+
+
+# ------------------------------------------------------------------ one metric
+def analyse_metric(inputs, y, names, *, space: str = "unit", seed: int = 0, candidates=CANDIDATES,
+                   n_base: int = 2048, n_realizations: int = 200, indices: bool = True) -> dict:
+    """Fit the candidates, choose by Q2, compute the contributions (module docstring).
+
+    Parameters
+    ----------
+    inputs : (n, k) design points, ``space="unit"`` (in [0, 1]) or ``"coded"`` (in [-1, 1]);
+        values outside the declared space raise ValueError.
+    y : (n,) metric, any unit; non-finite values (failed runs) are excluded and counted.
+    names : k factor names.
+    indices : False stops after the fit and the choice (Q2 only, for the adaptive loop).
+
+    Returns a JSON-able dict: names, n_runs, n_excluded, q2_target, candidates (name ->
+    Q2, R2, description, info), skipped, surrogate (the chosen one's name), Q2, validated,
+    definition, indices (the chosen surrogate's S1/ST/contributions with intervals),
+    contributions_pct / interactions_pct / S1 / ST and their intervals (the headline:
+    None unless validated), quadratic_anova (the study's shares with R2/Q2), warnings.
+    Raises ValueError if y has no variance over the finished runs.
+    """
+    from threadpoolctl import threadpool_limits
+
+    # one BLAS thread: these matrices are small, and threaded BLAS on a loaded 2-core
+    # machine made a GP fit 25x slower (16 s against 0.65 s for 256 runs)
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _analyse_metric(inputs, y, names, space, seed, candidates, n_base, n_realizations, indices)
+
+
+def _analyse_metric(inputs, y, names, space, seed, candidates, n_base, n_realizations, indices) -> dict:
+    names = list(names)
+    y = np.asarray(y, dtype=float).ravel()
+    x = _coded(inputs, space, len(names), y.size)
+    ok = np.isfinite(y)
+    x, y = x[ok], y[ok]
+    if y.size < 2 or np.ptp(y) <= 1e-12 * max(abs(float(np.max(y))), abs(float(np.min(y))), 1e-300):
+        raise ValueError("the metric has no variance over the finished runs: contributions undefined")
+    fitted, skipped = fit_candidates(x, y, candidates, seed=seed)
+    best = choose(fitted)
+    out = {
+        "names": names, "n_runs": int(y.size), "n_excluded": int((~ok).sum()), "q2_target": Q2_TARGET,
+        "candidates": {n: {"Q2": s.q2, "R2": s.r2, "description": s.description, "info": s.info}
+                       for n, s in fitted.items()},
+        "skipped": skipped, "surrogate": best.name if best else None,
+        "surrogate_description": best.description if best else None,
+        "Q2": best.q2 if best else math.nan, "validated": bool(best is not None and best.validated),
+        "definition": CONTRIBUTION_DEFINITION, "warnings": [],
+    }
+    if best is None:
+        out["warnings"].append("no surrogate could be fitted: " + "; ".join(f"{k}: {v}" for k, v in skipped.items()))
+    elif not out["validated"]:
+        out["warnings"].append(f"no surrogate reaches Q2 >= {Q2_TARGET} (best: {best.name}, Q2 = {best.q2:.3f}): "
+                               f"contributions are not validated; extend the study (--max-samples)")
+    if indices and best is not None:
+        ind = surrogate_indices(best, names, x, y, n_realizations, seed, n_base)
+        out["indices"] = ind
+        for key in ("contributions_pct", "contributions_pct_interval", "interactions_pct",
+                    "interactions_pct_interval", "S1", "S1_interval", "ST", "ST_interval"):
+            out[key] = ind[key] if out["validated"] else None
+    try:
+        out["quadratic_anova"] = quadratic_anova(x, y, names, seed=seed)
+    except ValueError as exc:
+        out["quadratic_anova"] = {"definition": QUADRATIC_ANOVA_DEFINITION, "error": str(exc)}
+    return out

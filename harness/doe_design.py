@@ -1,8 +1,19 @@
-"""Latin-hypercube design of the surface-error sensitivity study (method.md section 9).
+"""Design of the surface-error sensitivity study (method.md section 9; docs/doe.md).
 
 Factors are plain ``{name: (low, high)}`` dicts in the units written in the name
 (``ra_um``, ``waviness_pp_um``, ``waviness_angle_deg``): this module works at the
-edge, before any conversion to SI. Three coordinates of one design point are used:
+edge, before any conversion to SI (:class:`Factor` carries the FMU parameter and its
+SI scale, :func:`resolve_factors`).
+
+The study's design is :func:`nested_design`: the first ``n`` points of a scrambled
+Sobol' sequence (``scipy.stats.qmc.Sobol``, seeded). Every prefix of it is the design
+of a smaller study, so a study extends in batches (:func:`batch_sizes`) without losing
+a run, and at every power of two the points are a (0, m, 1)-net in each coordinate:
+exactly one point in each of the ``n`` equal strata of every factor, i.e. a Latin
+hypercube, with a lower discrepancy than a random one. :func:`latin_hypercube` (a
+single, not extensible, LHS) is kept for comparison and tests.
+
+Three coordinates of one design point are used:
 
 * unit ``u`` in [0, 1): what the sampler produces,
 * physical ``v = low + u (high - low)``: what the simulation receives,
@@ -17,10 +28,11 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from typing import NamedTuple
+import warnings
+from dataclasses import dataclass
+from typing import Iterable, Mapping, NamedTuple
 
 import numpy as np
-from scipy.stats import qmc
 
 #: The study's factor ranges (method.md section 4): Ra 0.4-1.6 um, waviness
 #: peak-to-valley 2.5-10 um, waviness angle 10-40 deg.
@@ -35,8 +47,12 @@ DEFAULT_FACTORS: dict[str, tuple[float, float]] = {
 RUN_ID_DIGITS = 10
 
 
+class StudyError(ValueError):
+    """A study that cannot run or resume as asked; the message says why and what to do."""
+
+
 class Design(NamedTuple):
-    """Result of :func:`latin_hypercube` (a tuple: ``unit, samples, cd = ...``).
+    """Result of :func:`nested_design` or :func:`latin_hypercube` (a tuple: ``unit, samples, cd = ...``).
 
     unit_samples : (n, k) array in [0, 1)
     samples : (n, k) array in physical units, columns in the order of the factors
@@ -62,6 +78,8 @@ def _check_factors(factors: dict) -> tuple[list[str], np.ndarray, np.ndarray]:
 
 
 def _lhs_engine(k: int, seed: int, optimization):
+    from scipy.stats import qmc
+
     try:
         return qmc.LatinHypercube(k, optimization=optimization, rng=seed)
     except TypeError:  # scipy < 1.15 names the keyword `seed`
@@ -90,8 +108,64 @@ def latin_hypercube(factors: dict[str, tuple[float, float]], n: int, seed: int,
     if int(n) != n or n < 2:
         raise ValueError(f"n must be an integer >= 2, got {n!r}")
     unit = _lhs_engine(len(names), int(seed), optimization).random(int(n))
-    samples = low + unit * (high - low)
-    return Design(unit, samples, float(qmc.discrepancy(unit, method="CD")))
+    return _design(unit, low, high)
+
+
+def _design(unit, low, high) -> Design:
+    from scipy.stats import qmc
+
+    return Design(unit, low + unit * (high - low), float(qmc.discrepancy(unit, method="CD")))
+
+
+#: What :func:`nested_design` is, for study.json and the report.
+NESTED_DESIGN = "scrambled Sobol' sequence (scipy.stats.qmc.Sobol, LMS + digital shift), nested"
+
+
+def nested_design(factors: dict[str, tuple[float, float]], n: int, seed: int) -> Design:
+    """The first ``n`` points of the seeded scrambled Sobol' sequence over the factor box.
+
+    The first ``n1 < n`` points are the ``nested_design`` of ``n1``: a study extends by
+    asking for a larger ``n``. At ``n = 2^m`` each factor has exactly one point per
+    stratum of width ``1/n`` (a Latin hypercube, module docstring); other sizes are
+    valid designs without that exact balance.
+    """
+    from scipy.stats import qmc
+
+    names, low, high = _check_factors(factors)
+    if int(n) != n or n < 2:
+        raise ValueError(f"n must be an integer >= 2, got {n!r}")
+    try:
+        eng = qmc.Sobol(len(names), scramble=True, rng=int(seed))
+    except TypeError:  # scipy < 1.15 names the keyword `seed`
+        eng = qmc.Sobol(len(names), scramble=True, seed=int(seed))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # "balance properties ... power of 2": see above
+        unit = eng.random(int(n))
+    return _design(unit, low, high)
+
+
+def is_power_of_two(n: int) -> bool:
+    return n >= 1 and n & (n - 1) == 0
+
+
+def batch_sizes(initial: int, max_samples: int) -> list[int]:
+    """Design sizes of an adaptive study: ``initial``, then the powers of two above it
+    (each batch doubles the design and keeps its stratification), ending at ``max_samples``.
+
+    ``batch_sizes(24, 100) == [24, 32, 64, 100]``; ``batch_sizes(32, 32) == [32]``.
+    """
+    if int(initial) != initial or initial < 2:
+        raise ValueError(f"the initial sample count must be an integer >= 2, got {initial!r}")
+    if int(max_samples) != max_samples or max_samples < initial:
+        raise ValueError(f"--max-samples ({max_samples}) must be an integer >= --samples ({initial})")
+    sizes = [int(initial)]
+    nxt = 1 << int(initial).bit_length()  # next power of two above
+    while nxt < max_samples:
+        sizes.append(nxt)
+        nxt *= 2
+    if sizes[-1] != max_samples:
+        sizes.append(int(max_samples))
+    return sizes
 
 
 def code_inputs(samples, factors: dict[str, tuple[float, float]]) -> np.ndarray:
@@ -130,6 +204,86 @@ def design_points(factors: dict[str, tuple[float, float]], samples, seed: int) -
         point = {n: float(v) for n, v in zip(names, row)}
         out.append({"run_id": run_id(point, seed), **point})
     return out
+
+
+@dataclass(frozen=True)
+class Factor:
+    """A design factor: range in the unit of its name, FMU parameter = value x ``scale`` (SI)."""
+
+    name: str
+    low: float
+    high: float
+    parameter: str
+    scale: float
+
+
+def resolve_factors(specs: Iterable[str], fmu_parameters: Mapping[str, str] | None,
+                    aliases: Mapping[str, tuple[str, float]],
+                    base: Mapping[str, tuple[float, float]] | None = None) -> list[Factor]:
+    """The study's factors from ``base`` and ``--factor NAME=LOW:HIGH`` options.
+
+    Parameters
+    ----------
+    specs : ``--factor`` texts (:func:`harness.doe_design.parse_factor`).
+    fmu_parameters : the FMU's parameters, name -> FMI type ("Real", "Integer", ...);
+        None accepts the names of ``aliases`` only.
+    aliases : factor name in display units -> (FMU parameter, SI per unit), e.g.
+        ``{"ra_um": ("Ra", 1e-6)}`` (:data:`harness.doe_job.FACTOR_PARAMETERS`); any
+        Real FMU parameter is also a factor under its own name, in SI.
+    base : default factors (None: the study's three,
+        :data:`harness.doe_design.DEFAULT_FACTORS`).
+
+    A spec overrides the range of a factor of the same name; a raw FMU parameter name
+    (SI) that sets the parameter of a default factor replaces that factor (``Ra=4e-7:1.6e-6``
+    replaces ``ra_um``); any other known name adds a factor. Unknown names, Integer
+    parameters (a Latin hypercube is continuous), a name given twice, and two factors
+    that set one parameter raise :class:`StudyError`.
+    """
+    base = DEFAULT_FACTORS if base is None else base
+    params = dict(fmu_parameters) if fmu_parameters is not None else None
+
+    def mapping(name: str) -> tuple[str, float]:
+        if name in aliases:
+            target = tuple(aliases[name])
+        elif params is not None and name in params:
+            if params[name] != "Real":
+                raise StudyError(f"factor {name!r}: the FMU parameter is {params[name]}, not Real "
+                                 f"(a Latin hypercube samples continuous values)")
+            target = (name, 1.0)
+        else:
+            known = list(aliases) + sorted(n for n, t in (params or {}).items() if t == "Real")
+            raise StudyError(f"factor {name!r} unknown; known factors: {', '.join(known)}")
+        if params is not None and target[0] not in params:
+            raise StudyError(f"factor {name!r} sets FMU parameter {target[0]!r}, which this FMU does not have")
+        return target
+
+    factors: dict[str, Factor] = {}
+    for name, (low, high) in base.items():
+        p, s = mapping(name)
+        factors[name] = Factor(name, float(low), float(high), p, s)
+    explicit: set[str] = set()
+    for spec in specs or ():
+        try:
+            name, (low, high) = parse_factor(spec)
+        except ValueError as exc:
+            raise StudyError(str(exc)) from None
+        if name in explicit:
+            raise StudyError(f"factor {name!r} given twice")
+        p, s = mapping(name)
+        clash = [f for f in factors.values() if f.parameter == p and f.name != name]
+        for other in clash:
+            if other.name in explicit:
+                raise StudyError(f"factors {other.name!r} and {name!r} both set FMU parameter {p!r}")
+        new = Factor(name, low, high, p, s)
+        if clash:  # replace the default factor in its place
+            factors = {(name if k == clash[0].name else k): (new if k == clash[0].name else f)
+                       for k, f in factors.items()}
+        else:
+            factors[name] = new
+        explicit.add(name)
+    return list(factors.values())
+
+
 
 
 def parse_factor(spec: str) -> tuple[str, tuple[float, float]]:

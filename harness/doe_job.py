@@ -1,37 +1,45 @@
-"""Sensitivity study through the FMU: Latin hypercube, steady-state runs on a cluster, contributions.
+"""Sensitivity study through the FMU: nested design, adaptive batches, validated contributions.
 
-``reducer doe [MODEL | --fmu PATH] --rpm 4400 --torque 50 --samples N --out DIR [--seed S]
-[--scheduler ADDRESS | --workers K] [--factor NAME=LOW:HIGH ...]`` runs the design of
-experiments of method.md section 9 at one operating point per call (the study's two are
-4400 and 8000 rpm at 50 N.m: two calls, two folders). Factors default to the study's
-(``ra_um`` 0.4-1.6, ``waviness_pp_um`` 2.5-10, ``waviness_angle_deg`` 10-40); ``--factor``
-overrides a range or adds any Real FMU parameter under its own name in SI (``ra_um`` ->
-``Ra`` m, ``waviness_pp_um`` -> ``waviness_pp`` m, ``waviness_angle_deg`` ->
-``waviness_angle`` rad; ``Ra=4e-7:1.6e-6`` replaces ``ra_um``).
+``reducer doe [MODEL | --fmu PATH] --rpm 4400 --torque 50 --samples N --max-samples M
+--out DIR [--seed S] [--scheduler ADDRESS | --workers K] [--factor NAME=LOW:HIGH ...]``
+runs the design of experiments of method.md section 9 at one operating point per call
+(the study's two are 4400 and 8000 rpm at 50 N.m: two calls, two folders). Factors
+default to the study's (``ra_um`` 0.4-1.6, ``waviness_pp_um`` 2.5-10,
+``waviness_angle_deg`` 10-40); ``--factor`` overrides a range or adds any Real FMU
+parameter under its own name in SI. The method is in docs/doe.md.
 
 Each run holds the speed and torque constant, waits for the steady state (5 time
-constants ``1/(zeta w)`` of the slowest-decaying mode of the model, from its modal
-analysis) and takes peak-to-peak and RMS of the 12 housing accelerations, the dynamic TE
-and the mesh force over whole excitation periods (one pinion revolution with pinion
-waviness), at least 46 mesh cycles (:mod:`harness.doe_runner`). The headline channel is
-the housing at the output-side bearing seat ``output_right`` (:data:`HEADLINE_SEAT`), as
-the study's accelerometer; every channel is in the files.
+constants ``1/(zeta w)`` of the slowest-decaying mode of the model) and takes, over whole
+excitation periods sampled at >= 51.2 kHz (the run-up's rate), the peak-to-peak, the RMS
+and the RMS amplitude of every tracked order (mesh order 23 and harmonics, waviness
+orders: :func:`harness.doe_metrics.tracked_orders`) of the 12 housing accelerations, the
+dynamic TE and the mesh force (:mod:`harness.doe_metrics`). The headline channel is the
+housing at the output-side bearing seat ``output_right`` (:data:`HEADLINE_SEAT`), as the
+study's accelerometer, in X, Y and Z.
+
+Adaptive sampling: the design is the nested scrambled Sobol' sequence
+(:func:`harness.doe_design.nested_design`). The study runs ``--samples`` runs, fits the
+surrogates of :mod:`harness.surrogates` to every headline metric and stops if each has
+one with cross-validated Q2 >= 0.9; otherwise it doubles the design (the next power of
+two keeps the Latin-hypercube stratification) up to ``--max-samples``. If the budget ends
+first, study.json, contributions.json, the report and every chart say so in words.
 
 Runs go to a ``dask.distributed`` cluster: a local one of ``--workers K`` processes
 (default 2, one thread each), or an existing scheduler (``--scheduler tcp://host:8786``);
 ``--workers 0`` runs them one after another in one worker process, without dask.
 
-Writes to DIR: ``study.json`` (settings, design, sampling, what ran), ``runs.csv`` (one
-row per run, appended and fsync-ed as each run finishes), ``contributions.json`` (per
-metric: contribution shares, Sobol S1/ST, R2, Q2 and the definition,
-:mod:`harness.contributions`), Pareto and Sobol charts of the headline metrics (PNG) and
-``doe_report.html``.
+Writes to DIR: ``study.json`` (settings, design, sampling, batches, stop reason),
+``runs.csv`` (one row per run, appended and fsync-ed as each run finishes),
+``contributions.json`` (per analysed metric: candidates and their Q2, the chosen
+surrogate, contributions and Sobol indices with 95 % intervals, the study's quadratic
+ANOVA with R2/Q2, :mod:`harness.contributions`), the charts (PNG) and
+``doe_report.html`` (:mod:`harness.doe_report`).
 
 Faults: a killed study loses at most the runs in flight; the same command resumes it
 (runs matched by run id: factor values and seed; a folder holding another study is
-refused). A failing run is recorded with ``status = failed`` and its error and the
-study goes on; on resume failed runs count as finished (the simulation is deterministic,
-it would fail again) unless ``--retry-failed`` is given.
+refused; a larger ``--max-samples`` continues the same design). A failing run is
+recorded with ``status = failed`` and its error and the study goes on; on resume failed
+runs count as finished unless ``--retry-failed`` is given.
 """
 from __future__ import annotations
 
@@ -45,17 +53,22 @@ import numpy as np
 
 from reducer_fmu.model import DEG, RPM, UM, with_overrides
 
-from . import doe_runner as runner
-from .contributions import CONTRIBUTION_DEFINITION, contributions
-from .doe_design import Design, design_points, latin_hypercube
+from . import doe_records as records
+from .doe_backends import LazyBackend, make_backend
+from .doe_design import NESTED_DESIGN, StudyError, batch_sizes, design_points, is_power_of_two, nested_design, \
+    resolve_factors
+from . import doe_metrics
+from .doe_metrics import SamplingPlan, metric_columns, sampling_plan, tracked_orders
+from .doe_worker import STATUS_FAILED, STATUS_OK, FmuSource, build_specs
 from .progress import Progress
 from .runup import CHANNELS, OptionError
-from .runup_job import DEFAULT_MODEL, add_model_options, cached_fmu, modal_table, model_and_fmu
+from .runup_job import DEFAULT_MODEL, DEFAULT_SAMPLE_RATE, add_model_options, cached_fmu, modal_table, \
+    model_and_fmu
 
 HEADLINE_SEAT = "output_right"
 EXTRA_CHANNELS = ("dte", "mesh_force")
-LHS_OPTIMIZATION = "random-cd"
-DEFAULT_SAMPLES = 30
+DEFAULT_SAMPLES = 32
+DEFAULT_MAX_SAMPLES = 128
 #: Study factor -> (FMU parameter, SI value per unit of the factor): the unit conversion
 #: at the edge. Any Real parameter of the FMU is also a factor under its own name (SI).
 FACTOR_PARAMETERS: dict[str, tuple[str, float]] = {
@@ -64,6 +77,7 @@ FACTOR_PARAMETERS: dict[str, tuple[str, float]] = {
     "waviness_angle_deg": ("waviness_angle", DEG),
 }
 DAMPING_PARAMETERS = ("mesh_damping_ratio", "modal_damping_ratio_1", "modal_damping_ratio_2")
+OPERATING_POINT_TABLES = "operating_point_tables"  # the FMU's Boolean (reducer_fmu.fmu_slave)
 
 
 def add_arguments(p) -> None:
@@ -71,8 +85,11 @@ def add_arguments(p) -> None:
     p.add_argument("--rpm", type=float, default=4400.0, help="pinion speed, rpm (default 4400; one per call)")
     p.add_argument("--torque", type=float, default=50.0, help="input torque, N.m (default 50)")
     p.add_argument("--samples", type=int, default=DEFAULT_SAMPLES,
-                   help=f"Latin-hypercube runs (default {DEFAULT_SAMPLES}; contributions need more than "
-                        f"the quadratic's 1 + 2k + k(k-1)/2 terms, 11 for 3 factors)")
+                   help=f"runs of the first batch (default {DEFAULT_SAMPLES}; a power of two keeps the "
+                        f"Latin-hypercube stratification)")
+    p.add_argument("--max-samples", type=int, default=None,
+                   help=f"run budget: extend the design in doubling batches until every headline metric has a "
+                        f"surrogate with Q2 >= 0.9 or this many runs (default max(--samples, {DEFAULT_MAX_SAMPLES}))")
     p.add_argument("--seed", type=int, default=0, help="design seed (default 0); run ids depend on it")
     p.add_argument("--factor", action="append", default=[], metavar="NAME=LOW:HIGH",
                    help="override or add a factor (repeatable), e.g. ra_um=0.4:1.6 or mesh_damping_ratio=0.03:0.1")
@@ -87,9 +104,11 @@ def add_arguments(p) -> None:
     p.add_argument("--mesh-cycles", type=int, default=46,
                    help="the metric window holds whole excitation periods and at least this many mesh "
                         "cycles (default 46)")
-    p.add_argument("--sample-rate", type=float, default=20000.0,
-                   help="lowest sample rate, Hz; raised to an integer number of samples per mesh cycle "
-                        "(default 20000)")
+    p.add_argument("--sample-rate", type=float, default=DEFAULT_SAMPLE_RATE,
+                   help=f"lowest sample rate, Hz; raised to an integer number of samples per mesh cycle "
+                        f"(default {DEFAULT_SAMPLE_RATE:g}, the run-up's)")
+    p.add_argument("--max-order", type=float, default=None,
+                   help="highest tracked order (default 3.5 x the pinion tooth count)")
     p.add_argument("--retry-failed", action="store_true",
                    help="on resume, run the failed runs again (default: they count as finished)")
     p.add_argument("--max-runs", type=int, default=None,
@@ -100,23 +119,34 @@ def add_arguments(p) -> None:
 # ---------------------------------------------------------------------------- study
 @dataclass
 class Study:
-    """Everything a study needs, from :func:`prepare_study` (SI inside, units in names)."""
+    """Everything a study needs, from :func:`prepare_study` (SI inside, units in names).
 
-    fmu: runner.FmuSource
+    ``specs`` is the nested design up to ``design_size`` runs; a batch of ``n`` runs is
+    ``specs[:n]``.
+    """
+
+    fmu: FmuSource
     rpm: float
     torque_nm: float
     factors: list
-    design: Design
+    unit_samples: np.ndarray
     seed: int
     specs: list
-    plan: runner.SamplingPlan
+    plan: SamplingPlan
     channels: tuple
     units: dict
+    orders: list
     metric_names: list
     columns: list
     identity: dict
     info: dict
+    samples: int = DEFAULT_SAMPLES
+    max_samples: int = DEFAULT_MAX_SAMPLES
     warnings: list = field(default_factory=list)
+
+    @property
+    def design_size(self) -> int:
+        return len(self.specs)
 
 
 def _check_operating_point(model, rpm: float, torque: float) -> None:
@@ -159,19 +189,25 @@ def _least_damped_model(model, factors, variables):
 def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, torque: float = 50.0,
                   samples: int = DEFAULT_SAMPLES, seed: int = 0, factor_specs=(),
                   settling_time_constants: float = 5.0, settling_time: float | None = None,
-                  mesh_cycles: int = 46, sample_rate: float = 20000.0, quiet: bool = True) -> Study:
+                  mesh_cycles: int = 46, sample_rate: float = DEFAULT_SAMPLE_RATE, quiet: bool = True,
+                  max_samples: int | None = None, design_size: int | None = None,
+                  max_order: float | None = None) -> Study:
     """Design, sampling plan and run specs of one study (builds/caches the FMU if needed).
 
-    Parameters are the command's options (rpm, N.m, s, Hz). Raises OptionError or
-    :class:`harness.doe_runner.StudyError` for options that cannot work.
+    Parameters are the command's options (rpm, N.m, s, Hz). ``design_size``: runs of the
+    nested design to generate (default ``max_samples``; more when runs.csv holds an
+    earlier, larger budget's runs). Raises OptionError or
+    :class:`harness.doe_design.StudyError` for options that cannot work.
     """
     from reducer_fmu.fmu_build import read_build_info
     from reducer_fmu.geometry import pair_geometry
     from reducer_fmu.surface import excitation_period
 
-
+    max_samples = max(int(samples), DEFAULT_MAX_SAMPLES) if max_samples is None else max_samples
     if int(samples) != samples or samples < 2:
         raise OptionError(f"--samples must be an integer >= 2, got {samples}")
+    if int(max_samples) != max_samples or max_samples < samples:
+        raise OptionError(f"--max-samples ({max_samples}) must be an integer >= --samples ({samples})")
     if not (settling_time_constants > 0):
         raise OptionError(f"--settling-time-constants must be > 0, got {settling_time_constants}")
     if settling_time is not None and not (settling_time >= 0 and math.isfinite(settling_time)):
@@ -187,7 +223,7 @@ def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, 
         fmu_file = cached_fmu(build_from, quiet=quiet)
     variables = _fmu_variables(fmu_file)
     params = {n: v.type for n, v in variables.items() if v.causality == "parameter"}
-    factors = runner.resolve_factors(factor_specs, params, FACTOR_PARAMETERS)
+    factors = resolve_factors(factor_specs, params, FACTOR_PARAMETERS)
     warnings = []
     for f in factors:
         v = variables[f.parameter]
@@ -196,6 +232,9 @@ def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, 
         if (vmin is not None and lo_si < vmin) or (vmax is not None and hi_si > vmax):
             warnings.append(f"factor {f.name} = {f.low:g}..{f.high:g} leaves the FMU's range of {f.parameter} "
                             f"[{vmin}, {vmax}]{' ' + v.unit if v.unit else ''}: runs outside it will fail")
+    if not is_power_of_two(int(samples)):
+        warnings.append(f"--samples {samples} is not a power of two: that batch is not exactly Latin-hypercube "
+                        f"stratified (the doubling batches after it are)")
     channels = tuple(CHANNELS) + EXTRA_CHANNELS
     missing = [c for c in channels if c not in variables]
     if missing:
@@ -209,7 +248,7 @@ def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, 
     keep = (nat_hz > 0) & (nat_hz <= cutoff)
     tau = np.where(keep, 1.0 / (np.maximum(zeta, 1e-300) * 2 * math.pi * nat_hz), 0.0)
     slowest = int(np.argmax(tau))
-    t_settle_model = runner.settling_time(nat_hz, zeta, settling_time_constants, cutoff)
+    t_settle_model = doe_metrics.settling_time(nat_hz, zeta, settling_time_constants, cutoff)
     t_settle = t_settle_model if settling_time is None else float(settling_time)
 
     # window: whole excitation periods of the wavy pinion if any run has waviness
@@ -220,194 +259,119 @@ def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, 
     g = pair_geometry(model.pair)
     period = excitation_period(g, period_model.surface)
     speed = rpm * RPM
-    plan = runner.sampling_plan(speed, g.mesh_angle, period, t_settle, mesh_cycles, sample_rate)
+    plan = sampling_plan(speed, g.mesh_angle, period, t_settle, mesh_cycles, sample_rate)
+    orders = tracked_orders(period_model, max_order)
+    fixed = ((OPERATING_POINT_TABLES, True),) if OPERATING_POINT_TABLES in params else ()
 
     build = read_build_info(fmu_file)
     model_info = {
         "fmu_file": str(fmu_file), "model_name": model.meta.name,
         "settling": {"time_s": t_settle, "from_model_s": t_settle_model, "n_time_constants": settling_time_constants,
-                     "given": settling_time is not None, "cutoff_hz": cutoff,
+                     "given": settling_time is not None, "cutoff_hz": cutoff, "step_s": plan.settle_step_s,
                      "slowest_mode": {"frequency_hz": float(nat_hz[slowest]), "zeta": float(zeta[slowest]),
                                       "description": str(descriptions[slowest]),
                                       "time_constant_s": float(tau[slowest])}},
         "window": {"excitation_period_rad": period},
+        "fmu_operating_point_tables": bool(fixed),
     }
-    return assemble_study(runner.FmuSource.of(fmu_file), build, rpm, torque, factors, samples, seed, plan,
-                          channels, units, model_info, warnings)
+    return assemble_study(FmuSource.of(fmu_file), build, rpm, torque, factors, samples, seed, plan, channels,
+                          units, model_info, warnings, max_samples=max_samples,
+                          design_size=design_size, orders=orders, fixed_parameters=fixed)
 
 
-def assemble_study(fmu: runner.FmuSource, build_info: dict, rpm: float, torque: float, factors: list,
-                   samples: int, seed: int, plan: runner.SamplingPlan, channels, units: dict,
-                   model_info: dict, warnings=()) -> Study:
+def assemble_study(fmu: FmuSource, build_info: dict, rpm: float, torque: float, factors: list,
+                   samples: int, seed: int, plan: SamplingPlan, channels, units: dict,
+                   model_info: dict, warnings=(), *, max_samples: int | None = None,
+                   design_size: int | None = None, orders=(), fixed_parameters=()) -> Study:
     """The design, run specs, runs.csv columns and study identity from the model-derived parts.
 
     ``build_info``: the FMU's ``build_info.json`` (model hash, package digest);
-    ``model_info``: settling and window facts for study.json and the report.
+    ``model_info``: settling and window facts for study.json and the report; ``orders``:
+    :class:`harness.doe_metrics.TrackedOrder` list.
     """
+    max_samples = int(samples) if max_samples is None else int(max_samples)
+    n_design = max(max_samples, int(design_size or 0), int(samples))
     box = {f.name: (f.low, f.high) for f in factors}
-    design = latin_hypercube(box, int(samples), int(seed), optimization=LHS_OPTIMIZATION)
+    design = nested_design(box, n_design, int(seed))
     points = design_points(box, design.samples, int(seed))
-    specs = runner.build_specs(factors, points, rpm * RPM, torque, plan, channels,
-                               record_extra=(("rpm", float(rpm)), ("torque_nm", float(torque))))
-    metric_names = runner.metric_columns(channels, units)
-    columns = runner.csv_columns([f.name for f in factors] + ["rpm", "torque_nm"], metric_names)
+    order_values = [o.order for o in orders]
+    specs = build_specs(factors, points, rpm * RPM, torque, plan, channels,
+                        record_extra=(("rpm", float(rpm)), ("torque_nm", float(torque))), orders=order_values,
+                        fixed_parameters=fixed_parameters)
+    metric_names = metric_columns(channels, units, order_values)
+    columns = records.csv_columns([f.name for f in factors] + ["rpm", "torque_nm"], metric_names)
     identity = {
         "fmu": {"model_hash": build_info.get("model_hash"), "package_digest": build_info.get("package_digest")},
         "rpm": float(rpm), "torque_nm": float(torque),
         "factors": [[f.name, f.low, f.high, f.parameter, f.scale] for f in factors],
-        "samples": int(samples), "seed": int(seed), "lhs_optimization": LHS_OPTIMIZATION,
-        "sampling": {"step_s": plan.step_s, "n_settle": plan.n_settle, "n_window": plan.n_window},
-        "channels": list(channels),
+        "design": NESTED_DESIGN, "seed": int(seed),
+        "sampling": {"step_s": plan.step_s, "n_settle": plan.n_settle, "settle_step_s": plan.settle_step_s,
+                     "n_window": plan.n_window},
+        "channels": list(channels), "orders": order_values, "fixed_parameters": [list(p) for p in fixed_parameters],
     }
     info = {
         **model_info,
-        "design": {"centred_discrepancy": design.centred_discrepancy, "optimization": LHS_OPTIMIZATION},
+        "design": {"kind": NESTED_DESIGN, "seed": int(seed), "first_batch": int(samples),
+                   "max_samples": max_samples, "batches": batch_sizes(int(samples), max_samples)},
         "window": {**model_info.get("window", {}), "n_periods": plan.n_periods, "mesh_cycles": plan.mesh_cycles,
                    "duration_s": plan.window_s, "sample_rate_hz": plan.sample_rate_hz,
-                   "samples_per_mesh_cycle": plan.samples_per_mesh_cycle},
+                   "samples_per_mesh_cycle": plan.samples_per_mesh_cycle, "samples_per_rev": plan.samples_per_rev,
+                   "revolutions": plan.window_revolutions},
         "simulated_time_per_run_s": plan.settle_s + plan.window_s,
         "headline_channel": f"housing.{HEADLINE_SEAT}",
-        "metrics": {"p2p": "max - min over the window", "rms": "sqrt(mean((y - mean y)^2)) over the window"},
+        "tracked_orders": [{"order": o.order, "label": o.label, "kind": o.kind} for o in orders],
+        "metrics": {"p2p": "max - min over the window", "rms": "sqrt(mean((y - mean y)^2)) over the window",
+                    "o<N>_rms": "RMS amplitude of order N (cycles per pinion revolution) over the window: exact DFT "
+                                "bin of whole revolutions sampled synchronously"},
         "units": dict(units),
     }
-    return Study(fmu, float(rpm), float(torque), list(factors), design, int(seed), specs, plan, tuple(channels),
-                 dict(units), metric_names, columns, identity, info, list(warnings))
+    return Study(fmu, float(rpm), float(torque), list(factors), design.unit_samples, int(seed), specs, plan,
+                 tuple(channels), dict(units), list(orders), metric_names, columns, identity, info,
+                 int(samples), max_samples, list(warnings))
 
 
-# ---------------------------------------------------------------------------- analysis
+# ---------------------------------------------------------------------------- headline
 def headline_metrics(study: Study) -> list[str]:
-    """Metric columns of the headline seat (3 directions x p2p, RMS) and of the dynamic TE."""
-    pre = (f"housing.{HEADLINE_SEAT}.", "dte.")
-    return [m for m in study.metric_names if m.startswith(pre)]
+    """Metric columns of the headline seat (3 directions x p2p, RMS, tracked orders)."""
+    return [m for m in study.metric_names if m.startswith(f"housing.{HEADLINE_SEAT}.")]
 
 
-def metric_label(column: str, study: Study) -> str:
-    """Chart label of a metric column, e.g. "RMS housing acceleration output_right X (m/s2), 4400 rpm, 50 N.m"."""
-    channel, stat = column.rsplit(".", 1)
-    stat_text = "peak-to-peak" if stat.startswith("p2p") else "RMS"
-    unit = study.units.get(channel, "")
-    if channel.startswith("housing."):
-        _, seat, axis = channel.split(".")
-        what = f"housing acceleration {seat} {axis[-1].upper()}"
-    elif channel == "dte":
-        what = "dynamic transmission error"
-    else:
-        what = channel.replace("_", " ")
-    return f"{stat_text} {what} ({unit}), {study.rpm:g} rpm, {study.torque_nm:g} N.m"
+def analysed_metrics(study: Study) -> list[str]:
+    """Metrics contributions.json analyses: the headline ones and the dynamic TE's."""
+    return [m for m in study.metric_names if m.startswith((f"housing.{HEADLINE_SEAT}.", "dte."))]
 
 
-def analyse(study: Study, rows: list[dict]) -> dict:
-    """contributions.json content: per metric, :func:`harness.contributions.contributions` of the
-    finished runs (failed runs counted in ``n_excluded``), or ``{"error": ...}`` if undefined."""
-    index = {s.run_id: i for i, s in enumerate(study.specs)}
-    finished = [r for r in rows if r["run_id"] in index]
-    unit = study.design.unit_samples[[index[r["run_id"]] for r in finished]] if finished else np.zeros((0, 0))
+def batch_check(study: Study, rows: list[dict], n: int) -> dict:
+    """Q2 of the best surrogate of each headline metric over the finished runs of the
+    first ``n`` design points: ``{"n": n, "n_ok": ..., "best": {metric: (name, Q2)},
+    "validated": bool}`` (no Sobol indices: the adaptive loop needs only the fit)."""
+    from .contributions import analyse_metric
+
+    ids = {s.run_id: i for i, s in enumerate(study.specs[:n])}
+    ok = [r for r in rows if r["run_id"] in ids and r["status"] == STATUS_OK]
+    unit = study.unit_samples[[ids[r["run_id"]] for r in ok]] if ok else np.zeros((0, len(study.factors)))
     names = [f.name for f in study.factors]
-    n_ok = sum(r["status"] == runner.STATUS_OK for r in finished)
-    out = {"definition": CONTRIBUTION_DEFINITION,
-           "inputs": {f.name: {"low": f.low, "high": f.high, "fmu_parameter": f.parameter, "si_per_unit": f.scale}
-                      for f in study.factors},
-           "rpm": study.rpm, "torque_nm": study.torque_nm, "headline_channel": f"housing.{HEADLINE_SEAT}",
-           "headline_metrics": headline_metrics(study), "n_runs_design": len(study.specs),
-           "n_runs_finished": len(finished), "n_runs_ok": n_ok, "units": study.units, "metrics": {}}
-    for m in study.metric_names:
-        y = np.array([r.get(m, math.nan) for r in finished], dtype=float)
+    best, all_ok = {}, True
+    for m in headline_metrics(study):
+        y = np.array([r[m] for r in ok], dtype=float)
         try:
-            res = contributions(unit, y, names, space="unit", seed=study.seed)
-        except ValueError as exc:
-            res = {"definition": CONTRIBUTION_DEFINITION, "names": names, "error": str(exc),
-                   "n_runs": int(np.isfinite(y).sum())}
-        res["label"] = metric_label(m, study)
-        out["metrics"][m] = res
-    return out
+            res = analyse_metric(unit, y, names, seed=study.seed, indices=False)
+            best[m] = (res["surrogate"], res["Q2"])
+            all_ok &= res["validated"]
+        except ValueError as exc:  # no variance: nothing to explain, does not hold the study back
+            best[m] = (None, math.nan)
+            if "no variance" not in str(exc):
+                all_ok = False
+    return {"n": n, "n_ok": len(ok), "best": best, "validated": bool(all_ok and ok)}
 
 
-def write_outputs(out: Path, study: Study, rows: list[dict], sobol: bool = True) -> list[Path]:
-    """contributions.json, the headline charts and doe_report.html from the rows of runs.csv."""
-    from .doe_plots import plot_pareto_charts
-
-    result = analyse(study, rows)
-    files = [runner.write_json(out / "contributions.json", result)]
-    charted = {result["metrics"][m]["label"]: result["metrics"][m] for m in headline_metrics(study)
-               if "error" not in result["metrics"][m]}
-    charts = plot_pareto_charts(out, charted, sobol=sobol) if charted else []
-    files += charts
-    files.append(write_report(out, study, rows, result, charts))
-    return files
-
-
-def _fmt(v, spec=".4g"):
-    return format(v, spec) if isinstance(v, (int, float)) and math.isfinite(v) else "-"
-
-
-def write_report(out: Path, study: Study, rows: list[dict], result: dict, charts: list[Path]) -> Path:
-    """doe_report.html: settings, contribution tables, Pareto/Sobol charts and the runs table."""
-    from .report import write_report as write_html
-
-    names = [f.name for f in study.factors]
-    inf = study.info
-    settings = [
-        ("operating point", f"{study.rpm:g} rpm, {study.torque_nm:g} N.m (constant)"),
-        ("factors", "; ".join(f"{f.name} {f.low:g} - {f.high:g} (FMU {f.parameter} = value x {f.scale:.6g})"
-                              for f in study.factors)),
-        ("design", f"Latin hypercube, {len(study.specs)} runs, seed {study.seed}, scipy.stats.qmc "
-                   f"optimization={LHS_OPTIMIZATION}, centred L2 discrepancy "
-                   f"{inf['design']['centred_discrepancy']:.5g}"),
-        ("settling", f"{inf['settling']['time_s'] * 1e3:.2f} ms = {inf['settling']['n_time_constants']:g} x "
-                     f"1/(zeta w) of the slowest mode ({inf['settling']['slowest_mode']['frequency_hz']:.1f} Hz, "
-                     f"zeta {inf['settling']['slowest_mode']['zeta']:.4f})"
-                     + (" [given with --settling-time]" if inf["settling"]["given"] else "")),
-        ("metric window", f"{inf['window']['n_periods']} excitation period(s) = {inf['window']['mesh_cycles']} mesh "
-                          f"cycles = {inf['window']['duration_s'] * 1e3:.2f} ms at "
-                          f"{inf['window']['sample_rate_hz']:.1f} Hz ({inf['window']['samples_per_mesh_cycle']} "
-                          f"samples per mesh cycle)"),
-        ("metrics", "p2p = max - min; RMS = sqrt(mean((y - mean y)^2)) over the window"),
-        ("headline channel", f"housing at bearing seat {HEADLINE_SEAT} (the study's accelerometer near the "
-                             f"output-side bearing seat); all 12 housing channels, dte and mesh_force in the files"),
-        ("FMU", f"{inf['fmu_file']} (model {study.identity['fmu']['model_hash']}, package "
-                f"{study.identity['fmu']['package_digest']})"),
-        ("runs", f"{result['n_runs_finished']} of {len(study.specs)} finished, {result['n_runs_ok']} ok"),
-    ]
-    set_rows = [{"k": k, "v": v} for k, v in settings]
-    head = headline_metrics(study)
-    con_rows = []
-    for m in study.metric_names:
-        r = result["metrics"][m]
-        row = {"metric": m}
-        if "error" in r:
-            row["note"] = r["error"]
-        else:
-            row.update({n: r["contributions_pct"][n] for n in names})
-            row["inter"] = sum(r["interactions_pct"].values())
-            row.update(R2=r["R2"], Q2=r["Q2"], note="POOR FIT" if r["fit_poor"] else "")
-        con_rows.append(row)
-    con_cols = [("metric", "metric", "")] + [(n, f"{n} (%)", ".1f") for n in names] + [
-        ("inter", "interactions (%)", ".1f"), ("R2", "R2", ".3f"), ("Q2", "Q2 (LOO)", ".3f"), ("note", "note", "")]
-    order = {s.run_id: i for i, s in enumerate(study.specs)}
-    run_rows = sorted(rows, key=lambda r: order.get(r["run_id"], 1 << 30))
-    run_cols = ([("run_id", "run id", "")] + [(n, n, ".4g") for n in names]
-                + [(m, m, ".4g") for m in head] + [("status", "status", ""), ("error", "error", ""),
-                                                   ("wall_time_s", "wall time (s)", ".2f")])
-    run_rows = [{**r, **{m: r.get(m) if isinstance(r.get(m), float) and math.isfinite(r.get(m)) else "-"
-                         for m in head}} for r in run_rows]
-    sections = [
-        {"heading": "Study", "table": (set_rows, [("k", "setting", ""), ("v", "value", "")])},
-        {"heading": "Contribution rates (all metrics)", "text": CONTRIBUTION_DEFINITION,
-         "table": (con_rows, con_cols)},
-        {"heading": f"Pareto charts: headline channel housing.{HEADLINE_SEAT} and dynamic TE",
-         "text": CONTRIBUTION_DEFINITION if charts else
-         "no chart: the contributions are undefined (see the table above: too few finished runs?)",
-         "images": [(p, p.stem.replace("_", " ")) for p in charts if p.stem.startswith("pareto")]},
-        {"heading": "Sobol indices (SALib) of the fitted surface",
-         "images": [(p, p.stem.replace("_", " ")) for p in charts if p.stem.startswith("sobol")]},
-        {"heading": "Runs (all metrics in runs.csv)",
-         "text": "units: " + ", ".join(f"{c}: {u}" for c, u in study.units.items()),
-         "table": (run_rows, run_cols)},
-    ]
-    if study.warnings:
-        sections.insert(1, {"heading": "Warnings", "text": " | ".join(study.warnings)})
-    return write_html(out / "doe_report.html", f"reducer-fmu sensitivity study at {study.rpm:g} rpm, "
-                                                f"{study.torque_nm:g} N.m", sections)
+def budget_message(study: Study, last: dict) -> str:
+    """The words every chart and file carries when the budget ended before the target."""
+    bad = [f"{m.split('.', 2)[-1]} (best Q2 {q:.2f})" for m, (_, q) in last["best"].items()
+           if not (np.isfinite(q) and q >= 0.9)]
+    return (f"RUN BUDGET ENDED FIRST: after {last['n']} runs (--max-samples {study.max_samples}) no surrogate "
+            f"reaches Q2 >= 0.9 for {len(bad)} headline metric(s): {', '.join(bad[:6])}"
+            f"{' ...' if len(bad) > 6 else ''}. Their contributions are NOT validated.")
 
 
 # ---------------------------------------------------------------------------- job
@@ -421,52 +385,99 @@ def study_json(study: Study, run=None, extra=None) -> dict:
     return d
 
 
+def _earlier_design_size(path: Path) -> int:
+    import json
+
+    try:
+        return int(json.loads(path.read_text(encoding="utf-8")).get("design", {}).get("size", 0))
+    except (OSError, ValueError, AttributeError, TypeError):
+        return 0
+
+
 def run(args) -> int:
     t0 = time.perf_counter()
+    out = Path(args.out)
     try:
         study = prepare_study(args.model, args.fmu, args.rpm, args.torque, args.samples, args.seed, args.factor,
                               args.settling_time_constants, args.settling_time, args.mesh_cycles,
-                              args.sample_rate, quiet=args.quiet)
-        out = Path(args.out)
+                              args.sample_rate, quiet=args.quiet, max_samples=args.max_samples,
+                              design_size=_earlier_design_size(out / "study.json"), max_order=args.max_order)
         out.mkdir(parents=True, exist_ok=True)
-        runner.check_study_file(out / "study.json", study.identity)
-    except (OptionError, runner.StudyError) as exc:
+        records.check_study_file(out / "study.json", study.identity)
+    except (OptionError, StudyError) as exc:
         print(f"reducer doe: error: {exc}", file=sys.stderr)
         return 2
     for w in study.warnings:
         print(f"reducer doe: warning: {w}", file=sys.stderr)
-    runner.write_json(out / "study.json", study_json(study))
+    study.info["design"]["size"] = study.design_size
+    records.write_json(out / "study.json", study_json(study))
     inf = study.info
+    sizes = inf["design"]["batches"]
     if not args.quiet:
-        print(f"DOE {len(study.specs)} runs at {study.rpm:g} rpm, {study.torque_nm:g} N.m; factors "
-              f"{', '.join(f'{f.name} {f.low:g}-{f.high:g}' for f in study.factors)}; centred discrepancy "
-              f"{inf['design']['centred_discrepancy']:.4g}; per run {inf['settling']['time_s'] * 1e3:.1f} ms "
-              f"settling + {inf['window']['duration_s'] * 1e3:.1f} ms window at "
-              f"{inf['window']['sample_rate_hz']:.0f} Hz", file=sys.stderr)
-    bar = Progress(f"doe {study.rpm:g} rpm", "runs", enabled=not args.quiet)
+        print(f"DOE at {study.rpm:g} rpm, {study.torque_nm:g} N.m: {sizes[0]} runs, extended in batches to "
+              f"{sizes[-1]} until Q2 >= 0.9; factors "
+              f"{', '.join(f'{f.name} {f.low:g}-{f.high:g}' for f in study.factors)}; per run "
+              f"{inf['settling']['time_s'] * 1e3:.1f} ms settling + {inf['window']['duration_s'] * 1e3:.1f} ms "
+              f"window at {inf['window']['sample_rate_hz']:.0f} Hz; orders "
+              f"{', '.join(format(o.order, 'g') for o in study.orders)}", file=sys.stderr)
+    backend = LazyBackend(lambda: make_backend(args.workers, args.scheduler))
+    history, stop, res = [], None, None
+    all_ids = [s.run_id for s in study.specs]
+    budget_runs = args.max_runs
     try:
-        res = runner.run_study(study.specs, study.fmu, out / "runs.csv", study.columns, study.metric_names,
-                               lambda: runner.make_backend(args.workers, args.scheduler),
-                               retry_failed=args.retry_failed, max_runs=args.max_runs, progress=bar)
-    except runner.StudyError as exc:
+        for n in sizes:
+            bar = Progress(f"doe {study.rpm:g} rpm, batch of {n}", "runs", enabled=not args.quiet)
+            res = records.run_study(study.specs[:n], study.fmu, out / "runs.csv", study.columns, study.metric_names,
+                                    backend, retry_failed=args.retry_failed, max_runs=budget_runs, progress=bar,
+                                    design_ids=all_ids)
+            if budget_runs is not None:
+                budget_runs -= res.ran
+            if res.pending:
+                stop = "max_runs"
+                break
+            rows = records.read_runs(out / "runs.csv", study.columns).rows
+            check = batch_check(study, rows, n)
+            history.append(check)
+            if not args.quiet:
+                worst = min((q for _, q in check["best"].values() if np.isfinite(q)), default=math.nan)
+                print(f"  {n} runs ({check['n_ok']} ok): lowest best-surrogate Q2 over the headline metrics "
+                      f"{worst:.3f}{' -> target met' if check['validated'] else ''}", file=sys.stderr)
+            if check["validated"]:
+                stop = "target"
+                break
+        else:
+            stop = "budget"
+    except StudyError as exc:
         print(f"reducer doe: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"\nreducer doe: interrupted; the finished runs are in {out / 'runs.csv'}: run the same "
               f"command again to resume", file=sys.stderr)
         return 130
-    for rep in res.package_reports:
+    finally:
+        backend.close()
+    for rep in res.package_reports if res else ():
         if "WARNING" in rep:
             print(f"reducer doe: warning: {rep}", file=sys.stderr)
-    runner.write_json(out / "study.json", study_json(study, res))
-    rows = runner.read_runs(out / "runs.csv", study.columns).rows
-    files = write_outputs(out, study, rows)
-    n_failed = sum(r["status"] == runner.STATUS_FAILED for r in rows)
-    now = f"{res.ran} now on {res.backend}" if res.ran else "nothing left to run"
-    print(f"{len(rows)}/{len(study.specs)} runs finished ({res.skipped} from an earlier call, {now}), "
-          f"{n_failed} failed; {time.perf_counter() - t0:.1f} s")
-    if res.pending:
-        print(f"  {res.pending} runs left (--max-runs): run the same command again to continue")
+    n_final = history[-1]["n"] if history else sizes[0]
+    adaptive = {"target_q2": 0.9, "stopped": stop, "n_runs": n_final, "max_samples": study.max_samples,
+                "batches": [{"n": h["n"], "n_ok": h["n_ok"], "validated": h["validated"],
+                             "best": {m: {"surrogate": s, "Q2": q} for m, (s, q) in h["best"].items()}}
+                            for h in history]}
+    if stop == "target":
+        adaptive["message"] = (f"every headline metric has a surrogate with Q2 >= 0.9 after {n_final} runs")
+    elif stop == "budget":
+        adaptive["message"] = budget_message(study, history[-1])
+    else:
+        adaptive["message"] = (f"stopped by --max-runs with runs left in the batch of {sizes[len(history)]}: "
+                               f"run the same command again to continue")
+    records.write_json(out / "study.json", study_json(study, res, {"adaptive": adaptive}))
+    rows = records.read_runs(out / "runs.csv", study.columns).rows
+    from .doe_report import write_outputs
+
+    files = write_outputs(out, study, rows, n_final, adaptive)
+    n_failed = sum(r["status"] == STATUS_FAILED for r in rows)
+    print(f"{len(rows)} runs finished ({n_failed} failed); {adaptive['message']}; {time.perf_counter() - t0:.1f} s")
     for p in [out / "runs.csv", out / "study.json", *files]:
         print(f"  wrote {p}")
     return 0

@@ -1,9 +1,11 @@
-"""Pareto and Sobol charts of DOE contributions (PNG, matplotlib Agg; method.md section 9).
+"""Pareto, Sobol and contribution-map charts of a DOE study (PNG, matplotlib Agg; docs/doe.md).
 
-Each function takes a result dict of :func:`harness.contributions.contributions` and
-writes its ``definition`` string on the chart, so that no figure leaves the study
-without saying what "contribution" means; R^2 and Q^2 of the response surface are in
-the title, and a poor fit is printed in red.
+Each chart takes the result dict of :func:`harness.contributions.analyse_metric` and draws
+from ONE set of indices, ``result["indices"]`` (the chosen surrogate's), so the Pareto
+bars are ``100 x`` the Sobol chart's S1 bars by construction. Every chart names the
+surrogate and its cross-validated Q2, draws the 95 % intervals as error bars, carries the
+definition of "contribution", and says in red when the surrogate is not validated
+(Q2 < 0.9) and when the study's run budget ended before the target (``note``).
 """
 from __future__ import annotations
 
@@ -15,111 +17,163 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 import numpy as np  # noqa: E402
 
-_MAIN_COLOUR, _INTER_COLOUR = "C0", "C1"
+from .plots import _save  # noqa: E402
+
+_MAIN_COLOUR, _INTER_COLOUR, _ST_COLOUR = "C0", "C1", "C2"
 
 
 def _title(result: dict, metric_label: str) -> str:
-    return (f"{metric_label}\nquadratic surface: R$^2$ = {result['R2']:.3f}, "
-            f"Q$^2$ (LOO) = {result['Q2']:.3f}, n = {result['n_runs']} runs")
+    others = ", ".join(f"{n} {c['Q2']:.2f}" for n, c in result["candidates"].items() if n != result["surrogate"])
+    return (f"{metric_label}\nsurrogate: {result['surrogate']}, Q$^2$ (LOO) = {result['Q2']:.3f}, "
+            f"n = {result['n_runs']} runs (other candidates' Q$^2$: {others or '-'})")
 
 
-def _footer(fig, result: dict, width: int = 115) -> None:
+def warnings_text(result: dict, note: str = "") -> list[str]:
+    """The red lines of a chart: not validated, budget ended first."""
+    out = []
+    if not result.get("validated"):
+        out.append(f"NOT VALIDATED: best surrogate Q2 = {result['Q2']:.3f} < {result.get('q2_target', 0.9)}; "
+                   f"these shares are not the study's answer")
+    if note:
+        out.append(note)
+    return out
+
+
+def _decorate(fig, result: dict, note: str, width: int = 120) -> None:
     fig.text(0.01, 0.01, textwrap.fill(result["definition"], width), fontsize=7, va="bottom", ha="left")
-    if result.get("fit_poor"):
-        fig.text(0.99, 0.99, "WARNING: poor fit, shares unreliable", color="red", fontsize=8,
-                 ha="right", va="top", weight="bold")
+    lines = warnings_text(result, note)
+    if lines:
+        fig.text(0.5, 0.995, textwrap.fill(" | ".join(lines), 150), color="red", fontsize=7.5, ha="center",
+                 va="top", weight="bold")
 
 
-def pareto_figure(result: dict, metric_label: str):
-    """Pareto chart: contribution bars sorted descending + cumulative % line.
+def _err(point, interval):
+    lo, hi = interval
+    return [[max(point - lo, 0.0)], [max(hi - point, 0.0)]]
 
-    Main effects (linear + quadratic of one input) and two-factor interactions are
-    bars of different colours; the cumulative line reaches 100 % since the shares
-    add up (see the definition on the chart). Returns the matplotlib Figure.
-    """
-    items = [(n, v, False) for n, v in result["contributions_pct"].items()]
-    items += [(n.replace(":", " x "), v, True) for n, v in result["interactions_pct"].items()]
+
+def pareto_figure(result: dict, metric_label: str, note: str = ""):
+    """Pareto chart: contribution bars (first-order shares, %) sorted descending, with 95 %
+    error bars, the "interactions" bar (1 - sum S1) and the cumulative % line."""
+    ind = result["indices"]
+    items = [(n, ind["contributions_pct"][n], ind["contributions_pct_interval"][n], False) for n in result["names"]]
+    items.append(("interactions (1 - sum S1)", ind["interactions_pct"], ind["interactions_pct_interval"], True))
     items.sort(key=lambda t: -t[1])
-    labels = [t[0] for t in items]
-    values = np.array([t[1] for t in items])
-    colours = [_INTER_COLOUR if t[2] else _MAIN_COLOUR for t in items]
-
-    fig, ax = plt.subplots(figsize=(8.5, 5.5))
     pos = np.arange(len(items))
-    ax.bar(pos, values, color=colours)
-    for p, v in zip(pos, values):
-        ax.annotate(f"{v:.1f}", (p, v), ha="center", va="bottom", fontsize=8)
-    ax.set_xticks(pos, labels, rotation=25, ha="right", fontsize=8)
-    ax.set_ylabel("contribution (% of surface variance)")
-    ax.set_ylim(0, 105)  # same scale as the cumulative axis: shares are <= 100 %
+    values = np.array([t[1] for t in items])
+    fig, ax = plt.subplots(figsize=(8.5, 5.8))
+    for p, (lab, v, iv, inter) in zip(pos, items):
+        ax.bar(p, v, color=_INTER_COLOUR if inter else _MAIN_COLOUR, yerr=_err(v, iv), capsize=4,
+               hatch=None if result.get("validated") else "//", edgecolor="k" if not result.get("validated") else None)
+        ax.annotate(f"{v:.1f}\n[{iv[0]:.1f}, {iv[1]:.1f}]", (p, max(v, iv[1])), ha="center", va="bottom", fontsize=7)
+    ax.set_xticks(pos, [t[0] for t in items], rotation=20, ha="right", fontsize=8)
+    ax.set_ylabel("contribution (% of the metric's variance)")
+    ax.set_ylim(min(0.0, float(values.min()) - 5), 115)
+    ax.axhline(0, color="k", lw=0.6)
     ax.grid(axis="y", alpha=0.3)
     cum = ax.twinx()
     cum.plot(pos, np.cumsum(values), "k.-", lw=1.2)
-    cum.set_ylim(0, 105)
+    cum.set_ylim(ax.get_ylim())
     cum.set_ylabel("cumulative (%)")
-    handles = [Patch(color=_MAIN_COLOUR, label="input: linear + quadratic terms"),
-               Patch(color=_INTER_COLOUR, label="two-factor interaction"),
-               Line2D([], [], color="k", marker=".", label="cumulative")]
-    ax.legend(handles=handles, loc="center right", fontsize=8)
-    ax.set_title(_title(result, metric_label), fontsize=10)
-    fig.tight_layout(rect=(0, 0.09, 1, 0.97))
-    _footer(fig, result)
+    ax.legend(handles=[Patch(color=_MAIN_COLOUR, label="factor: first-order share 100 S1"),
+                       Patch(color=_INTER_COLOUR, label="all interactions"),
+                       plt.Line2D([], [], color="k", marker=".", label="cumulative")],
+              loc="center right", fontsize=8)
+    ax.set_title(_title(result, metric_label), fontsize=9)
+    fig.tight_layout(rect=(0, 0.09, 1, 0.95))
+    _decorate(fig, result, note)
     return fig
 
 
-def sobol_figure(result: dict, metric_label: str):
-    """First-order (S1) and total (ST) Sobol indices with their confidence intervals."""
+def sobol_figure(result: dict, metric_label: str, note: str = ""):
+    """First-order (S1) and total (ST) Sobol indices of the same surrogate, 95 % error bars."""
+    ind = result["indices"]
     names = result["names"]
     pos = np.arange(len(names))
-    fig, ax = plt.subplots(figsize=(8.5, 5.5))
-    for off, key, lab in ((-0.2, "S1", "first order S1"), (0.2, "ST", "total ST")):
-        ax.bar(pos + off, [result[key][n] for n in names], width=0.4, label=lab,
-               yerr=[result[key + "_conf"][n] for n in names], capsize=3)
-    ax.set_xticks(pos, names, rotation=25, ha="right", fontsize=8)
-    ax.set_ylabel(f"Sobol index ({100 * result['sobol_conf_level']:.0f} % bootstrap interval)")
-    ax.set_ylim(0, 1.05)
+    fig, ax = plt.subplots(figsize=(8.5, 5.8))
+    for off, key, lab, col in ((-0.2, "S1", "first order S1 (= Pareto share / 100)", _MAIN_COLOUR),
+                               (0.2, "ST", "total ST", _ST_COLOUR)):
+        vals = [ind[key][n] for n in names]
+        err = np.hstack([_err(ind[key][n], ind[key + "_interval"][n]) for n in names])
+        ax.bar(pos + off, vals, width=0.4, label=lab, yerr=err, capsize=3, color=col,
+               hatch=None if result.get("validated") else "//")
+    ax.set_xticks(pos, names, rotation=20, ha="right", fontsize=8)
+    ax.set_ylabel(f"Sobol index ({100 * ind['interval']['level']:.0f} % interval)")
+    ax.set_ylim(0, 1.1)
     ax.grid(axis="y", alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title(_title(result, metric_label) + f"\nSobol indices (SALib) on: {result['sobol_surrogate']}",
-                 fontsize=10)
-    fig.tight_layout(rect=(0, 0.09, 1, 0.97))
-    _footer(fig, result)
+    ax.set_title(_title(result, metric_label), fontsize=9)
+    fig.tight_layout(rect=(0, 0.09, 1, 0.95))
+    _decorate(fig, result, note)
     return fig
 
 
-def _save(fig, path) -> Path:
-    path = Path(path)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+def plot_pareto(path, result: dict, metric_label: str, note: str = "") -> Path:
+    return _save(pareto_figure(result, metric_label, note), path, layout=False)
 
 
-def plot_pareto(path, result: dict, metric_label: str) -> Path:
-    """Write :func:`pareto_figure` to ``path`` (PNG); returns the path."""
-    return _save(pareto_figure(result, metric_label), path)
+def plot_sobol(path, result: dict, metric_label: str, note: str = "") -> Path:
+    return _save(sobol_figure(result, metric_label, note), path, layout=False)
 
 
-def plot_sobol(path, result: dict, metric_label: str) -> Path:
-    """Write :func:`sobol_figure` to ``path`` (PNG); returns the path."""
-    return _save(sobol_figure(result, metric_label), path)
+def _slug(label: str) -> str:
+    return re.sub(r"[^A-Za-z0-9]+", "_", label).strip("_").lower() or "metric"
 
 
-def plot_pareto_charts(out_dir, results: dict[str, dict], sobol: bool = True) -> list[Path]:
-    """One Pareto chart (and optionally one Sobol chart) per metric.
-
-    ``results`` maps a metric label (e.g. "RMS housing acceleration (m/s^2), 4400 rpm")
-    to its contributions dict; files are ``pareto_<slug>.png`` / ``sobol_<slug>.png``.
-    """
+def plot_pareto_charts(out_dir, results: dict[str, dict], sobol: bool = True, note: str = "") -> list[Path]:
+    """One Pareto chart and one Sobol chart per metric (``results``: label -> result);
+    files ``pareto_<slug>.png`` / ``sobol_<slug>.png``."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     for label, res in results.items():
-        slug = re.sub(r"[^A-Za-z0-9]+", "_", label).strip("_").lower() or "metric"
-        paths.append(plot_pareto(out_dir / f"pareto_{slug}.png", res, label))
+        if "indices" not in res:
+            continue
+        slug = _slug(label.split(", ")[0] + "_" + label.split(", ")[1])
+        paths.append(plot_pareto(out_dir / f"pareto_{slug}.png", res, label, note))
         if sobol:
-            paths.append(plot_sobol(out_dir / f"sobol_{slug}.png", res, label))
+            paths.append(plot_sobol(out_dir / f"sobol_{slug}.png", res, label, note))
     return paths
+
+
+def plot_contribution_map(path, result: dict, metrics: list[str], note: str = "", title: str = "") -> Path:
+    """Heat map: metrics (rows: overall p2p/RMS and each tracked order, per axis) x factors
+    (columns), cell = first-order contribution (%) with its 95 % interval; hatched rows are
+    not validated."""
+    names = next(iter(result["metrics"].values()))["names"]
+    rows = [m for m in metrics if "indices" in result["metrics"].get(m, {})]
+    if not rows:
+        rows = []
+    data = np.full((len(rows), len(names) + 1), np.nan)
+    fig, ax = plt.subplots(figsize=(9.5, 0.32 * len(rows) + 2.6))
+    for i, m in enumerate(rows):
+        r = result["metrics"][m]
+        ind = r["indices"]
+        data[i, :-1] = [ind["contributions_pct"][n] for n in names]
+        data[i, -1] = ind["interactions_pct"]
+    im = ax.imshow(np.clip(data, 0, 100), aspect="auto", cmap="viridis", vmin=0, vmax=100)
+    for i, m in enumerate(rows):
+        r = result["metrics"][m]
+        ind = r["indices"]
+        ivs = [ind["contributions_pct_interval"][n] for n in names] + [ind["interactions_pct_interval"]]
+        for j, iv in enumerate(ivs):
+            ax.text(j, i, f"{data[i, j]:.0f} [{iv[0]:.0f}-{iv[1]:.0f}]", ha="center", va="center", fontsize=6.5,
+                    color="w" if data[i, j] < 60 else "k")
+        if not r["validated"]:
+            ax.add_patch(plt.Rectangle((-0.5, i - 0.5), len(names) + 1, 1, fill=False, hatch="//", edgecolor="r"))
+    ax.set_xticks(range(len(names) + 1), names + ["interactions"], fontsize=8)
+    ax.set_yticks(range(len(rows)), [f"{m.split('.', 2)[-1]}  ({result['metrics'][m]['surrogate']}, "
+                                     f"Q2 {result['metrics'][m]['Q2']:.2f})" for m in rows], fontsize=7)
+    fig.colorbar(im, ax=ax, label="first-order contribution (%)")
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout(rect=(0, 0.07, 1, 0.95))
+    lines = ([note] if note else []) + (["red hatching: NOT VALIDATED (Q2 < 0.9)"]
+                                        if any(not result["metrics"][m]["validated"] for m in rows) else [])
+    fig.text(0.01, 0.01, textwrap.fill(result["definition"], 130), fontsize=6.5, va="bottom")
+    if lines:
+        fig.text(0.5, 0.995, textwrap.fill(" | ".join(lines), 160), color="red", fontsize=7.5, ha="center",
+                 va="top", weight="bold")
+    return _save(fig, path, layout=False)

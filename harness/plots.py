@@ -14,9 +14,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
-def _save(fig, path) -> Path:
+def _save(fig, path, layout: bool = True) -> Path:
     path = Path(path)
-    fig.tight_layout()
+    if layout:  # False: the caller laid the figure out itself (e.g. room for footnotes)
+        fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
     return path

@@ -199,3 +199,63 @@ def load_tables(path: str | Path) -> dict:
     if str(tables.get("format", "")) != TABLE_FORMAT:
         raise ValueError(f"{path}: not a reducer-fmu excitation table file")
     return tables
+
+
+# ------------------------------------------------------------------ one operating point (DOE)
+def interpolation_columns(axis, value: float) -> tuple[list[int], list[int]]:
+    """Indices of ``axis`` that linear interpolation at ``value`` reads: ``(all read,
+    with nonzero weight)``, clamped at the ends as :mod:`reducer_fmu.dynamics` does."""
+    axis = [float(a) for a in axis]
+    if len(axis) == 1 or value <= axis[0]:
+        return ([0, min(1, len(axis) - 1)], [0])
+    if value >= axis[-1]:
+        return ([len(axis) - 2, len(axis) - 1], [len(axis) - 1])
+    i = int(np.searchsorted(axis, value, side="right")) - 1
+    w = (value - axis[i]) / (axis[i + 1] - axis[i])
+    return [i, i + 1], [j for j, wj in ((i, 1.0 - w), (i + 1, w)) if wj != 0.0]
+
+
+def build_tables_at(model, torque: float, speed: float, ctx: MeshContext | None = None) -> dict:
+    """:func:`build_tables` computed only at the columns that interpolation at one
+    operating point reads (input torque N.m, pinion speed rad/s): 1-4 operating points
+    instead of the whole grid, for runs at a constant operating point (the DOE).
+
+    Same keys and shapes as :func:`build_tables` (the full axes are kept, so the dynamic
+    model, its sub-stepping and its outputs at this point are bit-identical to those
+    from the full tables). Columns read with nonzero weight are computed; columns read
+    with weight 0 hold a copy of a computed one (0 x value = 0 exactly); every other
+    column is NaN. ``computed`` (n_torque, n_speed) bool marks the computed columns and
+    ``operating_point`` = (torque, speed) the point they serve. ``ctx`` reuses a
+    :func:`mesh_context` of the same surface and numerics.
+    """
+    t0 = time.perf_counter()
+    torques = np.asarray(model.tables.torque, dtype=float)
+    speeds = np.asarray(model.tables.speed, dtype=float)
+    t_read, t_used = interpolation_columns(torques, torque)
+    s_read, s_used = interpolation_columns(speeds, speed)
+    ctx = mesh_context(model) if ctx is None else ctx
+    shape = (len(ctx.phi), len(torques), len(speeds))
+    out = {name: np.full(shape, np.nan) for name in ("km", "km_loaded", "ste", "power_loss")}
+    computed = np.zeros(shape[1:], dtype=bool)
+    for i in t_used:
+        for j in s_used:
+            st = operating_state(ctx, float(torques[i]), float(speeds[j]))
+            for name in out:
+                out[name][:, i, j] = st[name]
+            computed[i, j] = True
+    for i in t_read:  # zero-weight neighbours: finite copies of the nearest computed column
+        for j in s_read:
+            if not computed[i, j]:
+                src_i = min(t_used, key=lambda a: abs(a - i))
+                src_j = min(s_used, key=lambda a: abs(a - j))
+                for name in out:
+                    out[name][:, i, j] = out[name][:, src_i, src_j]
+    km_dry = slice_stiffness(ctx, None).sum(axis=1)
+    units = {"angle": "rad", "torque": "N.m", "speed": "rad/s", "km": "N/m", "km_loaded": "N/m", "ste": "m",
+             "power_loss": "W", "km_dry": "N/m", "period": "rad"}
+    return {"angle": ctx.phi, "torque": torques, "speed": speeds, **out, "km_dry": km_dry,
+            "period": np.float64(ctx.period), "format": np.str_(TABLE_FORMAT),
+            "model_hash": np.str_(model.hash), "units": np.str_(json.dumps(units)),
+            "surface": np.str_(json.dumps(model.raw["surface"], sort_keys=True)),
+            "computed": computed, "operating_point": np.array([float(torque), float(speed)]),
+            "build_seconds": np.float64(time.perf_counter() - t0)}

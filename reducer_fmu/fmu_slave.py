@@ -19,7 +19,12 @@ Parameters (:data:`PARAMETERS`, variability fixed: set them before
 ``waviness_pp``, ``waviness_angle``, ``waviness_waves_per_rev`` (the pinion flank's
 waviness; the gear's stays as in the model file), ``mesh_damping_ratio``,
 ``modal_damping_ratio_1``/``_2`` (the two Rayleigh target ratios of ``[damping]``),
-``cutoff_frequency`` (Hz) and ``excitation_gain`` (1 physical, 0 none).
+``cutoff_frequency`` (Hz) and ``excitation_gain`` (1 physical, 0 none); Boolean
+``operating_point_tables`` (default false): build the excitation tables only at the
+(torque, speed) columns that the inputs at initialisation interpolate from
+(:func:`reducer_fmu.excitation.build_tables_at`, ~25x faster than the whole grid, outputs
+identical at that point); a later input outside those columns is discarded with a
+message. For constant-speed studies (``reducer doe`` sets it).
 
 Initialisation
 --------------
@@ -93,7 +98,7 @@ from io import BytesIO
 from pathlib import Path
 
 import numpy as np
-from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
 if not __package__:
@@ -218,8 +223,10 @@ class _LRU(OrderedDict):
 
 
 _BUNDLES: dict = {}  # resources path -> (build_info, model, tables)
-_TABLES = _LRU()  # excitation key -> tables
-_MODELS = _LRU()  # (model hash, cutoff, gain) -> DynamicModel
+_TABLES = _LRU()  # excitation key (+ operating point) -> tables
+_MODELS = _LRU()  # (model hash, tables key, cutoff, gain) -> DynamicModel
+_STRUCTURES = _LRU()  # structure key -> assembled Structure (surface errors do not enter it)
+OPERATING_POINT_TABLES = "operating_point_tables"
 
 _STRUCTURE_KEYS = frozenset(name for name, _ in model_file.STRUCTURE_TABLES)
 
@@ -227,6 +234,18 @@ _STRUCTURE_KEYS = frozenset(name for name, _ in model_file.STRUCTURE_TABLES)
 def excitation_key(m) -> str:
     """Hash of the model tables the excitation preprocessor reads (all but the structural ones)."""
     return model_file.model_hash({k: v for k, v in m.raw.items() if k not in _STRUCTURE_KEYS})
+
+
+def structure_key(m) -> str:
+    """Hash of the model without its surface errors (the structure does not read them)."""
+    return model_file.model_hash({k: v for k, v in m.raw.items() if k != "surface"})
+
+
+def _structure(m):
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):  # as dynamics.build_dynamic_model: bit-stable
+        return dynamics.build_structure(m)
 
 
 def _bundle(resources: Path):
@@ -332,6 +351,11 @@ class EVReducer(Fmi2Slave):
             self.register_variable(cls(p.name, causality=Fmi2Causality.parameter,
                                        variability=Fmi2Variability.fixed,
                                        setter=lambda v, p=p: self._set_parameter(p, v)))
+        self.operating_point_tables = False
+        self._bracket = None  # (torque lo, hi, speed lo, hi) served by operating-point tables
+        self.register_variable(Boolean(OPERATING_POINT_TABLES, causality=Fmi2Causality.parameter,
+                                       variability=Fmi2Variability.fixed,
+                                       setter=lambda v: self._set_flag(bool(v))))
         for i, name in enumerate(OUTPUTS):
             # dotted names are not attribute paths: nested=False and an explicit getter
             getter = (lambda i=i: self._y[i]) if name != "pinion_angle" else (lambda: self._x[0])
@@ -378,6 +402,9 @@ class EVReducer(Fmi2Slave):
             else:
                 table[p.name] = VariableMeta(unit=p.unit, display_unit=p.display_unit, min=lo, max=hi,
                                              description=p.description)
+        table[OPERATING_POINT_TABLES] = VariableMeta(
+            description="build the excitation tables only at the operating point of the inputs at "
+                        "initialisation (constant-speed studies); later inputs must stay in its table columns")
         for name in OUTPUTS:
             if name.startswith("housing."):
                 _, seat, axis = name.split(".")
@@ -391,6 +418,13 @@ class EVReducer(Fmi2Slave):
         return table
 
     # ---------------------------------------------------------------- setters
+    def _set_flag(self, value: bool):
+        if self._initialized:
+            self.log(f"parameter {OPERATING_POINT_TABLES} is fixed: set it before initialisation; ignored",
+                     Fmi2Status.warning)
+            return
+        self.operating_point_tables = value
+
     def _set_parameter(self, p: Parameter, value):
         if self._initialized:
             self.log(f"parameter {p.name} is fixed: set it before initialisation; {value!r} ignored",
@@ -448,18 +482,33 @@ class EVReducer(Fmi2Slave):
                      "rayleigh_from = coefficients", Fmi2Status.warning)
         bundled = _bundled_tables(self._res)
         reuse = excitation_key(m) == excitation_key(base) and str(bundled["model_hash"]) == base.hash
+        speed0, torque0 = float(self.motor_speed), float(self.motor_torque)
+        self._bracket = None
         if reuse:
-            tables = bundled
+            tables, tables_key = bundled, "bundled"
             self.log(f"excitation tables: bundled (model {base.hash})"
                      + (f"; changed parameters {', '.join(changed)} do not enter the excitation" if changed else ""))
         else:
             t0 = time.perf_counter()
-            tables, hit = _TABLES.get_or(excitation_key(m), lambda: excitation.build_tables(m))
-            self.log(f"excitation tables: {'recomputed earlier in this process' if hit else 'recomputed'} "
+            if self.operating_point_tables:
+                if not (math.isfinite(speed0) and math.isfinite(torque0)):
+                    raise ValueError(f"{OPERATING_POINT_TABLES}: the inputs at initialisation are not finite")
+                tables_key = f"{excitation_key(m)}@{torque0!r},{speed0!r}"
+                tables, hit = _TABLES.get_or(tables_key, lambda: excitation.build_tables_at(m, torque0, speed0))
+                c = tables["computed"]
+                tq, sp = np.asarray(tables["torque"])[c.any(axis=1)], np.asarray(tables["speed"])[c.any(axis=0)]
+                self._bracket = (float(tq.min()), float(tq.max()), float(sp.min()), float(sp.max()))
+                scope = f"at the operating point {torque0:g} N.m, {speed0:.6g} rad/s ({int(c.sum())} column(s))"
+            else:
+                tables_key = excitation_key(m)
+                tables, hit = _TABLES.get_or(tables_key, lambda: excitation.build_tables(m))
+                scope = "on the whole grid"
+            self.log(f"excitation tables {scope}: {'recomputed earlier in this process' if hit else 'recomputed'} "
                      f"for {', '.join(changed) or 'the model'} (model {m.hash}, bundled tables are for "
                      f"{bundled['model_hash']}) in {time.perf_counter() - t0:.2f} s")
-        dm, _ = _MODELS.get_or((m.hash, repr(cutoff), repr(gain)),
-                               lambda: dynamics.build_dynamic_model(m, tables, cutoff, gain))
+        structure, _ = _STRUCTURES.get_or(structure_key(m), lambda: _structure(m))
+        dm, _ = _MODELS.get_or((m.hash, tables_key, repr(cutoff), repr(gain)),
+                               lambda: dynamics.build_dynamic_model(m, tables, cutoff, gain, structure))
         speed, torque = float(self.motor_speed), float(self.motor_torque)
         try:
             x = dynamics.initial_state(dm, speed, torque, 0.0, self._start_time)
@@ -516,6 +565,13 @@ class EVReducer(Fmi2Slave):
                      f"> 0 and <= {MAX_STEP_S:g} s; step discarded", Fmi2Status.discard)
             return False
         speed, torque = self.motor_speed, self.motor_torque
+        if self._bracket is not None:
+            t_lo, t_hi, s_lo, s_hi = self._bracket
+            if not (t_lo <= torque <= t_hi and s_lo <= speed <= s_hi):
+                self.log(f"do_step at t = {current_time!r} s: inputs {torque!r} N.m, {speed!r} rad/s leave the "
+                         f"excitation tables built for the operating point ({OPERATING_POINT_TABLES} = true: "
+                         f"{t_lo:g}-{t_hi:g} N.m, {s_lo:.6g}-{s_hi:.6g} rad/s); step discarded", Fmi2Status.discard)
+                return False
         prop, chunks = self._propagators(step_size)
         x = self._x
         try:
