@@ -41,7 +41,7 @@ from itertools import combinations
 
 import numpy as np
 
-from .surrogates import CANDIDATES, Q2_TARGET, choose, fit_candidates, fit_quadratic
+from .surrogates import CANDIDATES, MIN_RUNS_PER_FACTOR, Q2_TARGET, choose, fit_candidates, fit_quadratic
 
 CONTRIBUTION_DEFINITION = (
     "Contribution = first-order Sobol index S1 of the factor (share, %, of the metric's variance over the "
@@ -124,9 +124,15 @@ def sobol_indices(func, bounds, names, n_base: int = 2**12, seed: int = 0,
     return out
 
 
-def _interval(samples, level=INTERVAL_LEVEL):
-    lo, hi = np.percentile(samples, [50 * (1 - level), 50 * (1 + level)], axis=-1)
-    return lo, hi
+_Z95 = 1.959963984540054
+
+
+def _normal_band(point, draws, lo=0.0, hi=1.0, extra_var=0.0):
+    """``point +/- 1.96 sqrt(var(draws) + extra_var)``, clipped to [lo, hi]. Centred on the
+    point: percentiles of draws of a squared quantity (a variance share) sit above it by
+    the draws' own variance and missed the truth in tests."""
+    h = _Z95 * np.sqrt(np.var(draws, axis=-1) + extra_var)
+    return np.clip(point - h, lo, hi), np.clip(point + h, lo, hi)
 
 
 def _named(names, values):
@@ -138,7 +144,11 @@ def _named_interval(names, lo, hi):
 
 
 #: Tensor quadrature nodes per factor by factor count (k <= 4; more factors: pick-freeze).
-GRID_NODES = {1: 96, 2: 96, 3: 24, 4: 12}
+#: 32 for 3 factors: the indices of a Lorentzian peak of half-width 0.15 (coded) to 7e-6.
+GRID_NODES = {1: 128, 2: 128, 3: 32, 4: 12}
+#: Coarser grid for the realizations (only their spread is used; 16^3 = 4096 points keep the
+#: random-feature draws of a GP at ~0.2 GFlop per metric).
+SPREAD_GRID_NODES = {1: 64, 2: 64, 3: 16, 4: 8}
 _PANEL_POINTS = 4
 
 
@@ -188,7 +198,7 @@ def anova_on_grid(values, weights, k: int) -> tuple[np.ndarray, np.ndarray]:
 JACKKNIFE_FOLDS = 10
 
 
-def surrogate_indices(surrogate, names, x=None, y=None, n_realizations: int = 200, seed: int = 0,
+def surrogate_indices(surrogate, names, x=None, y=None, n_realizations: int = 100, seed: int = 0,
                       n_base: int = 2048, folds: int = JACKKNIFE_FOLDS) -> dict:
     """S1, ST and the contribution shares of ``surrogate`` with 95 % intervals.
 
@@ -207,43 +217,39 @@ def surrogate_indices(surrogate, names, x=None, y=None, n_realizations: int = 20
     rng = np.random.default_rng(seed)
     if k in GRID_NODES:
         _, weights, pts = tensor_grid(k)
+        _, w_spread, pts_spread = tensor_grid(k, SPREAD_GRID_NODES[k])
 
         def indices_of(values, rows=None):
-            return anova_on_grid(values, weights, k)
+            return anova_on_grid(values, weights if len(values) == len(pts) else w_spread, k)
         what = f"exact quadrature on a {len(weights)}^{k} composite Gauss-Legendre grid"
     else:
-        pts = saltelli_points(k, n_base, seed)
+        pts = pts_spread = saltelli_points(k, n_base, seed)
 
         def indices_of(values, rows=None):
             return sobol_from_values(values, k, rows)
         what = f"pick-freeze estimator (SALib, Saltelli 2010) on {n_base} base rows"
     s1, st = (a[:, 0] for a in indices_of(surrogate.predict(pts)))
     rows = rng.integers(0, n_base, size=(n_base, n_realizations)) if k not in GRID_NODES else None
-    s1_r, st_r = indices_of(surrogate.realizations(pts, n_realizations, rng), rows)
-    var = {"S1": np.var(s1_r, axis=1), "ST": np.var(st_r, axis=1), "I": np.var(1 - s1_r.sum(axis=0))}
+    s1_r, st_r = indices_of(surrogate.realizations(pts_spread, n_realizations, rng), rows)
+    jack = {"S1": 0.0, "ST": 0.0, "I": 0.0}
     n_jack = 0
     if x is not None and surrogate.refit is not None and folds >= 2 and len(y) >= 2 * folds:
         group = np.random.default_rng(seed + 1).permutation(len(y)) % folds
-        jk = [indices_of(surrogate.refit(x[group != g], y[group != g])(pts)) for g in range(folds)]
+        jk = [indices_of(surrogate.refit(x[group != g], y[group != g])(pts_spread)) for g in range(folds)]
         s1_j, st_j = np.array([a[0][:, 0] for a in jk]), np.array([a[1][:, 0] for a in jk])
         factor = (folds - 1) / folds
-        var["S1"] = var["S1"] + factor * ((s1_j - s1_j.mean(0)) ** 2).sum(0)
-        var["ST"] = var["ST"] + factor * ((st_j - st_j.mean(0)) ** 2).sum(0)
+        jack["S1"] = factor * ((s1_j - s1_j.mean(0)) ** 2).sum(0)
+        jack["ST"] = factor * ((st_j - st_j.mean(0)) ** 2).sum(0)
         i_j = 1 - s1_j.sum(axis=1)
-        var["I"] = var["I"] + factor * ((i_j - i_j.mean()) ** 2).sum()
+        jack["I"] = factor * ((i_j - i_j.mean()) ** 2).sum()
         n_jack = folds
-    z = 1.959963984540054
     inter = 1.0 - s1.sum()
-
-    def band(v, point, lo=0.0, hi=1.0):
-        h = z * np.sqrt(v)
-        return np.clip(point - h, lo, hi), np.clip(point + h, lo, hi)
-
-    s1_lo, s1_hi = band(var["S1"], s1)
-    st_lo, st_hi = band(var["ST"], st)
-    in_lo, in_hi = band(var["I"], inter, -1.0, 1.0)
+    s1_lo, s1_hi = _normal_band(s1, s1_r, extra_var=jack["S1"])
+    st_lo, st_hi = _normal_band(st, st_r, extra_var=jack["ST"])
+    in_lo, in_hi = _normal_band(inter, 1.0 - s1_r.sum(axis=0), -1.0, 1.0, extra_var=jack["I"])
     method = (f"indices by {what}; 95 % interval = point +/- 1.96 sqrt(posterior variance over "
-              f"{n_realizations} realizations + jackknife variance over {n_jack} groups of runs), clipped")
+              f"{n_realizations} realizations + jackknife variance over {n_jack} groups of runs, both on a "
+              f"{len(pts_spread)}-point grid), clipped")
     return {
         "surrogate": surrogate.name,
         "S1": _named(names, s1), "S1_interval": _named_interval(names, s1_lo, s1_hi),
@@ -285,11 +291,12 @@ def quadratic_anova(x, y, names, n_realizations: int = 400, seed: int = 0) -> di
     v_int_by_input = np.zeros(k)
     for (i, j), v in zip(combinations(range(k), 2), v_int):
         v_int_by_input[[i, j]] += v
-    m_lo, m_hi = _interval(100 * vm_r / vt_r)
-    i_lo, i_hi = _interval(100 * vi_r / vt_r) if len(pairs) else (np.zeros(0), np.zeros(0))
+    m_lo, m_hi = _normal_band(100 * v_main / v_tot, 100 * vm_r / vt_r, 0.0, 100.0)
+    i_lo, i_hi = _normal_band(100 * v_int / v_tot, 100 * vi_r / vt_r, 0.0, 100.0)
     return {
         "definition": QUADRATIC_ANOVA_DEFINITION, "surrogate": "quadratic",
-        "R2": fit.r2, "Q2": fit.q2, "validated": bool(np.isfinite(fit.q2) and fit.q2 >= Q2_TARGET),
+        "R2": fit.r2, "Q2": fit.q2,
+        "validated": bool(np.isfinite(fit.q2) and fit.q2 >= Q2_TARGET and len(y) >= MIN_RUNS_PER_FACTOR * k),
         "contributions_pct": _named(names, 100 * v_main / v_tot),
         "contributions_pct_interval": _named_interval(names, m_lo, m_hi),
         "interactions_pct": {p: float(100 * v / v_tot) for p, v in zip(pairs, v_int)},
@@ -298,14 +305,14 @@ def quadratic_anova(x, y, names, n_realizations: int = 400, seed: int = 0) -> di
         "S1_exact": _named(names, v_main / v_tot),
         "ST_exact": _named(names, (v_main + v_int_by_input) / v_tot),
         "response_surface": {"inputs": "coded x in [-1, 1]", "coefficients": fit.coef.tolist()},
-        "interval": {"level": INTERVAL_LEVEL, "method": "percentiles over draws of the coefficients' "
-                     "posterior N(b, s^2 (A^T A)^-1)", "n_realizations": n_realizations},
+        "interval": {"level": INTERVAL_LEVEL, "method": "share +/- 1.96 standard deviations over draws of the "
+                     "coefficients' posterior N(b, s^2 (A^T A)^-1), clipped", "n_realizations": n_realizations},
     }
 
 
 # ------------------------------------------------------------------ one metric
 def analyse_metric(inputs, y, names, *, space: str = "unit", seed: int = 0, candidates=CANDIDATES,
-                   n_base: int = 2048, n_realizations: int = 200, indices: bool = True) -> dict:
+                   n_base: int = 2048, n_realizations: int = 100, indices: bool = True) -> dict:
     """Fit the candidates, choose by Q2, compute the contributions (module docstring).
 
     Parameters
@@ -314,7 +321,8 @@ def analyse_metric(inputs, y, names, *, space: str = "unit", seed: int = 0, cand
         values outside the declared space raise ValueError.
     y : (n,) metric, any unit; non-finite values (failed runs) are excluded and counted.
     names : k factor names.
-    indices : False stops after the fit and the choice (Q2 only, for the adaptive loop).
+    indices : False stops after the fit and the choice (Q2 only, for the adaptive loop),
+        and stops fitting at the first candidate that validates (cheapest first).
 
     Returns a JSON-able dict: names, n_runs, n_excluded, q2_target, candidates (name ->
     Q2, R2, description, info), skipped, surrogate (the chosen one's name), Q2, validated,
@@ -339,7 +347,7 @@ def _analyse_metric(inputs, y, names, space, seed, candidates, n_base, n_realiza
     x, y = x[ok], y[ok]
     if y.size < 2 or np.ptp(y) <= 1e-12 * max(abs(float(np.max(y))), abs(float(np.min(y))), 1e-300):
         raise ValueError("the metric has no variance over the finished runs: contributions undefined")
-    fitted, skipped = fit_candidates(x, y, candidates, seed=seed)
+    fitted, skipped = fit_candidates(x, y, candidates, seed=seed, stop_when_validated=not indices)
     best = choose(fitted)
     out = {
         "names": names, "n_runs": int(y.size), "n_excluded": int((~ok).sum()), "q2_target": Q2_TARGET,
@@ -349,9 +357,16 @@ def _analyse_metric(inputs, y, names, space, seed, candidates, n_base, n_realiza
         "surrogate_description": best.description if best else None,
         "Q2": best.q2 if best else math.nan, "validated": bool(best is not None and best.validated),
         "definition": CONTRIBUTION_DEFINITION, "warnings": [],
+        # how much the metric moves at all: a factor with 98 % of a 0.3 % spread matters little
+        "spread": {"mean": float(y.mean()), "std": float(y.std()), "min": float(y.min()), "max": float(y.max()),
+                   "cv_pct": float(100 * y.std() / abs(y.mean())) if y.mean() != 0 else math.nan},
     }
     if best is None:
         out["warnings"].append("no surrogate could be fitted: " + "; ".join(f"{k}: {v}" for k, v in skipped.items()))
+    elif not out["validated"] and best.q2 >= Q2_TARGET:
+        out["warnings"].append(f"{best.name} reaches Q2 = {best.q2:.3f} on only {y.size} runs (validation needs "
+                               f">= {MIN_RUNS_PER_FACTOR} per factor, {MIN_RUNS_PER_FACTOR * len(names)}): "
+                               f"contributions are not validated; extend the study (--max-samples)")
     elif not out["validated"]:
         out["warnings"].append(f"no surrogate reaches Q2 >= {Q2_TARGET} (best: {best.name}, Q2 = {best.q2:.3f}): "
                                f"contributions are not validated; extend the study (--max-samples)")

@@ -77,6 +77,11 @@ FACTOR_PARAMETERS: dict[str, tuple[str, float]] = {
     "waviness_angle_deg": ("waviness_angle", DEG),
 }
 DAMPING_PARAMETERS = ("mesh_damping_ratio", "modal_damping_ratio_1", "modal_damping_ratio_2")
+#: An order whose median amplitude is below this fraction of its channel's RMS is
+#: "negligible": the runs are periodic only to ~1e-4 of the RMS (measured 3e-5 - 7e-5 between
+#: one and two revolutions, whatever the settling), so such an amplitude is >10 % numerical
+#: floor. It is analysed and reported, flagged, and does not hold the adaptive study back.
+NEGLIGIBLE_ORDER_RATIO = 1e-3
 OPERATING_POINT_TABLES = "operating_point_tables"  # the FMU's Boolean (reducer_fmu.fmu_slave)
 
 
@@ -341,6 +346,24 @@ def analysed_metrics(study: Study) -> list[str]:
     return [m for m in study.metric_names if m.startswith((f"housing.{HEADLINE_SEAT}.", "dte."))]
 
 
+def negligible_metrics(study: Study, rows: list[dict]) -> dict:
+    """Order metrics below :data:`NEGLIGIBLE_ORDER_RATIO` of their channel's RMS (median over
+    the ok runs): metric -> that median ratio."""
+    ok = [r for r in rows if r["status"] == STATUS_OK]
+    out = {}
+    if not ok:
+        return out
+    for m in study.metric_names:
+        channel, stat = m.rsplit(".", 1)
+        if not stat.startswith("o"):
+            continue
+        rms_col = next(c for c in study.metric_names if c.startswith(f"{channel}.rms"))
+        ratio = float(np.median([r[m] / r[rms_col] if r[rms_col] > 0 else 0.0 for r in ok]))
+        if ratio < NEGLIGIBLE_ORDER_RATIO:
+            out[m] = ratio
+    return out
+
+
 def batch_check(study: Study, rows: list[dict], n: int) -> dict:
     """Q2 of the best surrogate of each headline metric over the finished runs of the
     first ``n`` design points: ``{"n": n, "n_ok": ..., "best": {metric: (name, Q2)},
@@ -352,7 +375,11 @@ def batch_check(study: Study, rows: list[dict], n: int) -> dict:
     unit = study.unit_samples[[ids[r["run_id"]] for r in ok]] if ok else np.zeros((0, len(study.factors)))
     names = [f.name for f in study.factors]
     best, all_ok = {}, True
+    negligible = negligible_metrics(study, ok)
     for m in headline_metrics(study):
+        if m in negligible:
+            best[m] = ("negligible", math.nan)
+            continue
         y = np.array([r[m] for r in ok], dtype=float)
         try:
             res = analyse_metric(unit, y, names, seed=study.seed, indices=False)
@@ -367,11 +394,61 @@ def batch_check(study: Study, rows: list[dict], n: int) -> dict:
 
 def budget_message(study: Study, last: dict) -> str:
     """The words every chart and file carries when the budget ended before the target."""
-    bad = [f"{m.split('.', 2)[-1]} (best Q2 {q:.2f})" for m, (_, q) in last["best"].items()
-           if not (np.isfinite(q) and q >= 0.9)]
+    bad = [f"{m.split('.', 2)[-1]} (best Q2 {q:.2f})" for m, (s, q) in last["best"].items()
+           if s != "negligible" and not (np.isfinite(q) and q >= 0.9)]
     return (f"RUN BUDGET ENDED FIRST: after {last['n']} runs (--max-samples {study.max_samples}) no surrogate "
             f"reaches Q2 >= 0.9 for {len(bad)} headline metric(s): {', '.join(bad[:6])}"
             f"{' ...' if len(bad) > 6 else ''}. Their contributions are NOT validated.")
+
+
+def adaptive_study(study: Study, out: Path, backend, *, run_fn=None, retry_failed: bool = False,
+                   max_runs: int | None = None, quiet: bool = True) -> tuple[dict, object]:
+    """Run the study's batches (module docstring) into ``out/runs.csv`` until every headline
+    metric has a validated surrogate or the budget is spent.
+
+    Returns ``(adaptive, last_call)``: ``adaptive`` = target_q2, stopped ("target",
+    "budget" or "max_runs"), n_runs (design points of the last batch), max_samples,
+    batches (per batch: n, n_ok, validated, best surrogate and Q2 per headline metric) and
+    message (in words; for "budget" the text every chart carries); ``last_call`` the
+    :class:`harness.doe_records.StudyRun` of the last batch.
+    """
+    from .doe_worker import simulate_run
+
+    sizes = study.info["design"]["batches"]
+    all_ids = [s.run_id for s in study.specs]
+    history, stop, res, left = [], "budget", None, max_runs
+    for n in sizes:
+        bar = Progress(f"doe {study.rpm:g} rpm, batch of {n}", "runs", enabled=not quiet)
+        res = records.run_study(study.specs[:n], study.fmu, out / "runs.csv", study.columns, study.metric_names,
+                                backend, retry_failed=retry_failed, max_runs=left, progress=bar,
+                                design_ids=all_ids, run_fn=run_fn or simulate_run)
+        if left is not None:
+            left -= res.ran
+        if res.pending:
+            stop = "max_runs"
+            break
+        check = batch_check(study, records.read_runs(out / "runs.csv", study.columns).rows, n)
+        history.append(check)
+        if not quiet:
+            worst = min((q for _, q in check["best"].values() if np.isfinite(q)), default=math.nan)
+            print(f"  {n} runs ({check['n_ok']} ok): lowest best-surrogate Q2 over the headline metrics "
+                  f"{worst:.3f}{' -> target met' if check['validated'] else ''}", file=sys.stderr)
+        if check["validated"]:
+            stop = "target"
+            break
+    n_final = history[-1]["n"] if history else sizes[0]
+    adaptive = {"target_q2": 0.9, "stopped": stop, "n_runs": n_final, "max_samples": study.max_samples,
+                "batches": [{"n": h["n"], "n_ok": h["n_ok"], "validated": h["validated"],
+                             "best": {m: {"surrogate": s, "Q2": q} for m, (s, q) in h["best"].items()}}
+                            for h in history]}
+    if stop == "target":
+        adaptive["message"] = f"every headline metric has a surrogate with Q2 >= 0.9 after {n_final} runs"
+    elif stop == "budget":
+        adaptive["message"] = budget_message(study, history[-1])
+    else:
+        adaptive["message"] = (f"stopped by --max-runs with runs left in the batch of {sizes[len(history)]}: "
+                               f"run the same command again to continue")
+    return adaptive, res
 
 
 # ---------------------------------------------------------------------------- job
@@ -421,32 +498,9 @@ def run(args) -> int:
               f"window at {inf['window']['sample_rate_hz']:.0f} Hz; orders "
               f"{', '.join(format(o.order, 'g') for o in study.orders)}", file=sys.stderr)
     backend = LazyBackend(lambda: make_backend(args.workers, args.scheduler))
-    history, stop, res = [], None, None
-    all_ids = [s.run_id for s in study.specs]
-    budget_runs = args.max_runs
     try:
-        for n in sizes:
-            bar = Progress(f"doe {study.rpm:g} rpm, batch of {n}", "runs", enabled=not args.quiet)
-            res = records.run_study(study.specs[:n], study.fmu, out / "runs.csv", study.columns, study.metric_names,
-                                    backend, retry_failed=args.retry_failed, max_runs=budget_runs, progress=bar,
-                                    design_ids=all_ids)
-            if budget_runs is not None:
-                budget_runs -= res.ran
-            if res.pending:
-                stop = "max_runs"
-                break
-            rows = records.read_runs(out / "runs.csv", study.columns).rows
-            check = batch_check(study, rows, n)
-            history.append(check)
-            if not args.quiet:
-                worst = min((q for _, q in check["best"].values() if np.isfinite(q)), default=math.nan)
-                print(f"  {n} runs ({check['n_ok']} ok): lowest best-surrogate Q2 over the headline metrics "
-                      f"{worst:.3f}{' -> target met' if check['validated'] else ''}", file=sys.stderr)
-            if check["validated"]:
-                stop = "target"
-                break
-        else:
-            stop = "budget"
+        adaptive, res = adaptive_study(study, out, backend, retry_failed=args.retry_failed, max_runs=args.max_runs,
+                                       quiet=args.quiet)
     except StudyError as exc:
         print(f"reducer doe: error: {exc}", file=sys.stderr)
         return 2
@@ -459,23 +513,12 @@ def run(args) -> int:
     for rep in res.package_reports if res else ():
         if "WARNING" in rep:
             print(f"reducer doe: warning: {rep}", file=sys.stderr)
-    n_final = history[-1]["n"] if history else sizes[0]
-    adaptive = {"target_q2": 0.9, "stopped": stop, "n_runs": n_final, "max_samples": study.max_samples,
-                "batches": [{"n": h["n"], "n_ok": h["n_ok"], "validated": h["validated"],
-                             "best": {m: {"surrogate": s, "Q2": q} for m, (s, q) in h["best"].items()}}
-                            for h in history]}
-    if stop == "target":
-        adaptive["message"] = (f"every headline metric has a surrogate with Q2 >= 0.9 after {n_final} runs")
-    elif stop == "budget":
-        adaptive["message"] = budget_message(study, history[-1])
-    else:
-        adaptive["message"] = (f"stopped by --max-runs with runs left in the batch of {sizes[len(history)]}: "
-                               f"run the same command again to continue")
+    n_final = adaptive["n_runs"]
     records.write_json(out / "study.json", study_json(study, res, {"adaptive": adaptive}))
     rows = records.read_runs(out / "runs.csv", study.columns).rows
     from .doe_report import write_outputs
 
-    files = write_outputs(out, study, rows, n_final, adaptive)
+    files = write_outputs(out, study, rows, n_final, adaptive, processes=max(1, args.workers))
     n_failed = sum(r["status"] == STATUS_FAILED for r in rows)
     print(f"{len(rows)} runs finished ({n_failed} failed); {adaptive['message']}; {time.perf_counter() - t0:.1f} s")
     for p in [out / "runs.csv", out / "study.json", *files]:

@@ -27,13 +27,19 @@ _MAIN_COLOUR, _INTER_COLOUR, _ST_COLOUR = "C0", "C1", "C2"
 
 def _title(result: dict, metric_label: str) -> str:
     others = ", ".join(f"{n} {c['Q2']:.2f}" for n, c in result["candidates"].items() if n != result["surrogate"])
+    sp = result.get("spread", {})
+    spread = (f"\nover the runs the metric spans {sp['min']:.3g} - {sp['max']:.3g} (std/mean {sp['cv_pct']:.2g} %)"
+              if sp else "")
     return (f"{metric_label}\nsurrogate: {result['surrogate']}, Q$^2$ (LOO) = {result['Q2']:.3f}, "
-            f"n = {result['n_runs']} runs (other candidates' Q$^2$: {others or '-'})")
+            f"n = {result['n_runs']} runs (other candidates' Q$^2$: {others or '-'}){spread}")
 
 
 def warnings_text(result: dict, note: str = "") -> list[str]:
     """The red lines of a chart: not validated, budget ended first."""
     out = []
+    if result.get("negligible"):
+        out.append(f"NEGLIGIBLE ORDER: {result['negligible']['median_ratio_to_channel_rms']:.1e} of the channel's RMS, "
+                   f"at the simulation's numerical floor")
     if not result.get("validated"):
         out.append(f"NOT VALIDATED: best surrogate Q2 = {result['Q2']:.3f} < {result.get('q2_target', 0.9)}; "
                    f"these shares are not the study's answer")

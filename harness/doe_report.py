@@ -55,7 +55,8 @@ def analyse(study, rows: list[dict], n: int | None = None, adaptive: dict | None
     (default all): per analysed metric, :func:`harness.contributions.analyse_metric` (or
     ``{"error": ...}`` if undefined), with its label; ``processes`` > 1 analyses the
     metrics in that many spawned processes."""
-    from .doe_job import HEADLINE_SEAT, analysed_metrics, headline_metrics
+    from .doe_job import HEADLINE_SEAT, NEGLIGIBLE_ORDER_RATIO, analysed_metrics, headline_metrics, \
+        negligible_metrics
 
     n = study.design_size if n is None else n
     index = {s.run_id: i for i, s in enumerate(study.specs[:n])}
@@ -86,8 +87,14 @@ def analyse(study, rows: list[dict], n: int | None = None, adaptive: dict | None
            "n_runs_ok": n_ok, "units": study.units,
            "tracked_orders": [{"order": o.order, "label": o.label, "kind": o.kind} for o in study.orders],
            "adaptive": adaptive or {}, "metrics": {}}
+    negligible = negligible_metrics(study, finished)
     for m, res in zip(metrics, results):
         res["label"] = metric_label(m, study)
+        if m in negligible:
+            res["negligible"] = {"median_ratio_to_channel_rms": negligible[m], "threshold": NEGLIGIBLE_ORDER_RATIO}
+            res.setdefault("warnings", []).append(
+                f"negligible order: median amplitude {negligible[m]:.1e} of the channel's RMS (< "
+                f"{NEGLIGIBLE_ORDER_RATIO:g}), at the simulation's periodicity floor; not part of the adaptive target")
         out["metrics"][m] = res
     return out
 

@@ -42,7 +42,8 @@ Candidates (:data:`CANDIDATES`)
     The GP on ``log y``, back-transformed ``exp`` (``y > 0``).
 
 :func:`fit_candidates` fits those that apply; :func:`choose` takes the one with the
-highest Q2. A surrogate is *validated* if its Q2 >= :data:`Q2_TARGET` (0.9).
+highest Q2. A surrogate is *validated* if its Q2 >= :data:`Q2_TARGET` (0.9) on at least
+:data:`MIN_RUNS_PER_FACTOR` (10) runs per factor.
 """
 from __future__ import annotations
 
@@ -57,6 +58,10 @@ from scipy import linalg
 
 #: Q2 a surrogate needs before its contributions are reported as the study's answer.
 Q2_TARGET = 0.9
+#: ... and runs per factor: leave-one-out on a handful of runs says nothing (4 runs in 4
+#: factors gave a GP Q2 > 0.9 by chance). 10 per factor is the rule of Loeppky, Sacks and
+#: Welch (2009), "Choosing the sample size of a computer experiment", Technometrics 51.
+MIN_RUNS_PER_FACTOR = 10
 CANDIDATES = ("quadratic", "quadratic_log", "gp", "gp_log")
 DESCRIPTIONS = {
     "quadratic": "full quadratic response surface (least squares), the study's definition",
@@ -152,6 +157,8 @@ class Surrogate:
     predict: Callable[[np.ndarray], np.ndarray]
     realizations: Callable[[np.ndarray, int, np.random.Generator], np.ndarray]
     info: dict = field(default_factory=dict)
+    n_runs: int = 0
+    n_factors: int = 1
     #: refit(x, y) -> predict: the same structure (basis, kernel hyperparameters) fitted to
     #: a subset of the runs (the jackknife of :mod:`harness.contributions`)
     refit: Callable | None = None
@@ -162,7 +169,8 @@ class Surrogate:
 
     @property
     def validated(self) -> bool:
-        return bool(np.isfinite(self.q2) and self.q2 >= Q2_TARGET)
+        return bool(np.isfinite(self.q2) and self.q2 >= Q2_TARGET
+                    and self.n_runs >= MIN_RUNS_PER_FACTOR * self.n_factors)
 
 
 def _quadratic_surrogate(x, y, log: bool) -> Surrogate:
@@ -185,7 +193,7 @@ def _quadratic_surrogate(x, y, log: bool) -> Surrogate:
         return lambda xp: back(f(xp))
 
     return Surrogate("quadratic_log" if log else "quadratic", q2, r2,
-                     lambda xp: back(fit(xp)), realizations, info, refit)
+                     lambda xp: back(fit(xp)), realizations, info, refit=refit)
 
 
 # ------------------------------------------------------------------ Gaussian process
@@ -200,7 +208,7 @@ def _matern_features(length, nu: float, n_features: int, rng):
     return w, b
 
 
-def _gp_surrogate(x, y, log: bool, seed: int, n_restarts: int = 3, n_features: int = 500) -> Surrogate:
+def _gp_surrogate(x, y, log: bool, seed: int, n_restarts: int = 2, n_features: int = 500) -> Surrogate:
     from sklearn.exceptions import ConvergenceWarning
     from sklearn.gaussian_process import GaussianProcessRegressor
     from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
@@ -270,16 +278,17 @@ def _gp_surrogate(x, y, log: bool, seed: int, n_restarts: int = 3, n_features: i
         return lambda xp: back(mu + sd * sub.predict(np.atleast_2d(xp)))
 
     r2 = q2_score(y, predict(x))
-    return Surrogate("gp_log" if log else "gp", q2, r2, predict, realizations, info, refit)
+    return Surrogate("gp_log" if log else "gp", q2, r2, predict, realizations, info, refit=refit)
 
 
 # ------------------------------------------------------------------ fit and choose
-def fit_candidates(x, y, candidates=CANDIDATES, seed: int = 0) -> tuple[dict, dict]:
+def fit_candidates(x, y, candidates=CANDIDATES, seed: int = 0, stop_when_validated: bool = False) -> tuple[dict, dict]:
     """Fit every applicable candidate to coded ``x`` (n, k) and finite ``y`` (n,).
 
     Returns ``(surrogates, skipped)``: name -> :class:`Surrogate`, and name -> the reason
     a candidate was not fitted (too few runs for the quadratic's terms, ``y <= 0`` for a
-    log candidate, a failed fit).
+    log candidate, a failed fit). ``stop_when_validated``: stop at the first validated
+    candidate (the order of ``candidates`` is cheapest first).
     """
     x = np.atleast_2d(np.asarray(x, dtype=float))
     y = np.asarray(y, dtype=float)
@@ -298,8 +307,12 @@ def fit_candidates(x, y, candidates=CANDIDATES, seed: int = 0) -> tuple[dict, di
                 out[name] = _gp_surrogate(x, y, log, seed)
             else:
                 raise ValueError(f"unknown candidate {name!r}")
+            out[name].n_runs, out[name].n_factors = len(y), x.shape[1]
         except (ValueError, np.linalg.LinAlgError) as exc:
             skipped[name] = str(exc)
+            continue
+        if stop_when_validated and out[name].validated:
+            break
     return out, skipped
 
 

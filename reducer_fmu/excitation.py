@@ -215,6 +215,40 @@ def interpolation_columns(axis, value: float) -> tuple[list[int], list[int]]:
     return [i, i + 1], [j for j, wj in ((i, 1.0 - w), (i + 1, w)) if wj != 0.0]
 
 
+_GEOMETRY_CACHE: dict = {}  # geometry key -> (MeshContext of that geometry, dry slice km)
+
+
+def _geometry_key(model, period: float) -> str:
+    from .model import model_hash
+
+    return model_hash({"pair": model.raw["pair"], "material": model.raw["material"],
+                       "numerics": model.raw["numerics"], "period": repr(period)})
+
+
+def mesh_context_reusing_geometry(model) -> tuple[MeshContext, np.ndarray]:
+    """:func:`mesh_context` of ``model`` and its dry slice-stiffness km, reusing the contact
+    grid, slice sampling and dry stiffness of an earlier call with the same gear pair,
+    material, numerics and excitation period (a DOE varies only the surface errors, which
+    enter through the separations ``eps`` alone: those are recomputed). Keeps the last 4."""
+    g = pair_geometry(model.pair)
+    period = surface.excitation_period(g, model.surface)
+    key = _geometry_key(model, period)
+    hit = _GEOMETRY_CACHE.get(key)
+    if hit is None:
+        ctx = mesh_context(model, period=period)
+        km_dry = slice_stiffness(ctx, None).sum(axis=1)
+        while len(_GEOMETRY_CACHE) >= 4:
+            _GEOMETRY_CACHE.pop(next(iter(_GEOMETRY_CACHE)))
+        _GEOMETRY_CACHE[key] = (ctx, km_dry)
+        return ctx, km_dry
+    base, km_dry = hit
+    n_angle = len(base.phi)
+    eps = surface.mesh_separation(base.g, base.grid, model.surface).reshape(n_angle, -1)
+    from dataclasses import replace
+
+    return replace(base, model=model, eps=eps), km_dry
+
+
 def build_tables_at(model, torque: float, speed: float, ctx: MeshContext | None = None) -> dict:
     """:func:`build_tables` computed only at the columns that interpolation at one
     operating point reads (input torque N.m, pinion speed rad/s): 1-4 operating points
@@ -226,14 +260,18 @@ def build_tables_at(model, torque: float, speed: float, ctx: MeshContext | None 
     with weight 0 hold a copy of a computed one (0 x value = 0 exactly); every other
     column is NaN. ``computed`` (n_torque, n_speed) bool marks the computed columns and
     ``operating_point`` = (torque, speed) the point they serve. ``ctx`` reuses a
-    :func:`mesh_context` of the same surface and numerics.
+    :func:`mesh_context` of the same surface and numerics (default:
+    :func:`mesh_context_reusing_geometry`).
     """
     t0 = time.perf_counter()
     torques = np.asarray(model.tables.torque, dtype=float)
     speeds = np.asarray(model.tables.speed, dtype=float)
     t_read, t_used = interpolation_columns(torques, torque)
     s_read, s_used = interpolation_columns(speeds, speed)
-    ctx = mesh_context(model) if ctx is None else ctx
+    if ctx is None:
+        ctx, km_dry = mesh_context_reusing_geometry(model)
+    else:
+        km_dry = slice_stiffness(ctx, None).sum(axis=1)
     shape = (len(ctx.phi), len(torques), len(speeds))
     out = {name: np.full(shape, np.nan) for name in ("km", "km_loaded", "ste", "power_loss")}
     computed = np.zeros(shape[1:], dtype=bool)
@@ -250,7 +288,6 @@ def build_tables_at(model, torque: float, speed: float, ctx: MeshContext | None 
                 src_j = min(s_used, key=lambda a: abs(a - j))
                 for name in out:
                     out[name][:, i, j] = out[name][:, src_i, src_j]
-    km_dry = slice_stiffness(ctx, None).sum(axis=1)
     units = {"angle": "rad", "torque": "N.m", "speed": "rad/s", "km": "N/m", "km_loaded": "N/m", "ste": "m",
              "power_loss": "W", "km_dry": "N/m", "period": "rad"}
     return {"angle": ctx.phi, "torque": torques, "speed": speeds, **out, "km_dry": km_dry,

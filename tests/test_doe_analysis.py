@@ -1,7 +1,9 @@
-"""DOE analysis (method.md section 9): LHS design, response-surface contributions, Sobol, charts.
+"""DOE design and the study's quadratic ANOVA (method.md section 9): LHS and nested Sobol'
+designs, adaptive batch sizes, exact quadratic variance shares, closed-form PRESS.
 
 References are closed forms computed here: variances of polynomial terms of uniform
-inputs, the Ishigami function's analytic Sobol indices, brute-force leave-one-out.
+inputs, brute-force leave-one-out, stratum counts. The validated surrogates are tested in
+tests/test_surrogates.py.
 """
 import json
 import math
@@ -9,24 +11,20 @@ import math
 import numpy as np
 import pytest
 
-from harness.contributions import (
-    CONTRIBUTION_DEFINITION,
-    contributions,
-    fit_quadratic,
-    quadratic_basis,
-    sobol_indices,
-)
+from harness.contributions import QUADRATIC_ANOVA_DEFINITION, analyse_metric, quadratic_anova
 from harness.doe_design import (
     DEFAULT_FACTORS,
+    batch_sizes,
     code_inputs,
     decode_inputs,
     design_points,
     factors_from_specs,
     latin_hypercube,
+    nested_design,
     parse_factor,
     run_id,
 )
-from harness.doe_plots import pareto_figure, plot_pareto_charts
+from harness.surrogates import fit_quadratic, quadratic_basis
 
 UNIT3 = {"x1": (-1.0, 1.0), "x2": (-1.0, 1.0), "x3": (-1.0, 1.0)}
 NAMES = list(UNIT3)
@@ -117,7 +115,38 @@ def test_factors_from_specs():
         factors_from_specs(["ra_um=1:2", "ra_um=1:3"])
 
 
-# ------------------------------------------------------------------ contributions
+def test_nested_design_prefixes_and_latin_hypercube_at_powers_of_two():
+    big = nested_design(DEFAULT_FACTORS, 128, seed=3)
+    for n in (16, 32, 64, 128):
+        d = nested_design(DEFAULT_FACTORS, n, seed=3)
+        np.testing.assert_array_equal(d.samples, big.samples[:n])  # a batch keeps every earlier run
+        for col in range(3):  # one point in each of the n strata of every factor
+            np.testing.assert_array_equal(np.sort(np.floor(d.unit_samples[:, col] * n)), np.arange(n))
+    # the same prefix gives the same run ids: a resumed, extended study finds its runs
+    ids = [r["run_id"] for r in design_points(DEFAULT_FACTORS, big.samples, 3)]
+    assert ids[:32] == [r["run_id"] for r in design_points(DEFAULT_FACTORS, nested_design(DEFAULT_FACTORS, 32, 3).samples, 3)]
+    assert len(set(ids)) == 128
+    # lower discrepancy than a random LHS of the same size
+    assert big.centred_discrepancy < latin_hypercube(DEFAULT_FACTORS, 128, seed=3, optimization=None).centred_discrepancy
+    # a batch that is not a power of two is not stratified (why the batches double)
+    d = nested_design(DEFAULT_FACTORS, 24, seed=3)
+    assert any(len(np.unique(np.floor(d.unit_samples[:, c] * 24))) < 24 for c in range(3))
+
+
+def test_batch_sizes_double_to_the_budget():
+    assert batch_sizes(32, 32) == [32]
+    assert batch_sizes(32, 256) == [32, 64, 128, 256]
+    assert batch_sizes(24, 100) == [24, 32, 64, 100]
+    assert batch_sizes(16, 17) == [16, 17]
+    with pytest.raises(ValueError, match="max-samples"):
+        batch_sizes(32, 16)
+
+
+# ------------------------------------------------------------------ the study's quadratic ANOVA
+
+
+def _anova(u, y):
+    return quadratic_anova(2.0 * u - 1.0, y, NAMES)
 
 
 def test_additive_shares_exact_on_coded_inputs():
@@ -125,11 +154,12 @@ def test_additive_shares_exact_on_coded_inputs():
     u, x = lhs_coded(50)
     y = 4.0 + a * x[:, 0] + b * x[:, 1] ** 2 + c * x[:, 2]
     v = np.array([a**2 / 3, 4 * b**2 / 45, c**2 / 3])  # Var(a x), Var(b x^2), x ~ U(-1, 1)
-    res = contributions(u, y, NAMES)
+    res = _anova(u, y)
     got = np.array([res["contributions_pct"][n] for n in NAMES])
     np.testing.assert_allclose(got, 100 * v / v.sum(), atol=1e-8)
     assert all(abs(p) < 1e-8 for p in res["interactions_pct"].values())
     assert res["variance_total"] == pytest.approx(v.sum(), rel=1e-10)
+    assert res["definition"] == QUADRATIC_ANOVA_DEFINITION and res["validated"]
 
 
 def test_shares_in_physical_units_match_exact_uniform_variances():
@@ -145,44 +175,48 @@ def test_shares_in_physical_units_match_exact_uniform_variances():
     v = np.array([4.0 * (h1 - l1) ** 2 / 12,
                   0.01 * (moment(l2, h2, 4) - moment(l2, h2, 2) ** 2),
                   0.0025 * (h3 - l3) ** 2 / 12])
-    res = contributions(d.unit_samples, y, list(f))
+    res = quadratic_anova(code_inputs(d.samples, f), y, list(f))
     got = np.array([res["contributions_pct"][n] for n in f])
     np.testing.assert_allclose(got, 100 * v / v.sum(), atol=1e-8)
 
 
-def test_additive_shares_recovered_with_noise():
+def test_share_intervals_cover_the_truth_95_percent_of_the_time():
+    """Noisy additive response over 100 independent designs and noise draws: the 95 %
+    intervals hold the exact shares in 95 % of the 300 cases (measured 95-96.5 % over 200
+    designs); the band 0.90-0.99 is the binomial +/- 4 sd of 300 trials. One fixed seed
+    would test nothing: a calibrated interval misses 1 case in 20."""
     a, b, c = 2.0, 3.0, 1.0
-    u, x = lhs_coded(50, seed=4)
-    clean = a * x[:, 0] + b * x[:, 1] ** 2 + c * x[:, 2]
     v = np.array([a**2 / 3, 4 * b**2 / 45, c**2 / 3])
-    noise = 0.05 * math.sqrt(v.sum()) * np.random.default_rng(1).standard_normal(50)
-    res = contributions(u, clean + noise, NAMES)
-    got = np.array([res["contributions_pct"][n] for n in NAMES])
-    np.testing.assert_allclose(got, 100 * v / v.sum(), atol=3.0)  # percentage points
-    assert sum(res["interactions_pct"].values()) < 3.0
+    exact = 100 * v / v.sum()
+    hits, widths = [], []
+    for seed in range(100):
+        x = latin_hypercube(UNIT3, 50, seed, optimization=None).samples
+        noise = 0.05 * math.sqrt(v.sum()) * np.random.default_rng(1000 + seed).standard_normal(50)
+        res = quadratic_anova(x, a * x[:, 0] + b * x[:, 1] ** 2 + c * x[:, 2] + noise, NAMES, seed=seed)
+        for n, e in zip(NAMES, exact):
+            lo, hi = res["contributions_pct_interval"][n]
+            hits.append(lo <= e <= hi)
+            widths.append(hi - lo)
+    assert 0.90 <= np.mean(hits) <= 0.99, np.mean(hits)
+    assert np.median(widths) < 5.0  # and they say something (percentage points)
 
 
 def test_interaction_share_exact():
     u, x = lhs_coded(40, seed=9)
     y = x[:, 0] + x[:, 1] + 2 * x[:, 0] * x[:, 1]
     # Var(x1) = Var(x2) = 1/3, Var(2 x1 x2) = 4/9, total 10/9
-    res = contributions(u, y, NAMES)
+    res = _anova(u, y)
     assert res["contributions_pct"]["x1"] == pytest.approx(30.0, abs=1e-8)
     assert res["contributions_pct"]["x2"] == pytest.approx(30.0, abs=1e-8)
     assert res["contributions_pct"]["x3"] == pytest.approx(0.0, abs=1e-8)
     assert res["interactions_pct"]["x1:x2"] == pytest.approx(40.0, abs=1e-8)
     total = sum(res["contributions_pct"].values()) + sum(res["interactions_pct"].values())
     assert total == pytest.approx(100.0, abs=1e-10)
-    assert res["S1_quadratic_exact"]["x1"] == pytest.approx(0.3, abs=1e-10)
-    assert res["ST_quadratic_exact"]["x1"] == pytest.approx(0.7, abs=1e-10)
-    # SALib on the fitted surface agrees with the exact indices within its interval
-    for key in ("S1", "ST"):
-        for n in NAMES:
-            exact = res[f"{key}_quadratic_exact"][n]
-            assert abs(res[key][n] - exact) <= 2 * res[f"{key}_conf"][n] + 1e-6, (key, n)
+    assert res["S1_exact"]["x1"] == pytest.approx(0.3, abs=1e-10)
+    assert res["ST_exact"]["x1"] == pytest.approx(0.7, abs=1e-10)
 
 
-def test_exact_quadratic_gives_r2_and_q2_one():
+def test_exact_quadratic_gives_r2_and_q2_one_and_is_chosen():
     u, x = lhs_coded(30, seed=3)
     coef = np.random.default_rng(7).normal(size=10)
     y = quadratic_basis(x) @ coef
@@ -190,7 +224,12 @@ def test_exact_quadratic_gives_r2_and_q2_one():
     np.testing.assert_allclose(fit.coef, coef, atol=1e-10)
     assert fit.r2 == pytest.approx(1.0, abs=1e-12)
     assert fit.q2 == pytest.approx(1.0, abs=1e-10)
-    assert not contributions(u, y, NAMES)["fit_poor"]
+    res = analyse_metric(u, y, NAMES, candidates=("quadratic", "gp"), n_realizations=50)
+    assert res["surrogate"] == "quadratic" and res["validated"]
+    # the chosen quadratic's quadrature indices are its exact Legendre ones
+    for n in NAMES:
+        assert res["S1"][n] == pytest.approx(res["quadratic_anova"]["S1_exact"][n], abs=1e-9)
+        assert res["ST"][n] == pytest.approx(res["quadratic_anova"]["ST_exact"][n], abs=1e-9)
 
 
 def test_press_closed_form_matches_refitting():
@@ -205,94 +244,25 @@ def test_press_closed_form_matches_refitting():
     assert fit.q2 == pytest.approx(1 - press / np.sum((y - y.mean()) ** 2), abs=1e-10)
 
 
-def test_step_function_flags_poor_fit_and_uses_gp():
-    u, x = lhs_coded(50, seed=1)
-    y = (x[:, 0] > 0.0).astype(float)
-    res = contributions(u, y, NAMES)
-    assert res["Q2"] < 0.9 and res["fit_poor"] and res["warnings"]
-    assert res["sobol_surrogate"].startswith("gaussian process")
-    # only x1 acts: exact S1 = ST = 1 for x1, 0 for the others
-    assert res["S1"]["x1"] > 0.9
-    assert res["ST"]["x2"] < 0.1 and res["ST"]["x3"] < 0.1
-
-
 def test_overfit_surface_flagged_by_q2_alone():
     # 13 noisy runs for 10 terms: the surface chases the noise, R^2 looks good, Q^2 does not
     d = latin_hypercube(UNIT3, 13, seed=1)
     y = d.samples[:, 0] + 0.3 * np.random.default_rng(1).standard_normal(13)
-    res = contributions(d.unit_samples, y, NAMES, n_sobol=256)
-    assert res["R2"] >= 0.9 and res["Q2"] < 0.9
-    assert res["fit_poor"]
-
-
-def test_gp_sobol_on_smooth_non_polynomial():
-    u, x = lhs_coded(60, seed=2)
-    k2 = 0.7
-    y = np.sin(np.pi * x[:, 0]) + k2 * np.sin(np.pi * x[:, 1])
-    res = contributions(u, y, NAMES)
-    # Var(sin(pi x)) = 1/2 on U(-1, 1); linear fit explains 3/pi^2: R2 ~ 0.6
-    assert res["fit_poor"] and res["gp"]["Q2_loo"] > 0.99
-    exact = {"x1": 1 / (1 + k2**2), "x2": k2**2 / (1 + k2**2), "x3": 0.0}
-    for n in NAMES:
-        assert res["S1"][n] == pytest.approx(exact[n], abs=0.03)
-        assert res["ST"][n] == pytest.approx(exact[n], abs=0.03)
-
-
-def test_ishigami_sobol_from_salib():
-    a, b = 7.0, 0.1
-
-    def ishigami(p):
-        return np.sin(p[:, 0]) + a * np.sin(p[:, 1]) ** 2 + b * p[:, 2] ** 4 * np.sin(p[:, 0])
-
-    pi = math.pi
-    v1 = 0.5 * (1 + b * pi**4 / 5) ** 2
-    v2 = a**2 / 8
-    v13 = b**2 * pi**8 * (1 / 18 - 1 / 50)
-    v = v1 + v2 + v13
-    s1 = {"x1": v1 / v, "x2": v2 / v, "x3": 0.0}
-    st = {"x1": (v1 + v13) / v, "x2": v2 / v, "x3": v13 / v}
-    assert s1["x1"] == pytest.approx(0.314, abs=1e-3) and st["x3"] == pytest.approx(0.244, abs=1e-3)
-    res = sobol_indices(ishigami, [(-pi, pi)] * 3, NAMES, n_base=2**13, seed=0)
-    for n in NAMES:
-        assert abs(res["S1"][n] - s1[n]) <= 2 * res["S1_conf"][n], ("S1", n, res["S1"][n])
-        assert abs(res["ST"][n] - st[n]) <= 2 * res["ST_conf"][n], ("ST", n, res["ST"][n])
+    res = quadratic_anova(d.samples, y, NAMES)
+    assert res["R2"] >= 0.9 and res["Q2"] < 0.9 and not res["validated"]
 
 
 def test_input_validation_and_failed_runs():
     u, x = lhs_coded(40, seed=5)
     y = x[:, 0] + x[:, 1] ** 2
     with pytest.raises(ValueError, match="space='coded'"):
-        contributions(x, y, NAMES)  # coded passed as unit
-    res_c = contributions(x, y, NAMES, space="coded")
-    res_u = contributions(u, y, NAMES)
-    assert res_c["contributions_pct"] == pytest.approx(res_u["contributions_pct"])
-    with pytest.raises(ValueError, match="need more than 10 runs"):
-        contributions(u[:10], y[:10], NAMES)
+        analyse_metric(x, y, NAMES)  # coded passed as unit
     with pytest.raises(ValueError, match="no variance"):
-        contributions(u, np.ones(40), NAMES)
+        analyse_metric(u, np.ones(40), NAMES)
     y_failed = y.copy()
     y_failed[[3, 17]] = np.nan
-    res = contributions(u, y_failed, NAMES)
+    res = analyse_metric(u, y_failed, NAMES, candidates=("quadratic",), n_realizations=20)
     assert res["n_runs"] == 38 and res["n_excluded"] == 2
     json.dumps(res)  # JSON-serialisable
-    assert res["definition"] == CONTRIBUTION_DEFINITION
-
-
-# ------------------------------------------------------------------ charts
-
-
-def test_pareto_chart_carries_definition_and_is_sorted(tmp_path):
-    u, x = lhs_coded(40, seed=6)
-    y = x[:, 0] + 3 * x[:, 1] + 0.5 * x[:, 2] ** 2 + x[:, 0] * x[:, 2]
-    res = contributions(u, y, NAMES)
-    fig = pareto_figure(res, "RMS housing acceleration (m/s^2)")
-    texts = " ".join(t.get_text() for t in fig.texts)
-    assert " ".join(CONTRIBUTION_DEFINITION.split()) in " ".join(texts.split())  # wrapped on the chart
-    ax, cum = fig.axes
-    assert f"{res['R2']:.3f}" in ax.get_title() and f"{res['Q2']:.3f}" in ax.get_title()
-    heights = [p.get_height() for p in ax.patches]
-    assert heights == sorted(heights, reverse=True) and len(heights) == 6
-    assert cum.lines[0].get_ydata()[-1] == pytest.approx(100.0)
-    paths = plot_pareto_charts(tmp_path, {"RMS a, 4400 rpm": res})
-    assert [p.name for p in paths] == ["pareto_rms_a_4400_rpm.png", "sobol_rms_a_4400_rpm.png"]
-    assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in paths)
+    few = analyse_metric(u[:10], y[:10], NAMES, candidates=("quadratic",), n_realizations=20)
+    assert "need more than 10 runs" in few["skipped"]["quadratic"] and few["surrogate"] is None

@@ -1,9 +1,11 @@
-"""DOE study runner (issue 6): steady-state sampling, metrics, factors, runs.csv, resume, dask.
+"""DOE study runner: steady-state sampling, metrics, factors, runs.csv, resume, adaptive
+batches, the FMU's operating-point tables, dask (harness.doe_* modules).
 
 References are closed forms computed here (time constants, revolution and mesh periods,
-RMS of sampled sines, variance shares of a known linear response), independent reruns
-and the serial path against the dask cluster. The slow tests run the real FMU, built
-once per module; its simulations run in spawned worker processes, never in pytest's.
+RMS of sampled sines, order amplitudes of synthetic signals, variance shares of a known
+linear response), the run-up's order estimator, independent reruns and the serial path
+against the dask cluster. The slow tests run the real FMU, built once per module; its
+simulations run in spawned worker processes, never in pytest's.
 """
 from __future__ import annotations
 
@@ -19,8 +21,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness import doe_runner as runner
-from harness.doe_job import FACTOR_PARAMETERS, HEADLINE_SEAT, assemble_study, write_outputs
+from harness import doe_backends as backends
+from harness import doe_metrics as metrics
+from harness import doe_records as records
+from harness import doe_worker as worker
+from harness.doe_design import Factor, StudyError, resolve_factors
+from harness.doe_job import FACTOR_PARAMETERS, HEADLINE_SEAT, adaptive_study, assemble_study
+from harness.doe_report import write_outputs
 from reducer_fmu.model import RPM
 
 from conftest import DEFAULT_MODEL, ROOT
@@ -36,13 +43,13 @@ def test_metrics_of_known_sines():
     a, offset, n_per, periods = 3.7, 1.25, 80, 5  # 80 samples per period: samples hit the crests
     k = np.arange(n_per * periods)
     y = offset + a * np.sin(2 * math.pi * k / n_per)
-    p2p, rms = runner.signal_metrics(y)
+    p2p, rms = metrics.signal_metrics(y)
     assert p2p == pytest.approx(2 * a, rel=1e-12)
     assert rms == pytest.approx(a / math.sqrt(2), rel=1e-12)  # AC RMS: the offset is not counted
     # two harmonics over whole periods: RMS^2 = (a1^2 + a2^2) / 2 (orthogonality), columns independent
     a1, a2 = 2.0, 0.5
     y2 = a1 * np.sin(2 * math.pi * k / n_per) + a2 * np.cos(2 * math.pi * 3 * k / n_per + 0.3)
-    p2p, rms = runner.signal_metrics(np.column_stack([y, y2]))
+    p2p, rms = metrics.signal_metrics(np.column_stack([y, y2]))
     assert rms[0] == pytest.approx(a / math.sqrt(2), rel=1e-12)
     assert rms[1] == pytest.approx(math.sqrt((a1**2 + a2**2) / 2), rel=1e-12)
     assert p2p[1] == pytest.approx(np.max(y2) - np.min(y2), rel=0)
@@ -53,14 +60,14 @@ def test_settling_time_is_n_time_constants_of_the_slowest_integrated_mode():
     f = np.array([713.0, 2000.0, 30000.0])
     zeta = np.array([0.02, 0.02, 1e-5])
     tau = 1.0 / (zeta * 2 * math.pi * f)
-    assert runner.settling_time(f, zeta, 5.0, cutoff_hz=20000.0) == pytest.approx(5 * tau[0], rel=1e-14)
+    assert metrics.settling_time(f, zeta, 5.0, cutoff_hz=20000.0) == pytest.approx(5 * tau[0], rel=1e-14)
     # above the cut-off the FMU has no transient; without a cut-off the 30 kHz mode rules
-    assert runner.settling_time(f, zeta, 5.0) == pytest.approx(5 * tau[2], rel=1e-14)
+    assert metrics.settling_time(f, zeta, 5.0) == pytest.approx(5 * tau[2], rel=1e-14)
     # the slowest decay, not the lowest frequency
     zeta2 = np.array([0.02, 0.001, 0.02])
-    assert runner.settling_time(f, zeta2, 3.0, 20000.0) == pytest.approx(3 / (0.001 * 2 * math.pi * 2000), rel=1e-14)
+    assert metrics.settling_time(f, zeta2, 3.0, 20000.0) == pytest.approx(3 / (0.001 * 2 * math.pi * 2000), rel=1e-14)
     with pytest.raises(ValueError, match="no damping"):
-        runner.settling_time(f, np.array([0.02, 0.0, 0.02]), 5.0, 20000.0)
+        metrics.settling_time(f, np.array([0.02, 0.0, 0.02]), 5.0, 20000.0)
 
 
 @pytest.mark.parametrize("rpm, period_cycles, n_periods, m",
@@ -68,8 +75,8 @@ def test_settling_time_is_n_time_constants_of_the_slowest_integrated_mode():
 def test_sampling_plan_covers_whole_periods(rpm, period_cycles, n_periods, m):
     speed = rpm * RPM
     period = period_cycles * MESH_ANGLE  # 23 mesh cycles = one pinion revolution
-    plan = runner.sampling_plan(speed, MESH_ANGLE, period, settling_s=0.0558, min_mesh_cycles=46,
-                                min_sample_rate=20000.0)
+    plan = metrics.sampling_plan(speed, MESH_ANGLE, period, settling_s=0.0558, min_mesh_cycles=46,
+                                 min_sample_rate=20000.0)
     t_rev = 60.0 / rpm
     f_mesh = Z1 * rpm / 60.0
     assert plan.n_periods == n_periods and plan.mesh_cycles == n_periods * period_cycles >= 46
@@ -78,71 +85,74 @@ def test_sampling_plan_covers_whole_periods(rpm, period_cycles, n_periods, m):
     assert plan.sample_rate_hz == pytest.approx(m * f_mesh, rel=1e-12)
     assert plan.n_window == n_periods * period_cycles * m
     assert plan.window_s == pytest.approx(n_periods * period_cycles / Z1 * t_rev, rel=1e-12)
-    assert 0.0558 <= plan.settle_s < 0.0558 + plan.step_s
+    # settling in steps of one mesh cycle (no output needed there)
+    assert plan.settle_step_s == pytest.approx(m * plan.step_s, rel=1e-12) == pytest.approx(1 / f_mesh, rel=1e-12)
+    assert 0.0558 <= plan.settle_s < 0.0558 + plan.settle_step_s
+    assert plan.samples_per_rev == Z1 * m and plan.window_revolutions == n_periods * period_cycles / Z1
     with pytest.raises(ValueError, match="whole number of mesh"):
-        runner.sampling_plan(speed, MESH_ANGLE, 1.5 * MESH_ANGLE, 0.01)
+        metrics.sampling_plan(speed, MESH_ANGLE, 1.5 * MESH_ANGLE, 0.01)
 
 
 # ------------------------------------------------------------------ factors
 def test_factors_map_to_fmu_parameters_in_si():
-    f = runner.resolve_factors([], FMU_PARAMS, FACTOR_PARAMETERS)
+    f = resolve_factors([], FMU_PARAMS, FACTOR_PARAMETERS)
     assert [(x.name, x.parameter) for x in f] == [("ra_um", "Ra"), ("waviness_pp_um", "waviness_pp"),
                                                   ("waviness_angle_deg", "waviness_angle")]
     assert (f[0].low, f[0].high, f[1].low, f[1].high, f[2].low, f[2].high) == (0.4, 1.6, 2.5, 10.0, 10.0, 40.0)
-    plan = runner.SamplingPlan(1e-4, 3, 4, 1, 1, 4)
+    plan = metrics.SamplingPlan(1e-4, 3, 4, 1, 1, 4)
     point = {"run_id": "abc", "ra_um": 0.8, "waviness_pp_um": 5.0, "waviness_angle_deg": 30.0}
-    spec = runner.build_specs(f, [point], 400.0, 50.0, plan, ("dte",))[0]
+    spec = worker.build_specs(f, [point], 400.0, 50.0, plan, ("dte",))[0]
     params = dict(spec.parameters)
     assert params["Ra"] == pytest.approx(0.8e-6, rel=1e-15)
     assert params["waviness_pp"] == pytest.approx(5e-6, rel=1e-15)
     assert params["waviness_angle"] == pytest.approx(math.pi / 6, rel=1e-15)
     assert dict(spec.record) == {"ra_um": 0.8, "waviness_pp_um": 5.0, "waviness_angle_deg": 30.0}
 
-    f = runner.resolve_factors(["ra_um=0.5:1.0", "mesh_damping_ratio=0.03:0.1"], FMU_PARAMS, FACTOR_PARAMETERS)
+    f = resolve_factors(["ra_um=0.5:1.0", "mesh_damping_ratio=0.03:0.1"], FMU_PARAMS, FACTOR_PARAMETERS)
     assert [(x.name, x.low, x.high, x.scale) for x in f][::3] == [("ra_um", 0.5, 1.0, 1e-6),
                                                                ("mesh_damping_ratio", 0.03, 0.1, 1.0)]
     # a raw SI name replaces the default factor that sets the same parameter, in its place
-    f = runner.resolve_factors(["Ra=4e-7:1.6e-6"], FMU_PARAMS, FACTOR_PARAMETERS)
+    f = resolve_factors(["Ra=4e-7:1.6e-6"], FMU_PARAMS, FACTOR_PARAMETERS)
     assert [(x.name, x.parameter, x.scale) for x in f][0] == ("Ra", "Ra", 1.0) and len(f) == 3
     for bad, msg in [(["Ra=4e-7:1.6e-6", "ra_um=0.4:1"], "both set"), (["nope=1:2"], "unknown"),
                      (["waviness_waves_per_rev=10:80"], "Integer"), (["ra_um=1:2", "ra_um=1:3"], "twice"),
                      (["ra_um=2:1"], "low")]:
-        with pytest.raises(runner.StudyError, match=msg):
-            runner.resolve_factors(bad, FMU_PARAMS, FACTOR_PARAMETERS)
-    with pytest.raises(runner.StudyError, match="does not have"):
-        runner.resolve_factors([], {"Ra": "Real"}, FACTOR_PARAMETERS)
+        with pytest.raises(StudyError, match=msg):
+            resolve_factors(bad, FMU_PARAMS, FACTOR_PARAMETERS)
+    with pytest.raises(StudyError, match="does not have"):
+        resolve_factors([], {"Ra": "Real"}, FACTOR_PARAMETERS)
 
 
 # ------------------------------------------------------------------ runs.csv
-COLUMNS = runner.csv_columns(["x1", "x2"], ["dte.p2p_m", "dte.rms_m"])
+COLUMNS = records.csv_columns(["x1", "x2"], ["dte.p2p_m", "dte.rms_m"])
 
 
 def test_csv_lines_round_trip_and_a_partial_last_line_is_dropped(tmp_path):
     path = tmp_path / "runs.csv"
-    runner.write_runs(path, COLUMNS, [])
+    records.write_runs(path, COLUMNS, [])
     rows = [{"run_id": "a1", "x1": 0.1 + 0.2, "x2": 1e-7 / 3, "dte.p2p_m": 1.234567890123e-6, "dte.rms_m": math.nan,
              "status": "ok", "error": "", "wall_time_s": 0.5, "fmu_init_s": 0.25, "fmu_steps_s": 0.125,
              "worker": "h:1"},
             {"run_id": "b2", "x1": 2.0, "x2": 3.0, "status": "failed",
              "error": 'line one\nline "two", with a comma', "worker": "h:2"}]
     for r in rows:
-        runner.append_line(path, runner.format_row(COLUMNS, r))
+        records.append_line(path, records.format_row(COLUMNS, r))
     with open(path, "ab") as fh:  # a kill in the middle of a write
-        fh.write(runner.format_row(COLUMNS, {**rows[0], "run_id": "c3"}).encode()[:25])
-    got = runner.read_runs(path, COLUMNS)
+        fh.write(records.format_row(COLUMNS, {**rows[0], "run_id": "c3"}).encode()[:25])
+    got = records.read_runs(path, COLUMNS)
     assert got.partial and not got.bad_lines and [r["run_id"] for r in got.rows] == ["a1", "b2"]
     assert got.rows[0]["x1"] == 0.1 + 0.2 and got.rows[0]["x2"] == 1e-7 / 3  # full precision
     assert math.isnan(got.rows[0]["dte.rms_m"]) and math.isnan(got.rows[1]["dte.p2p_m"])
     assert got.rows[1]["error"] == 'line one | line "two", with a comma'
-    with pytest.raises(runner.StudyError, match="columns differ"):
-        runner.read_runs(path, COLUMNS[:-1])
+    with pytest.raises(StudyError, match="columns differ"):
+        records.read_runs(path, COLUMNS[:-1])
 
 
 def _specs(n):
-    plan = runner.SamplingPlan(1e-4, 0, 8, 1, 1, 8)
+    plan = metrics.SamplingPlan(1e-4, 0, 8, 1, 1, 8)
     pts = [{"run_id": f"r{i:02d}", "x1": float(i), "x2": float(i * i)} for i in range(n)]
-    facs = [runner.Factor("x1", 0.0, 10.0, "p1", 1.0), runner.Factor("x2", 0.0, 100.0, "p2", 1.0)]
-    return runner.build_specs(facs, pts, 100.0, 50.0, plan, ("dte",))
+    facs = [Factor("x1", 0.0, 10.0, "p1", 1.0), Factor("x2", 0.0, 100.0, "p2", 1.0)]
+    return worker.build_specs(facs, pts, 100.0, 50.0, plan, ("dte",))
 
 
 class FakeRuns:
@@ -159,24 +169,24 @@ class FakeRuns:
         if spec.run_id in self.fail:
             return {"run_id": spec.run_id, "status": "failed", "error": "fmi2Discard: bad input",
                     "wall_time_s": 0.0, "fmu_init_s": math.nan, "fmu_steps_s": math.nan, "worker": "w"}
-        return {"run_id": spec.run_id, "status": "ok", "error": "", "p2p": [2.0 * x1], "rms": [x1 / 3.0],
+        return {"run_id": spec.run_id, "status": "ok", "error": "", "metrics": [2.0 * x1, x1 / 3.0],
                 "wall_time_s": 0.1, "fmu_init_s": 0.05, "fmu_steps_s": 0.04, "worker": "w"}
 
 
 def test_resume_runs_every_run_exactly_once(tmp_path):
-    specs, fmu = _specs(10), runner.FmuSource("none.fmu", "0" * 64)
+    specs, fmu = _specs(10), worker.FmuSource("none.fmu", "0" * 64)
     path = tmp_path / "runs.csv"
     metrics = ["dte.p2p_m", "dte.rms_m"]
     fake = FakeRuns(fail={"r03"}, raise_on={"r05"})
-    first = runner.run_study(specs, fmu, path, COLUMNS, metrics, runner.InlineBackend(), max_runs=4, run_fn=fake)
+    first = records.run_study(specs, fmu, path, COLUMNS, metrics, backends.InlineBackend(), max_runs=4, run_fn=fake)
     assert (first.ran, first.failed, first.pending) == (4, 1, 6)
     with open(path, "ab") as fh:  # killed while writing the next line
         fh.write(b"r04,4.0,16.0,8.0")
     fake.calls.clear()
-    second = runner.run_study(specs, fmu, path, COLUMNS, metrics, lambda: runner.InlineBackend(), run_fn=fake)
+    second = records.run_study(specs, fmu, path, COLUMNS, metrics, lambda: backends.InlineBackend(), run_fn=fake)
     assert second.dropped_lines == 1 and second.skipped == 4 and second.ran == 6 and second.pending == 0
     assert fake.calls == [f"r{i:02d}" for i in range(4, 10)]  # the failed r03 is not retried
-    rows = runner.read_runs(path, COLUMNS).rows
+    rows = records.read_runs(path, COLUMNS).rows
     assert sorted(r["run_id"] for r in rows) == [s.run_id for s in specs]
     by = {r["run_id"]: r for r in rows}
     assert by["r03"]["status"] == "failed" and "bad input" in by["r03"]["error"]
@@ -184,48 +194,99 @@ def test_resume_runs_every_run_exactly_once(tmp_path):
     for i in (0, 1, 2, 4, 6, 9):
         assert by[f"r{i:02d}"]["dte.p2p_m"] == 2.0 * i and by[f"r{i:02d}"]["dte.rms_m"] == i / 3.0
     # nothing left: no backend is even started
-    third = runner.run_study(specs, fmu, path, COLUMNS, metrics, lambda: pytest.fail("backend started"), run_fn=fake)
+    third = records.run_study(specs, fmu, path, COLUMNS, metrics, lambda: pytest.fail("backend started"), run_fn=fake)
     assert third.ran == 0 and third.skipped == 10
     # --retry-failed: the two failed runs again, still once each
     fake = FakeRuns()
-    fourth = runner.run_study(specs, fmu, path, COLUMNS, metrics, runner.InlineBackend(), retry_failed=True,
+    fourth = records.run_study(specs, fmu, path, COLUMNS, metrics, backends.InlineBackend(), retry_failed=True,
                               run_fn=fake)
     assert sorted(fake.calls) == ["r03", "r05"] and fourth.failed == 0
-    rows = runner.read_runs(path, COLUMNS).rows
+    rows = records.read_runs(path, COLUMNS).rows
     assert sorted(r["run_id"] for r in rows) == [s.run_id for s in specs]
     assert all(r["status"] == "ok" for r in rows)
 
 
 def test_another_study_in_the_folder_is_refused(tmp_path):
     ident = {"rpm": 4400.0, "samples": 10, "factors": [["ra_um", 0.4, 1.6, "Ra", 1e-6]]}
-    runner.write_json(tmp_path / "study.json", {"identity": ident, "notes": "x"})
-    runner.check_study_file(tmp_path / "study.json", json.loads(json.dumps(ident)))
-    with pytest.raises(runner.StudyError, match="rpm"):
-        runner.check_study_file(tmp_path / "study.json", {**ident, "rpm": 8000.0})
+    records.write_json(tmp_path / "study.json", {"identity": ident, "notes": "x"})
+    records.check_study_file(tmp_path / "study.json", json.loads(json.dumps(ident)))
+    with pytest.raises(StudyError, match="rpm"):
+        records.check_study_file(tmp_path / "study.json", {**ident, "rpm": 8000.0})
     specs = _specs(3)
-    runner.write_runs(tmp_path / "runs.csv", COLUMNS, [{"run_id": "zz", "status": "ok"}])
-    with pytest.raises(runner.StudyError, match="not in this design"):
-        runner.run_study(specs, runner.FmuSource("x", "0"), tmp_path / "runs.csv", COLUMNS,
-                         ["dte.p2p_m", "dte.rms_m"], runner.InlineBackend(), run_fn=FakeRuns())
+    records.write_runs(tmp_path / "runs.csv", COLUMNS, [{"run_id": "zz", "status": "ok"}])
+    with pytest.raises(StudyError, match="not in this design"):
+        records.run_study(specs, worker.FmuSource("x", "0"), tmp_path / "runs.csv", COLUMNS,
+                         ["dte.p2p_m", "dte.rms_m"], backends.InlineBackend(), run_fn=FakeRuns())
+
+
+# ------------------------------------------------------------------ order metrics
+def test_order_amplitudes_of_a_synthetic_signal():
+    """Sines at orders 23, 46, 70 and 1 (and a DC offset) over 2 revolutions sampled
+    synchronously: each reads its RMS exactly; an order that is not on a bin of the
+    window is refused; the run-up's windowed order spectrum (harness.orders) agrees."""
+    from harness.orders import order_spectra
+
+    spr, revs = 23 * 12, 2
+    theta = 2 * math.pi * np.arange(spr * revs) / spr
+    amps = {23: 3.0, 46: 0.7, 70: 1.3, 1: 0.2}
+    y = 5.0 + sum(a * np.sin(o * theta + 0.3 * o) for o, a in amps.items())
+    y2 = np.column_stack([y, 2 * y])
+    got = metrics.order_amplitudes(y2, spr, [23, 46, 70, 1, 47])
+    for i, (o, a) in enumerate(amps.items()):
+        assert got[i, 0] == pytest.approx(a / math.sqrt(2), rel=1e-12) and got[i, 1] == pytest.approx(2 * got[i, 0])
+    assert got[4, 0] < 1e-12  # nothing at order 47
+    peak = metrics.order_amplitudes(y, spr, [23], scaling="peak")
+    assert peak[0] == pytest.approx(3.0, rel=1e-12)
+    with pytest.raises(ValueError, match="not on a DFT bin"):
+        metrics.order_amplitudes(y, spr, [23.25])
+    with pytest.raises(ValueError, match="Nyquist"):
+        metrics.order_amplitudes(y, spr, [spr / 2])
+    # the run-up's estimator: Hann-windowed spectra of whole revolutions, RMS scaling
+    orders_axis, _, spec = order_spectra(theta, y, spr, revs_per_block=2, overlap=0.0)
+    for o, a in amps.items():
+        k = int(np.argmin(np.abs(orders_axis - o)))
+        assert spec[0, k] == pytest.approx(a / math.sqrt(2), rel=1e-9)
+    # every metric of a run in column order: p2p, rms, then the orders, channel by channel
+    row = metrics.run_metrics(y2, spr, [23, 70])
+    assert row.tolist() == pytest.approx([np.ptp(y), np.std(y), got[0, 0], got[2, 0],
+                                          2 * np.ptp(y), 2 * np.std(y), got[0, 1], got[2, 1]], rel=1e-12)
+    assert metrics.metric_columns(["dte"], {"dte": "m"}, [23, 12.5]) == [
+        "dte.p2p_m", "dte.rms_m", "dte.o23_rms_m", "dte.o12p5_rms_m"]
+
+
+def test_tracked_orders_of_the_default_model():
+    """Mesh 23, 46, 69; pinion waviness q = 70 and its sidebands |k 23 - 70| up to 3.5 x 23."""
+    from reducer_fmu.model import load_model, with_overrides
+
+    model = load_model(DEFAULT_MODEL)
+    got = metrics.tracked_orders(model)
+    assert [o.order for o in got if o.kind == "mesh"] == [23.0, 46.0, 69.0]
+    wav = sorted(o.order for o in got if o.kind == "waviness")
+    assert wav == sorted({70.0, 47.0, 24.0, 1.0, 22.0})  # 70, 70-23, 70-46, |69-70|, 92-70
+    assert all(o.order <= 3.5 * 23 for o in got)
+    ideal = with_overrides(model, **{"surface.pinion.waviness_pp_um": 0.0})
+    assert [o.kind for o in metrics.tracked_orders(ideal)] == ["mesh"] * 3
 
 
 # ------------------------------------------------------------------ analysis wiring
-def _synthetic_study(n=14, seed=3):
-    factors = runner.resolve_factors([], FMU_PARAMS, FACTOR_PARAMETERS)
-    plan = runner.sampling_plan(4400 * RPM, MESH_ANGLE, 2 * math.pi, 0.05)
+def _synthetic_study(n=14, seed=3, max_samples=None, orders=()):
+    factors = resolve_factors([], FMU_PARAMS, FACTOR_PARAMETERS)
+    plan = metrics.sampling_plan(4400 * RPM, MESH_ANGLE, 2 * math.pi, 0.05)
     channels = (f"housing.{HEADLINE_SEAT}.ax", "dte", "housing.input_left.ax")
     units = {channels[0]: "m/s2", "dte": "m", channels[2]: "m/s2"}
     info = {"fmu_file": "none.fmu", "model_name": "synthetic",
             "settling": {"time_s": 0.05, "from_model_s": 0.05, "n_time_constants": 5.0, "given": False,
-                         "cutoff_hz": 2e4, "slowest_mode": {"frequency_hz": 713.0, "zeta": 0.02}}}
-    return assemble_study(runner.FmuSource("none.fmu", "0" * 64), {"model_hash": "m", "package_digest": "p"},
-                          4400.0, 50.0, factors, n, seed, plan, channels, units, info)
+                         "cutoff_hz": 2e4, "step_s": plan.settle_step_s,
+                         "slowest_mode": {"frequency_hz": 713.0, "zeta": 0.02}}}
+    return assemble_study(worker.FmuSource("none.fmu", "0" * 64), {"model_hash": "m", "package_digest": "p"},
+                          4400.0, 50.0, factors, n, seed, plan, channels, units, info, max_samples=max_samples,
+                          orders=orders)
 
 
 def test_contributions_use_the_design_point_of_each_run(tmp_path):
     """y = 3 x_ra + x_pp on coded inputs: shares 90 / 10 / 0 % exactly (V_i = b_i^2 / 3)."""
-    study = _synthetic_study()
-    coded = 2.0 * study.design.unit_samples - 1.0
+    study = _synthetic_study(32)
+    coded = 2.0 * study.unit_samples - 1.0
     rows = []
     for spec, x in zip(study.specs, coded):
         y = 5.0 + 3.0 * x[0] + 1.0 * x[1]
@@ -234,20 +295,77 @@ def test_contributions_use_the_design_point_of_each_run(tmp_path):
         rows.append(row)
     rows[4] = {**rows[4], "status": "failed", "error": "x", **{m: math.nan for m in study.metric_names}}
     rows = rows[::-1]  # completion order is not design order
-    files = write_outputs(tmp_path, study, rows, sobol=False)
+    files = write_outputs(tmp_path, study, rows)
     res = json.loads((tmp_path / "contributions.json").read_text())
     head = res["metrics"][f"housing.{HEADLINE_SEAT}.ax.p2p_m_s2"]
-    assert head["definition"] == res["definition"] and "variance" in head["definition"]
-    assert head["n_runs"] == 13 and head["n_excluded"] == 1
-    shares = head["contributions_pct"]
-    assert shares["ra_um"] == pytest.approx(90.0, abs=1e-8)
-    assert shares["waviness_pp_um"] == pytest.approx(10.0, abs=1e-8)
-    assert shares["waviness_angle_deg"] == pytest.approx(0.0, abs=1e-8)
-    assert set(res["metrics"]) == set(study.metric_names)
+    assert head["definition"] == res["definition"] and "Sobol" in head["definition"]
+    assert head["n_runs"] == 31 and head["n_excluded"] == 1 and head["validated"]
+    for shares in (head["contributions_pct"], head["quadratic_anova"]["contributions_pct"]):
+        assert shares["ra_um"] == pytest.approx(90.0, abs=1e-6)
+        assert shares["waviness_pp_um"] == pytest.approx(10.0, abs=1e-6)
+        assert shares["waviness_angle_deg"] == pytest.approx(0.0, abs=1e-6)
+    # analysed: the headline seat and the dynamic TE, not the other seats
+    assert set(res["metrics"]) == {m for m in study.metric_names if not m.startswith("housing.input_left")}
     pngs = sorted(p.name for p in files if p.suffix == ".png")
-    assert len(pngs) == 4 and all(p.startswith("pareto_") for p in pngs)  # 2 headline channels x p2p, rms
+    assert len(pngs) == 5 and "contribution_map.png" in pngs  # 2 headline metrics x (pareto, sobol) + map
     html = (tmp_path / "doe_report.html").read_text()
-    assert all(s.run_id in html for s in study.specs) and "Contribution = share" in html
+    assert all(s.run_id in html for s in study.specs) and "first-order Sobol index" in html
+
+
+def _synthetic_runs(response):
+    """A run_fn for the synthetic study: every metric = response(coded factors) (+ its channel's scale)."""
+    study = None
+
+    def run_fn(fmu, spec):
+        rec = dict(spec.record)
+        x = np.array([2 * (rec[f.name] - f.low) / (f.high - f.low) - 1 for f in study.factors])
+        y = float(response(x))
+        n = len(study.metric_names)
+        return {"run_id": spec.run_id, "status": "ok", "error": "", "metrics": [y * (1 + 0.1 * i) for i in range(n)],
+                "wall_time_s": 0.0, "fmu_init_s": 0.0, "fmu_steps_s": 0.0, "worker": "w"}
+
+    def bind(s):
+        nonlocal study
+        study = s
+        return run_fn
+    return bind
+
+
+def test_adaptive_study_stops_when_the_target_is_met(tmp_path):
+    """A smooth response: the quadratic is exact, but 16 runs are too few to validate 3
+    factors (10 per factor); the batch of 32 is enough and the study stops there."""
+    study = _synthetic_study(16, max_samples=128)
+    fn = _synthetic_runs(lambda x: 2.0 + x[0] + 0.5 * x[1] ** 2 - 0.3 * x[1] * x[2])(study)
+    adaptive, last = adaptive_study(study, tmp_path, backends.InlineBackend(), run_fn=fn)
+    assert adaptive["stopped"] == "target" and adaptive["n_runs"] == 32 and last.ran == 16
+    assert [b["n"] for b in adaptive["batches"]] == [16, 32]
+    assert adaptive["batches"][0]["best"][f"housing.{HEADLINE_SEAT}.ax.rms_m_s2"]["Q2"] > 0.99  # fit, not runs
+    assert len(records.read_runs(tmp_path / "runs.csv", study.columns).rows) == 32
+
+
+def test_adaptive_study_extends_and_stops_at_the_budget_with_the_warning(tmp_path):
+    """A response the runs cannot resolve (fine ripple): batches 16 -> 32 -> 48, each keeping
+    the earlier runs, then the budget ends and every output says so in words."""
+    study = _synthetic_study(16, max_samples=48)
+    fn = _synthetic_runs(lambda x: 1.0 + 0.1 * np.sin(40 * x[0]) * np.cos(37 * x[2]) + 0.01 * x[1])(study)
+    adaptive, last = adaptive_study(study, tmp_path, backends.InlineBackend(), run_fn=fn)
+    assert adaptive["stopped"] == "budget" and [b["n"] for b in adaptive["batches"]] == [16, 32, 48]
+    assert last.skipped == 32 and last.ran == 16  # extended, nothing re-run
+    assert adaptive["message"].startswith("RUN BUDGET ENDED FIRST") and "NOT validated" in adaptive["message"]
+    rows = records.read_runs(tmp_path / "runs.csv", study.columns).rows
+    assert sorted(r["run_id"] for r in rows) == sorted(s.run_id for s in study.specs[:48])
+    files = write_outputs(tmp_path, study, rows, 48, adaptive)
+    res = json.loads((tmp_path / "contributions.json").read_text())
+    assert res["adaptive"]["message"] == adaptive["message"]
+    head = res["metrics"][f"housing.{HEADLINE_SEAT}.ax.p2p_m_s2"]
+    assert not head["validated"] and head["contributions_pct"] is None and "indices" in head
+    assert "RUN BUDGET ENDED FIRST" in (tmp_path / "doe_report.html").read_text()
+    assert any(p.suffix == ".png" for p in files)
+    # resuming with a larger budget continues the same design
+    study2 = _synthetic_study(16, max_samples=64)
+    adaptive2, last2 = adaptive_study(study2, tmp_path, backends.InlineBackend(), run_fn=_synthetic_runs(
+        lambda x: 1.0 + 0.1 * np.sin(40 * x[0]) * np.cos(37 * x[2]) + 0.01 * x[1])(study2))
+    assert last2.skipped == 48 and last2.ran == 16 and adaptive2["n_runs"] == 64
 
 
 # ------------------------------------------------------------------ the real FMU (slow)
@@ -265,7 +383,7 @@ def _study(fmu_file, samples, seed=1, **kw):
 
 
 def _sorted_rows(path, study):
-    return sorted(runner.read_runs(path, study.columns).rows, key=lambda r: r["run_id"])
+    return sorted(records.read_runs(path, study.columns).rows, key=lambda r: r["run_id"])
 
 
 @pytest.mark.slow
@@ -274,21 +392,21 @@ def test_dask_two_workers_give_the_serial_values(fmu_file, tmp_path):
     (the --scheduler path; the CLI's own LocalCluster path runs in the kill test)."""
     from distributed import LocalCluster
 
-    study = _study(fmu_file, 8, settling_time=0.01)
+    study = _study(fmu_file, 8, settling_time=0.01, max_samples=8)
     out = {}
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        for name, make in (("serial", runner.ProcessBackend),
-                           ("dask", lambda: runner.DaskBackend(scheduler=cluster.scheduler_address))):
+        for name, make in (("serial", backends.ProcessBackend),
+                           ("dask", lambda: backends.DaskBackend(scheduler=cluster.scheduler_address))):
             path = tmp_path / name / "runs.csv"
             path.parent.mkdir()
-            res = runner.run_study(study.specs, study.fmu, path, study.columns, study.metric_names, make)
+            res = records.run_study(study.specs, study.fmu, path, study.columns, study.metric_names, make)
             assert res.ran == 8 and res.failed == 0
             out[name] = _sorted_rows(path, study)
     assert [r["run_id"] for r in out["serial"]] == [r["run_id"] for r in out["dask"]] == sorted(
         s.run_id for s in study.specs)
     a = np.array([[r[m] for m in study.metric_names] for r in out["serial"]])
     b = np.array([[r[m] for m in study.metric_names] for r in out["dask"]])
-    assert np.all(np.isfinite(a)) and np.all(a[:, 1::2] > 0)
+    assert np.all(np.isfinite(a)) and np.all(a > 0)
     # same FMU, same inputs, same BLAS threads: equal up to round-off; any mix-up of runs,
     # parameters or state left over by fmi2Reset is orders of magnitude larger
     np.testing.assert_allclose(b, a, rtol=1e-9, atol=0)
@@ -297,30 +415,71 @@ def test_dask_two_workers_give_the_serial_values(fmu_file, tmp_path):
     assert np.ptp(a[:, study.metric_names.index(f"housing.{HEADLINE_SEAT}.ax.rms_m_s2")]) > 0
 
 
-@pytest.mark.slow
-def test_window_holds_the_periodic_steady_state_and_reset_leaves_nothing(fmu_file):
-    """Settled per the model (5 time constants), 2 revolutions: the 2nd revolution alone has the
-    same p2p/RMS (periodicity; the residual transient is ~e^-5 of the start's); a run repeated
-    after another one in the same instance (fmi2Reset) is bit-identical."""
-    study = _study(fmu_file, 2)
-    a = study.specs[0]
-    half = a.n_window // 2
-    b = runner.RunSpec(a.run_id, a.record, a.parameters, a.motor_speed, a.motor_torque, a.step_s,
-                       a.n_settle + half, half, a.channels)
-    unsettled = runner.RunSpec(a.run_id, a.record, a.parameters, a.motor_speed, a.motor_torque, a.step_s,
-                               0, a.n_window, a.channels)
-    backend = runner.ProcessBackend()
+def _metrics(res):
+    return np.array(res["metrics"])
+
+
+def _close_per_channel(got, ref, n_per_channel, tol):
+    """|got - ref| <= tol x the channel's RMS, for every metric of every channel: order
+    amplitudes far below the channel's RMS are at the simulation's periodicity floor
+    (measured 3e-5 - 7e-5 of the RMS between one and two revolutions, whatever the
+    settling), so a relative check on them would test round-off, not the physics."""
+    g, r = got.reshape(-1, n_per_channel), ref.reshape(-1, n_per_channel)
+    err = np.abs(g - r) / r[:, 1:2]
+    assert np.max(err) <= tol, np.max(err)
+
+
+def step_outside_the_tables(fmu, spec):
+    """Worker task: initialise as ``spec`` does, then step at 50 % more speed."""
+    from fmpy.fmi1 import FMICallException
+
+    inst = worker._instance(fmu, None)
+    short = spec.replace(n_settle=1, n_window=1)
+    inst.run(short)
+    s = inst.slave
+    s.setReal([inst.vr["motor_speed"]], [spec.motor_speed * 1.5])  # 6600 rpm: above the 4000-6000 rpm columns
     try:
-        res = [r for _, r in backend.results(runner.simulate_run, study.fmu, [a, study.specs[1], a, b, unsettled])]
+        s.doStep(spec.step_s * 3, spec.step_s)
+    except FMICallException as exc:
+        return {"status": int(exc.status), "log": inst.problems(1)}
+    return {"status": 0, "log": inst.problems(1)}
+
+
+@pytest.mark.slow
+def test_window_holds_the_periodic_steady_state_and_the_fast_paths_change_nothing(fmu_file):
+    """Settled per the model (5 time constants), 2 revolutions: the 2nd revolution alone has the
+    same p2p/RMS/orders (periodicity; the residual transient is ~e^-5 of the start's); a run
+    repeated after another one in the same instance (fmi2Reset) is bit-identical; the FMU's
+    operating-point tables give bit-identical metrics to its full tables; settling in steps of
+    one mesh cycle agrees with settling at the output rate; the tables refuse other inputs."""
+    study = _study(fmu_file, 2, max_samples=2)
+    a = study.specs[0]
+    assert ("operating_point_tables", True) in a.parameters
+    m = study.plan.samples_per_mesh_cycle
+    half = a.n_window // 2
+    b = a.replace(n_settle=a.n_settle + half // m, n_window=half)  # skip one revolution of settle steps
+    unsettled = a.replace(n_settle=0)
+    full = a.replace(parameters=tuple(p for p in a.parameters if p[0] != "operating_point_tables"))
+    fine = a.replace(settle_step_s=a.step_s, n_settle=a.n_settle * m)
+    backend = backends.ProcessBackend()
+    try:
+        res = [r for _, r in backend.results(worker.simulate_run, study.fmu,
+                                             [a, study.specs[1], a, b, unsettled, full, fine])]
+        outside = next(backend.results(step_outside_the_tables, study.fmu, [a]))[1]
     finally:
         backend.close()
     assert all(r["status"] == "ok" for r in res), [r["error"] for r in res]
-    ra, rb = np.array([res[0]["p2p"], res[0]["rms"]]), np.array([res[3]["p2p"], res[3]["rms"]])
-    np.testing.assert_array_equal(np.array([res[2]["p2p"], res[2]["rms"]]), ra)
-    assert not np.allclose(np.array([res[1]["p2p"], res[1]["rms"]]), ra)  # another point differs
-    np.testing.assert_allclose(rb, ra, rtol=1e-2)  # measured: 5e-5
+    ra = _metrics(res[0])
+    np.testing.assert_array_equal(_metrics(res[2]), ra)
+    assert not np.allclose(_metrics(res[1]), ra)  # another point differs
+    k = 2 + len(study.orders)
+    _close_per_channel(_metrics(res[3]), ra, k, 1e-3)  # measured: 3e-5
     # without the settling the start transient is in the window: the check can see it (measured: 96 %)
-    assert np.max(np.abs(np.array([res[4]["p2p"], res[4]["rms"]]) / ra - 1)) > 0.1
+    assert np.max(np.abs(_metrics(res[4]) / ra - 1)) > 0.1
+    np.testing.assert_array_equal(_metrics(res[5]), ra)  # full tables: the same numbers
+    assert res[0]["fmu_init_s"] < res[5]["fmu_init_s"]
+    _close_per_channel(_metrics(res[6]), ra, k, 1e-3)
+    assert outside["status"] == 2 and "operating_point_tables" in outside["log"], outside
 
 
 def _cli(args, **kw):
@@ -333,7 +492,8 @@ def test_killed_study_resumes_with_every_run_once(fmu_file, tmp_path):
     from harness.cli import main
 
     out = tmp_path / "study"
-    args = ["--fmu", fmu_file, "--samples", 6, "--seed", 4, "--out", out, "--settling-time", 0.005, "--quiet"]
+    args = ["--fmu", fmu_file, "--samples", 6, "--max-samples", 6, "--seed", 4, "--out", out, "--settling-time",
+            0.005, "--quiet"]
     proc = _cli([*args, "--workers", 2])
     csv_path, t0 = out / "runs.csv", time.monotonic()
     try:
@@ -351,8 +511,8 @@ def test_killed_study_resumes_with_every_run_once(fmu_file, tmp_path):
     assert main(["doe", *map(str, args), "--workers", "0"]) == 0
     after = csv_path.read_text().splitlines()
     assert after[:len(before)] == before  # finished runs are kept as they were
-    study = _study(fmu_file, 6, seed=4, settling_time=0.005)
-    rows = runner.read_runs(csv_path, study.columns).rows
+    study = _study(fmu_file, 6, seed=4, settling_time=0.005, max_samples=6)
+    rows = records.read_runs(csv_path, study.columns).rows
     assert len(rows) == len(after) - 1 == 6
     assert sorted(r["run_id"] for r in rows) == sorted(s.run_id for s in study.specs)
     assert all(r["status"] == "ok" for r in rows)
@@ -361,32 +521,116 @@ def test_killed_study_resumes_with_every_run_once(fmu_file, tmp_path):
 
 @pytest.mark.slow
 def test_failing_runs_are_recorded_and_the_study_completes(fmu_file, tmp_path, capsys):
-    """mesh_damping_ratio over 0-0.06 with 6 LHS runs: the 3 strata below the model's
-    minimum 0.03 (eq. 32 range) fail at initialisation, the other 3 run."""
+    """mesh_damping_ratio over 0-0.06 with 8 runs (a stratified batch): the 4 strata below the
+    model's minimum 0.03 (eq. 32 range) fail at initialisation, the other 4 run."""
     from harness.cli import main
 
     out = tmp_path / "fail"
-    args = ["doe", "--fmu", str(fmu_file), "--samples", "6", "--out", str(out), "--workers", "0",
+    args = ["doe", "--fmu", str(fmu_file), "--samples", "8", "--max-samples", "8", "--out", str(out), "--workers", "0",
             "--settling-time", "0.005", "--factor", "mesh_damping_ratio=0.0:0.06", "--quiet"]
     assert main(args) == 0
     assert "runs outside it will fail" in capsys.readouterr().err
-    study = _study(fmu_file, 6, seed=0, settling_time=0.005, factor_specs=["mesh_damping_ratio=0.0:0.06"])
-    rows = runner.read_runs(out / "runs.csv", study.columns).rows
-    assert len(rows) == 6
+    study = _study(fmu_file, 8, seed=0, settling_time=0.005, factor_specs=["mesh_damping_ratio=0.0:0.06"],
+                   max_samples=8)
+    rows = records.read_runs(out / "runs.csv", study.columns).rows
+    assert len(rows) == 8
     for r in rows:
         if r["mesh_damping_ratio"] < 0.03:
             assert r["status"] == "failed" and "mesh_damping_ratio" in r["error"], r
             assert math.isnan(r[study.metric_names[0]])
         else:
             assert r["status"] == "ok" and all(math.isfinite(r[m]) for m in study.metric_names)
-    assert sum(r["status"] == "failed" for r in rows) == 3
+    assert sum(r["status"] == "failed" for r in rows) == 4
     res = json.loads((out / "contributions.json").read_text())
-    assert all("error" in m and m["definition"] for m in res["metrics"].values())  # 3 ok runs < 15 terms
+    # 4 ok runs: no quadratic (15 terms), a GP that does not validate; nothing headlined
+    assert all(("error" in m or not m["validated"]) and m["definition"] for m in res["metrics"].values())
+    assert json.loads((out / "study.json").read_text())["adaptive"]["stopped"] == "budget"
     assert (out / "doe_report.html").exists()
     # resume: failed runs are kept, not re-run; --retry-failed runs them again (they fail again)
     before = (out / "runs.csv").read_text()
     assert main(args) == 0 and (out / "runs.csv").read_text() == before
     assert main(args + ["--retry-failed"]) == 0
-    rows = runner.read_runs(out / "runs.csv", study.columns).rows
+    rows = records.read_runs(out / "runs.csv", study.columns).rows
     assert sorted(r["run_id"] for r in rows) == sorted(s.run_id for s in study.specs)
-    assert sum(r["status"] == "failed" for r in rows) == 3
+    assert sum(r["status"] == "failed" for r in rows) == 4
+
+
+def _wait_for(predicate, timeout, what, procs=()):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if predicate():
+            return
+        for p in procs:
+            if p.poll() is not None:
+                pytest.fail(f"{what}: a process ended early: {p.args} -> {p.returncode}")
+        time.sleep(0.05)
+    pytest.fail(f"timed out waiting for {what}")
+
+
+@pytest.mark.slow
+def test_real_cluster_with_a_killed_worker(fmu_file, tmp_path):
+    """`dask scheduler` and two `dask worker` processes from the command line on localhost tcp
+    (OS-assigned ports), a study through --scheduler, one worker SIGKILLed mid-study: the
+    scheduler reschedules its run, every run is recorded exactly once and ok."""
+    dask_cli = str(Path(sys.executable).with_name("dask"))
+    env = {**os.environ, **backends.WORKER_ENVIRON}
+    env.pop("MALLOC_TRIM_THRESHOLD_", None)
+    sched_file = tmp_path / "scheduler.json"
+    logs = []
+
+    def start(args, name):
+        log = open(tmp_path / f"{name}.log", "wb")
+        logs.append(log)
+        return subprocess.Popen([dask_cli, *args], cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
+                                start_new_session=True)
+
+    procs = [start(["scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                    "--scheduler-file", str(sched_file)], "scheduler")]
+    try:
+        _wait_for(lambda: sched_file.exists() and sched_file.stat().st_size > 0, 60, "the scheduler file", procs)
+        time.sleep(0.2)
+        address = json.loads(sched_file.read_text())["address"]
+        assert address.startswith("tcp://127.0.0.1:") and not address.endswith(":8786")
+        for k in range(2):
+            procs.append(start(["worker", "--scheduler-file", str(sched_file), "--nthreads", "1", "--no-nanny",
+                                "--no-dashboard", "--name", f"w{k}", "--local-directory", str(tmp_path / f"w{k}")],
+                               f"worker{k}"))
+        from distributed import Client
+
+        with Client(address, timeout=60) as client:
+            client.wait_for_workers(2, timeout=120)
+            names = {a: w["name"] for a, w in client.scheduler_info()["workers"].items()}
+            pids = {names[a]: pid for a, pid in client.run(os.getpid).items()}
+        assert sorted(pids) == ["w0", "w1"] and sorted(pids.values()) == sorted(p.pid for p in procs[1:])
+        out = tmp_path / "study"
+        study = _study(fmu_file, 12, seed=5, settling_time=0.005, max_samples=12)
+        cli = _cli(["--fmu", fmu_file, "--samples", 12, "--max-samples", 12, "--seed", 5, "--out", out,
+                    "--settling-time", 0.005, "--scheduler", address, "--quiet"], env=env)
+        csv_path = out / "runs.csv"
+        _wait_for(lambda: csv_path.exists() and csv_path.read_bytes().count(b"\n") >= 3, 300,
+                  "two finished runs", [cli])
+        victim = procs[1]
+        os.kill(victim.pid, signal.SIGKILL)
+        victim.wait(timeout=30)
+        done_at_kill = csv_path.read_bytes().count(b"\n") - 1
+        assert done_at_kill < 12, "the kill must come mid-study"
+        stdout, stderr = cli.communicate(timeout=600)
+        assert cli.returncode == 0, stderr.decode()[-3000:]
+        rows = records.read_runs(csv_path, study.columns).rows
+        ids = [r["run_id"] for r in rows]
+        assert len(ids) == len(set(ids)) == 12 and set(ids) == {s.run_id for s in study.specs}
+        assert all(r["status"] == "ok" for r in rows), [r["error"] for r in rows if r["error"]]
+        survivors = {r["worker"] for r in rows[done_at_kill:]}
+        assert survivors == {f"{os.uname().nodename}:{procs[2].pid}"}  # the rest ran on the live worker
+        assert (out / "contributions.json").exists()
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in procs:
+            try:
+                p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+        for log in logs:
+            log.close()
