@@ -33,7 +33,7 @@ Writes to DIR: ``study.json`` (settings, design, sampling, batches, stop reason)
 ``contributions.json`` (per analysed metric: candidates and their Q2, the chosen
 surrogate, contributions and Sobol indices with 95 % intervals, the study's quadratic
 ANOVA with R2/Q2, :mod:`harness.contributions`), the charts (PNG) and
-``doe_report.html`` (:mod:`harness.doe_report`).
+``doe_report.html`` (:mod:`harness.doe_report`; ``--no-charts`` skips the PNGs).
 
 Faults: a killed study loses at most the runs in flight; the same command resumes it
 (runs matched by run id: factor values and seed; a folder holding another study is
@@ -118,6 +118,11 @@ def add_arguments(p) -> None:
                    help="on resume, run the failed runs again (default: they count as finished)")
     p.add_argument("--max-runs", type=int, default=None,
                    help="stop after this many new runs (resume later with the same command)")
+    p.add_argument("--no-analysis", action="store_true",
+                   help="run and record the first batch (--samples) only: no surrogate fits, no extension, no "
+                        "contributions (run the command again without it to analyse and extend)")
+    p.add_argument("--no-charts", action="store_true",
+                   help="write contributions.json and the report without the PNG charts (faster)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -402,7 +407,7 @@ def budget_message(study: Study, last: dict) -> str:
 
 
 def adaptive_study(study: Study, out: Path, backend, *, run_fn=None, retry_failed: bool = False,
-                   max_runs: int | None = None, quiet: bool = True) -> tuple[dict, object]:
+                   max_runs: int | None = None, quiet: bool = True, analysis: bool = True) -> tuple[dict, object]:
     """Run the study's batches (module docstring) into ``out/runs.csv`` until every headline
     metric has a validated surrogate or the budget is spent.
 
@@ -410,7 +415,8 @@ def adaptive_study(study: Study, out: Path, backend, *, run_fn=None, retry_faile
     "budget" or "max_runs"), n_runs (design points of the last batch), max_samples,
     batches (per batch: n, n_ok, validated, best surrogate and Q2 per headline metric) and
     message (in words; for "budget" the text every chart carries); ``last_call`` the
-    :class:`harness.doe_records.StudyRun` of the last batch.
+    :class:`harness.doe_records.StudyRun` of the last batch. ``analysis=False`` runs the
+    first batch only (stopped = "no_analysis").
     """
     from .doe_worker import simulate_run
 
@@ -426,6 +432,9 @@ def adaptive_study(study: Study, out: Path, backend, *, run_fn=None, retry_faile
             left -= res.ran
         if res.pending:
             stop = "max_runs"
+            break
+        if not analysis:
+            stop = "no_analysis"
             break
         check = batch_check(study, records.read_runs(out / "runs.csv", study.columns).rows, n)
         history.append(check)
@@ -445,6 +454,9 @@ def adaptive_study(study: Study, out: Path, backend, *, run_fn=None, retry_faile
         adaptive["message"] = f"every headline metric has a surrogate with Q2 >= 0.9 after {n_final} runs"
     elif stop == "budget":
         adaptive["message"] = budget_message(study, history[-1])
+    elif stop == "no_analysis":
+        adaptive["message"] = (f"{sizes[0]} runs recorded without analysis (--no-analysis): run the command "
+                               f"again without it to analyse and extend")
     else:
         adaptive["message"] = (f"stopped by --max-runs with runs left in the batch of {sizes[len(history)]}: "
                                f"run the same command again to continue")
@@ -500,7 +512,7 @@ def run(args) -> int:
     backend = LazyBackend(lambda: make_backend(args.workers, args.scheduler))
     try:
         adaptive, res = adaptive_study(study, out, backend, retry_failed=args.retry_failed, max_runs=args.max_runs,
-                                       quiet=args.quiet)
+                                       quiet=args.quiet, analysis=not args.no_analysis)
     except StudyError as exc:
         print(f"reducer doe: error: {exc}", file=sys.stderr)
         return 2
@@ -518,7 +530,8 @@ def run(args) -> int:
     rows = records.read_runs(out / "runs.csv", study.columns).rows
     from .doe_report import write_outputs
 
-    files = write_outputs(out, study, rows, n_final, adaptive, processes=max(1, args.workers))
+    files = [] if args.no_analysis else write_outputs(out, study, rows, n_final, adaptive, charts=not args.no_charts,
+                                                      processes=max(1, args.workers))
     n_failed = sum(r["status"] == STATUS_FAILED for r in rows)
     print(f"{len(rows)} runs finished ({n_failed} failed); {adaptive['message']}; {time.perf_counter() - t0:.1f} s")
     for p in [out / "runs.csv", out / "study.json", *files]:

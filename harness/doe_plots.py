@@ -26,6 +26,7 @@ _MAIN_COLOUR, _INTER_COLOUR, _ST_COLOUR = "C0", "C1", "C2"
 
 
 def _title(result: dict, metric_label: str) -> str:
+    """Metric, chosen surrogate and its Q2, the other candidates' Q2, the metric's spread."""
     others = ", ".join(f"{n} {c['Q2']:.2f}" for n, c in result["candidates"].items() if n != result["surrogate"])
     sp = result.get("spread", {})
     spread = (f"\nover the runs the metric spans {sp['min']:.3g} - {sp['max']:.3g} (std/mean {sp['cv_pct']:.2g} %)"
@@ -61,8 +62,8 @@ def _err(point, interval):
     return [[max(point - lo, 0.0)], [max(hi - point, 0.0)]]
 
 
-def pareto_figure(result: dict, metric_label: str, note: str = ""):
-    """Pareto chart: contribution bars (first-order shares, %) sorted descending, with 95 %
+def draw_pareto(ax, result: dict) -> None:
+    """Pareto chart on ``ax``: contribution bars (first-order shares, %) sorted descending, 95 %
     error bars, the "interactions" bar (1 - sum S1) and the cumulative % line."""
     ind = result["indices"]
     items = [(n, ind["contributions_pct"][n], ind["contributions_pct_interval"][n], False) for n in result["names"]]
@@ -70,10 +71,9 @@ def pareto_figure(result: dict, metric_label: str, note: str = ""):
     items.sort(key=lambda t: -t[1])
     pos = np.arange(len(items))
     values = np.array([t[1] for t in items])
-    fig, ax = plt.subplots(figsize=(8.5, 5.8))
+    hatch = None if result.get("validated") else "//"
     for p, (lab, v, iv, inter) in zip(pos, items):
-        ax.bar(p, v, color=_INTER_COLOUR if inter else _MAIN_COLOUR, yerr=_err(v, iv), capsize=4,
-               hatch=None if result.get("validated") else "//", edgecolor="k" if not result.get("validated") else None)
+        ax.bar(p, v, color=_INTER_COLOUR if inter else _MAIN_COLOUR, yerr=_err(v, iv), capsize=4, hatch=hatch)
         ax.annotate(f"{v:.1f}\n[{iv[0]:.1f}, {iv[1]:.1f}]", (p, max(v, iv[1])), ha="center", va="bottom", fontsize=7)
     ax.set_xticks(pos, [t[0] for t in items], rotation=20, ha="right", fontsize=8)
     ax.set_ylabel("contribution (% of the metric's variance)")
@@ -87,51 +87,61 @@ def pareto_figure(result: dict, metric_label: str, note: str = ""):
     ax.legend(handles=[Patch(color=_MAIN_COLOUR, label="factor: first-order share 100 S1"),
                        Patch(color=_INTER_COLOUR, label="all interactions"),
                        plt.Line2D([], [], color="k", marker=".", label="cumulative")],
-              loc="center right", fontsize=8)
-    ax.set_title(_title(result, metric_label), fontsize=9)
-    fig.tight_layout(rect=(0, 0.09, 1, 0.95))
-    _decorate(fig, result, note)
-    return fig
+              loc="center right", fontsize=7)
+    ax.set_title("Pareto: contributions", fontsize=9)
 
 
-def sobol_figure(result: dict, metric_label: str, note: str = ""):
-    """First-order (S1) and total (ST) Sobol indices of the same surrogate, 95 % error bars."""
+def draw_sobol(ax, result: dict) -> None:
+    """First-order (S1) and total (ST) Sobol indices of the same surrogate on ``ax``, 95 % error bars."""
     ind = result["indices"]
     names = result["names"]
     pos = np.arange(len(names))
-    fig, ax = plt.subplots(figsize=(8.5, 5.8))
+    hatch = None if result.get("validated") else "//"
     for off, key, lab, col in ((-0.2, "S1", "first order S1 (= Pareto share / 100)", _MAIN_COLOUR),
                                (0.2, "ST", "total ST", _ST_COLOUR)):
         vals = [ind[key][n] for n in names]
         err = np.hstack([_err(ind[key][n], ind[key + "_interval"][n]) for n in names])
-        ax.bar(pos + off, vals, width=0.4, label=lab, yerr=err, capsize=3, color=col,
-               hatch=None if result.get("validated") else "//")
+        ax.bar(pos + off, vals, width=0.4, label=lab, yerr=err, capsize=3, color=col, hatch=hatch)
     ax.set_xticks(pos, names, rotation=20, ha="right", fontsize=8)
     ax.set_ylabel(f"Sobol index ({100 * ind['interval']['level']:.0f} % interval)")
     ax.set_ylim(0, 1.1)
     ax.grid(axis="y", alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title(_title(result, metric_label), fontsize=9)
-    fig.tight_layout(rect=(0, 0.09, 1, 0.95))
-    _decorate(fig, result, note)
+    ax.legend(fontsize=7)
+    ax.set_title("Sobol indices (same surrogate)", fontsize=9)
+
+
+def _figure(result, metric_label, note, panels, width):
+    fig, axes = plt.subplots(1, len(panels), figsize=(width, 5.8), squeeze=False)
+    for ax, draw in zip(axes[0], panels):
+        draw(ax, result)
+    fig.suptitle(_title(result, metric_label), fontsize=9, y=0.955)
+    fig.tight_layout(rect=(0, 0.08, 1, 0.9))
+    _decorate(fig, result, note, width=int(14 * width))
     return fig
 
 
-def plot_pareto(path, result: dict, metric_label: str, note: str = "") -> Path:
-    return _save(pareto_figure(result, metric_label, note), path, layout=False)
+def pareto_figure(result: dict, metric_label: str, note: str = ""):
+    """The Pareto chart alone (:func:`draw_pareto`) with title, definition and warnings."""
+    return _figure(result, metric_label, note, [draw_pareto], 8.5)
 
 
-def plot_sobol(path, result: dict, metric_label: str, note: str = "") -> Path:
-    return _save(sobol_figure(result, metric_label, note), path, layout=False)
+def sobol_figure(result: dict, metric_label: str, note: str = ""):
+    """The Sobol chart alone (:func:`draw_sobol`) with title, definition and warnings."""
+    return _figure(result, metric_label, note, [draw_sobol], 8.5)
+
+
+def contribution_figure(result: dict, metric_label: str, note: str = ""):
+    """Pareto and Sobol charts of one metric side by side (one surrogate, one set of indices)."""
+    return _figure(result, metric_label, note, [draw_pareto, draw_sobol], 15.0)
 
 
 def _slug(label: str) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "_", label).strip("_").lower() or "metric"
 
 
-def plot_pareto_charts(out_dir, results: dict[str, dict], sobol: bool = True, note: str = "") -> list[Path]:
-    """One Pareto chart and one Sobol chart per metric (``results``: label -> result);
-    files ``pareto_<slug>.png`` / ``sobol_<slug>.png``."""
+def plot_pareto_charts(out_dir, results: dict[str, dict], note: str = "") -> list[Path]:
+    """One PNG per metric with its Pareto and Sobol charts side by side (``results``: label ->
+    result); files ``contributions_<slug>.png``."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -139,9 +149,7 @@ def plot_pareto_charts(out_dir, results: dict[str, dict], sobol: bool = True, no
         if "indices" not in res:
             continue
         slug = _slug(label.split(", ")[0] + "_" + label.split(", ")[1])
-        paths.append(plot_pareto(out_dir / f"pareto_{slug}.png", res, label, note))
-        if sobol:
-            paths.append(plot_sobol(out_dir / f"sobol_{slug}.png", res, label, note))
+        paths.append(_save(contribution_figure(res, label, note), out_dir / f"contributions_{slug}.png", layout=False))
     return paths
 
 

@@ -108,8 +108,10 @@ def write_outputs(out: Path, study, rows: list[dict], n: int | None = None, adap
     result = analyse(study, rows, n, adaptive, processes)
     files = [write_json(out / "contributions.json", result)]
     note = (adaptive or {}).get("message", "") if (adaptive or {}).get("stopped") == "budget" else ""
+    # one chart per headline metric that is not a negligible order (those are in the map)
     charted = {result["metrics"][m]["label"]: result["metrics"][m] for m in headline_metrics(study)
-               if m in result["metrics"] and "error" not in result["metrics"][m]}
+               if m in result["metrics"] and "error" not in result["metrics"][m]
+               and "negligible" not in result["metrics"][m]}
     pngs = []
     if charts and charted:
         pngs = plot_pareto_charts(out, charted, note=note)
@@ -205,11 +207,9 @@ def write_report(out: Path, study, rows: list[dict], result: dict, charts: list[
          "text": CONTRIBUTION_DEFINITION, "table": (con_rows, con_cols)},
         {"heading": "Which surface error acts on which order",
          "images": [(p, p.stem.replace("_", " ")) for p in charts if p.stem.startswith("contribution_map")]},
-        {"heading": f"Pareto charts: headline channel housing.{HEADLINE_SEAT}",
+        {"heading": f"Pareto and Sobol charts (one surrogate each): headline channel housing.{HEADLINE_SEAT}",
          "text": CONTRIBUTION_DEFINITION,
-         "images": [(p, p.stem.replace("_", " ")) for p in charts if p.stem.startswith("pareto")]},
-        {"heading": "Sobol indices (same surrogate as the Pareto charts)",
-         "images": [(p, p.stem.replace("_", " ")) for p in charts if p.stem.startswith("sobol")]},
+         "images": [(p, p.stem.replace("_", " ")) for p in charts if p.stem.startswith("contributions_")]},
         {"heading": "The study's quadratic ANOVA (for comparison)", "text": QUADRATIC_ANOVA_DEFINITION,
          "table": (q_rows, q_cols)},
         {"heading": "Runs (all metrics in runs.csv)",

@@ -307,7 +307,8 @@ def test_contributions_use_the_design_point_of_each_run(tmp_path):
     # analysed: the headline seat and the dynamic TE, not the other seats
     assert set(res["metrics"]) == {m for m in study.metric_names if not m.startswith("housing.input_left")}
     pngs = sorted(p.name for p in files if p.suffix == ".png")
-    assert len(pngs) == 5 and "contribution_map.png" in pngs  # 2 headline metrics x (pareto, sobol) + map
+    assert pngs == sorted(["contribution_map.png", "contributions_peak_to_peak_housing_acceleration_output_right_x_m_s2.png",
+                           "contributions_rms_housing_acceleration_output_right_x_m_s2.png"])  # headline + map
     html = (tmp_path / "doe_report.html").read_text()
     assert all(s.run_id in html for s in study.specs) and "first-order Sobol index" in html
 
@@ -493,7 +494,7 @@ def test_killed_study_resumes_with_every_run_once(fmu_file, tmp_path):
 
     out = tmp_path / "study"
     args = ["--fmu", fmu_file, "--samples", 6, "--max-samples", 6, "--seed", 4, "--out", out, "--settling-time",
-            0.005, "--quiet"]
+            0.005, "--quiet", "--no-charts"]
     proc = _cli([*args, "--workers", 2])
     csv_path, t0 = out / "runs.csv", time.monotonic()
     try:
@@ -508,7 +509,7 @@ def test_killed_study_resumes_with_every_run_once(fmu_file, tmp_path):
         proc.wait(timeout=30)
     before = csv_path.read_text().splitlines()
     assert 3 <= len(before) < 7, "the kill must come mid-study"
-    assert main(["doe", *map(str, args), "--workers", "0"]) == 0
+    assert main(["doe", *map(str, args), "--workers", "0", "--no-analysis"]) == 0
     after = csv_path.read_text().splitlines()
     assert after[:len(before)] == before  # finished runs are kept as they were
     study = _study(fmu_file, 6, seed=4, settling_time=0.005, max_samples=6)
@@ -516,7 +517,6 @@ def test_killed_study_resumes_with_every_run_once(fmu_file, tmp_path):
     assert len(rows) == len(after) - 1 == 6
     assert sorted(r["run_id"] for r in rows) == sorted(s.run_id for s in study.specs)
     assert all(r["status"] == "ok" for r in rows)
-    assert (out / "contributions.json").exists() and (out / "doe_report.html").exists()
 
 
 @pytest.mark.slow
@@ -527,7 +527,7 @@ def test_failing_runs_are_recorded_and_the_study_completes(fmu_file, tmp_path, c
 
     out = tmp_path / "fail"
     args = ["doe", "--fmu", str(fmu_file), "--samples", "8", "--max-samples", "8", "--out", str(out), "--workers", "0",
-            "--settling-time", "0.005", "--factor", "mesh_damping_ratio=0.0:0.06", "--quiet"]
+            "--settling-time", "0.005", "--factor", "mesh_damping_ratio=0.0:0.06", "--quiet", "--no-charts"]
     assert main(args) == 0
     assert "runs outside it will fail" in capsys.readouterr().err
     study = _study(fmu_file, 8, seed=0, settling_time=0.005, factor_specs=["mesh_damping_ratio=0.0:0.06"],
@@ -548,8 +548,8 @@ def test_failing_runs_are_recorded_and_the_study_completes(fmu_file, tmp_path, c
     assert (out / "doe_report.html").exists()
     # resume: failed runs are kept, not re-run; --retry-failed runs them again (they fail again)
     before = (out / "runs.csv").read_text()
-    assert main(args) == 0 and (out / "runs.csv").read_text() == before
-    assert main(args + ["--retry-failed"]) == 0
+    assert main(args + ["--no-analysis"]) == 0 and (out / "runs.csv").read_text() == before
+    assert main(args + ["--retry-failed", "--no-analysis"]) == 0
     rows = records.read_runs(out / "runs.csv", study.columns).rows
     assert sorted(r["run_id"] for r in rows) == sorted(s.run_id for s in study.specs)
     assert sum(r["status"] == "failed" for r in rows) == 4
@@ -605,7 +605,7 @@ def test_real_cluster_with_a_killed_worker(fmu_file, tmp_path):
         out = tmp_path / "study"
         study = _study(fmu_file, 12, seed=5, settling_time=0.005, max_samples=12)
         cli = _cli(["--fmu", fmu_file, "--samples", 12, "--max-samples", 12, "--seed", 5, "--out", out,
-                    "--settling-time", 0.005, "--scheduler", address, "--quiet"], env=env)
+                    "--settling-time", 0.005, "--scheduler", address, "--quiet", "--no-analysis"], env=env)
         csv_path = out / "runs.csv"
         _wait_for(lambda: csv_path.exists() and csv_path.read_bytes().count(b"\n") >= 3, 300,
                   "two finished runs", [cli])
@@ -622,7 +622,6 @@ def test_real_cluster_with_a_killed_worker(fmu_file, tmp_path):
         assert all(r["status"] == "ok" for r in rows), [r["error"] for r in rows if r["error"]]
         survivors = {r["worker"] for r in rows[done_at_kill:]}
         assert survivors == {f"{os.uname().nodename}:{procs[2].pid}"}  # the rest ran on the live worker
-        assert (out / "contributions.json").exists()
     finally:
         for p in procs:
             if p.poll() is None:

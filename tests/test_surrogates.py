@@ -162,7 +162,7 @@ def test_pareto_and_sobol_charts_show_the_same_indices(tmp_path):
         assert bars[n] == pytest.approx(100 * s1_bars[n], rel=1e-12)
         assert s1_bars[n] == pytest.approx(res["S1"][n], rel=1e-12)
     assert sum(bars.values()) == pytest.approx(100.0)
-    title = ax.get_title()
+    title = pareto._suptitle.get_text()
     assert res["surrogate"] in title and f"{res['Q2']:.3f}" in title
     texts = " ".join(t.get_text() for t in pareto.texts).replace("\n", " ")
     assert "first-order Sobol index" in texts and "NOT VALIDATED" not in texts
