@@ -82,7 +82,7 @@ def main(argv=None) -> int:
 
     from harness import doe_backends as backends
     from harness import doe_records as records
-    from harness.doe_job import prepare_study
+    from harness.doe_study import prepare_study
     from harness.doe_worker import simulate_run
     from reducer_fmu.fmu_build import build_fmu
 

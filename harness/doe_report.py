@@ -55,8 +55,8 @@ def analyse(study, rows: list[dict], n: int | None = None, adaptive: dict | None
     (default all): per analysed metric, :func:`harness.contributions.analyse_metric` (or
     ``{"error": ...}`` if undefined), with its label; ``processes`` > 1 analyses the
     metrics in that many spawned processes."""
-    from .doe_job import HEADLINE_SEAT, NEGLIGIBLE_ORDER_RATIO, analysed_metrics, headline_metrics, \
-        negligible_metrics
+    from .doe_adaptive import negligible_metrics
+    from .doe_study import HEADLINE_SEAT, NEGLIGIBLE_ORDER_RATIO, analysed_metrics, headline_metrics
 
     n = study.design_size if n is None else n
     index = {s.run_id: i for i, s in enumerate(study.specs[:n])}
@@ -102,7 +102,7 @@ def analyse(study, rows: list[dict], n: int | None = None, adaptive: dict | None
 def write_outputs(out: Path, study, rows: list[dict], n: int | None = None, adaptive: dict | None = None,
                   charts: bool = True, processes: int = 1) -> list[Path]:
     """contributions.json, the headline charts and doe_report.html from the rows of runs.csv."""
-    from .doe_job import headline_metrics
+    from .doe_study import headline_metrics
     from .doe_plots import plot_contribution_map, plot_pareto_charts
 
     result = analyse(study, rows, n, adaptive, processes)
@@ -135,7 +135,7 @@ def _pm(point, interval, scale=1.0):
 
 def write_report(out: Path, study, rows: list[dict], result: dict, charts: list[Path], adaptive: dict) -> Path:
     """doe_report.html: settings, stop reason, contribution tables, charts and the runs table."""
-    from .doe_job import HEADLINE_SEAT, headline_metrics
+    from .doe_study import HEADLINE_SEAT, headline_metrics
     from .report import write_report as write_html
 
     names = [f.name for f in study.factors]

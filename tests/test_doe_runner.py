@@ -26,7 +26,8 @@ from harness import doe_metrics as metrics
 from harness import doe_records as records
 from harness import doe_worker as worker
 from harness.doe_design import Factor, StudyError, resolve_factors
-from harness.doe_job import FACTOR_PARAMETERS, HEADLINE_SEAT, adaptive_study, assemble_study
+from harness.doe_adaptive import adaptive_study
+from harness.doe_study import FACTOR_PARAMETERS, HEADLINE_SEAT, assemble_study
 from harness.doe_report import write_outputs
 from reducer_fmu.model import RPM
 
@@ -378,7 +379,7 @@ def fmu_file(tmp_path_factory):
 
 
 def _study(fmu_file, samples, seed=1, **kw):
-    from harness.doe_job import prepare_study
+    from harness.doe_study import prepare_study
 
     return prepare_study(fmu_path=fmu_file, samples=samples, seed=seed, **kw)
 
