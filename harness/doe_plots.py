@@ -29,7 +29,7 @@ def _title(result: dict, metric_label: str) -> str:
     """Metric, chosen surrogate and its Q2, the other candidates' Q2, the metric's spread."""
     others = ", ".join(f"{n} {c['Q2']:.2f}" for n, c in result["candidates"].items() if n != result["surrogate"])
     sp = result.get("spread", {})
-    spread = (f"\nover the runs the metric spans {sp['min']:.3g} - {sp['max']:.3g} (std/mean {sp['cv_pct']:.2g} %)"
+    spread = (f"\nover the runs the metric spans {sp['min']:.3g} - {sp['max']:.3g} (std/mean {sp['cv_pct']:.3g} %)"
               if sp else "")
     return (f"{metric_label}\nsurrogate: {result['surrogate']}, Q$^2$ (LOO) = {result['Q2']:.3f}, "
             f"n = {result['n_runs']} runs (other candidates' Q$^2$: {others or '-'}){spread}")
@@ -42,8 +42,10 @@ def warnings_text(result: dict, note: str = "") -> list[str]:
         out.append(f"NEGLIGIBLE ORDER: {result['negligible']['median_ratio_to_channel_rms']:.1e} of the channel's RMS, "
                    f"at the simulation's numerical floor")
     if not result.get("validated"):
-        out.append(f"NOT VALIDATED: best surrogate Q2 = {result['Q2']:.3f} < {result.get('q2_target', 0.9)}; "
-                   f"these shares are not the study's answer")
+        target = result.get("q2_target", 0.9)
+        why = (f"best surrogate Q2 = {result['Q2']:.3f} < {target}" if not result["Q2"] >= target
+               else f"only {result.get('n_runs')} runs (validation needs 10 per factor)")
+        out.append(f"NOT VALIDATED: {why}; these shares are not the study's answer")
     if note:
         out.append(note)
     return out
@@ -174,17 +176,23 @@ def plot_contribution_map(path, result: dict, metrics: list[str], note: str = ""
         ind = r["indices"]
         ivs = [ind["contributions_pct_interval"][n] for n in names] + [ind["interactions_pct_interval"]]
         for j, iv in enumerate(ivs):
-            ax.text(j, i, f"{data[i, j]:.0f} [{iv[0]:.0f}-{iv[1]:.0f}]", ha="center", va="center", fontsize=6.5,
+            ax.text(j, i, f"{data[i, j]:.0f} [{iv[0]:.0f}, {iv[1]:.0f}]", ha="center", va="center", fontsize=6.5,
                     color="w" if data[i, j] < 60 else "k")
         if not r["validated"]:
             ax.add_patch(plt.Rectangle((-0.5, i - 0.5), len(names) + 1, 1, fill=False, hatch="//", edgecolor="r"))
     ax.set_xticks(range(len(names) + 1), names + ["interactions"], fontsize=8)
-    ax.set_yticks(range(len(rows)), [f"{m.split('.', 2)[-1]}  ({result['metrics'][m]['surrogate']}, "
-                                     f"Q2 {result['metrics'][m]['Q2']:.2f})" for m in rows], fontsize=7)
+    def row_label(m):
+        r = result["metrics"][m]
+        tag = ", NEGLIGIBLE" if r.get("negligible") else ""
+        return (f"{m.split('.', 2)[-1]}  ({r['surrogate']}, Q2 {r['Q2']:.2f}; std/mean "
+                f"{r['spread']['cv_pct']:.2g} %{tag})")
+
+    ax.set_yticks(range(len(rows)), [row_label(m) for m in rows], fontsize=7)
     fig.colorbar(im, ax=ax, label="first-order contribution (%)")
-    ax.set_title(title, fontsize=9)
+    ax.set_title(title + "\nread each row with its spread (std/mean): a large share of a tiny spread matters "
+                 "little; NEGLIGIBLE = below 0.1 % of the channel's RMS", fontsize=8)
     fig.tight_layout(rect=(0, 0.07, 1, 0.95))
-    lines = ([note] if note else []) + (["red hatching: NOT VALIDATED (Q2 < 0.9)"]
+    lines = ([note] if note else []) + (["red hatching: NOT VALIDATED (Q2 < 0.9 or < 10 runs per factor)"]
                                         if any(not result["metrics"][m]["validated"] for m in rows) else [])
     fig.text(0.01, 0.01, textwrap.fill(result["definition"], 130), fontsize=6.5, va="bottom")
     if lines:

@@ -116,7 +116,7 @@ def write_outputs(out: Path, study, rows: list[dict], n: int | None = None, adap
     if charts and charted:
         pngs = plot_pareto_charts(out, charted, note=note)
         pngs.append(plot_contribution_map(out / "contribution_map.png", result, headline_metrics(study), note=note,
-                                          title=f"Which surface error acts on which order: housing {study.info['headline_channel']}"
+                                          title=f"Which surface error acts on which order: {study.info['headline_channel']}"
                                                 f", {study.rpm:g} rpm, {study.torque_nm:g} N.m"))
     files += pngs
     files.append(write_report(out, study, rows, result, pngs, adaptive or {}))
