@@ -503,7 +503,7 @@ class EVReducer(Fmi2Slave):
                 tables_key = excitation_key(m)
                 tables, hit = _TABLES.get_or(tables_key, lambda: excitation.build_tables(m))
                 scope = "on the whole grid"
-            self.log(f"excitation tables {scope}: {'recomputed earlier in this process' if hit else 'recomputed'} "
+            self.log(f"excitation tables: {'recomputed earlier in this process' if hit else 'recomputed'} {scope} "
                      f"for {', '.join(changed) or 'the model'} (model {m.hash}, bundled tables are for "
                      f"{bundled['model_hash']}) in {time.perf_counter() - t0:.2f} s")
         structure, _ = _STRUCTURES.get_or(structure_key(m), lambda: _structure(m))
