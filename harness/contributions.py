@@ -10,12 +10,11 @@ Headline contribution (:data:`CONTRIBUTION_DEFINITION`)
     100 %; the Sobol chart shows the same ``S1`` with the total indices ``ST_i``. Both
     are computed on ONE surrogate (:mod:`harness.surrogates`), the candidate with the
     highest cross-validated Q2, and they are the study's answer only if that Q2 >= 0.9
-    (``validated``); otherwise they are reported as not validated and the study should
-    be extended (``reducer doe --max-samples``).
-    Estimator: Saltelli's pick-freeze design (SALib ``sample.sobol``, ``N (k + 2)``
-    points) with SALib's first- and total-order estimators (Saltelli et al. 2010).
-    Up to 4 factors the indices are computed by exact quadrature of the surrogate on a
-    tensor grid (no sampling noise); with more, by Saltelli's pick-freeze design (SALib).
+    on >= 10 runs per factor (``validated``); otherwise they are reported as not
+    validated and the study should be extended (``reducer doe --max-samples``).
+    Up to 4 factors the indices are exact quadratures of the surrogate on a tensor grid
+    (no sampling noise); with more, Saltelli's pick-freeze design (SALib ``sample.sobol``,
+    ``N (k + 2)`` points) with SALib's first- and total-order estimators (Saltelli 2010).
     Interval (95 %, :func:`surrogate_indices`): from the variance over posterior
     realizations of the surrogate plus the jackknife variance over groups of runs.
 
@@ -46,7 +45,7 @@ from .surrogates import CANDIDATES, MIN_RUNS_PER_FACTOR, Q2_TARGET, choose, fit_
 CONTRIBUTION_DEFINITION = (
     "Contribution = first-order Sobol index S1 of the factor (share, %, of the metric's variance over the "
     "design box, factors independent uniform); 'interactions' = 1 - sum S1. Computed on the surrogate named "
-    "(highest cross-validated Q2), the study's answer only if Q2 >= 0.9. Error bars: 95 % intervals from the "
+    "(highest cross-validated Q2), the study's answer only if Q2 >= 0.9 on >= 10 runs per factor. Error bars: 95 % intervals from the "
     "surrogate's posterior realizations and a jackknife over the runs together."
 )
 QUADRATIC_ANOVA_DEFINITION = (

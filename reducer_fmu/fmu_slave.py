@@ -22,7 +22,7 @@ waviness; the gear's stays as in the model file), ``mesh_damping_ratio``,
 ``cutoff_frequency`` (Hz) and ``excitation_gain`` (1 physical, 0 none); Boolean
 ``operating_point_tables`` (default false): build the excitation tables only at the
 (torque, speed) columns that the inputs at initialisation interpolate from
-(:func:`reducer_fmu.excitation.build_tables_at`, ~25x faster than the whole grid, outputs
+(:func:`reducer_fmu.excitation.build_tables_at`: ~10x faster initialisation, outputs
 identical at that point); a later input outside those columns is discarded with a
 message. For constant-speed studies (``reducer doe`` sets it).
 
