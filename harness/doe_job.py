@@ -11,11 +11,16 @@ parameter under its own name in SI. The method is in docs/doe.md.
 Each run holds the speed and torque constant, waits for the steady state (5 time
 constants ``1/(zeta w)`` of the slowest-decaying mode of the model) and takes, over whole
 excitation periods sampled at >= 51.2 kHz (the run-up's rate), the peak-to-peak, the RMS
-and the RMS amplitude of every tracked order (mesh order 23 and harmonics, waviness
-orders: :func:`harness.doe_metrics.tracked_orders`) of the 12 housing accelerations, the
-dynamic TE and the mesh force (:mod:`harness.doe_metrics`). The headline channel is the
-housing at the output-side bearing seat ``output_right`` (:data:`HEADLINE_SEAT`), as the
-study's accelerometer, in X, Y and Z.
+and the RMS amplitude of every tracked order (the run-up's orders,
+:func:`harness.model_orders.tracked_orders`: mesh order 23 and harmonics, waviness orders
+and their sidebands) of the 12 housing accelerations, the dynamic TE and the mesh force
+(:mod:`harness.doe_metrics`). The headline channel is the housing at the output-side
+bearing seat ``output_right`` (:data:`HEADLINE_SEAT`), as the study's accelerometer, in X,
+Y and Z.
+
+A first batch (``--samples``) smaller than the analysis needs (one run more than the full
+quadratic's terms, 11 for 3 factors: :func:`harness.doe_study.check_sample_count`) is
+refused before the FMU is built.
 
 Adaptive sampling: the design is the nested scrambled Sobol' sequence
 (:func:`harness.doe_design.nested_design`). The study runs ``--samples`` runs, fits the
@@ -51,7 +56,8 @@ from . import doe_records as records
 from .doe_adaptive import adaptive_study
 from .doe_backends import LazyBackend, make_backend
 from .doe_design import StudyError
-from .doe_study import DEFAULT_MAX_SAMPLES, DEFAULT_SAMPLES, Study, prepare_study
+from .doe_study import (DEFAULT_MAX_SAMPLES, DEFAULT_SAMPLES, Study, check_sample_count, factor_count,
+                        prepare_study)
 from .doe_worker import STATUS_FAILED
 from .runup import OptionError
 from .runup_job import DEFAULT_SAMPLE_RATE, add_model_options
@@ -63,7 +69,8 @@ def add_arguments(p) -> None:
     p.add_argument("--torque", type=float, default=50.0, help="input torque, N.m (default 50)")
     p.add_argument("--samples", type=int, default=DEFAULT_SAMPLES,
                    help=f"runs of the first batch (default {DEFAULT_SAMPLES}; a power of two keeps the "
-                        f"Latin-hypercube stratification)")
+                        f"Latin-hypercube stratification; at least one more than the quadratic's "
+                        f"1 + 2k + k(k-1)/2 terms: 11 for 3 factors, refused below)")
     p.add_argument("--max-samples", type=int, default=None,
                    help=f"run budget: extend the design in doubling batches until every headline metric has a "
                         f"surrogate with Q2 >= 0.9 or this many runs (default max(--samples, {DEFAULT_MAX_SAMPLES}))")
@@ -85,7 +92,8 @@ def add_arguments(p) -> None:
                    help=f"lowest sample rate, Hz; raised to an integer number of samples per mesh cycle "
                         f"(default {DEFAULT_SAMPLE_RATE:g}, the run-up's)")
     p.add_argument("--max-order", type=float, default=None,
-                   help="highest tracked order (default 3.5 x the pinion tooth count)")
+                   help="highest derived order, as reducer runup (default: 3 mesh harmonics and every waviness "
+                        "order with its first sideband)")
     p.add_argument("--retry-failed", action="store_true",
                    help="on resume, run the failed runs again (default: they count as finished)")
     p.add_argument("--max-runs", type=int, default=None,
@@ -122,10 +130,12 @@ def run(args) -> int:
     t0 = time.perf_counter()
     out = Path(args.out)
     try:
+        check_sample_count(args.samples, factor_count(args.factor))  # before the FMU is even built
         study = prepare_study(args.model, args.fmu, args.rpm, args.torque, args.samples, args.seed, args.factor,
                               args.settling_time_constants, args.settling_time, args.mesh_cycles,
                               args.sample_rate, quiet=args.quiet, max_samples=args.max_samples,
                               design_size=_earlier_design_size(out / "study.json"), max_order=args.max_order)
+        check_sample_count(args.samples, len(study.factors))
         out.mkdir(parents=True, exist_ok=True)
         records.check_study_file(out / "study.json", study.identity)
     except (OptionError, StudyError) as exc:

@@ -23,15 +23,15 @@ Metrics (units of the channel; all over the window)
 * ``rms = sqrt(mean((y - mean(y))^2))`` (AC RMS: the static part, e.g. the mean
   transmission error under load, is not vibration),
 * ``o<N>``: the RMS amplitude of order ``N`` (cycles per pinion revolution, eq. 43) at the
-  operating speed, :func:`order_amplitudes`. The window is whole revolutions sampled
-  synchronously with the pinion, so every tracked order sits on an exact DFT bin and the
-  rectangular-window DFT is exact (no leakage, no window correction): for a periodic
-  signal this is what the run-up's windowed order spectrum converges to on a bin.
+  operating speed, :func:`order_amplitudes`: the run-up's order-amplitude estimator
+  (:func:`harness.order_spectra.order_amplitudes`) over one rectangular block, the whole
+  window. The window is whole revolutions sampled synchronously with the pinion, so every
+  tracked order sits on an exact DFT bin and that block is exact (no leakage, no window
+  correction): for a periodic signal this is what the run-up's Hann-windowed cuts converge
+  to at constant speed.
 
-Tracked orders (:func:`tracked_orders`): the mesh order ``z1`` and its harmonics, and for
-each member's waviness of ``q`` lobes the waviness order and its mesh sidebands
-``|k z1 +/- q'|`` (``q' = q`` for the pinion, ``q z1/z2`` in pinion orders for the gear),
-up to ``max_order``.
+Tracked orders: the run-up's, :func:`harness.model_orders.tracked_orders` (docs/method.md
+section 8; docs/doe.md section 1).
 """
 from __future__ import annotations
 
@@ -40,8 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Mesh harmonics tracked by default (orders z1, 2 z1, 3 z1: the run-up's default 23, 46, 69).
-MESH_HARMONICS = 3
+from .order_spectra import order_amplitudes as _block_order_amplitudes
 
 
 # ------------------------------------------------------------------ steady state
@@ -177,69 +176,25 @@ def order_amplitudes(y, samples_per_rev: int, orders, scaling: str = "rms") -> n
 
     Returns
     -------
-    (n_orders,) or (n_orders, k): ``2 |X_b| / n`` (peak) or that over sqrt(2) (RMS), ``X``
-    the DFT of the window and ``b`` the order's bin. Exact for a periodic signal whose
-    period divides the window (module docstring).
+    (n_orders,) or (n_orders, k): :func:`harness.order_spectra.order_amplitudes` of the whole
+    window as one boxcar block, i.e. ``2 |X_b| / n`` (peak) or that over sqrt(2) (RMS), ``X``
+    the DFT of the window and ``b`` the order's bin. Exact for a periodic signal whose period
+    divides the window (module docstring); an order off the bins would leak, so it is refused.
     """
-    if scaling not in ("rms", "peak"):
-        raise ValueError(f"scaling must be 'rms' or 'peak', got {scaling!r}")
     y = np.asarray(y, dtype=float)
     n = y.shape[0]
     revs = n / samples_per_rev
     orders = np.atleast_1d(np.asarray(orders, dtype=float))
     bins = orders * revs
-    b = np.rint(bins).astype(int)
-    off = np.abs(bins - b) > 1e-6
+    off = np.abs(bins - np.rint(bins)) > 1e-6
     if np.any(off):
         raise ValueError(f"order(s) {orders[off].tolist()} are not on a DFT bin of a window of {revs:g} "
                          f"revolutions: the window must hold whole periods of every tracked order")
-    if np.any(orders <= 0) or np.any(2 * b >= n):
+    if np.any(orders <= 0) or np.any(2 * np.rint(bins) >= n):
         raise ValueError(f"orders must be > 0 and below the angular Nyquist {samples_per_rev / 2:g}")
-    # a direct DFT at the few bins: exact and cheaper than a full FFT of every column
-    k = np.arange(n)
-    basis = np.exp(-2j * math.pi * np.outer(b, k) / n)  # (n_orders, n)
-    amp = 2.0 * np.abs(basis @ (y - y.mean(axis=0))) / n
-    return amp / math.sqrt(2.0) if scaling == "rms" else amp
-
-
-# ------------------------------------------------------------------ tracked orders
-@dataclass(frozen=True)
-class TrackedOrder:
-    """An order the DOE reports: ``order`` (cycles per pinion revolution), ``label``, ``kind``
-    ("mesh" or "waviness")."""
-
-    order: float
-    label: str
-    kind: str
-
-
-def tracked_orders(model, max_order: float | None = None, mesh_harmonics: int = MESH_HARMONICS) -> list[TrackedOrder]:
-    """Orders of the DOE's per-order metrics, derived from the model (module docstring).
-
-    ``max_order`` defaults to ``(mesh_harmonics + 1/2) z1``. Mesh orders first, then the
-    waviness orders by increasing distance from the waviness order itself.
-    """
-    from reducer_fmu.geometry import pair_geometry
-
-    g = pair_geometry(model.pair)
-    z1, z2 = int(g.z1), int(g.z2)
-    top = (mesh_harmonics + 0.5) * z1 if max_order is None else float(max_order)
-    out = [TrackedOrder(float(k * z1), f"mesh x{k}", "mesh") for k in range(1, mesh_harmonics + 1) if k * z1 <= top]
-    seen = {o.order for o in out}
-    for member, wav, ratio in (("pinion", model.surface.pinion, 1.0), ("gear", model.surface.gear, z1 / z2)):
-        if wav is None or not (wav.pp > 0 and wav.waves_per_rev > 0):
-            continue
-        q = wav.waves_per_rev * ratio
-        for k in range(0, int(top // z1) + 2):
-            for sign in ((1,) if k == 0 else (-1, 1)):
-                o = abs(k * z1 + sign * q)
-                o = round(o, 9)
-                if 0 < o <= top and o not in seen:
-                    seen.add(o)
-                    base = f"{member} waviness (q={wav.waves_per_rev})"
-                    label = base if k == 0 else f"{k} x mesh {'+' if sign > 0 else '-'} {base}"
-                    out.append(TrackedOrder(o, label, "waviness"))
-    return out
+    _, amp = _block_order_amplitudes(y, samples_per_rev, orders, revs_per_block=revs, window="boxcar",
+                                     scaling=scaling)
+    return amp[0]
 
 
 def order_slug(order: float) -> str:

@@ -151,7 +151,7 @@ def plot_pareto_charts(out_dir, results: dict[str, dict], note: str = "") -> lis
         if "indices" not in res:
             continue
         slug = _slug(label.split(", ")[0] + "_" + label.split(", ")[1])
-        paths.append(_save(contribution_figure(res, label, note), out_dir / f"contributions_{slug}.png", layout=False))
+        paths.append(_save(contribution_figure(res, label, note), out_dir / f"contributions_{slug}.png", tight=False))
     return paths
 
 
@@ -198,4 +198,4 @@ def plot_contribution_map(path, result: dict, metrics: list[str], note: str = ""
     if lines:
         fig.text(0.5, 0.995, textwrap.fill(" | ".join(lines), 160), color="red", fontsize=7.5, ha="center",
                  va="top", weight="bold")
-    return _save(fig, path, layout=False)
+    return _save(fig, path, tight=False)

@@ -19,8 +19,9 @@ from reducer_fmu.model import DEG, RPM, UM, with_overrides
 from . import doe_metrics
 from . import doe_records as records
 from .doe_design import NESTED_DESIGN, batch_sizes, design_points, is_power_of_two, nested_design, resolve_factors
-from .doe_metrics import SamplingPlan, metric_columns, sampling_plan, tracked_orders
+from .doe_metrics import SamplingPlan, metric_columns, sampling_plan
 from .doe_worker import FmuSource, build_specs
+from .model_orders import tracked_orders
 from .runup import CHANNELS, OptionError
 from .runup_job import DEFAULT_MODEL, DEFAULT_SAMPLE_RATE, cached_fmu, modal_table, model_and_fmu
 
@@ -115,6 +116,56 @@ def _least_damped_model(model, factors, variables):
     return with_overrides(model, **overrides) if overrides else model
 
 
+def wavy_model(model, factors):
+    """The model as the study's wavy runs see it: the pinion waviness at the top of a
+    ``waviness_pp`` factor's range (so a model without waviness of its own gets the period and
+    the orders its runs will have), else the model itself."""
+    for f in factors:
+        if f.parameter == "waviness_pp" and f.high > 0:
+            return with_overrides(model, **{"surface.pinion.waviness_pp_um": f.high * f.scale / UM})
+    return model
+
+
+def study_orders(model, factors, max_order: float | None = None) -> list:
+    """The orders a study tracks: the run-up's :func:`harness.model_orders.tracked_orders` of
+    :func:`wavy_model`, with the run-up's default top order unless ``max_order`` is given."""
+    return tracked_orders(wavy_model(model, factors), max_order)
+
+
+def minimum_samples(n_factors: int) -> int:
+    """Fewest runs the contribution analysis takes: one more than the full quadratic's
+    ``1 + 2k + k(k-1)/2`` terms (the leave-one-out Q2 needs a spare run), 11 for 3 factors."""
+    from .surrogates import quadratic_terms
+
+    return len(quadratic_terms(range(int(n_factors)))) + 1
+
+
+def factor_count(factor_specs) -> int:
+    """How many factors ``--factor`` leaves, known before the FMU is built: the defaults, plus every
+    name that neither overrides a default nor sets a default's FMU parameter (which replaces it)."""
+    from .doe_design import DEFAULT_FACTORS, parse_factor
+
+    names = set(DEFAULT_FACTORS)
+    replaced = {FACTOR_PARAMETERS[n][0] for n in DEFAULT_FACTORS if n in FACTOR_PARAMETERS}
+    for spec in factor_specs or ():
+        try:
+            name = parse_factor(spec)[0]
+        except ValueError:
+            continue  # reported with its text by the full resolution
+        if name not in names and name not in replaced:
+            names.add(name)
+    return len(names)
+
+
+def check_sample_count(samples: int, n_factors: int) -> None:
+    """Refuse a first batch too small for the analysis that follows it, before anything is built or run."""
+    need = minimum_samples(n_factors)
+    if samples < need:
+        raise OptionError(f"--samples {samples} is too few: the contribution analysis of {n_factors} factors fits a "
+                          f"full quadratic of {need - 1} terms and needs at least {need} runs; use --samples {need} "
+                          f"or more (default {DEFAULT_SAMPLES})")
+
+
 def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, torque: float = 50.0,
                   samples: int = DEFAULT_SAMPLES, seed: int = 0, factor_specs=(),
                   settling_time_constants: float = 5.0, settling_time: float | None = None,
@@ -181,15 +232,12 @@ def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, 
     t_settle = t_settle_model if settling_time is None else float(settling_time)
 
     # window: whole excitation periods of the wavy pinion if any run has waviness
-    period_model = model
-    for f in factors:
-        if f.parameter == "waviness_pp" and f.high > 0:
-            period_model = with_overrides(model, **{"surface.pinion.waviness_pp_um": f.high * f.scale / UM})
+    period_model = wavy_model(model, factors)
     g = pair_geometry(model.pair)
     period = excitation_period(g, period_model.surface)
     speed = rpm * RPM
     plan = sampling_plan(speed, g.mesh_angle, period, t_settle, mesh_cycles, sample_rate)
-    orders = tracked_orders(period_model, max_order)
+    orders = study_orders(model, factors, max_order)
     fixed = ((OPERATING_POINT_TABLES, True),) if OPERATING_POINT_TABLES in params else ()
 
     build = read_build_info(fmu_file)
@@ -216,7 +264,7 @@ def assemble_study(fmu: FmuSource, build_info: dict, rpm: float, torque: float, 
 
     ``build_info``: the FMU's ``build_info.json`` (model hash, package digest);
     ``model_info``: settling and window facts for study.json and the report; ``orders``:
-    :class:`harness.doe_metrics.TrackedOrder` list.
+    :class:`harness.model_orders.TrackedOrder` list.
     """
     max_samples = int(samples) if max_samples is None else int(max_samples)
     n_design = max(max_samples, int(design_size or 0), int(samples))

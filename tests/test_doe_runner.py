@@ -256,17 +256,27 @@ def test_order_amplitudes_of_a_synthetic_signal():
 
 
 def test_tracked_orders_of_the_default_model():
-    """Mesh 23, 46, 69; pinion waviness q = 70 and its sidebands |k 23 - 70| up to 3.5 x 23."""
+    """The DOE tracks the run-up's orders (CONTRACTS.md C2): the same tracked_orders call with the
+    same default top order. The default model (z1 = 23, pinion q = 70) gives the mesh orders
+    23 k up to 4 x 23 and the waviness order 70 with its sidebands |23 k +/- 70| up to 70 + 23.
+    A model without waviness of its own gets the orders of the waviness its runs will have."""
+    from harness.doe_study import study_orders
+    from harness.model_orders import tracked_orders
     from reducer_fmu.model import load_model, with_overrides
 
     model = load_model(DEFAULT_MODEL)
-    got = metrics.tracked_orders(model)
-    assert [o.order for o in got if o.kind == "mesh"] == [23.0, 46.0, 69.0]
-    wav = sorted(o.order for o in got if o.kind == "waviness")
-    assert wav == sorted({70.0, 47.0, 24.0, 1.0, 22.0})  # 70, 70-23, 70-46, |69-70|, 92-70
-    assert all(o.order <= 3.5 * 23 for o in got)
+    factors = resolve_factors([], FMU_PARAMS, FACTOR_PARAMETERS)
+    got = study_orders(model, factors)
+    assert got == tracked_orders(model)
+    top = 70 + 23
+    expected = {23.0 * k for k in range(1, 5)} | {70.0} | {float(abs(23 * k + s * 70)) for k in range(1, 5)
+                                                            for s in (-1, 1)}
+    assert [o.order for o in got] == sorted(o for o in expected if 0 < o <= top)
+    assert [o.order for o in got if o.kind == "mesh"] == [23.0, 46.0, 69.0, 92.0]
+    assert study_orders(model, factors, 3.5 * 23) == tracked_orders(model, 3.5 * 23)  # --max-order
     ideal = with_overrides(model, **{"surface.pinion.waviness_pp_um": 0.0})
-    assert [o.kind for o in metrics.tracked_orders(ideal)] == ["mesh"] * 3
+    assert [o.kind for o in tracked_orders(ideal)] == ["mesh"] * 3
+    assert study_orders(ideal, factors) == tracked_orders(model)  # the waviness_pp factor brings q = 70 in
 
 
 # ------------------------------------------------------------------ analysis wiring
@@ -494,7 +504,7 @@ def test_killed_study_resumes_with_every_run_once(fmu_file, tmp_path):
     from harness.cli import main
 
     out = tmp_path / "study"
-    args = ["--fmu", fmu_file, "--samples", 6, "--max-samples", 6, "--seed", 4, "--out", out, "--settling-time",
+    args = ["--fmu", fmu_file, "--samples", 11, "--max-samples", 11, "--seed", 4, "--out", out, "--settling-time",
             0.005, "--quiet", "--no-charts"]
     proc = _cli([*args, "--workers", 2])
     csv_path, t0 = out / "runs.csv", time.monotonic()
@@ -509,41 +519,42 @@ def test_killed_study_resumes_with_every_run_once(fmu_file, tmp_path):
     finally:
         proc.wait(timeout=30)
     before = csv_path.read_text().splitlines()
-    assert 3 <= len(before) < 7, "the kill must come mid-study"
+    assert 3 <= len(before) < 12, "the kill must come mid-study"
     assert main(["doe", *map(str, args), "--workers", "0", "--no-analysis"]) == 0
     after = csv_path.read_text().splitlines()
     assert after[:len(before)] == before  # finished runs are kept as they were
-    study = _study(fmu_file, 6, seed=4, settling_time=0.005, max_samples=6)
+    study = _study(fmu_file, 11, seed=4, settling_time=0.005, max_samples=11)
     rows = records.read_runs(csv_path, study.columns).rows
-    assert len(rows) == len(after) - 1 == 6
+    assert len(rows) == len(after) - 1 == 11
     assert sorted(r["run_id"] for r in rows) == sorted(s.run_id for s in study.specs)
     assert all(r["status"] == "ok" for r in rows)
 
 
 @pytest.mark.slow
 def test_failing_runs_are_recorded_and_the_study_completes(fmu_file, tmp_path, capsys):
-    """mesh_damping_ratio over 0-0.06 with 8 runs (a stratified batch): the 4 strata below the
-    model's minimum 0.03 (eq. 32 range) fail at initialisation, the other 4 run."""
+    """mesh_damping_ratio over 0-0.06 with 16 runs (a stratified batch, the fewest a 4-factor study
+    takes): the 8 strata below the model's minimum 0.03 (eq. 32 range) fail at initialisation, the
+    other 8 run."""
     from harness.cli import main
 
     out = tmp_path / "fail"
-    args = ["doe", "--fmu", str(fmu_file), "--samples", "8", "--max-samples", "8", "--out", str(out), "--workers", "0",
+    args = ["doe", "--fmu", str(fmu_file), "--samples", "16", "--max-samples", "16", "--out", str(out), "--workers", "0",
             "--settling-time", "0.005", "--factor", "mesh_damping_ratio=0.0:0.06", "--quiet", "--no-charts"]
     assert main(args) == 0
     assert "runs outside it will fail" in capsys.readouterr().err
-    study = _study(fmu_file, 8, seed=0, settling_time=0.005, factor_specs=["mesh_damping_ratio=0.0:0.06"],
-                   max_samples=8)
+    study = _study(fmu_file, 16, seed=0, settling_time=0.005, factor_specs=["mesh_damping_ratio=0.0:0.06"],
+                   max_samples=16)
     rows = records.read_runs(out / "runs.csv", study.columns).rows
-    assert len(rows) == 8
+    assert len(rows) == 16
     for r in rows:
         if r["mesh_damping_ratio"] < 0.03:
             assert r["status"] == "failed" and "mesh_damping_ratio" in r["error"], r
             assert math.isnan(r[study.metric_names[0]])
         else:
             assert r["status"] == "ok" and all(math.isfinite(r[m]) for m in study.metric_names)
-    assert sum(r["status"] == "failed" for r in rows) == 4
+    assert sum(r["status"] == "failed" for r in rows) == 8
     res = json.loads((out / "contributions.json").read_text())
-    # 4 ok runs: no quadratic (15 terms), a GP that does not validate; nothing headlined
+    # 8 ok runs: no quadratic (15 terms), a GP that does not validate; nothing headlined
     assert all(("error" in m or not m["validated"]) and m["definition"] for m in res["metrics"].values())
     assert json.loads((out / "study.json").read_text())["adaptive"]["stopped"] == "budget"
     assert (out / "doe_report.html").exists()
@@ -553,7 +564,7 @@ def test_failing_runs_are_recorded_and_the_study_completes(fmu_file, tmp_path, c
     assert main(args + ["--retry-failed", "--no-analysis"]) == 0
     rows = records.read_runs(out / "runs.csv", study.columns).rows
     assert sorted(r["run_id"] for r in rows) == sorted(s.run_id for s in study.specs)
-    assert sum(r["status"] == "failed" for r in rows) == 4
+    assert sum(r["status"] == "failed" for r in rows) == 8
 
 
 def _wait_for(predicate, timeout, what, procs=()):
