@@ -199,3 +199,100 @@ def load_tables(path: str | Path) -> dict:
     if str(tables.get("format", "")) != TABLE_FORMAT:
         raise ValueError(f"{path}: not a reducer-fmu excitation table file")
     return tables
+
+
+# ------------------------------------------------------------------ one operating point (DOE)
+def interpolation_columns(axis, value: float) -> tuple[list[int], list[int]]:
+    """Indices of ``axis`` that linear interpolation at ``value`` reads: ``(all read,
+    with nonzero weight)``, clamped at the ends as :mod:`reducer_fmu.dynamics` does."""
+    axis = [float(a) for a in axis]
+    if len(axis) == 1 or value <= axis[0]:
+        return ([0, min(1, len(axis) - 1)], [0])
+    if value >= axis[-1]:
+        return ([len(axis) - 2, len(axis) - 1], [len(axis) - 1])
+    i = int(np.searchsorted(axis, value, side="right")) - 1
+    w = (value - axis[i]) / (axis[i + 1] - axis[i])
+    return [i, i + 1], [j for j, wj in ((i, 1.0 - w), (i + 1, w)) if wj != 0.0]
+
+
+_GEOMETRY_CACHE: dict = {}  # geometry key -> (MeshContext of that geometry, dry slice km)
+
+
+def _geometry_key(model, period: float) -> str:
+    from .model import model_hash
+
+    return model_hash({"pair": model.raw["pair"], "material": model.raw["material"],
+                       "numerics": model.raw["numerics"], "period": repr(period)})
+
+
+def mesh_context_reusing_geometry(model) -> tuple[MeshContext, np.ndarray]:
+    """:func:`mesh_context` of ``model`` and its dry slice-stiffness km, reusing the contact
+    grid, slice sampling and dry stiffness of an earlier call with the same gear pair,
+    material, numerics and excitation period (a DOE varies only the surface errors, which
+    enter through the separations ``eps`` alone: those are recomputed). Keeps the last 4."""
+    g = pair_geometry(model.pair)
+    period = surface.excitation_period(g, model.surface)
+    key = _geometry_key(model, period)
+    hit = _GEOMETRY_CACHE.get(key)
+    if hit is None:
+        ctx = mesh_context(model, period=period)
+        km_dry = slice_stiffness(ctx, None).sum(axis=1)
+        while len(_GEOMETRY_CACHE) >= 4:
+            _GEOMETRY_CACHE.pop(next(iter(_GEOMETRY_CACHE)))
+        _GEOMETRY_CACHE[key] = (ctx, km_dry)
+        return ctx, km_dry
+    base, km_dry = hit
+    n_angle = len(base.phi)
+    eps = surface.mesh_separation(base.g, base.grid, model.surface).reshape(n_angle, -1)
+    from dataclasses import replace
+
+    return replace(base, model=model, eps=eps), km_dry
+
+
+def build_tables_at(model, torque: float, speed: float, ctx: MeshContext | None = None) -> dict:
+    """:func:`build_tables` computed only at the columns that interpolation at one
+    operating point reads (input torque N.m, pinion speed rad/s): 1-4 operating points
+    instead of the whole grid, for runs at a constant operating point (the DOE).
+
+    Same keys and shapes as :func:`build_tables` (the full axes are kept, so the dynamic
+    model, its sub-stepping and its outputs at this point are bit-identical to those
+    from the full tables). Columns read with nonzero weight are computed; columns read
+    with weight 0 hold a copy of a computed one (0 x value = 0 exactly); every other
+    column is NaN. ``computed`` (n_torque, n_speed) bool marks the computed columns and
+    ``operating_point`` = (torque, speed) the point they serve. ``ctx`` reuses a
+    :func:`mesh_context` of the same surface and numerics (default:
+    :func:`mesh_context_reusing_geometry`).
+    """
+    t0 = time.perf_counter()
+    torques = np.asarray(model.tables.torque, dtype=float)
+    speeds = np.asarray(model.tables.speed, dtype=float)
+    t_read, t_used = interpolation_columns(torques, torque)
+    s_read, s_used = interpolation_columns(speeds, speed)
+    if ctx is None:
+        ctx, km_dry = mesh_context_reusing_geometry(model)
+    else:
+        km_dry = slice_stiffness(ctx, None).sum(axis=1)
+    shape = (len(ctx.phi), len(torques), len(speeds))
+    out = {name: np.full(shape, np.nan) for name in ("km", "km_loaded", "ste", "power_loss")}
+    computed = np.zeros(shape[1:], dtype=bool)
+    for i in t_used:
+        for j in s_used:
+            st = operating_state(ctx, float(torques[i]), float(speeds[j]))
+            for name in out:
+                out[name][:, i, j] = st[name]
+            computed[i, j] = True
+    for i in t_read:  # zero-weight neighbours: finite copies of the nearest computed column
+        for j in s_read:
+            if not computed[i, j]:
+                src_i = min(t_used, key=lambda a: abs(a - i))
+                src_j = min(s_used, key=lambda a: abs(a - j))
+                for name in out:
+                    out[name][:, i, j] = out[name][:, src_i, src_j]
+    units = {"angle": "rad", "torque": "N.m", "speed": "rad/s", "km": "N/m", "km_loaded": "N/m", "ste": "m",
+             "power_loss": "W", "km_dry": "N/m", "period": "rad"}
+    return {"angle": ctx.phi, "torque": torques, "speed": speeds, **out, "km_dry": km_dry,
+            "period": np.float64(ctx.period), "format": np.str_(TABLE_FORMAT),
+            "model_hash": np.str_(model.hash), "units": np.str_(json.dumps(units)),
+            "surface": np.str_(json.dumps(model.raw["surface"], sort_keys=True)),
+            "computed": computed, "operating_point": np.array([float(torque), float(speed)]),
+            "build_seconds": np.float64(time.perf_counter() - t0)}

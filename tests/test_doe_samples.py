@@ -1,7 +1,7 @@
 """`reducer doe` refuses a design too small for its analysis before anything is built or run."""
 import pytest
 
-from harness import doe_job
+from harness import doe_job, doe_study
 from harness.cli import main
 
 from conftest import DEFAULT_MODEL
@@ -12,7 +12,7 @@ def nothing_runs(monkeypatch):
     def fail(*a, **k):
         raise AssertionError("the FMU was built or the study prepared: the refusal came too late")
 
-    monkeypatch.setattr(doe_job, "cached_fmu", fail)
+    monkeypatch.setattr(doe_study, "cached_fmu", fail)  # where prepare_study builds the FMU
     monkeypatch.setattr(doe_job, "prepare_study", fail)
 
 
@@ -30,9 +30,9 @@ def test_too_few_samples_are_refused_naming_the_minimum(tmp_path, capsys, nothin
 
 
 def test_minimum_is_one_more_than_the_quadratic_terms():
-    from harness.contributions import quadratic_terms
+    from harness.surrogates import quadratic_terms
 
     for k in range(1, 6):
-        assert doe_job.minimum_samples(k) == len(quadratic_terms([f"x{i}" for i in range(k)])) + 1
-    assert doe_job.minimum_samples(3) == 11
-    doe_job.check_sample_count(11, 3)  # enough: no error
+        assert doe_study.minimum_samples(k) == len(quadratic_terms([f"x{i}" for i in range(k)])) + 1
+    assert doe_study.minimum_samples(3) == 11
+    doe_study.check_sample_count(11, 3)  # enough: no error
