@@ -54,7 +54,8 @@ def steady_state_study(model, dm, tracked, rpm_from: float, rpm_to: float, rpm_s
         r_max, v_max = order_peaks.cut_maximum(st.rpm, a)
         sections.append({"order": tr.order, "label": tr.label, "kind": tr.kind,
                          "channels": resonance_table(tr.order, r_max, v_max, peaks, nat, desc, st.outputs)})
-    return {"steady": st, "orders": sections}
+    return {"steady": st, "orders": sections, "natural_frequencies_hz": [float(f) for f in nat],
+            "damping_ratios": [float(z) for z in dm.zeta]}
 
 
 def run(args) -> int:
@@ -97,7 +98,8 @@ def run(args) -> int:
     summary = {"model": model.source, "model_hash": model.hash, "torque_Nm": args.torque, "scaling": args.scaling,
                "rpm_from": args.rpm_from, "rpm_to": args.rpm_to, "rpm_step": args.rpm_step,
                "method": "reducer_fmu.steady_state: modal frequency response x Fourier coefficient of the tables",
-               "peak_estimator": order_peaks.PEAK_ESTIMATOR, "orders": res["orders"]}
+               "peak_estimator": order_peaks.PEAK_ESTIMATOR, "orders": res["orders"],
+               "natural_frequencies_hz": res["natural_frequencies_hz"], "damping_ratios": res["damping_ratios"]}
     (out / "steady_state.json").write_text(json.dumps(summary, indent=2) + "\n")
     labels = [f"{c.split('.')[1]} {c.split('.')[2][-1].upper()}" for c in st.outputs]
     files = []

@@ -13,6 +13,8 @@ from reducer_fmu.model import RPM
 from reducer_fmu.structure.assembly import SEAT_ORDER
 
 AXES = ("ax", "ay", "az")
+#: the 12 bearing-seat channels every model has; a model's own list (seats, then its sensors)
+#: is :func:`model_channels`
 CHANNELS = tuple(f"housing.{seat}.{ax}" for seat in SEAT_ORDER for ax in AXES)
 SENSOR_BAND_HZ = (2.0, 15000.0)  # study Table 6 accelerometers
 
@@ -134,7 +136,7 @@ def resonance_table(order: float, rpm_at_max, max_amplitude, peaks, natural_hz, 
     peaks : :class:`harness.order_peaks.ResonancePeaks` of the same cut (same estimator).
     natural_hz, descriptions : natural frequencies (Hz) of the modes a peak may sit on,
         their descriptions; mode numbers count from 1 in this list.
-    channels : channel names ``housing.<seat>.a<x|y|z>``.
+    channels : channel names ``housing.<seat or sensor>.a<x|y|z>``.
     smear : optional ``(rpm, smear_rpm)`` of the cut's blocks: the speed change over the
         block at each peak is interpolated from it.
     steady_peaks : optional ResonancePeaks of the steady-state reference of the same order;
@@ -177,8 +179,8 @@ def largest_peak(row: dict):
 def format_resonance_table(rows, order: float, scaling: str, label: str = "") -> str:
     """The resonance table of one order as text, laid out like the study's result tables."""
     title = f"Order {order:g}" + (f" ({label})" if label else "")
-    lines = [f"{title}, {scaling.upper()}: speed at maximum amplitude per bearing seat and direction",
-             f"{'bearing seat':<14}{'dir':>4}{'speed (rpm)':>13}{'amplitude (m/s2)':>18}  nearest mode of the largest peak"]
+    lines = [f"{title}, {scaling.upper()}: speed at maximum amplitude per bearing seat or sensor and direction",
+             f"{'seat/sensor':<14}{'dir':>4}{'speed (rpm)':>13}{'amplitude (m/s2)':>18}  nearest mode of the largest peak"]
     for r in rows:
         best = largest_peak(r)
         mode = (f"{best['natural_frequency_hz']:.0f} Hz (mode {best['mode']}, {best['mode_description']})"
@@ -188,12 +190,21 @@ def format_resonance_table(rows, order: float, scaling: str, label: str = "") ->
     return "\n".join(lines)
 
 
-def simulate_in_process(dm, signal: np.ndarray, outputs=CHANNELS) -> np.ndarray:
+def model_channels(model) -> tuple:
+    """The housing acceleration channels of a model file, as its FMU names them: the 4 bearing
+    seats x, y, z (:data:`CHANNELS`), then each ``[[sensors]]`` entry's (CONTRACTS.md C1)."""
+    from reducer_fmu.dynamics import acc_output_names
+
+    return acc_output_names(model)
+
+
+def simulate_in_process(dm, signal: np.ndarray, outputs=None) -> np.ndarray:
     """The run-up of :func:`input_signal` through the FMU's physics in this process (no FMI).
 
     ``dm`` is the FMU's :class:`reducer_fmu.dynamics.DynamicModel`; the result is a
     structured array like fmpy's (``time``, ``motor_speed`` and ``outputs``), one row per
-    communication point. Each step holds the inputs of its start, as the FMU does; the
+    communication point; ``outputs`` default to the model's acceleration channels (seats, then
+    sensors). Each step holds the inputs of its start, as the FMU does; the
     FMU equals this in-process model bit for bit (tests/test_fmu.py), so tests and
     studies that need many run-ups can skip the FMI layer.
     """
@@ -202,7 +213,8 @@ def simulate_in_process(dm, signal: np.ndarray, outputs=CHANNELS) -> np.ndarray:
     t = signal["time"]
     h = float(t[1] - t[0])
     times, y, _ = dynamics.simulate(dm, signal["motor_speed"][:-1], signal["motor_torque"][:-1], h)
-    names = dynamics.OUTPUT_NAMES
+    names = dm.output_names
+    outputs = tuple(dm.acc_names) if outputs is None else tuple(outputs)
     res = np.zeros(times.size, dtype=[("time", float), ("motor_speed", float)] + [(n, float) for n in outputs])
     res["time"] = times
     res["motor_speed"] = signal["motor_speed"]

@@ -41,7 +41,7 @@ from .campbell import campbell
 from .cli import DEFAULT_MODEL
 from .progress import Progress
 from .runup import CHANNELS, OptionError, check_options, default_duration, format_resonance_table, \
-    input_signal, resonance_table, sensor_band
+    input_signal, model_channels, resonance_table, sensor_band
 
 CACHE_DIR = Path("build") / "fmu-cache"
 # 2.56 x the FMU's default 20 kHz modal cut-off: at 20 kHz the response above 10 kHz
@@ -57,9 +57,20 @@ MAP_HOP_REVS = 1.0
 SPECTRUM_RESOLUTION_HZ = 10.0
 DEFAULT_MAP_CHANNEL = "housing.output_right.ay"  # the study's accelerometer, near the output-side seat
 STEADY_RPM_STEP = 1.0
-OUTPUTS = ("motor_speed", *CHANNELS, "dte", "mesh_force", "output_speed", "output_torque", "mesh_power_loss")
+SCALAR_CHANNELS = ("dte", "mesh_force", "output_speed", "output_torque", "mesh_power_loss")
+OUTPUTS = ("motor_speed", *CHANNELS, *SCALAR_CHANNELS)  # of a model without sensors: see fmu_outputs
 UNITS = {"time": "s", "motor_speed": "rad/s", "dte": "m", "mesh_force": "N", "output_speed": "rad/s",
-         "output_torque": "N.m", "mesh_power_loss": "W", **{c: "m/s2" for c in CHANNELS}}
+         "output_torque": "N.m", "mesh_power_loss": "W"}
+
+
+def fmu_outputs(channels=CHANNELS) -> tuple:
+    """The FMU variables a run-up records: the speed, the housing ``channels`` (a model's seats
+    and sensors, :func:`harness.runup.model_channels`) and the scalar outputs."""
+    return ("motor_speed", *channels, *SCALAR_CHANNELS)
+
+
+def unit_of(name: str) -> str:
+    return "m/s2" if name.startswith("housing.") else UNITS.get(name, "")
 
 
 def add_arguments(p) -> None:
@@ -83,8 +94,8 @@ def add_arguments(p) -> None:
     p.add_argument("--sensor-band", action="store_true",
                    help="apply the study's accelerometer band (2 - 15000 Hz, Table 6) to the accelerations")
     p.add_argument("--map-channel", default=DEFAULT_MAP_CHANNEL,
-                   help="channel of the order map and Campbell diagram, e.g. output_right.y or "
-                        f"housing.input_left.az (default {DEFAULT_MAP_CHANNEL})")
+                   help="channel of the order map and Campbell diagram: a bearing seat or a sensor of the model, "
+                        f"e.g. output_right.y or housing.input_left.az (default {DEFAULT_MAP_CHANNEL})")
     p.add_argument("--db-range", default=None, metavar="LOW:HIGH",
                    help="fixed colour scale of the order map and Campbell diagram, dB re 1 m/s2, e.g. -40:40 "
                         "(default: the data maximum rounded up to 5 dB, 60 dB range)")
@@ -97,7 +108,8 @@ def add_arguments(p) -> None:
 
 
 def parse_channel(text: str, channels=CHANNELS) -> str:
-    """The channel named by ``text``: a full name, ``seat.axis`` (``output_right.y``) or ``seat axis``."""
+    """The channel named by ``text``: a full name, ``location.axis`` (``output_right.y``) or
+    ``location axis``, among ``channels`` (a model's seats and sensors)."""
     t = text.strip().replace(" ", ".").lower()
     for c in channels:
         _, seat, ax = c.split(".")
@@ -210,7 +222,7 @@ def fmu_dynamic_model(fmu_path, model):
 
 
 def _simulate_worker(fmu_path: str, signal: np.ndarray, stop_time: float, output_interval: float,
-                     show_progress: bool):
+                     show_progress: bool, outputs=OUTPUTS):
     """Run fmpy in a fresh process: a pythonfmu FMU must not share the module cache of a builder."""
     import fmpy
 
@@ -224,19 +236,22 @@ def _simulate_worker(fmu_path: str, signal: np.ndarray, stop_time: float, output
         return True
 
     res = fmpy.simulate_fmu(fmu_path, start_time=0.0, stop_time=stop_time, output_interval=output_interval,
-                            input=signal, output=list(OUTPUTS), step_finished=step_finished,
+                            input=signal, output=list(outputs), step_finished=step_finished,
                             fmi_type="CoSimulation")
     if show_progress:
         bar(float(res["time"][-1]), stop_time)
     return res
 
 
-def simulate(fmu_path, signal: np.ndarray, output_interval: float, show_progress: bool = True) -> np.ndarray:
-    """fmpy.simulate_fmu of ``fmu_path`` with ``signal`` in a worker process; checks it ran to the end."""
+def simulate(fmu_path, signal: np.ndarray, output_interval: float, show_progress: bool = True,
+             outputs=OUTPUTS) -> np.ndarray:
+    """fmpy.simulate_fmu of ``fmu_path`` with ``signal`` in a worker process, recording ``outputs``
+    (:func:`fmu_outputs`); checks it ran to the end."""
     stop = float(signal["time"][-1])
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
-        res = pool.submit(_simulate_worker, str(fmu_path), signal, stop, output_interval, show_progress).result()
+        res = pool.submit(_simulate_worker, str(fmu_path), signal, stop, output_interval, show_progress,
+                           tuple(outputs)).result()
     if res["time"][-1] < stop - 0.5 * output_interval:
         raise RuntimeError(f"the FMU stopped at t = {res['time'][-1]:.6g} s of {stop:.6g} s "
                            f"(fmi2Discard: see the FMU log; an input left the model's range?)")
@@ -280,8 +295,13 @@ def analysis_band_hz(tracked, rpm_to: float, sample_rate: float, cutoff_hz: floa
 
 def analyse(res: np.ndarray, tracked, scaling: str, sample_rate: float, with_sensor: bool,
             map_channel: str = DEFAULT_MAP_CHANNEL, dm=None, torque: float | None = None,
-            band_hz: float | None = None, channels=CHANNELS) -> RunupAnalysis:
-    """Order cuts, peaks, steady state, map, Campbell and spectra of a run-up result (structured array)."""
+            band_hz: float | None = None, channels=None) -> RunupAnalysis:
+    """Order cuts, peaks, steady state, map, Campbell and spectra of a run-up result (structured array).
+
+    ``channels``: the housing channels to analyse (default: every ``housing.*`` field of ``res``,
+    in its order: the seats, then the sensors)."""
+    if channels is None:
+        channels = tuple(n for n in res.dtype.names if n.startswith("housing."))
     t = res["time"]
     speed = res["motor_speed"]
     acc = np.column_stack([res[c] for c in channels])
@@ -301,7 +321,8 @@ def analyse(res: np.ndarray, tracked, scaling: str, sample_rate: float, with_sen
 
         lo, hi = cut.record_rpm
         grid = np.arange(max(lo, STEADY_RPM_STEP), hi + 0.5 * STEADY_RPM_STEP, STEADY_RPM_STEP)
-        steady = steady_state_orders(dm, orders, grid * RPM, torque, scaling=scaling, step_size=1.0 / sample_rate)
+        steady = steady_state_orders(dm, orders, grid * RPM, torque, scaling=scaling, step_size=1.0 / sample_rate,
+                                     outputs=channels)
         steady_peaks = [order_peaks.resonance_peaks(steady.rpm, steady.amplitude[:, k, :], o)
                         for k, o in enumerate(orders)]
     m = channels.index(map_channel)
@@ -417,9 +438,10 @@ def run(args) -> int:
         extra = _parse_orders(args.orders)
         if any(o <= 0 for o in extra):
             raise OptionError(f"--orders must be positive, got {args.orders!r}")
-        map_channel = parse_channel(args.map_channel)
         db_range = parse_db_range(args.db_range)
         model, fmu = model_and_fmu(args.model, args.fmu)
+        channels = model_channels(model)
+        map_channel = parse_channel(args.map_channel, channels)
         tracked = model_orders.tracked_orders(model, args.max_order, extra)
         if not tracked:
             raise OptionError(f"no order to track below --max-order {args.max_order:g}")
@@ -447,12 +469,13 @@ def run(args) -> int:
               f"{args.sample_rate:g} Hz, {len(tracked)} orders ({', '.join(f'{t.order:g}' for t in tracked)}), "
               f"FMU {fmu}", file=sys.stderr)
     t1 = time.perf_counter()
-    res = simulate(fmu, signal, 1.0 / args.sample_rate, show_progress=not args.quiet)
+    res = simulate(fmu, signal, 1.0 / args.sample_rate, show_progress=not args.quiet, outputs=fmu_outputs(channels))
     t_sim = time.perf_counter() - t1
 
     t2 = time.perf_counter()
     band = analysis_band_hz(tracked, args.rpm_to, args.sample_rate, dm.cutoff_hz)
-    ana = analyse(res, tracked, args.scaling, args.sample_rate, args.sensor_band, map_channel, dm, args.torque, band)
+    ana = analyse(res, tracked, args.scaling, args.sample_rate, args.sensor_band, map_channel, dm, args.torque, band,
+                  channels)
     modes = runup_report.mode_rows(dm, model.pair.z1, args.rpm_from, args.rpm_to)
     integrated = [m for m in modes if m["integrated"]]
     nat_int = np.array([m["frequency_hz"] for m in integrated])
@@ -501,7 +524,7 @@ def write_result_files(out: Path, res, args, model, nvh_files) -> list[Path]:
     # time and speed in double precision (the shaft angle integrates the speed); the
     # responses in float32 (7 significant digits, below any measurement's resolution)
     arrays = {n: (res[n] if n in ("time", "motor_speed") else res[n].astype(np.float32)) for n in names}
-    np.savez_compressed(out / "runup.npz", **arrays, units=np.str_(json.dumps({n: UNITS.get(n, "") for n in names})))
+    np.savez_compressed(out / "runup.npz", **arrays, units=np.str_(json.dumps({n: unit_of(n) for n in names})))
     files = [out / "runup.npz"]
     if args.csv:
         import fmpy.util
@@ -509,7 +532,7 @@ def write_result_files(out: Path, res, args, model, nvh_files) -> list[Path]:
         fmpy.util.write_csv(out / "runup.csv", res)
         files.append(out / "runup.csv")
     if args.mdf:
-        chans = {n: (res[n], UNITS.get(n, "").replace("m/s2", "m/s^2"), n) for n in names if n != "time"}
+        chans = {n: (res[n], unit_of(n).replace("m/s2", "m/s^2"), n) for n in names if n != "time"}
         files.append(nvh_files.write_mdf(out / "runup.mf4", res["time"], chans,
                                          comment=f"reducer-fmu run-up {args.rpm_from:g} -> {args.rpm_to:g} rpm at "
                                                  f"{args.torque:g} N.m, model {model.meta.name} ({model.hash})"))

@@ -126,9 +126,9 @@ def write_plots(out: Path, ana, summary: dict, db_range=None, shared_y: bool = F
             peaks=ana.peaks[k], steady=steady, record_rpm=ana.cut.record_rpm, ylim=ylim, maxima=ana.maxima[k],
             title=f"Order {tr.order:g} ({tr.label}) of the housing accelerations, {scaling}, {filt}")
         figures.append((path, (
-            f"Order {tr.order:g} ({tr.label}): {scaling} amplitude of the order at the 4 bearing seats (rows) in "
-            f"X, Y, Z (columns) against pinion speed; blue the run-up, the wide grey line under it the steady "
-            f"state at each constant speed (reducer orders); triangles the peaks of the table, labelled with speed, "
+            f"Order {tr.order:g} ({tr.label}): {scaling} amplitude of the order at the 4 bearing seats and the "
+            f"model's sensors (rows) in X, Y, Z (columns) against pinion speed; blue the run-up, the wide grey "
+            f"line under it the steady state at each constant speed (reducer orders); triangles the peaks of the table, labelled with speed, "
             f"excitation frequency and amplitude; diamond the channel maximum; grey bands the ramp ends no "
             f"full {cs.revs_per_block:g}-revolution block covers.")))
     o_axis, m_rpm, omap = ana.map
@@ -272,7 +272,8 @@ def write_report(out: Path, model, summary: dict, figures: list[tuple[Path, str]
             f"Run-up {summary['rpm_from']:g} -> {summary['rpm_to']:g} rpm (pinion) in {summary['duration_s']:.2f} s at "
             f"{summary['torque_Nm']:g} N.m, sampled at {summary['sample_rate_hz']:g} Hz"
             + (f" ({summary['duration_rule']})" if summary.get("duration_rule") else "") + ".",
-            f"Amplitudes are {sc} in m/s2. Largest amplitude of each tracked order over the 12 housing channels, "
+            f"Amplitudes are {sc} in m/s2. Largest amplitude of each tracked order over the "
+            f"{len(summary['channels'])} housing channels (bearing seats and sensors), "
             f"and the largest difference of a run-up peak from the steady-state peak of the same order "
             f"(reducer orders: the linear model at constant speed, no sweep); the run-up should read within "
             f"{100 * STEADY_TOLERANCE:g} %.",

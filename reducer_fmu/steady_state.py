@@ -78,13 +78,20 @@ def excitation_channels(dm) -> list[Channel]:
     return [Channel("te", dm.excitation_gain * np.asarray(dm.gamma, dtype=float), _period_of(dm, dm.dste_t))]
 
 
-def acceleration_outputs(dm) -> tuple[tuple[str, ...], np.ndarray]:
-    """Names and modal rows (n_out, n_modes) of the acceleration outputs of a dynamic model."""
-    # the 12 bearing-seat rows, which the run-up harness reads (a model's sensor rows follow
-    # them in dm.acc_names, CONTRACTS.md C1)
-    names = tuple(getattr(dm, "acc_names", dynamics.OUTPUT_NAMES[:dm.phi_out.shape[0]]))
-    seats = [i for i, n in enumerate(names) if n.split(".")[1] in dynamics.SEAT_ORDER]
-    return tuple(names[i] for i in seats), np.asarray(dm.phi_out, dtype=float)[seats]
+def acceleration_outputs(dm, names=None) -> tuple[tuple[str, ...], np.ndarray]:
+    """Names and modal rows (n_out, n_modes) of the acceleration outputs of a dynamic model.
+
+    All of them by default, in the model's order (the 4 bearing seats x, y, z, then its
+    sensors, CONTRACTS.md C1), or those named in ``names``, in that order.
+    """
+    all_names = tuple(getattr(dm, "acc_names", dynamics.OUTPUT_NAMES[:dm.phi_out.shape[0]]))
+    if names is None:
+        return all_names, np.asarray(dm.phi_out, dtype=float)
+    missing = [n for n in names if n not in all_names]
+    if missing:
+        raise ValueError(f"no acceleration output(s) {missing} in the model (it has {', '.join(all_names)})")
+    idx = [all_names.index(n) for n in names]
+    return tuple(names), np.asarray(dm.phi_out, dtype=float)[idx]
 
 
 def _period_of(dm, table_t) -> np.ndarray:
@@ -180,7 +187,7 @@ class SteadyState:
 
 
 def steady_state_orders(dm, orders, speeds, torque: float, scaling: str = "rms",
-                        step_size: float | None = None) -> SteadyState:
+                        step_size: float | None = None, outputs=None) -> SteadyState:
     """Steady-state order response of a dynamic model at a list of constant speeds.
 
     Parameters
@@ -193,6 +200,10 @@ def steady_state_orders(dm, orders, speeds, torque: float, scaling: str = "rms",
     step_size : the FMU communication step (s) of the time simulation to compare with: its
         first-order-hold factor ``sinc^2(O ds / 2)`` is applied (eq. S3); None leaves it out
         (the response to the table as interpolated in angle, the limit of small steps).
+        Not included (the time simulation's sampled outputs carry them, folded onto the
+        order): the images of that hold around multiples of the sub-step rate and table
+        content above the Nyquist frequency (``tests/test_steady_state.py``).
+    outputs : acceleration output names (default all: seats, then sensors).
     """
     if scaling not in ("rms", "peak"):
         raise ValueError(f"scaling must be 'rms' or 'peak', got {scaling!r}")
@@ -203,7 +214,7 @@ def steady_state_orders(dm, orders, speeds, torque: float, scaling: str = "rms",
     for s in speeds[[0, -1]]:
         dynamics.check_inputs(dm, float(s), float(torque))
     chans = excitation_channels(dm)
-    names, rows = acceleration_outputs(dm)
+    names, rows = acceleration_outputs(dm, outputs)
     # blend weights of the 4 table columns around each operating point, as the FMU
     n_cols = chans[0].table.shape[1]
     weights = np.zeros((speeds.size, n_cols))

@@ -8,13 +8,14 @@ import math
 
 import numpy as np
 import pytest
+from conftest import DEFAULT_MODEL
 from scipy.integrate import trapezoid
 
 from harness import order_peaks, runup
 from harness.runup import CHANNELS
 from reducer_fmu import dynamics
 from reducer_fmu import steady_state as ss
-from reducer_fmu.model import RPM
+from reducer_fmu.model import RPM, load_model
 
 FS = 51200.0
 
@@ -49,11 +50,49 @@ def test_order_response_of_one_mode_is_the_sdof_frequency_response():
     assert abs(a[1, 0]) == pytest.approx(r * g * abs(coef[0, 1]) / (2 * z), rel=1e-12)
 
 
+def _folded_content(dm, orders, speed, h):
+    """What the time simulation's samples at 1/h fold onto each order besides the order itself
+    (n_orders, n_seat_channels), two-sided complex, from eq. S1 at the folding orders.
+
+    At a speed with a whole number ``n`` of samples per revolution, the sampled output at order
+    O also carries the continuous response at O + k n (k != 0): the images of the sub-step
+    first-order hold around multiples of the sub-step rate (k a multiple of the ``m`` sub-steps:
+    relative size ~ sin^2(O ds / 2) / (pi j)^2, answered by the outputs' direct, mass-line term)
+    and the table's own content above the Nyquist order. The excitation is the exact sub-step
+    sequence the FMU reads; its hold is ``sinc^2(O ds / 2)`` at every order (eq. S3).
+    """
+    m = dynamics.propagator(dm, h).m
+    n = int(round(2 * np.pi / (speed * h)))
+    N = n * m  # sub-steps per revolution
+    ds = 2 * np.pi / N
+    cols, w = dynamics._columns(dm, 50.0, speed)
+    u = dynamics._table_at(dm, dm.dste_t, np.arange(N) * ds, cols, w)
+    spectrum = np.fft.fft(u) / N
+    names, rows = ss.acceleration_outputs(dm, CHANNELS)
+    k = np.arange(-200, 201)
+    k = k[k != 0]
+    out = []
+    for o in orders:
+        oo = o + k * n
+        coef = spectrum[np.round(oo).astype(int) % N] * np.sinc(oo * ds / 2 / np.pi) ** 2
+        out.append(ss.order_response(dm.omega, dm.zeta, rows, [dm.excitation_gain * dm.gamma], coef[None], oo * speed)
+                   .sum(axis=0))
+    return np.array(out)
+
+
 @pytest.mark.parametrize("samples_per_rev", [1138, 512])  # 2699.5 and 6000 rpm
 def test_steady_state_equals_a_time_simulation_at_constant_speed(default_dm, samples_per_rev):
     """Independent check: simulate the FMU's model at constant speed until the transient has died
     (9 time constants 1/(zeta w) of the slowest mode: 0.1 s for the study form, 2.2 s for the
-    reducer form's 32 Hz driveline mode) and take the exact DFT over 10 revolutions."""
+    reducer form's 32 Hz driveline mode) and take the exact DFT over 10 revolutions.
+
+    Like with like: the sampled outputs also carry, folded onto each order, the images of the
+    sub-step hold and the content above the Nyquist order (:func:`_folded_content`), which the
+    steady state (eqs. S1-S3, the response at the order itself) leaves out. They are up to
+    0.16 % of order 93 at 6000 rpm on the default model (0.05 % at 2700 rpm); added, the two
+    agree to 3e-5 (bound 1e-4); the steady state alone agrees within 2e-3 of each channel's
+    strongest order, and its two hold factors are then 10 x more than what is left.
+    """
     dm = default_dm
     rev_s = FS / samples_per_rev
     speed = 2 * np.pi * rev_s
@@ -63,33 +102,50 @@ def test_steady_state_equals_a_time_simulation_at_constant_speed(default_dm, sam
     acc = y[-nrev * samples_per_rev:, :12]
     orders = np.array([22.0, 23.0, 24.0, 46.0, 47.0, 69.0, 70.0, 92.0, 93.0])
     td = np.sqrt(2) * np.abs(np.fft.rfft(acc, axis=0)[(orders * nrev).astype(int)]) / acc.shape[0]
-    st = ss.steady_state_orders(dm, orders, [speed], 50.0, step_size=1 / FS)
+    st = ss.steady_state_orders(dm, orders, [speed], 50.0, step_size=1 / FS, outputs=CHANNELS)
     ref = st.amplitude[0]
     scale = ref.max(axis=0)  # each channel's strongest order
     assert np.all(np.abs(td - ref) < 2e-3 * scale[None, :])
+    sampled = np.sqrt(2) * np.abs(st.complex_amplitude[0] + _folded_content(dm, orders, speed, 1 / FS))
+    # to 1e-4 of the reading, or 1e-6 of the channel's strongest order (weak sidebands: 2e-4 of theirs)
+    assert np.all(np.abs(td - sampled) < 1e-4 * td + 1e-6 * scale[None, :])
     # the two hold factors (eqs. S2, S3) matter at high orders: without them order 93 is > 1 % high
     k = list(orders).index(93.0)
     dphi = dm.d_angle
     ds = speed / FS / dynamics.propagator(dm, 1 / FS).m
-    bare = ref[k] / (np.sinc(93 * dphi / 2 / np.pi) ** 2 * np.sinc(93 * ds / 2 / np.pi) ** 2)
+    hold = np.sinc(93 * dphi / 2 / np.pi) ** 2 * np.sinc(93 * ds / 2 / np.pi) ** 2
+    bare = ref[k] / hold
     assert np.abs(bare / td[k] - 1).min() > 0.01
-    assert np.abs(ref[k] / td[k] - 1).max() < 0.1 * np.abs(bare / td[k] - 1).min()
+    assert np.abs(sampled[k] / td[k] - 1).max() < 0.1 * np.abs(bare / td[k] - 1).min()
+
+
+def _strongest_crossing_rpm(dm, order, rpm_lo, rpm_hi):
+    """Speed of the largest steady-state peak of ``order`` over the 12 seat channels in a range."""
+    grid = np.arange(rpm_lo, rpm_hi, 1.0)
+    st = ss.steady_state_orders(dm, [order], grid * RPM, 50.0, outputs=CHANNELS)
+    return float(grid[np.unravel_index(np.argmax(st.amplitude[:, 0, :]), st.amplitude[:, 0, :].shape)[0]])
 
 
 def test_slow_sweep_converges_to_the_steady_state(default_dm):
-    """A run-up through the 1018 Hz resonance (order 23 at 2656 rpm) read by the run-up's own tracker:
-    swept at the rate of a 32 s 600-6000 rpm ramp the cut lies on the steady state; at the rate of a
-    4 s ramp its peaks fall short. Sub-range 2450-2850 rpm keeps the test short."""
+    """A run-up through the strongest order-23 resonance between 2000 and 3000 rpm (default
+    model: 954 Hz, the housing on its mounts, at ~2490 rpm; the study form's 1018 Hz at 2656 rpm)
+    read by the run-up's own tracker: swept at the rate of a 32 s 600-6000 rpm ramp the cut lies
+    on the steady state; at the rate of a 4 s ramp its peaks fall short. The sub-range is that
+    peak +/- 200 rpm (four half-power bandwidths 2 zeta rpm of a 2 % mode): the start-up
+    transient (the run starts quasi-static, not in the steady state) has died before the flank,
+    which a range starting on the flank would read as a sweep error."""
     from harness.model_orders import TrackedOrder
     from harness.runup_job import analyse
 
     dm = default_dm
+    centre = _strongest_crossing_rpm(dm, 23.0, 2000.0, 3000.0)
+    lo, hi = centre - 200.0, centre + 200.0
     tracked = [TrackedOrder(23.0, "mesh", "mesh")]
     out = {}
     for full_ramp_s in (32.0, 4.0):
-        duration = full_ramp_s * 400.0 / 5400.0
-        sig = runup.input_signal(2450.0, 2850.0, duration, 50.0, FS)
-        res = runup.simulate_in_process(dm, sig)
+        duration = full_ramp_s * (hi - lo) / 5400.0
+        sig = runup.input_signal(lo, hi, duration, 50.0, FS)
+        res = runup.simulate_in_process(dm, sig, CHANNELS)
         ana = analyse(res, tracked, "rms", FS, False, dm=dm, torque=50.0, band_hz=3000.0)
         cut = ana.cut.amplitude[:, 0, :]
         ref = np.stack([np.interp(ana.cut.rpm, ana.steady.rpm, ana.steady.amplitude[:, 0, c]) for c in range(12)], 1)
@@ -116,11 +172,17 @@ def test_orders_job_writes_the_steady_state(tmp_path, capsys):
     summary = json.loads((out / "steady_state.json").read_text())
     assert [(s["order"], s["kind"]) for s in summary["orders"]] == [(23, "mesh"), (70, "user")]
     mesh = next(s for s in summary["orders"] if s["order"] == 23)
-    assert len(mesh["channels"]) == 12
-    # the 1018 Hz mode at 60 x 1018 / 23 = 2656 rpm
-    assert all(abs(r["rpm_at_max"] - 2656) < 15 for r in mesh["channels"] if r["seat"].startswith("output"))
+    channels = runup.model_channels(load_model(DEFAULT_MODEL))  # the seats, then the sensors
+    assert [f"housing.{r['seat']}.a{r['direction'].lower()}" for r in mesh["channels"]] == list(channels)
+    # each output seat peaks where order 23 crosses one of the model's modes (60 f / 23 rpm), inside
+    # that mode's half-power band (+/- zeta x rpm: ~50 rpm; the default model's crossings in
+    # 2000-3000 rpm lie >= 150 rpm apart, so a wrong speed axis fails)
+    crossings = 60.0 * np.asarray(summary["natural_frequencies_hz"]) / 23.0
+    half_band = np.asarray(summary["damping_ratios"]) * crossings
+    assert all(np.any(np.abs(crossings - r["rpm_at_max"]) < half_band)
+               for r in mesh["channels"] if r["seat"].startswith("output"))
     data = np.load(out / "steady_state.npz")
-    assert data["amplitude"].shape == (201, 2, 12) and list(data["outputs"]) == list(CHANNELS)
+    assert data["amplitude"].shape == (201, 2, len(channels)) and list(data["outputs"]) == list(channels)
     assert (out / "steady_state_70.png").stat().st_size > 10000
     assert main(["orders", "--out", str(out), "--torque", "500"]) == 2
     assert "outside the model's excitation tables" in capsys.readouterr().err
