@@ -46,6 +46,9 @@ import json, resource, sys, time
 t0 = time.perf_counter()
 from reducer_fmu.model import load_model, with_overrides
 from reducer_fmu.structure.superelement import housing_superelement
+# the modules the look-up itself needs (numpy/scipy, the assembly's geometry): every FMU build
+# and model load imports them anyway, so they are timed apart from the look-up
+import reducer_fmu.structure.assembly, reducer_fmu.structure.housing_build, reducer_fmu.structure.superelement_io
 m = load_model(sys.argv[1])
 if sys.argv[2] == "cold":
     m = with_overrides(m, **{"housing.superelement_file": ""})
@@ -87,7 +90,8 @@ def housing(cold: bool):
                   f"peak memory {r['peak_mb']:.0f} MB")
         r = _run(_BUILD, DEFAULT, "warm", cache=cache)
         print(f"housing found by its hash (shipped file): {r['first_s'] * 1e3:.0f} ms in a fresh process "
-              f"(read + checks), {r['memo_s'] * 1e3:.2f} ms again in the same process; peak {r['peak_mb']:.0f} MB")
+              f"(hash + read + checks; the imports and model load before it {r['import_load_s'] * 1e3:.0f} ms), "
+              f"{r['memo_s'] * 1e3:.2f} ms again in the same process; peak {r['peak_mb']:.0f} MB")
 
 
 def fmu(cold: bool):

@@ -112,3 +112,35 @@ def test_sensor_band_passes_the_band_and_removes_dc_and_above():
     assert spec[np.argmin(abs(f - 1000))] == pytest.approx(1.0, rel=0.02)
     assert spec[np.argmin(abs(f - 19000))] < 0.05
     assert abs(y[core].mean()) < 1e-3
+
+
+def test_runup_records_and_analyses_the_sensors(model, default_dm):
+    """The run-up's channels are the model's acceleration outputs as the FMU names them: the 12 seat
+    channels, then ``housing.<sensor>.a<x,y,z>``; recorded, order-tracked and given a steady state."""
+    from harness import runup_job
+    from harness.model_orders import TrackedOrder
+    from reducer_fmu import dynamics
+    from reducer_fmu.fmu_slave import model_outputs
+
+    channels = runup.model_channels(model)
+    sensors = tuple(f"housing.{s.name}.{ax}" for s in model.sensors for ax in runup.AXES)
+    assert sensors and channels == runup.CHANNELS + sensors
+    assert channels == tuple(n for n in model_outputs(model) if n.startswith("housing."))
+    assert set(runup_job.fmu_outputs(channels)) <= set(model_outputs(model)) | {"motor_speed"}
+    short = runup.input_signal(3000.0, 3010.0, 0.01, 50.0, 51200.0)
+    res = runup.simulate_in_process(default_dm, short)
+    assert res.dtype.names[2:] == channels
+    _, y, _ = dynamics.simulate(default_dm, short["motor_speed"][:-1], 50.0, 1 / 51200.0)
+    names = default_dm.output_names
+    for c in (channels[-1], channels[0]):
+        np.testing.assert_array_equal(res[c], y[:, names.index(c)])
+    # a scalar output read by its name in this model's list (sensors shift it)
+    np.testing.assert_array_equal(runup.simulate_in_process(default_dm, short, ("dte",))["dte"],
+                                  y[:, names.index("dte")])
+    sig = runup.input_signal(3000.0, 3100.0, 0.2, 50.0, 51200.0)  # the order map needs 8 revolutions
+    res = runup.simulate_in_process(default_dm, sig)
+    ana = runup_job.analyse(res, [TrackedOrder(23.0, "mesh", "mesh")], "rms", 51200.0, False, dm=default_dm,
+                            torque=50.0, band_hz=3000.0)
+    assert ana.channels == channels and ana.cut.amplitude.shape[2] == len(channels)
+    assert ana.steady.outputs == channels and ana.steady.amplitude.shape[2] == len(channels)
+    assert runup_job.parse_channel(f"{model.sensors[0].name}.z", channels) == f"housing.{model.sensors[0].name}.az"

@@ -29,7 +29,8 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
     from harness import nvh_files
 
     out = tmp_path / "runup"
-    # a sub-range around the 1018 Hz mode (order 23 at 2656 rpm) at the default sweep rate
+    # a sub-range at the default sweep rate: order 23 crosses the 954 Hz (housing on mounts),
+    # 1050 Hz and 1118 Hz (output shaft bending) modes
     rpm_from, rpm_to = 2400.0, 3000.0
     assert main(["runup", str(DEFAULT_MODEL), "--out", str(out), "--rpm-from", str(rpm_from),
                  "--rpm-to", str(rpm_to), "--quiet", "--mdf", "--csv", "--map-channel", "input_left.y"]) == 0
@@ -41,7 +42,7 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
     from harness.runup import default_duration
 
     nat, _, zeta = modal_table(model)
-    # the default: set by the modes this sub-range crosses (here only the 1018 Hz mode)
+    # the default: set by the modes this sub-range crosses
     assert summary["duration_s"] == pytest.approx(default_duration(nat, zeta, 23, rpm_from, rpm_to,
                                                                    revs_per_block=2.0), rel=1e-9)
     for key in ("order", "orders_tracked", "orders", "scaling", "rpm_from", "rpm_to", "torque_Nm", "duration_s",
@@ -55,7 +56,15 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
     # the per-order section; the top-level order-23 list stays for compatibility
     sections = {s["order"]: s for s in summary["orders"]}
     assert sections[70]["label"] == "waviness pinion q=70" and sections[47]["label"] == "sideband 70-23"
-    assert summary["channels"] == sections[23]["channels"] and len(summary["channels"]) == 12
+    # every acceleration output of the model: the 4 seats, then its sensors (the issue's
+    # housing.<sensor>.a<x,y,z>), in the FMU's order
+    from harness.runup import model_channels
+
+    channels = model_channels(model)
+    n_ch = len(channels)
+    assert n_ch == 12 + 3 * len(model.sensors) and len(model.sensors) >= 1
+    assert summary["channels"] == sections[23]["channels"]
+    assert [r["channel"] for r in summary["channels"]] == list(channels)
     for s in summary["orders"]:
         for row in s["channels"]:
             for key in ("seat", "direction", "rpm_at_max", "max_amplitude_m_per_s2", "peaks"):
@@ -72,15 +81,21 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
     assert checked >= 12
     # the files: UFF holds every order cut of every channel with its steady state, MDF the time channels
     sets = nvh_files.read_uff(out / "order_cuts.uff")
-    assert len(sets) == len(orders) * 12 * 2
+    assert len(sets) == len(orders) * n_ch * 2
     npz = np.load(out / "runup.npz")
+    assert all(c in npz.files for c in channels)
     k = orders.index(23)
     c = 7  # output_left Y
-    got = sets[(k * 12 + c) * 2]
+    got = sets[(k * n_ch + c) * 2]
     assert got["id2"].strip() == "housing.output_left.ay"
     assert got["data"].max() == pytest.approx(summary["channels"][c]["max_amplitude_m_per_s2"], rel=0.02)
     mdf = nvh_files.read_mdf(out / "runup.mf4", ["housing.output_left.ay"])["housing.output_left.ay"]
     np.testing.assert_allclose(mdf[1], npz["housing.output_left.ay"], rtol=0, atol=1e-6)
+    sensor = channels[-1]  # a sensor's row: its order cut in the UFF, its samples in the MDF
+    got = sets[(k * n_ch + n_ch - 1) * 2]
+    assert got["id2"].strip() == sensor
+    assert got["data"].max() == pytest.approx(summary["channels"][-1]["max_amplitude_m_per_s2"], rel=0.02)
+    assert np.abs(nvh_files.read_mdf(out / "runup.mf4", [sensor])[sensor][1]).max() > 0
     html = (out / "report.html").read_text()
     assert html.count("data:image/png;base64,") >= 10 + 2 + 4
     for text in ("Modes of the structure", "Order 70: waviness pinion q=70", "ASSUMPTION", "Processing",
@@ -93,7 +108,7 @@ def test_waviness_raises_the_waviness_orders_not_the_mesh_order(model, default_t
     """Raising the pinion waviness from 2.5 to 10 um (the study's range) raises every tracked waviness
     order that stands above the run-up's floor at least 2x, while order 23 changes less than 20 %:
     the default run-up's sweep rate and analysis through the FMU's physics in-process, over the
-    2400-3000 rpm part of the ramp (the 1018 Hz resonance of order 23)."""
+    2400-3000 rpm part of the ramp (order 23 crosses the 954-1118 Hz modes)."""
     from harness import model_orders, runup, runup_job
     from reducer_fmu import dynamics, excitation
     from reducer_fmu.model import with_overrides
