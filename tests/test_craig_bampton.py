@@ -75,13 +75,19 @@ def test_craig_bampton_reproduces_the_full_mounted_frequencies(box):
     f_full = np.sort(np.sqrt(spla.eigsh(K_full, k=n, M=box.M, sigma=0.0, which="LM", OPinv=op,
                                         tol=1e-10)[0])) / (2 * math.pi)
     top = f_full[-1]
+    # one reduction at the highest cut-off; a lower cut-off's Craig-Bampton model is exactly its
+    # leading block (the same constraint modes, the fixed-interface modes below that cut-off:
+    # eigenvectors of (K_ii, M_ii), whatever the cut-off), so it is sliced, not recomputed
+    red = craig_bampton.reduce(box.K, box.M, nb, "craig_bampton", 2 * math.pi * 4 * top)
+    assert np.all(np.diff(red.omega_fixed) >= 0)
+    guyan = craig_bampton.reduce(box.K, box.M, nb, "static")
+    np.testing.assert_allclose(guyan.K, red.K[:nb, :nb], rtol=1e-9, atol=1e-9 * np.abs(guyan.K).max())
     errors = {}
-    for label, method, f_c in (("CB 4x", "craig_bampton", 4 * top), ("CB 2x", "craig_bampton", 2 * top),
-                               ("CB 1.5x", "craig_bampton", 1.5 * top), ("Guyan", "static", None)):
-        red = craig_bampton.reduce(box.K, box.M, nb, method, None if f_c is None else 2 * math.pi * f_c)
-        Kr = red.K.copy()
+    for label, f_c in (("CB 4x", 4 * top), ("CB 2x", 2 * top), ("CB 1.5x", 1.5 * top), ("Guyan", 0.0)):
+        keep = nb + int(np.sum(red.omega_fixed <= 2 * math.pi * f_c))
+        Kr = red.K[:keep, :keep].copy()
         Kr[np.arange(nb), np.arange(nb)] += springs
-        f = np.sqrt(sla.eigvalsh(Kr, red.M)[:n]) / (2 * math.pi)
+        f = np.sqrt(sla.eigvalsh(Kr, red.M[:keep, :keep])[:n]) / (2 * math.pi)
         errors[label] = f / f_full - 1
         assert np.all(errors[label] > -1e-9), label  # Ritz: upper bounds
     print({k: f"{np.abs(v).max():.2%}" for k, v in errors.items()}, f"modes up to {top:.0f} Hz")

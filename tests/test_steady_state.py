@@ -80,11 +80,25 @@ def _folded_content(dm, orders, speed, h):
     return np.array(out)
 
 
+def _periodic_state(dm, speed: float, torque: float, h: float, steps_per_period: int) -> np.ndarray:
+    """The state on the periodic orbit of the FMU's own step at constant inputs: one excitation
+    period maps the modal state affinely, ``x -> P x + q`` (``P`` the period's transition, ``q``
+    the period simulated from rest), so the orbit starts at ``(I - P)^-1 q``. No settling wait
+    (the reducer form's 32 Hz driveline mode would need 2.2 s for 9 time constants)."""
+    n2 = 2 * dm.n_modes
+    rest = dynamics.initial_state(dm, speed, torque)
+    rest[dynamics.STATE_SIZE_FIXED:] = 0.0
+    _, _, after = dynamics.simulate(dm, np.full(steps_per_period, speed), torque, h, state=rest)
+    P = np.linalg.matrix_power(dynamics.propagator(dm, h).G[:, :n2], steps_per_period)
+    x = after.copy()
+    x[dynamics.STATE_SIZE_FIXED:] = np.linalg.solve(np.eye(n2) - P, after[dynamics.STATE_SIZE_FIXED:])
+    return x
+
+
 @pytest.mark.parametrize("samples_per_rev", [1138, 512])  # 2699.5 and 6000 rpm
 def test_steady_state_equals_a_time_simulation_at_constant_speed(default_dm, samples_per_rev):
-    """Independent check: simulate the FMU's model at constant speed until the transient has died
-    (9 time constants 1/(zeta w) of the slowest mode: 0.1 s for the study form, 2.2 s for the
-    reducer form's 32 Hz driveline mode) and take the exact DFT over 10 revolutions.
+    """Independent check: simulate the FMU's model at constant speed over 10 revolutions from the
+    periodic orbit of its own step (:func:`_periodic_state`) and take the exact DFT.
 
     Like with like: the sampled outputs also carry, folded onto each order, the images of the
     sub-step hold and the content above the Nyquist order (:func:`_folded_content`), which the
@@ -96,10 +110,13 @@ def test_steady_state_equals_a_time_simulation_at_constant_speed(default_dm, sam
     dm = default_dm
     rev_s = FS / samples_per_rev
     speed = 2 * np.pi * rev_s
-    settle_s = 9.0 / float(np.min(dm.zeta * dm.omega))
-    settle, nrev = int(math.ceil(settle_s * rev_s)), 10
-    _, y, _ = dynamics.simulate(dm, np.full((settle + nrev) * samples_per_rev, speed), 50.0, 1 / FS)
-    acc = y[-nrev * samples_per_rev:, :12]
+    assert dm.period == pytest.approx(2 * np.pi)  # the excitation repeats every revolution
+    nrev = 10
+    start = _periodic_state(dm, speed, 50.0, 1 / FS, samples_per_rev)
+    _, y, _ = dynamics.simulate(dm, np.full(nrev * samples_per_rev, speed), 50.0, 1 / FS, state=start)
+    acc = y[1:, :12]
+    # on the orbit: the last revolution repeats the first
+    np.testing.assert_allclose(acc[-samples_per_rev:], acc[:samples_per_rev], rtol=0, atol=1e-9 * np.abs(acc).max())
     orders = np.array([22.0, 23.0, 24.0, 46.0, 47.0, 69.0, 70.0, 92.0, 93.0])
     td = np.sqrt(2) * np.abs(np.fft.rfft(acc, axis=0)[(orders * nrev).astype(int)]) / acc.shape[0]
     st = ss.steady_state_orders(dm, orders, [speed], 50.0, step_size=1 / FS, outputs=CHANNELS)
