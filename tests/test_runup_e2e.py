@@ -70,12 +70,15 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
             for key in ("seat", "direction", "rpm_at_max", "max_amplitude_m_per_s2", "peaks"):
                 assert key in row
     # every order-23 peak sits where 23 n / 60 meets a natural frequency, within the peak's speed
-    # smear (one block), and reads within 5 % of the steady state at the default sweep rate
+    # smear (one block) plus that mode's half-power half-width zeta f_n (~20 Hz: where modes
+    # 70-100 Hz apart overlap, their sum peaks off either natural frequency, e.g. input_left Y
+    # at 1061 Hz for the 1050 Hz mode; the steady state peaks there too), and reads within 5 %
+    # of the steady state at the default sweep rate
     checked = 0
     for row in summary["channels"]:
         for p in row["peaks"]:
-            tol_hz = 23 / 60.0 * p["speed_smear_rpm"]
-            assert np.min(np.abs(nat - p["excitation_hz"])) <= tol_hz, (row["channel"], p)
+            tol_hz = 23 / 60.0 * p["speed_smear_rpm"] + zeta * nat
+            assert np.any(np.abs(nat - p["excitation_hz"]) <= tol_hz), (row["channel"], p)
             assert abs(p["steady_state"]["ratio"] - 1) < 0.05, (row["channel"], p)
             checked += 1
     assert checked >= 12

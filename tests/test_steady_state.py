@@ -148,7 +148,7 @@ def test_slow_sweep_converges_to_the_steady_state(default_dm):
     model: 954 Hz, the housing on its mounts, at ~2490 rpm; the study form's 1018 Hz at 2656 rpm)
     read by the run-up's own tracker: swept at the rate of a 32 s 600-6000 rpm ramp the cut lies
     on the steady state; at the rate of a 4 s ramp its peaks fall short. The sub-range is that
-    peak +/- 200 rpm (four half-power bandwidths 2 zeta rpm of a 2 % mode): the start-up
+    peak +/- 200 rpm (two half-power bandwidths 2 zeta rpm ~ 100 rpm of a 2 % mode): the start-up
     transient (the run starts quasi-static, not in the steady state) has died before the flank,
     which a range starting on the flank would read as a sweep error."""
     from harness.model_orders import TrackedOrder

@@ -30,6 +30,7 @@ model ships one in ``models/``), then the cache folder (``$REDUCER_FMU_CACHE`` o
 from __future__ import annotations
 
 import ast
+import functools
 import hashlib
 import json
 import math
@@ -152,9 +153,11 @@ class SuperelementElement:
 
 
 # ---------------------------------------------------------------------- hashing
+@functools.lru_cache(maxsize=1)
 def code_digest() -> str:
     """Digest of the code that builds the housing: the syntax trees of :data:`_BUILD_MODULES`
-    without docstrings (comments and docstrings can change without a rebuild)."""
+    without docstrings (comments and docstrings can change without a rebuild). Once per
+    process (parsing the four modules is ~0.1 s, most of a cached look-up)."""
     here = Path(__file__).resolve().parent
     h = hashlib.sha256()
     for name in _BUILD_MODULES:
