@@ -445,14 +445,16 @@ def run(args) -> int:
         tracked = model_orders.tracked_orders(model, args.max_order, extra)
         if not tracked:
             raise OptionError(f"no order to track below --max-order {args.max_order:g}")
-        nat_hz, _, zeta = modal_table(model)
+        # the options first (cheap), then the modes the default duration needs
+        check_options(args.rpm_from, args.rpm_to, args.torque, 1.0 if args.duration is None else args.duration,
+                      args.sample_rate, [t.order for t in tracked], model.pair.z1,
+                      table_rpm_max=model.tables.speed[-1] / RPM,
+                      table_torque=(model.tables.torque[0], model.tables.torque[-1]))
         duration = args.duration
         if duration is None:
+            nat_hz, _, zeta = modal_table(model)
             duration = default_duration(nat_hz, zeta, model.pair.z1, args.rpm_from, args.rpm_to,
                                         revs_per_block=CUT_REVS)
-        check_options(args.rpm_from, args.rpm_to, args.torque, duration, args.sample_rate,
-                      [t.order for t in tracked], model.pair.z1, table_rpm_max=model.tables.speed[-1] / RPM,
-                      table_torque=(model.tables.torque[0], model.tables.torque[-1]))
     except OptionError as exc:
         print(f"reducer runup: error: {exc}", file=sys.stderr)
         return 2
