@@ -34,11 +34,29 @@ force is the scalar ``u(t)`` times a fixed modal vector, the ``m`` sub-steps col
 into one matrix product per communication step (:class:`Propagator`), so the cost is
 independent of the modal count to first order and exact for any ``h``.
 
+Excitation channels (docs/excitation.md). The transmission-error channel ``te`` above is
+the first of an ordered tuple of channels; :mod:`reducer_fmu.mesh_forces` adds
+``load_centre`` (the moment of the static mesh force moving along the face width and
+the path) and ``friction`` (sliding-friction forces and moments), each as columns: a
+generalised-force vector Q (n_dof,) times a table ``u(angle, torque, speed)`` read like
+the STE. Per column the modal force is ``Phi^T Q``, and the truncated modes keep their
+static share of the mesh approach (``V^T (K^-1 - Phi Omega^-2 Phi^T) Q``) and of the
+seat displacements. The step's input vector is ``[x, u_te(0..m), u_col1(0..m), ...]``
+(:attr:`DynamicModel.columns` lists them); a channel switched off has no columns (the
+TE channel off keeps its column with a zero gain), so with only ``te`` on the step is
+the single-channel step, operation for operation. ``excitation_gain`` scales every
+channel. The model is linear in the columns: responses to channels superpose.
+
+Validity (:func:`validity_message`): the tables flag (torque, speed) columns where the
+linearisation does not hold (contact loss, or a loaded mean stiffness more than 10 %
+from the modal model's, :func:`reducer_fmu.excitation.validity`).
+
 Inputs are held constant over a communication step (pinion speed and torque).
 """
 from __future__ import annotations
 
 import bisect
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -46,6 +64,7 @@ import numpy as np
 import scipy.linalg
 from threadpoolctl import threadpool_limits
 
+from . import excitation, mesh_forces
 from .structure.assembly import SEAT_ORDER, build_structure
 from .structure.integrators import exact_coefficients
 from .structure.modal import modal_analysis
@@ -104,31 +123,90 @@ class DynamicModel:
     speed_axis: tuple
     sub_steps: np.ndarray  # 0, 1, 2, ... (sub-step counter)
     window_x: np.ndarray  # 0, 1, 2, ... (angle-table positions of a window)
+    # excitation channels beyond "te" (module docstring): one entry per column
+    channels: tuple = ("te",)  # enabled channels, in CHANNELS order
+    te_gain: float = 1.0  # 1: the TE channel is on, 0: off
+    x_names: tuple = ()  # column names
+    x_channel: tuple = ()  # channel of each column
+    x_units: tuple = ()
+    x_gamma: np.ndarray = None  # (n_x, n_modes) modal force per unit u
+    x_t: np.ndarray = None  # (n_x * n_torque * n_speed, n_angle + pad) fluctuation tables
+    x_mean: np.ndarray = None  # (n_x, n_torque * n_speed) angle means taken out
+    x_r_mesh: np.ndarray = None  # (n_x,) residual normal mesh approach per unit u, m
+    x_r_out: np.ndarray = None  # (n_x, 12) residual seat displacement per unit u, m
+    invalid_columns: np.ndarray = None  # (n_torque * n_speed,) bool: outside the linear model
+    validity: object = None  # reducer_fmu.excitation.Validity against k_t, or None
 
     @property
     def n_modes(self) -> int:
         return self.omega.size
 
+    @property
+    def n_x(self) -> int:
+        """Number of excitation columns beyond the TE column."""
+        return len(self.x_names)
+
+    @property
+    def columns(self) -> tuple:
+        """Every excitation column in input-vector order, as plain data (for exporters, C1).
+
+        ``(channel, name, gamma (n_modes,), table (n_torque*n_speed, n_angle + pad),
+        r_mesh (m per unit u), r_out (12,), gain)``: the TE column first (table = STE
+        fluctuation in m; its residuals per metre of transverse STE), then the others.
+        """
+        nts = self.dste_t.shape[0]
+        te_res = self.r_mesh * self.k_n * self.cos_beta_b
+        cols = [("te", "ste", self.gamma, self.dste_t, te_res, self.r_out * self.k_n * self.cos_beta_b,
+                 self.excitation_gain * self.te_gain)]
+        for c in range(self.n_x):
+            cols.append((self.x_channel[c], self.x_names[c], self.x_gamma[c], self.x_t[c * nts:(c + 1) * nts],
+                         float(self.x_r_mesh[c]), self.x_r_out[c], self.excitation_gain))
+        return tuple(cols)
+
+
+
+def enabled_channels(model, channels=None) -> tuple:
+    """The channels switched on, in :data:`reducer_fmu.mesh_forces.CHANNELS` order.
+
+    ``channels``: None = the model file's ``[channels]`` table (all on when the table is
+    absent); otherwise an iterable of channel names, or a mapping name -> bool.
+    """
+    known = mesh_forces.CHANNELS
+    if channels is None:
+        sw = getattr(model, "channels", None)
+        on = set(known) if sw is None else {c for c in known if getattr(sw, c)}
+    elif hasattr(channels, "items"):
+        on = {c for c, v in channels.items() if v}
+    else:
+        on = set(channels)
+    unknown = on - set(known)
+    if unknown:
+        raise ValueError(f"unknown excitation channel(s) {', '.join(sorted(unknown))} "
+                         f"(known: {', '.join(known)})")
+    return tuple(c for c in known if c in on)
 
 
 def build_dynamic_model(model, tables: dict, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
-                        excitation_gain: float = 1.0, structure=None) -> DynamicModel:
+                        excitation_gain: float = 1.0, structure=None, channels=None) -> DynamicModel:
     """Modal model of ``model`` driven by the excitation ``tables`` (:func:`excitation.build_tables`).
 
     ``cutoff_hz``: keep the modes up to this frequency (default 20 kHz: twice the
     10 kHz Nyquist of the default 20 kHz communication rate, and above twice the
     third mesh harmonic at 6000 rpm, 13.8 kHz). ``excitation_gain`` scales the mesh
-    excitation (1 = physical, 0 = none: a diagnostic).
+    excitation (1 = physical, 0 = none: a diagnostic). ``channels``: which excitation
+    channels are on (:func:`enabled_channels`; default: the model file's switches).
+    Raises ValueError if a channel is on and the tables lack its arrays.
 
     BLAS runs single-threaded here: the eigensolver's rounding depends on the thread
     count (1e-12 relative in the modes between 1 and 2 OpenBLAS threads), and the FMU
     must give bit-identical outputs whatever thread settings its host process has.
     """
+    on = enabled_channels(model, channels)
     with threadpool_limits(limits=1, user_api="blas"):
-        return _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure)
+        return _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, on)
 
 
-def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure) -> DynamicModel:
+def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, on) -> DynamicModel:
     if not (cutoff_hz > 0.0 and math.isfinite(cutoff_hz)):
         raise ValueError(f"cut-off frequency must be finite and > 0 Hz, got {cutoff_hz}")
     st = structure if structure is not None else build_structure(model)
@@ -168,6 +246,10 @@ def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure) -
 
     ste = np.asarray(tables["ste"], dtype=float).reshape(n_angle, nts)
     ste_mean = ste.mean(axis=0)
+    extra = _extra_columns(model, st, tables, on, Phi, omega, q_static_of=lambda Q: scipy.linalg.solve(
+        st.K, Q, assume_a="sym"), rows=rows, transposed=transposed, n_angle=n_angle, nts=nts)
+    val = excitation.validity(tables, km_modal=k_t)
+    invalid = None if val is None else ~val.valid.reshape(nts)
     return DynamicModel(
         omega=omega, zeta=zeta, gamma=gamma, v_modes=v_modes, phi_out=Phi[rows], r_mesh=r_mesh, r_out=r_out,
         k_t=k_t, k_n=mesh.k, c_n=mesh.c, cos_beta_b=cb, rb1=st.geometry.rb1,
@@ -177,7 +259,39 @@ def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure) -
         torque=np.asarray(tables["torque"], dtype=float), speed=speed_axis,
         d_angle=d_angle, period=float(tables["period"]), excitation_gain=float(excitation_gain),
         torque_axis=tuple(float(v) for v in tables["torque"]), speed_axis=tuple(float(v) for v in speed_axis),
-        sub_steps=np.arange(pad, dtype=float), window_x=np.arange(pad + 2, dtype=float))
+        sub_steps=np.arange(pad, dtype=float), window_x=np.arange(pad + 2, dtype=float),
+        channels=on, te_gain=1.0 if "te" in on else 0.0, invalid_columns=invalid, validity=val, **extra)
+
+
+def _extra_columns(model, st, tables, on, Phi, omega, q_static_of, rows, transposed, n_angle, nts) -> dict:
+    """Modal data of the load-centre and friction columns that are on (:mod:`reducer_fmu.mesh_forces`)."""
+    wanted = [c for c in on if c != "te"]
+    cols = []
+    if wanted:
+        fr = mesh_forces.frame(st.geometry, model.structure.mounting_angle, model.structure.pinion_hand,
+                               pinion_centre=st.coordinates[st.pinion_node])
+        cols = [c for c in mesh_forces.columns(tables, fr) if c.channel in wanted]
+        missing = [c for c in wanted if not any(col.channel == c for col in cols)]
+        if missing:
+            raise ValueError(f"excitation channel(s) {', '.join(missing)} are on but the tables have no "
+                             f"arrays for them (built with channels=False?): rebuild the tables")
+    n_x = len(cols)
+    if not n_x:
+        return {}
+    Q = np.zeros((st.n_dof, n_x))
+    for c, col in enumerate(cols):
+        Q[st.mesh.dof_map(), c] = col.vector
+    gamma = (Phi.T @ Q).T  # (n_x, n_modes)
+    q_static = q_static_of(Q)
+    kept = Phi @ (gamma / omega**2).T  # (n_dof, n_x)
+    V = np.zeros(st.n_dof)
+    V[st.mesh.dof_map()] = st.mesh.V
+    u = np.stack([np.asarray(col.u, dtype=float).reshape(n_angle, nts) for col in cols])
+    mean = u.mean(axis=1)
+    x_t = np.concatenate([transposed(u[c] - mean[c]) for c in range(n_x)])
+    return dict(x_names=tuple(c.name for c in cols), x_channel=tuple(c.channel for c in cols),
+                x_units=tuple(c.unit for c in cols), x_gamma=np.ascontiguousarray(gamma), x_t=x_t, x_mean=mean,
+                x_r_mesh=V @ q_static - V @ kept, x_r_out=(q_static[rows] - kept[rows]).T.copy())
 
 
 def modal_damping_ratios(structure, modal) -> np.ndarray:
@@ -196,18 +310,18 @@ class Propagator:
     """Exact propagation over one communication step of ``m`` equal sub-steps.
 
     With ``x`` the modal state ``[eta, eta']`` (2 n) and ``u`` the STE fluctuation at
-    the ``m + 1`` sub-step ends (m), the new state is ``G @ [x, u]``: the per-mode 2x2
-    transition of the whole step and the exact first-order-hold response to the
-    piecewise-linear ``u`` (the modal force is ``gamma u``) in one matrix.
-    ``O @ [x, u_end]`` gives the 12 seat accelerations, the normal mesh approach and
-    its rate at the step end.
+    the ``m + 1`` sub-step ends (m), followed by each further column's ``u`` at the same
+    sub-step ends, the new state is ``G @ [x, u]``: the per-mode 2x2 transition of the
+    whole step and the exact first-order-hold response to the piecewise-linear ``u``
+    (the modal force is ``gamma u`` per column) in one matrix. ``O @ [x, u_end]`` gives
+    the 12 seat accelerations, the normal mesh approach and its rate at the step end.
     """
 
     h: float
     m: int
-    G: np.ndarray  # (2 n, 2 n + m + 1)
-    O: np.ndarray  # (14, 2 n + 1)
-    H: np.ndarray  # (2 n + 14, 2 n + m + 1): [G; O acting through G], one product per step
+    G: np.ndarray  # (2 n, 2 n + (m + 1) (1 + n_x))
+    O: np.ndarray  # (14, 2 n + 1 + n_x)
+    H: np.ndarray  # (2 n + 14, 2 n + (m + 1) (1 + n_x)): [G; O acting through G], one product per step
 
 
 def propagator(dm: DynamicModel, h: float) -> Propagator:
@@ -221,7 +335,8 @@ def propagator(dm: DynamicModel, h: float) -> Propagator:
                          f"(at most {MAX_WINDOW}): split it into shorter steps")
     c = exact_coefficients(dm.omega, dm.zeta, h / m, hold="foh").matrix  # (2, 4, n)
     A = c[:, :2, :]
-    gain = dm.excitation_gain * dm.gamma
+    te_gain = dm.excitation_gain * dm.te_gain
+    gain = te_gain * dm.gamma
     b0, b1 = c[:, 2, :] * gain, c[:, 3, :] * gain  # per unit u at the sub-step start / end
     powers = [np.broadcast_to(np.eye(2)[:, :, None], A.shape).copy()]
     for _ in range(m):
@@ -231,23 +346,37 @@ def propagator(dm: DynamicModel, h: float) -> Propagator:
         Ap = powers[m - 1 - j]
         W[:, :, j] += np.einsum("ijn,jn->in", Ap, b0)
         W[:, :, j + 1] += np.einsum("ijn,jn->in", Ap, b1)
-    G = np.zeros((2 * n, 2 * n + m + 1))
+    n_x = dm.n_x
+    G = np.zeros((2 * n, 2 * n + (m + 1) * (1 + n_x)))
     idx = np.arange(n)
     for i in range(2):
         for k in range(2):
             G[i * n + idx, k * n + idx] = powers[m][i, k]
-    G[:, 2 * n:] = W.reshape(2 * n, m + 1)
+    G[:, 2 * n:2 * n + m + 1] = W.reshape(2 * n, m + 1)
+    if n_x:
+        gx = dm.excitation_gain * dm.x_gamma  # (n_x, n)
+        b0x, b1x = c[:, 2, None, :] * gx[None], c[:, 3, None, :] * gx[None]  # (2, n_x, n)
+        Wx = np.zeros((2, n_x, n, m + 1))
+        for j in range(m):
+            Ap = powers[m - 1 - j]
+            Wx[:, :, :, j] += np.einsum("ijn,jxn->ixn", Ap, b0x)
+            Wx[:, :, :, j + 1] += np.einsum("ijn,jxn->ixn", Ap, b1x)
+        G[:, 2 * n + m + 1:] = Wx.transpose(0, 2, 1, 3).reshape(2 * n, n_x * (m + 1))
     # outputs: eta'' = gain u - 2 zeta w eta' - w^2 eta; approach = V Phi eta + residual
-    O = np.zeros((14, 2 * n + 1))
+    O = np.zeros((14, 2 * n + 1 + n_x))
     O[:12, :n] = dm.phi_out * -(dm.omega**2)
     O[:12, n:2 * n] = dm.phi_out * -(2.0 * dm.zeta * dm.omega)
     O[:12, 2 * n] = dm.phi_out @ gain
     O[12, :n] = dm.v_modes
-    O[12, 2 * n] = dm.excitation_gain * dm.r_mesh * dm.k_n * dm.cos_beta_b
+    O[12, 2 * n] = te_gain * dm.r_mesh * dm.k_n * dm.cos_beta_b
     O[13, n:2 * n] = dm.v_modes
+    if n_x:
+        O[:12, 2 * n + 1:] = dm.phi_out @ gx.T
+        O[12, 2 * n + 1:] = dm.excitation_gain * dm.x_r_mesh
     # outputs at the step end in terms of the step's inputs [x_old, u]: O [G z, u_m]
     H_out = O[:, :2 * n] @ G
-    H_out[:, -1] += O[:, 2 * n]
+    for col in range(1 + n_x):
+        H_out[:, 2 * n + (m + 1) * col + m] += O[:, 2 * n + col]
     return Propagator(h=float(h), m=m, G=G, O=O, H=np.ascontiguousarray(np.vstack([G, H_out])))
 
 
@@ -259,10 +388,14 @@ def initial_state(dm: DynamicModel, speed: float, torque: float, angle: float = 
     velocity), which avoids the start-up transient of a structure at rest.
     """
     check_inputs(dm, speed, torque)
-    du = _scalar_at(dm, dm.dste_t, angle, *_columns(dm, torque, speed))
+    cols, w = _columns(dm, torque, speed)
+    du = _scalar_at(dm, dm.dste_t, angle, cols, w)
     x = np.zeros(STATE_SIZE_FIXED + 2 * dm.n_modes)
     x[0], x[1] = angle, time
-    x[STATE_SIZE_FIXED:STATE_SIZE_FIXED + dm.n_modes] = dm.excitation_gain * dm.gamma * du / dm.omega**2
+    force = (dm.excitation_gain * dm.te_gain) * dm.gamma * du
+    if dm.n_x:
+        force = force + dm.excitation_gain * (_extra_at(dm, angle, cols, w) @ dm.x_gamma)
+    x[STATE_SIZE_FIXED:STATE_SIZE_FIXED + dm.n_modes] = force / dm.omega**2
     return x
 
 
@@ -328,6 +461,25 @@ def _table_at(dm: DynamicModel, table_t: np.ndarray, angles: np.ndarray, cols, w
     return np.interp(rel, dm.window_x[:n], window)
 
 
+def _extra_windows(dm: DynamicModel, angles: np.ndarray, cols, weights) -> np.ndarray:
+    """:func:`_table_at` for every further column at once: (n_x, len(angles))."""
+    a0 = math.fmod(float(angles[0]), dm.period) / dm.d_angle
+    i0 = int(a0)
+    rel = (angles - angles[0]) / dm.d_angle + (a0 - i0)
+    n = int(rel[-1]) + 2
+    nts = dm.dste_t.shape[0]
+    rows = (np.arange(dm.n_x)[:, None] * nts + cols[None, :]).ravel()
+    window = np.tensordot(dm.x_t[rows, i0:i0 + n].reshape(dm.n_x, len(cols), n), weights, axes=([1], [0]))
+    j = rel.astype(np.intp)
+    lo = window[:, j]
+    return lo + (rel - j) * (window[:, j + 1] - lo)
+
+
+def _extra_at(dm: DynamicModel, angle: float, cols, weights) -> np.ndarray:
+    """Every further column's fluctuation at one angle (n_x,)."""
+    return _extra_windows(dm, np.array([float(angle)]), cols, weights)[:, 0]
+
+
 def _scalar_at(dm: DynamicModel, table_t: np.ndarray, angle: float, cols, weights) -> float:
     """:func:`_table_at` at one angle with scalar arithmetic (cheaper than arrays for one point)."""
     a0 = math.fmod(angle, dm.period) / dm.d_angle
@@ -355,7 +507,10 @@ def step(dm: DynamicModel, prop: Propagator, state: np.ndarray, speed: float, to
     rows, w = _columns(dm, torque, speed)
     angles = state[0] + (speed * prop.h / prop.m) * dm.sub_steps[:prop.m + 1]
     du = _table_at(dm, dm.dste_t, angles, rows, w)
-    r = prop.H @ np.concatenate((state[STATE_SIZE_FIXED:], du))
+    if dm.n_x:
+        r = prop.H @ np.concatenate((state[STATE_SIZE_FIXED:], du, _extra_windows(dm, angles, rows, w).ravel()))
+    else:
+        r = prop.H @ np.concatenate((state[STATE_SIZE_FIXED:], du))
     n2 = 2 * dm.n_modes
     new = np.empty_like(state)
     new[0] = angles[-1]
@@ -369,7 +524,7 @@ def _outputs(dm, lin, angle, speed, torque, du, rows, w) -> np.ndarray:
     normal approach, its rate) at the step end, the pinion angle and the STE fluctuation there."""
     y = np.empty(len(OUTPUT_NAMES))
     y[:12] = lin[:12]
-    e_n = dm.cos_beta_b * dm.excitation_gain * du
+    e_n = dm.cos_beta_b * (dm.excitation_gain * dm.te_gain) * du
     ste_mean = _mean_ste(dm, rows, w)
     y[12] = ste_mean + lin[12] / dm.cos_beta_b
     y[13] = torque / (dm.rb1 * dm.cos_beta_b) + dm.k_n * (lin[12] - e_n) + dm.c_n * lin[13]
@@ -395,7 +550,10 @@ def outputs(dm: DynamicModel, prop: Propagator, state: np.ndarray, speed: float,
     """Outputs (:data:`OUTPUT_NAMES`) at ``state`` for the held inputs, without stepping."""
     rows, w = _columns(dm, torque, speed)
     du = _scalar_at(dm, dm.dste_t, float(state[0]), rows, w)
-    lin = prop.O @ np.append(state[STATE_SIZE_FIXED:], du)
+    z = np.append(state[STATE_SIZE_FIXED:], du)
+    if dm.n_x:
+        z = np.concatenate((z, _extra_at(dm, float(state[0]), rows, w)))
+    lin = prop.O @ z
     return _outputs(dm, lin, float(state[0]), speed, torque, du, rows, w)
 
 
@@ -410,10 +568,17 @@ def seat_response(dm: DynamicModel, state: np.ndarray, torque: float, speed: flo
     """
     n = dm.n_modes
     eta, eta_d = state[STATE_SIZE_FIXED:STATE_SIZE_FIXED + n], state[STATE_SIZE_FIXED + n:]
-    u = dm.excitation_gain * _scalar_at(dm, dm.dste_t, float(state[0]), *_columns(dm, torque, speed))
-    eta_dd = dm.gamma * u - 2.0 * dm.zeta * dm.omega * eta_d - dm.omega**2 * eta
+    cols, w = _columns(dm, torque, speed)
+    u = dm.excitation_gain * dm.te_gain * _scalar_at(dm, dm.dste_t, float(state[0]), cols, w)
+    force = dm.gamma * u
     force_n = dm.k_n * dm.cos_beta_b * u  # generalised force along V, N
-    return {"displacement": dm.phi_out @ eta + dm.r_out * force_n, "velocity": dm.phi_out @ eta_d,
+    residual = dm.r_out * force_n
+    if dm.n_x:
+        ux = dm.excitation_gain * _extra_at(dm, float(state[0]), cols, w)
+        force = force + ux @ dm.x_gamma
+        residual = residual + ux @ dm.x_r_out
+    eta_dd = force - 2.0 * dm.zeta * dm.omega * eta_d - dm.omega**2 * eta
+    return {"displacement": dm.phi_out @ eta + residual, "velocity": dm.phi_out @ eta_d,
             "acceleration": dm.phi_out @ eta_dd}
 
 
@@ -435,3 +600,48 @@ def simulate(dm: DynamicModel, speed, torque, h: float, state=None):
         rows.append(y)
         times.append(state[1])
     return np.array(times), np.array(rows), state
+
+
+def only_channel(dm: DynamicModel, channel: str) -> DynamicModel:
+    """A copy of ``dm`` driven by one of its channels alone (same modes, tables and propagation)."""
+    if channel not in dm.channels:
+        raise ValueError(f"channel {channel!r} is not on in this model (on: {', '.join(dm.channels)})")
+    keep = [c for c in range(dm.n_x) if dm.x_channel[c] == channel]
+    nts = dm.dste_t.shape[0]
+    rows = np.concatenate([np.arange(c * nts, (c + 1) * nts) for c in keep]) if keep else np.zeros(0, int)
+    return dataclasses.replace(
+        dm, channels=(channel,), te_gain=1.0 if channel == "te" else 0.0,
+        x_names=tuple(dm.x_names[c] for c in keep), x_channel=tuple(dm.x_channel[c] for c in keep),
+        x_units=tuple(dm.x_units[c] for c in keep),
+        x_gamma=dm.x_gamma[keep] if keep else None, x_t=dm.x_t[rows] if keep else None,
+        x_mean=dm.x_mean[keep] if keep else None, x_r_mesh=dm.x_r_mesh[keep] if keep else None,
+        x_r_out=dm.x_r_out[keep] if keep else None)
+
+
+def simulate_channels(dm: DynamicModel, speed, torque, h: float) -> dict:
+    """:func:`simulate` once per channel that is on, each channel alone: ``{channel: y}``.
+
+    The model is linear in the channels, so the responses add up to that of ``dm``
+    (to rounding): the share of each channel in the total.
+    """
+    return {c: simulate(only_channel(dm, c), speed, torque, h)[1] for c in dm.channels}
+
+
+def validity_message(dm: DynamicModel, torque: float, speed: float) -> str | None:
+    """Why the operating point is outside the linear model's validity, or None (also for tables without flags).
+
+    The point is outside when any of the (up to 4) table columns it is interpolated
+    from with a non-zero weight is flagged (:func:`reducer_fmu.excitation.validity`).
+    """
+    if dm.invalid_columns is None or not dm.invalid_columns.any():
+        return None
+    rows, w = _columns(dm, torque, speed)
+    bad = [int(r) for r, wt in zip(rows, w) if wt > 0.0 and dm.invalid_columns[r]]
+    if not bad:
+        return None
+    ns = len(dm.speed_axis)
+    i, j = divmod(bad[0], ns)
+    v = dm.validity
+    return (f"operating point {torque:.4g} N.m, {speed * 60 / (2 * math.pi):.0f} rpm is outside the linear "
+            f"model's validity (table column {v.torque[i]:g} N.m, {v.speed[j] * 60 / (2 * math.pi):.0f} rpm: "
+            + "; ".join(v.reasons(i, j)) + ")")

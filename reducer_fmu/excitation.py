@@ -1,21 +1,51 @@
-"""Mesh-excitation look-up tables: km, loaded STE and sliding loss over angle x torque x speed.
+"""Mesh-excitation look-up tables over angle x torque x speed: STE, load centre, friction, validity.
 
-This is the preprocessor the FMU interpolates (method.md sections 3-6). For one
-surface-error set it chains:
+This is the preprocessor the FMU interpolates (method.md sections 3-6, docs/excitation.md).
+For one surface-error set it chains:
 
 1. the contact grid of every slice of every tooth pair (geometry, slice method);
-2. the whole-gear waviness separation at each contact (surface, eqs. 4-7);
+2. the whole-gear waviness separation at each contact (waviness spectrum, eqs. 4-7);
 3. per operating point (input torque T, pinion speed w1): friction along the path
    (friction, eqs. 2-3 or Xu 2007) -> friction-corrected slice stiffness (stiffness,
-   eqs. 9-17) -> km (eq. 20) -> exact load sharing and loaded STE (eqs. 22-25) ->
-   sliding power loss sum(mu F_n |v_s|).
+   eqs. 9-17) -> km (eq. 20) -> exact load sharing and loaded STE (eqs. 22-25) -> from
+   the contact loads: the sliding power loss, the load centre and the friction forces.
 
 Friction needs the load per unit length before the load sharing is known; it is taken
 as the normal force over the mean total contact-line length, ``w = T / (rb1 b eps_alpha)``
 (the normal force ``T / (rb1 cos(beta_b))`` over ``b eps_alpha / cos(beta_b)``).
 
+Contact quantities (one pass over the contacts, every slice of every pair in contact).
+With ``P_c`` the transverse load of contact c (eq. 24), ``F_c = P_c / cos(beta_b)`` its
+normal load, ``s_c`` its path position (m, from the pitch point towards the pinion tip),
+``zeta_c = z_c - b/2`` its axial position from the middle of the face (m, the slice
+coordinate of :mod:`reducer_fmu.geometry`, z_c = 0 is the face end that enters contact
+first), ``mu_c`` the friction coefficient there (``mu_path`` interpolated linearly at
+``s_c``) and ``sgn_c = sign(s_c)`` (-1 approach, +1 recess):
+
+* ``power_loss = sum mu_c F_c |v_s(s_c)|`` (W), ``v_s = (w1 + w2) s`` the sliding speed;
+* load centre: ``lc_path = sum F_c s_c`` and ``lc_face = sum F_c zeta_c`` (N.m): the
+  first moments of the normal load about the pitch line and the middle of the face; the
+  centroid of the load is ``lc_path / F`` along the path and ``lc_face / F`` across the
+  face, ``F = sum F_c = T / (rb1 cos(beta_b))``;
+* friction (force on the pinion along ``+e_r``, the normal of the plane of action,
+  ``e_r = n_t x e_z``): ``friction_force = sum mu_c F_c sgn_c`` (N), ``friction_arm =
+  sum mu_c F_c |s_c|`` (N.m), ``friction_tilt = sum mu_c F_c sgn_c zeta_c`` (N.m). The
+  friction force on the pinion at a contact is ``mu F sgn e_r``: it points to the pinion's
+  root in approach and to its tip in recess, opposes the slip and reverses at the pitch
+  point (:mod:`reducer_fmu.friction` derives the direction); the gear takes the opposite
+  force. ``(w1 + w2) friction_arm = power_loss`` exactly (same mu_c).
+
+These are tabulated in the plane-of-action frame, independent of the structure;
+:mod:`reducer_fmu.mesh_forces` turns them into generalised forces on the shaft nodes.
+
+Validity of the linear model (:func:`validity`): per (torque, speed) column, the
+fraction of mesh positions where a contact in geometric contact carries no load (the
+mesh has opened: eq. 23's delta < 0), and the loaded mean mesh stiffness (only loaded
+slices) against the stiffness the modal model is built with (the mean dry km, eq. 39);
+a column is valid with no contact loss and a stiffness within :data:`VALIDITY_LIMIT`.
+
 The angle axis spans the excitation period of the surface errors
-(:func:`reducer_fmu.surface.excitation_period`): one mesh cycle for ideal teeth, one
+(:func:`reducer_fmu.waviness.excitation_period`): one mesh cycle for ideal teeth, one
 pinion revolution for pinion waviness, the hunting period when both members carry it.
 Tables are saved as one ``.npz`` (:func:`save_tables`) that plain ``numpy.load`` reads.
 """
@@ -30,12 +60,16 @@ from typing import Callable
 
 import numpy as np
 
-from . import friction, stiffness, surface
+from . import friction, stiffness, waviness
 from .geometry import ContactGrid, PairGeometry, contact_grid, pair_geometry
 from .transmission_error import solve_load_sharing
 
 TABLE_FORMAT = "reducer-fmu excitation tables v1"
 PATH_POINTS = 257  # samples of the single-slice curves along the path of contact
+VALIDITY_LIMIT = 0.10  # largest relative difference of the loaded mean km from the modal model's
+CHANNEL_TABLES = ("lc_path", "lc_face", "friction_force", "friction_arm", "friction_tilt")
+VALIDITY_TABLES = ("contact_loss_fraction", "km_loaded_mean", "km_modal", "stiffness_deviation", "valid",
+                   "validity_limit")
 
 
 @dataclass(frozen=True)
@@ -50,6 +84,10 @@ class MeshContext:
     in_contact: np.ndarray  # (n_angle, n_contacts) bool
     s_path: np.ndarray  # (PATH_POINTS,) path positions, m
     sampling: stiffness.SliceSampling  # where the slices fall on the stiffness path grid
+    s_c: np.ndarray  # (n_angle, n_contacts) path position of each contact, m (0 where not in contact)
+    zeta: np.ndarray  # (n_contacts,) axial position from the middle of the face, m
+    mu_index: np.ndarray  # (n_angle, n_contacts) segment of s_path holding s_c (linear interpolation)
+    mu_weight: np.ndarray  # (n_angle, n_contacts) weight of the segment's upper node
 
     @property
     def phi(self) -> np.ndarray:
@@ -71,20 +109,26 @@ def mesh_context(model, positions_per_mesh_cycle: int | None = None, period: flo
     g = pair_geometry(model.pair)
     n_per = positions_per_mesh_cycle or model.numerics.positions_per_mesh_cycle
     if period is None:
-        period = surface.excitation_period(g, model.surface) if with_waviness else g.mesh_angle
+        period = waviness.excitation_period(g, model.surface) if with_waviness else g.mesh_angle
     n_cycles = max(1, round(period / g.mesh_angle))
     n_angle = n_cycles * n_per
     phi = np.arange(n_angle) * (period / n_angle)
     grid = contact_grid(g, phi, model.numerics.slices)
     n_c = grid.s.shape[1] * grid.s.shape[2]
     if with_waviness:
-        eps = surface.mesh_separation(g, grid, model.surface).reshape(n_angle, n_c)
+        eps = waviness.mesh_separation(g, grid, model.surface).reshape(n_angle, n_c)
     else:
         eps = np.zeros((n_angle, n_c))
     in_contact = grid.in_contact.reshape(n_angle, n_c)
     s_path = np.linspace(g.s_start, g.s_end, PATH_POINTS)
+    s_c = np.where(in_contact, grid.s.reshape(n_angle, n_c), 0.0)
+    # np.interp's clamping at the path ends (partial slices have their centre off the path)
+    pos = np.clip((s_c - s_path[0]) / (s_path[1] - s_path[0]), 0.0, PATH_POINTS - 1.0)
+    index = np.minimum(pos.astype(np.intp), PATH_POINTS - 2)
+    zeta = np.tile(grid.z - 0.5 * g.b, grid.s.shape[1])
     return MeshContext(model=model, g=g, grid=grid, period=period, eps=eps, in_contact=in_contact,
-                       s_path=s_path, sampling=stiffness.slice_sampling(g, grid))
+                       s_path=s_path, sampling=stiffness.slice_sampling(g, grid), s_c=s_c, zeta=zeta,
+                       mu_index=index, mu_weight=pos - index)
 
 
 def friction_along_path(ctx: MeshContext, torque: float, omega1: float) -> np.ndarray:
@@ -103,8 +147,14 @@ def slice_stiffness(ctx: MeshContext, mu_path: np.ndarray | None) -> np.ndarray:
     return np.where(ctx.in_contact, k.reshape(ctx.in_contact.shape), 0.0)
 
 
+def contact_friction(ctx: MeshContext, mu_path: np.ndarray) -> np.ndarray:
+    """Friction coefficient at every contact (n_angle, n_contacts): ``mu_path`` linear at ``s_c``."""
+    lo = mu_path[ctx.mu_index]
+    return lo + ctx.mu_weight * (mu_path[ctx.mu_index + 1] - lo)
+
+
 def operating_state(ctx: MeshContext, torque: float, omega1: float, with_friction: bool = True) -> dict:
-    """km, loaded STE, contact loads and sliding loss over ``ctx.phi`` at one operating point.
+    """km, loaded STE, contact loads, sliding loss, load centre and friction over ``ctx.phi``.
 
     Parameters
     ----------
@@ -117,8 +167,12 @@ def operating_state(ctx: MeshContext, torque: float, omega1: float, with_frictio
     -------
     dict with ``km`` (N/m, eq. 20: every slice in geometric contact), ``km_loaded``
     (N/m, only the slices that carry load: the tangent stiffness of the loaded mesh,
-    lower than ``km`` where waviness opens contacts), ``ste`` (m), ``power_loss`` (W), ``loads`` (N per contact,
-    transverse), ``mu_path`` (friction coefficient on ``ctx.s_path``) and ``efficiency``.
+    lower than ``km`` where waviness opens contacts), ``ste`` (m), ``power_loss`` (W),
+    ``loads`` (N per contact, transverse), ``mu_path`` (friction coefficient on
+    ``ctx.s_path``), ``efficiency``, the contact sums of the module docstring
+    ``lc_path``, ``lc_face`` (N.m), ``friction_force`` (N), ``friction_arm``,
+    ``friction_tilt`` (N.m), and ``opened`` (bool per angle: some contact in geometric
+    contact carries no load).
     """
     if not (torque > 0.0 and omega1 > 0.0):
         raise ValueError(f"operating point needs torque > 0 and speed > 0, got {torque} N.m, {omega1} rad/s")
@@ -127,18 +181,25 @@ def operating_state(ctx: MeshContext, torque: float, omega1: float, with_frictio
     k = slice_stiffness(ctx, mu_path if with_friction else None)
     load = torque / g.rb1
     x, loads = solve_load_sharing(k, ctx.eps, load)
-    # sliding loss: mu * F_n * |v_s| per contact, F_n = transverse load / cos(beta_b)
-    vs = friction.kinematics(g, ctx.s_path, omega1)["vs"]
-    mu_vs = np.interp(ctx.grid.s.reshape(k.shape), ctx.s_path, mu_path * np.abs(vs))
-    power_loss = (mu_vs * loads).sum(axis=1) / math.cos(g.beta_b)
+    cb = math.cos(g.beta_b)
+    fn = loads / cb  # normal load of each contact
+    mu_fn = contact_friction(ctx, mu_path) * fn
+    sgn = np.sign(ctx.s_c)
+    omega2 = omega1 * g.z1 / g.z2
+    vs = (omega1 + omega2) * ctx.s_c  # sliding speed, as friction.kinematics
+    power_loss = (mu_fn * np.abs(vs)).sum(axis=1)
+    signed = mu_fn * sgn
     return {"km": k.sum(axis=1), "km_loaded": np.where(loads > 0.0, k, 0.0).sum(axis=1),
-            "ste": x, "loads": loads, "power_loss": power_loss,
-            "mu_path": mu_path,
-            "efficiency": float(friction.mesh_efficiency(power_loss.mean(), torque, omega1))}
+            "ste": x, "loads": loads, "power_loss": power_loss, "mu_path": mu_path,
+            "efficiency": float(friction.mesh_efficiency(power_loss.mean(), torque, omega1)),
+            "lc_path": (fn * ctx.s_c).sum(axis=1), "lc_face": fn @ ctx.zeta,
+            "friction_force": signed.sum(axis=1), "friction_arm": (mu_fn * np.abs(ctx.s_c)).sum(axis=1),
+            "friction_tilt": signed @ ctx.zeta,
+            "opened": np.any(ctx.in_contact & ~(loads > 0.0), axis=1)}
 
 
 def build_tables(model, torques=None, speeds=None,
-                 progress: Callable[[int, int], None] | None = None) -> dict:
+                 progress: Callable[[int, int], None] | None = None, channels: bool = True) -> dict:
     """The FMU's look-up tables for ``model``'s surface errors.
 
     Parameters
@@ -149,37 +210,103 @@ def build_tables(model, torques=None, speeds=None,
         Pinion speed axis, rad/s (default: ``model.tables.speed``).
     progress : callable(done, total), optional
         Called after each operating point.
+    channels : bool
+        False leaves out the load-centre and friction tables (the transmission-error
+        channel alone, as the first table files had).
 
     Returns
     -------
     dict of numpy arrays: ``angle`` (rad, pinion, over one excitation period),
-    ``torque`` (N.m), ``speed`` (rad/s), ``km``, ``ste``, ``power_loss`` with shape
-    (n_angle, n_torque, n_speed) in N/m, m, W; ``km_dry`` (n_angle,) without friction;
-    and metadata (units, model hash, period, build time).
+    ``torque`` (N.m), ``speed`` (rad/s); with shape (n_angle, n_torque, n_speed):
+    ``km``, ``km_loaded`` (N/m), ``ste`` (m), ``power_loss`` (W) and the channel tables
+    :data:`CHANNEL_TABLES` (``lc_path``, ``lc_face``, ``friction_arm``, ``friction_tilt``
+    in N.m, ``friction_force`` in N; module docstring); ``km_dry`` (n_angle,) without
+    friction; the validity arrays :data:`VALIDITY_TABLES` (see :func:`validity`); and
+    metadata (units, model hash, period, build time).
     """
     t0 = time.perf_counter()
     torques = np.asarray(model.tables.torque if torques is None else torques, dtype=float)
     speeds = np.asarray(model.tables.speed if speeds is None else speeds, dtype=float)
     ctx = mesh_context(model)
     shape = (len(ctx.phi), len(torques), len(speeds))
-    out = {name: np.empty(shape) for name in ("km", "km_loaded", "ste", "power_loss")}
+    names = ("km", "km_loaded", "ste", "power_loss") + (CHANNEL_TABLES if channels else ())
+    out = {name: np.empty(shape) for name in names}
+    loss_fraction = np.empty(shape[1:])
     total, done = len(torques) * len(speeds), 0
     for i, torque in enumerate(torques):
         for j, omega in enumerate(speeds):
             st = operating_state(ctx, float(torque), float(omega))
             for name in out:
                 out[name][:, i, j] = st[name]
+            loss_fraction[i, j] = st["opened"].mean()
             done += 1
             if progress:
                 progress(done, total)
     km_dry = slice_stiffness(ctx, None).sum(axis=1)
+    km_modal = float(km_dry.mean())  # eq. 39: the modal model's mean mesh stiffness (dry, over whole cycles)
+    km_loaded_mean = out["km_loaded"].mean(axis=0)
+    deviation = km_loaded_mean / km_modal - 1.0
     units = {"angle": "rad", "torque": "N.m", "speed": "rad/s", "km": "N/m", "km_loaded": "N/m", "ste": "m",
-             "power_loss": "W", "km_dry": "N/m", "period": "rad"}
+             "power_loss": "W", "km_dry": "N/m", "period": "rad", "lc_path": "N.m", "lc_face": "N.m",
+             "friction_force": "N", "friction_arm": "N.m", "friction_tilt": "N.m",
+             "contact_loss_fraction": "1", "km_loaded_mean": "N/m", "km_modal": "N/m",
+             "stiffness_deviation": "1", "valid": "bool", "validity_limit": "1"}
     return {"angle": ctx.phi, "torque": torques, "speed": speeds, **out, "km_dry": km_dry,
+            "contact_loss_fraction": loss_fraction, "km_loaded_mean": km_loaded_mean,
+            "km_modal": np.float64(km_modal), "stiffness_deviation": deviation,
+            "valid": (loss_fraction == 0.0) & (np.abs(deviation) <= VALIDITY_LIMIT),
+            "validity_limit": np.float64(VALIDITY_LIMIT),
             "period": np.float64(ctx.period), "format": np.str_(TABLE_FORMAT),
             "model_hash": np.str_(model.hash), "units": np.str_(json.dumps(units)),
             "surface": np.str_(json.dumps(model.raw["surface"], sort_keys=True)),
             "build_seconds": np.float64(time.perf_counter() - t0)}
+
+
+@dataclass(frozen=True)
+class Validity:
+    """Where the linear model holds, per (torque, speed) column of the tables (C3).
+
+    ``torque`` (N.m) and ``speed`` (rad/s) axes; arrays (n_torque, n_speed):
+    ``contact_loss_fraction`` (share of mesh positions where a contact in geometric
+    contact carries no load), ``stiffness_deviation`` (loaded mean km over the modal
+    model's, minus 1), ``valid`` (no contact loss and ``|deviation| <= limit``);
+    ``km_modal`` (N/m) the stiffness compared against, ``limit`` (0.10).
+    """
+
+    torque: np.ndarray
+    speed: np.ndarray
+    contact_loss_fraction: np.ndarray
+    stiffness_deviation: np.ndarray
+    valid: np.ndarray
+    km_modal: float
+    limit: float
+
+    def reasons(self, i: int, j: int) -> list[str]:
+        """Why column (torque i, speed j) is outside the linear model (empty when valid)."""
+        out = []
+        if self.contact_loss_fraction[i, j] > 0.0:
+            out.append(f"contact loss at {100 * self.contact_loss_fraction[i, j]:.0f} % of the mesh positions")
+        if abs(self.stiffness_deviation[i, j]) > self.limit:
+            out.append(f"loaded mean mesh stiffness {100 * self.stiffness_deviation[i, j]:+.0f} % from the modal "
+                       f"model's {self.km_modal:.4g} N/m (limit {100 * self.limit:.0f} %)")
+        return out
+
+
+def validity(tables: dict, km_modal: float | None = None) -> Validity | None:
+    """The validity flags stored in ``tables`` (:func:`build_tables`), or None for tables without them.
+
+    ``km_modal`` (N/m) re-evaluates the stiffness criterion against another modal
+    stiffness than the one stored (the dynamic model passes the stiffness it was built with).
+    """
+    if "contact_loss_fraction" not in tables:
+        return None
+    loss = np.asarray(tables["contact_loss_fraction"], dtype=float)
+    limit = float(tables["validity_limit"])
+    k = float(tables["km_modal"]) if km_modal is None else float(km_modal)
+    deviation = np.asarray(tables["km_loaded_mean"], dtype=float) / k - 1.0
+    return Validity(torque=np.asarray(tables["torque"], dtype=float), speed=np.asarray(tables["speed"], dtype=float),
+                    contact_loss_fraction=loss, stiffness_deviation=deviation,
+                    valid=(loss == 0.0) & (np.abs(deviation) <= limit), km_modal=k, limit=limit)
 
 
 def save_tables(path: str | Path, tables: dict) -> Path:

@@ -68,6 +68,15 @@ def _copy_model(m, model_path: Path, dest: Path) -> str:
                                  f"model's folder to be bundled in the FMU")
             (dest / rel).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(model_path.parent / rel, dest / rel)
+    for member in ("pinion", "gear"):  # measured flank traces (the fit runs inside the FMU)
+        name = m.raw["surface"][member].get("measured", {}).get("file")
+        if name:
+            rel = Path(name)
+            if rel.is_absolute() or ".." in rel.parts:
+                raise ModelError(f"{model_path}: [surface.{member}.measured].file {name!r} must be relative and "
+                                 f"inside the model's folder to be bundled in the FMU")
+            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(model_path.parent / rel, dest / rel)
     return model_path.name
 
 

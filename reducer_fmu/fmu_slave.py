@@ -14,12 +14,16 @@ Inputs, held over a communication step: ``motor_speed`` (rad/s, pinion), ``motor
 bearing seats (m/s2, :data:`reducer_fmu.dynamics.OUTPUT_NAMES`), ``dte`` (m),
 ``mesh_force`` (N), ``output_speed`` (rad/s), ``output_torque`` (N.m), ``mesh_power_loss``
 (W), ``ste`` (m) and ``pinion_angle`` (rad, accumulated since the start, not wrapped).
-Parameters (:data:`PARAMETERS`, variability fixed: set them before
-``fmi2ExitInitializationMode``; the start values are the model file's): ``Ra``,
-``waviness_pp``, ``waviness_angle``, ``waviness_waves_per_rev`` (the pinion flank's
-waviness; the gear's stays as in the model file), ``mesh_damping_ratio``,
-``modal_damping_ratio_1``/``_2`` (the two Rayleigh target ratios of ``[damping]``),
-``cutoff_frequency`` (Hz) and ``excitation_gain`` (1 physical, 0 none).
+Parameters (:func:`parameters_for` the bundled model: :data:`PARAMETERS` and the
+model-derived ones; variability fixed: set them before ``fmi2ExitInitializationMode``;
+the start values are the model file's): ``Ra``, ``waviness_pp``, ``waviness_angle``,
+``waviness_waves_per_rev`` (the first component of the pinion's waviness spectrum),
+``mesh_damping_ratio``, ``modal_damping_ratio_1``/``_2`` (the two Rayleigh target
+ratios of ``[damping]``), ``cutoff_frequency`` (Hz), ``excitation_gain`` (1 physical, 0
+none); the excitation channel switches ``channel_te``, ``channel_load_centre``,
+``channel_friction`` (Boolean); and every waviness component of the model: ``waviness_phase``,
+``waviness_<k>_{pp,angle,waves_per_rev,phase}`` for the pinion's components k = 2, 3, ...,
+and ``gear_waviness_...`` likewise for the gear (k = 1 without the number).
 
 Initialisation
 --------------
@@ -93,7 +97,7 @@ from io import BytesIO
 from pathlib import Path
 
 import numpy as np
-from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
 if not __package__:
@@ -134,6 +138,7 @@ class Parameter:
     display_unit: str | None
     description: str
     integer: bool = False
+    boolean: bool = False
 
 
 PARAMETERS = (
@@ -157,6 +162,40 @@ PARAMETERS = (
     Parameter("excitation_gain", None, 1.0, None, None,
               "scale of the mesh excitation: 1 physical, 0 none (diagnostic)"),
 )
+
+CHANNEL_PARAMETERS = tuple(
+    Parameter(f"channel_{c}", None, 1.0, None, None, text, boolean=True) for c, text in (
+        ("te", "excitation channel: transmission error (loaded STE fluctuation along the mesh normal)"),
+        ("load_centre", "excitation channel: moment of the mesh force moving along the face width and the path"),
+        ("friction", "excitation channel: sliding-friction forces and their moments")))
+
+_WAVINESS_FIELDS = (  # (parameter suffix, legacy key, component key, scale, unit, display unit, integer, text)
+    ("pp", "waviness_pp_um", "pp_um", model_file.UM, "m", "um", False, "peak-to-valley amplitude PP"),
+    ("angle", "waviness_angle_deg", "angle_deg", model_file.DEG, "rad", "deg", False,
+     "inclination of the crests to the tooth trace"),
+    ("waves_per_rev", "waviness_waves_per_rev", "waves_per_rev", 1.0, None, None, True, "waves around the whole gear"),
+    ("phase", "waviness_phase_deg", "phase_deg", model_file.DEG, "rad", "deg", False, "phase at the reference point"),
+)
+
+
+def parameters_for(m) -> tuple:
+    """Every FMU parameter for model ``m``: :data:`PARAMETERS`, the channel switches and one
+    parameter per field of every waviness component of the model (module docstring)."""
+    out = list(PARAMETERS) + list(CHANNEL_PARAMETERS)
+    have = {p.name for p in out}
+    for member in ("pinion", "gear"):
+        prefix = "waviness" if member == "pinion" else "gear_waviness"
+        n_extra = len(getattr(m.surface, member).components)
+        for k in range(1, 2 + n_extra):
+            for suffix, legacy, comp, scale, unit, disp, integer, text in _WAVINESS_FIELDS:
+                name = f"{prefix}_{suffix}" if k == 1 else f"{prefix}_{k}_{suffix}"
+                if name in have:
+                    continue
+                key = (f"surface.{member}.{legacy}" if k == 1 else f"surface.{member}.components.{k - 2}.{comp}")
+                out.append(Parameter(name, key, scale, unit, disp, f"{text} of waviness component {k} of the "
+                                     f"{member} (eq. 7)", integer=integer))
+    return tuple(out)
+
 
 _OUTPUT_TEXT = {
     "dte": ("m", "um", "dynamic transmission error along the transverse line of action"),
@@ -221,11 +260,11 @@ _BUNDLES: dict = {}  # resources path -> (build_info, model, tables)
 _TABLES = _LRU()  # excitation key -> tables
 _MODELS = _LRU()  # (model hash, cutoff, gain) -> DynamicModel
 
-_STRUCTURE_KEYS = frozenset(name for name, _ in model_file.STRUCTURE_TABLES)
+_STRUCTURE_KEYS = frozenset(name for name, _ in model_file.STRUCTURE_TABLES + model_file.DYNAMICS_TABLES)
 
 
 def excitation_key(m) -> str:
-    """Hash of the model tables the excitation preprocessor reads (all but the structural ones)."""
+    """Hash of the model tables the excitation preprocessor reads (all but the structural and dynamics ones)."""
     return model_file.model_hash({k: v for k, v in m.raw.items() if k not in _STRUCTURE_KEYS})
 
 
@@ -250,13 +289,15 @@ def _file_value(p: Parameter, value):
     """SI parameter value -> model-file value (12 significant digits, so overrides hash stably)."""
     if p.integer:
         return int(value)
+    if p.boolean:
+        return bool(value)
     return float(f"{value / p.scale:.12g}")
 
 
 def _raw_get(raw: dict, dotted: str):
     node = raw
     for part in dotted.split("."):
-        node = node[part]
+        node = node[int(part)] if isinstance(node, list) else node[part]
     return node
 
 
@@ -264,13 +305,15 @@ def _schema_key(dotted: str):
     table = model_file.SCHEMA
     *tables, name = dotted.split(".")
     for t in tables:
-        table = dict(table.subtables)[t]
+        if t.isdigit():  # an item of an array of tables
+            continue
+        table = (dict(table.subtables) | dict(table.arrays))[t]
     return next(k for k in table.keys if k.name == name)
 
 
 def _bounds(p: Parameter) -> tuple:
     """(min, max) in SI from the model schema (a strict bound is written as the limit)."""
-    if p.name == "cutoff_frequency" or p.name == "excitation_gain":
+    if p.key is None:  # cutoff_frequency, excitation_gain (booleans have no bounds)
         return 0.0, None
     k = _schema_key(p.key)
     lo = k.ge if k.ge is not None else k.gt
@@ -313,12 +356,17 @@ class EVReducer(Fmi2Slave):
         self.motor_speed = float(base.operating.speed)
         self.motor_torque = float(base.operating.torque)
         self._defaults = {}
-        for p in PARAMETERS:
+        self._parameters = parameters_for(base)
+        self._validity_warned = False
+        on = dynamics.enabled_channels(base)
+        for p in self._parameters:
             if p.key is not None:
                 value = _raw_get(base.raw, p.key)
                 value = int(value) if p.integer else float(value) * p.scale
             elif p.name == "cutoff_frequency":
                 value = float(dynamics.DEFAULT_CUTOFF_HZ)
+            elif p.boolean:
+                value = p.name.removeprefix("channel_") in on
             else:
                 value = 1.0
             self._defaults[p.name] = value
@@ -327,8 +375,8 @@ class EVReducer(Fmi2Slave):
             self.register_variable(Real(name, causality=Fmi2Causality.input,
                                         variability=Fmi2Variability.continuous,
                                         setter=lambda v, name=name: setattr(self, name, float(v))))
-        for p in PARAMETERS:
-            cls = Integer if p.integer else Real
+        for p in self._parameters:
+            cls = Boolean if p.boolean else Integer if p.integer else Real
             self.register_variable(cls(p.name, causality=Fmi2Causality.parameter,
                                        variability=Fmi2Variability.fixed,
                                        setter=lambda v, p=p: self._set_parameter(p, v)))
@@ -359,7 +407,7 @@ class EVReducer(Fmi2Slave):
         from reducer_fmu.fmi_description import VariableMeta
 
         tables = _bundled_tables(self._res)
-        knowns = INPUTS + tuple(p.name for p in PARAMETERS)
+        knowns = INPUTS + tuple(p.name for p in self._parameters)
         top = float(np.max(tables["speed"]))
         table = {
             "motor_speed": VariableMeta(
@@ -371,9 +419,9 @@ class EVReducer(Fmi2Slave):
                 nominal=float(self._base.operating.torque),
                 description="input shaft torque, drive flank (> 0; coast is not modelled)"),
         }
-        for p in PARAMETERS:
+        for p in self._parameters:
             lo, hi = _bounds(p)
-            if p.integer:
+            if p.integer or p.boolean:
                 table[p.name] = VariableMeta(description=p.description)
             else:
                 table[p.name] = VariableMeta(unit=p.unit, display_unit=p.display_unit, min=lo, max=hi,
@@ -396,7 +444,7 @@ class EVReducer(Fmi2Slave):
             self.log(f"parameter {p.name} is fixed: set it before initialisation; {value!r} ignored",
                      Fmi2Status.warning)
             return
-        setattr(self, p.name, int(value) if p.integer else float(value))
+        setattr(self, p.name, bool(value) if p.boolean else int(value) if p.integer else float(value))
 
     # ---------------------------------------------------------------- lifecycle
     def setup_experiment(self, start_time=0.0, stop_time=None, tolerance=None):
@@ -413,16 +461,16 @@ class EVReducer(Fmi2Slave):
 
     def _overrides(self) -> tuple[dict, list]:
         overrides, changed = {}, []
-        for p in PARAMETERS:
+        for p in self._parameters:
             value = getattr(self, p.name)
-            if p.integer:
-                value = int(value)
+            if p.integer or p.boolean:
+                value = type(self._defaults[p.name])(value)
             elif not math.isfinite(value):
                 raise ValueError(f"parameter {p.name} is not finite ({value})")
             if p.key is None:
                 continue
             default = self._defaults[p.name]
-            if p.integer:
+            if p.integer or p.boolean:
                 same = value == default
             else:
                 same = abs(value - default) <= UNCHANGED_RTOL * abs(default)
@@ -458,8 +506,9 @@ class EVReducer(Fmi2Slave):
             self.log(f"excitation tables: {'recomputed earlier in this process' if hit else 'recomputed'} "
                      f"for {', '.join(changed) or 'the model'} (model {m.hash}, bundled tables are for "
                      f"{bundled['model_hash']}) in {time.perf_counter() - t0:.2f} s")
-        dm, _ = _MODELS.get_or((m.hash, repr(cutoff), repr(gain)),
-                               lambda: dynamics.build_dynamic_model(m, tables, cutoff, gain))
+        channels = tuple(c for c in dynamics.mesh_forces.CHANNELS if getattr(self, f"channel_{c}"))
+        dm, _ = _MODELS.get_or((m.hash, repr(cutoff), repr(gain), channels),
+                               lambda: dynamics.build_dynamic_model(m, tables, cutoff, gain, channels=channels))
         speed, torque = float(self.motor_speed), float(self.motor_torque)
         try:
             x = dynamics.initial_state(dm, speed, torque, 0.0, self._start_time)
@@ -468,11 +517,23 @@ class EVReducer(Fmi2Slave):
         self._dm, self._x = dm, x
         self._props.clear()
         self._by_step.clear()
-        self._config = f"{self._info.get('module', '?')}|{m.hash}|{cutoff!r}|{gain!r}"
+        self._config = f"{self._info.get('module', '?')}|{m.hash}|{cutoff!r}|{gain!r}|{'+'.join(channels)}"
         self._y = dynamics.outputs(dm, self._propagators(DEFAULT_STEP_S)[0], x, speed, torque)
         self._initialized, self._failure = True, None
+        self._validity_warned = False
         self.log(f"initialised: {dm.n_modes} modes up to {cutoff:g} Hz, excitation gain {gain:g}, "
-                 f"model {m.hash}")
+                 f"channels {', '.join(channels) or 'none'}, model {m.hash}")
+        self._check_validity(torque, speed)
+
+    def _check_validity(self, torque, speed):
+        """Log once per instance when the inputs reach a point outside the linear model (tables' flags)."""
+        if self._validity_warned:
+            return
+        msg = dynamics.validity_message(self._dm, torque, speed)
+        if msg is not None:
+            self._validity_warned = True
+            self.log(f"{msg}; results there are outside what the linearised model can predict "
+                     f"(this warning is given once per instance)", Fmi2Status.warning)
 
     def _propagators(self, h: float):
         """(propagator, chunks): ``chunks`` equal steps of ``prop.h`` make the step ``h``."""
@@ -526,6 +587,8 @@ class EVReducer(Fmi2Slave):
                      f"t = {self._x[1]!r} s", Fmi2Status.discard)
             return False
         self._x, self._y = x, y
+        if not self._validity_warned:
+            self._check_validity(torque, speed)
         return True
 
     def terminate(self):
@@ -567,7 +630,7 @@ class EVReducer(Fmi2Slave):
             return "this instance is not initialised (set the same parameters and initialise it first)"
         if state["config"] != self._config:
             return (f"the state is for configuration {state['config']!r}, this instance is "
-                    f"{self._config!r} (module|model hash|cut-off|gain)")
+                    f"{self._config!r} (module|model hash|cut-off|gain|channels)")
         for k, shape in {"x": self._x.shape, "y": self._y.shape, "inputs": (2,)}.items():
             a = state[k]
             if not isinstance(a, np.ndarray) or a.dtype != np.float64 or a.shape != shape:

@@ -37,7 +37,7 @@ class Key:
 
     name: str
     attr: str
-    kind: str  # "int" | "float" | "str" | "float_list" | "choice"
+    kind: str  # "int" | "float" | "str" | "float_list" | "choice" | "bool"
     scale: float = 1.0  # multiply the file value by this to get SI
     gt: float | None = None  # strict lower bound (file units)
     ge: float | None = None
@@ -56,9 +56,38 @@ class Table:
     keys: tuple[Key, ...]
     subtables: tuple[tuple[str, "Table"], ...] = ()
     optional: bool = False  # whole table may be absent (then the attribute is None)
+    # arrays of tables (TOML ``[[name]]``), each optional: absent = empty tuple
+    arrays: tuple[tuple[str, "Table"], ...] = ()
+
+
+def _waviness_component_table() -> Table:
+    return Table("WavinessComponent", (
+        Key("pp_um", "pp", "float", UM, ge=0.0, le=100.0, doc="peak-to-valley amplitude PP (eq. 7)"),
+        Key("waves_per_rev", "waves_per_rev", "int", ge=0,
+            doc="waves q around the whole gear; a multiple of the tooth count is tooth-periodic, "
+                "any other q a ghost order"),
+        Key("angle_deg", "theta", "float", DEG, gt=-90.0, lt=90.0,
+            doc="inclination of the crests to the tooth trace (eq. 5)"),
+        Key("phase_deg", "phase", "float", DEG, doc="phase of the wave at the reference point"),
+    ))
+
+
+def _measured_table(name: str) -> Table:
+    return Table(f"MeasuredFlanks{name.title()}", (
+        Key("file", "file", "str",
+            doc="measured profile and lead traces (CSV, docs/excitation.md), relative to the model file"),
+        Key("use", "use", "choice", choices=("fit", "map"),
+            doc="fit: the fitted sinusoidal components; map: the measured whole-gear map itself"),
+        Key("drive_flank", "drive_flank", "choice", choices=("left", "right"),
+            doc="which of the file's flanks is the drive flank (the other is not modelled)"),
+        Key("max_components", "max_components", "int", ge=1, le=20,
+            doc="most sinusoidal components the fit may use"),
+    ), optional=True)
 
 
 def _waviness_table(name: str) -> Table:
+    # The four waviness_* keys are the first component of the member's waviness spectrum
+    # (the layout of the first model files, kept); [[surface.<member>.components]] adds more.
     return Table(f"Waviness{name.title()}", (
         Key("waviness_pp_um", "pp", "float", UM, ge=0.0, le=100.0,
             doc="peak-to-valley amplitude PP of the waviness (eq. 7)"),
@@ -68,7 +97,20 @@ def _waviness_table(name: str) -> Table:
             doc="waves q around the whole gear (lobes from grinding)"),
         Key("waviness_phase_deg", "phase", "float", DEG,
             doc="phase of the wave at the reference point"),
-    ))
+    ), subtables=(("measured", _measured_table(name)),),
+        arrays=(("components", _waviness_component_table()),))
+
+
+# Tables read by the dynamic model only (not by the excitation preprocessor, whose tables
+# always carry every channel). Optional: absent means every channel on.
+DYNAMICS_TABLES = (
+    ("channels", Table("Channels", (
+        Key("te", "te", "bool", doc="transmission-error channel (the loaded STE fluctuation along the mesh normal)"),
+        Key("load_centre", "load_centre", "bool",
+            doc="load-centre channel: moment of the mesh force moving along the face width and the path"),
+        Key("friction", "friction", "bool", doc="sliding-friction channel: friction forces and their moments"),
+    ), optional=True)),
+)
 
 
 # ------------------------------------------------------------- structural model
@@ -230,7 +272,7 @@ SCHEMA = Table("Model", (), subtables=(
         Key("torque_nm", "torque", "float_list", gt=0.0),
         Key("speed_rpm", "speed", "float_list", RPM, gt=0.0),
     ))),
-) + STRUCTURE_TABLES)
+) + STRUCTURE_TABLES + DYNAMICS_TABLES)
 
 
 # ----------------------------------------------------------------- dataclass build
@@ -239,7 +281,8 @@ _CLASSES: dict[str, type] = {}
 
 def _class_for(table: Table) -> type:
     if table.cls_name not in _CLASSES:
-        fields = [(k.attr, Any) for k in table.keys] + [(n, Any) for n, _ in table.subtables]
+        fields = ([(k.attr, Any) for k in table.keys] + [(n, Any) for n, _ in table.subtables]
+                  + [(n, Any) for n, _ in table.arrays])
         _CLASSES[table.cls_name] = dataclasses.make_dataclass(
             table.cls_name, fields, frozen=True,
             namespace={"__doc__": f"SI values of a model-file table ({table.cls_name})."})
@@ -275,13 +318,58 @@ class Model:
     mounts: Any = None
     damping: Any = None
     calibration: Any = None
+    # dynamic model (DYNAMICS_TABLES); None when absent
+    channels: Any = None
     source: str = ""
     raw: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def hash(self) -> str:
-        """SHA-256 (16 hex digits) of the model content, independent of comments and order."""
-        return model_hash(self.raw)
+        """SHA-256 (16 hex digits) of the model content, independent of comments and order.
+
+        Files the model reads (measured flanks) enter by their content, so editing such a
+        file changes the hash as editing the model would.
+        """
+        files = referenced_files(self)
+        if not files:
+            return model_hash(self.raw)
+        return model_hash({"model": self.raw, "files": {k: _file_digest(p) for k, p in files.items()}})
+
+
+def referenced_files(m) -> dict:
+    """``{key path: Path}`` of the data files a model reads besides itself (measured flanks).
+
+    In the file the paths are relative to the model file's folder; loading resolves them.
+    """
+    out = {}
+    surface = getattr(m, "surface", None)
+    for member in ("pinion", "gear"):
+        wav = getattr(surface, member, None)
+        meas = getattr(wav, "measured", None)
+        if meas is not None:
+            out[f"surface.{member}.measured.file"] = Path(meas.file)
+    return out
+
+
+def _resolve_files(values: dict, source: str) -> dict:
+    """Measured-flank file names made absolute, relative to the model file's folder."""
+    base = Path(source.split(" (with overrides)")[0]).parent if source else Path(".")
+    surface = values["surface"]
+    for member in ("pinion", "gear"):
+        wav = getattr(surface, member)
+        if wav.measured is not None:
+            path = str((base / wav.measured.file).resolve())
+            wav = dataclasses.replace(wav, measured=dataclasses.replace(wav.measured, file=path))
+            surface = dataclasses.replace(surface, **{member: wav})
+    values["surface"] = surface
+    return values
+
+
+def _file_digest(path: Path) -> str:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return "missing"
 
 
 def model_hash(raw: dict) -> str:
@@ -319,6 +407,10 @@ def _convert(key: Key, v: Any, where: Callable[[str], ModelError]) -> Any:
             raise where(f"must be a number, got {_type_name(v)} {v!r}")
         _check_bounds(key, float(v), where)
         return float(v) * key.scale
+    if key.kind == "bool":
+        if not isinstance(v, bool):
+            raise where(f"must be true or false, got {_type_name(v)} {v!r}")
+        return v
     if key.kind in ("str", "choice"):
         if not isinstance(v, str):
             raise where(f"must be a string, got {_type_name(v)} {v!r}")
@@ -344,7 +436,7 @@ def _build(table: Table, data: Any, path: str, src: str) -> Any:
     label = f"[{path}]" if path else "top level"
     if not isinstance(data, dict):
         raise ModelError(f"{src}: {label}: must be a table, got {_type_name(data)}")
-    known = {k.name for k in table.keys} | {n for n, _ in table.subtables}
+    known = {k.name for k in table.keys} | {n for n, _ in table.subtables} | {n for n, _ in table.arrays}
     for name in data:
         if name not in known:
             hint = ", ".join(sorted(known))
@@ -363,6 +455,12 @@ def _build(table: Table, data: Any, path: str, src: str) -> Any:
                 continue
             raise ModelError(f"{src}: [{sub_path}]: missing table")
         values[name] = _build(sub, data[name], sub_path, src)
+    for name, sub in table.arrays:
+        sub_path = f"{path}.{name}" if path else name
+        items = data.get(name, [])
+        if not isinstance(items, list) or not all(isinstance(i, dict) for i in items):
+            raise ModelError(f"{src}: [[{sub_path}]]: must be an array of tables, got {_type_name(items)}")
+        values[name] = tuple(_build(sub, item, f"{sub_path}.{i}", src) for i, item in enumerate(items))
     if table is SCHEMA:
         return values
     return _class_for(table)(**values)
@@ -385,6 +483,11 @@ def _check_consistency(m: Model, src: str) -> None:
     if list(m.tables.speed) != sorted(set(m.tables.speed)):
         raise ModelError(f"{src}: [tables].speed_rpm: must be strictly increasing")
     _check_structure(m, src)
+    for key, path in referenced_files(m).items():
+        if not path.is_file():
+            *table, name = key.split(".")
+            raise ModelError(f"{src}: [{'.'.join(table)}].{name}: no such file {str(path)!r} "
+                             f"(paths are relative to the model file)")
 
 
 def _check_structure(m: Model, src: str) -> None:
@@ -439,7 +542,7 @@ def _check_structure(m: Model, src: str) -> None:
 
 def parse_model(data: dict, source: str = "<model>") -> Model:
     """Validate parsed TOML ``data`` (file units) and return the SI :class:`Model`."""
-    values = _build(SCHEMA, data, "", source)
+    values = _resolve_files(_build(SCHEMA, data, "", source), source)
     m = Model(**values, source=source, raw=data)
     _check_consistency(m, source)
     return m
@@ -470,7 +573,14 @@ def with_overrides(m: Model, **file_values: Any) -> Model:
         *tables, key = dotted.split(".")
         node = raw
         for t in tables:
-            node = node.setdefault(t, {})
+            if isinstance(node, list):  # an array of tables, addressed by its 0-based index
+                try:
+                    node = node[int(t)]
+                except (ValueError, IndexError):
+                    raise ModelError(f"{m.source}: override {dotted!r}: no item {t!r} "
+                                     f"(the array has {len(node)})") from None
+            else:
+                node = node.setdefault(t, {})
         node[key] = v
     return parse_model(raw, m.source + " (with overrides)")
 

@@ -29,18 +29,26 @@ def dm(model, small_tables, structure):
     return dynamics.build_dynamic_model(model, small_tables, structure=structure)
 
 
+@pytest.fixture(scope="module")
+def dm_te(model, small_tables, structure):
+    """The transmission-error channel alone (the tests of its closed forms)."""
+    return dynamics.build_dynamic_model(model, small_tables, structure=structure, channels=("te",))
+
+
 def test_collapsed_substeps_equal_a_loop_of_exact_foh_steps(dm):
+    # every excitation column (TE, load centre, 3 friction columns) through the one matrix
     h = 5e-5
     prop = dynamics.propagator(dm, h)
-    assert prop.m > 1
+    assert prop.m > 1 and dm.n_x == 4
     rng = np.random.default_rng(0)
     x0 = rng.normal(size=2 * dm.n_modes) * 1e-9
-    u = rng.normal(size=prop.m + 1) * 1e-7
-    new = prop.G @ np.concatenate((x0, u))
+    u = rng.normal(size=(1 + dm.n_x, prop.m + 1)) * np.array([1e-7, 1.0, 10.0, 0.1, 0.1])[:, None]
+    new = prop.G @ np.concatenate((x0, u.ravel()))
+    gammas = np.vstack([dm.gamma, dm.x_gamma])  # (columns, modes)
     c = exact_coefficients(dm.omega, dm.zeta, h / prop.m, hold="foh")
     x = x0.reshape(2, -1)
     for j in range(prop.m):
-        x = exact_step(c, x, dm.gamma * u[j], dm.gamma * u[j + 1])
+        x = exact_step(c, x, u[:, j] @ gammas, u[:, j + 1] @ gammas)
     np.testing.assert_allclose(new, x.ravel(), rtol=1e-10, atol=1e-12 * np.abs(x).max())
 
 
@@ -74,20 +82,21 @@ def test_residual_compliance_makes_the_static_mesh_approach_exact(dm, structure)
 def test_constant_ste_gives_static_mesh_force_and_no_vibration(model, small_tables, structure):
     flat = dict(small_tables)
     flat["ste"] = np.broadcast_to(small_tables["ste"].mean(axis=0), small_tables["ste"].shape).copy()
-    d = dynamics.build_dynamic_model(model, flat, structure=structure)
+    d = dynamics.build_dynamic_model(model, flat, structure=structure, channels=("te",))
     _, y, _ = dynamics.simulate(d, np.full(400, 3000 * RPM), 50.0, 5e-5)
     p_n = 50.0 / (d.rb1 * d.cos_beta_b)
     np.testing.assert_allclose(y[:, N.index("mesh_force")], p_n, rtol=1e-12)
     assert np.abs(y[:, :12]).max() < 1e-15  # rounding of the angle mean only (m/s2)
 
 
-def test_quasi_static_limit_follows_the_static_deflection(dm, structure):
+def test_quasi_static_limit_follows_the_static_deflection(dm_te, structure):
     # at a crawl the structure follows the excitation statically: the dynamic approach is
     # k_n e_n V^T K^-1 V (modal part plus residual) and the DTE the STE seen through it
     st = structure
     V = np.zeros(st.n_dof)
     V[st.mesh.dof_map()] = st.mesh.V
     flex = V @ np.linalg.solve(st.K, V)
+    dm = dm_te
     speed = 0.5 * RPM
     _, y, _ = dynamics.simulate(dm, np.full(200, speed), 50.0, 1e-3)
     ste = y[:, N.index("ste")]
@@ -152,18 +161,29 @@ def test_power_flow_and_outputs_consistent(dm):
     assert np.all(loss > 0) and np.all(loss < 0.02 * 50.0 * speed)
 
 
-def test_seat_response_static_limit_and_consistency(dm, structure):
-    # quasi-static state: the seat displacement is the full static response to the force along V
+@pytest.mark.parametrize("channels", [("te",), None])
+def test_seat_response_static_limit_and_consistency(model, small_tables, structure, channels):
+    # quasi-static state: the seat displacement is the full static response to the mesh forces
     st = structure
+    dm = dynamics.build_dynamic_model(model, small_tables, structure=st, channels=channels)
     V = np.zeros(st.n_dof)
     V[st.mesh.dof_map()] = st.mesh.V
     q = np.linalg.solve(st.K, V)
     rows = [st.dof(nd, d) for nd in st.seat_nodes for d in ("x", "y", "z")]
     state = dynamics.initial_state(dm, 100.0, 50.0, angle=0.3)
     r = dynamics.seat_response(dm, state, 50.0, 100.0)
-    u = dynamics._scalar_at(dm, dm.dste_t, 0.3, *dynamics._columns(dm, 50.0, 100.0))
-    np.testing.assert_allclose(r["displacement"], q[rows] * dm.k_n * dm.cos_beta_b * u, rtol=1e-9,
-                               atol=1e-12 * np.abs(q[rows]).max() * dm.k_n * abs(u))
+    cols = dynamics._columns(dm, 50.0, 100.0)
+    u = dynamics._scalar_at(dm, dm.dste_t, 0.3, *cols)
+    expected = q[rows] * dm.k_n * dm.cos_beta_b * u
+    if dm.n_x:  # the further columns' generalised forces, each solved statically on its own
+        from reducer_fmu import mesh_forces
+        fr = mesh_forces.frame(st.geometry, model.structure.mounting_angle, model.structure.pinion_hand)
+        ux = dynamics._extra_at(dm, 0.3, *cols)
+        for col, val in zip(mesh_forces.columns(small_tables, fr), ux):
+            Q = np.zeros(st.n_dof)
+            Q[st.mesh.dof_map()] = col.vector
+            expected = expected + np.linalg.solve(st.K, Q)[rows] * val
+    np.testing.assert_allclose(r["displacement"], expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
     assert np.all(r["velocity"] == 0.0)
     # the accelerations agree with the FMU-facing outputs after a step
     prop = dynamics.propagator(dm, 5e-5)
@@ -186,7 +206,7 @@ def test_modal_model_is_bit_identical_whatever_the_blas_thread_count(model, smal
     code = ("import numpy as np, sys; from reducer_fmu.model import load_model; "
             "from reducer_fmu import excitation, dynamics; "
             f"d = dynamics.build_dynamic_model(load_model({str(DEFAULT_MODEL)!r}), excitation.load_tables({str(tabs)!r})); "
-            f"np.savez({str(tmp_path / 'd.npz')!r}, phi=d.phi_out, w=d.omega, g=d.gamma, r=d.r_mesh)")
+            f"np.savez({str(tmp_path / 'd.npz')!r}, phi=d.phi_out, w=d.omega, g=d.gamma, r=d.r_mesh, x=d.x_gamma)")
     for threads in ("1", "2"):
         env = dict(os.environ, OPENBLAS_NUM_THREADS=threads, OMP_NUM_THREADS=threads)
         subprocess.run([sys.executable, "-c", code], check=True, env=env)
@@ -194,3 +214,4 @@ def test_modal_model_is_bit_identical_whatever_the_blas_thread_count(model, smal
             assert np.array_equal(other["phi"], mine.phi_out)
             assert np.array_equal(other["w"], mine.omega) and np.array_equal(other["g"], mine.gamma)
             assert float(other["r"]) == mine.r_mesh
+            assert np.array_equal(other["x"], mine.x_gamma)

@@ -25,7 +25,7 @@ import pytest
 
 from reducer_fmu import dynamics, excitation
 from reducer_fmu.fmu_build import build_fmu, read_build_info
-from reducer_fmu.fmu_slave import OUTPUTS, STATE_SCHEMA, EVReducer, package_digest
+from reducer_fmu.fmu_slave import OUTPUTS, STATE_SCHEMA, EVReducer, package_digest, parameters_for
 from reducer_fmu.geometry import pair_geometry
 from reducer_fmu.model import RPM, load_model, with_overrides
 
@@ -533,17 +533,23 @@ def test_model_description_is_complete(fmu_path, default_model, built):
                       "waviness_pp": ("m", "um"), "waviness_angle": ("rad", "deg"), "cutoff_frequency": ("Hz", None),
                       "dte": ("m", "um"), "mesh_force": ("N", None), "output_speed": ("rad/s", "rpm"),
                       "output_torque": ("N.m", None), "mesh_power_loss": ("W", None), "ste": ("m", "um"),
-                      "pinion_angle": ("rad", "deg")}
+                      "pinion_angle": ("rad", "deg"), "waviness_phase": ("rad", "deg"),
+                      "gear_waviness_pp": ("m", "um"), "gear_waviness_angle": ("rad", "deg")}
     expected_units |= {n: ("m/s2", None) for n in dynamics.OUTPUT_NAMES[:12]}
     for name, (unit, display) in expected_units.items():
         real = by_name[name][1].find("Real")
         assert (real.get("unit"), real.get("displayUnit")) == (unit, display), name
     # causality / variability
-    params = ["Ra", "waviness_pp", "waviness_angle", "waviness_waves_per_rev", "mesh_damping_ratio",
-              "modal_damping_ratio_1", "modal_damping_ratio_2", "cutoff_frequency", "excitation_gain"]
+    params = [p.name for p in parameters_for(default_model)]
+    assert params[:9] == ["Ra", "waviness_pp", "waviness_angle", "waviness_waves_per_rev", "mesh_damping_ratio",
+                          "modal_damping_ratio_1", "modal_damping_ratio_2", "cutoff_frequency", "excitation_gain"]
+    assert {"channel_te", "channel_load_centre", "channel_friction", "waviness_phase", "gear_waviness_pp",
+            "gear_waviness_waves_per_rev"} <= set(params)
     for p in params:
         assert (by_name[p][1].get("causality"), by_name[p][1].get("variability")) == ("parameter", "fixed")
     assert by_name["waviness_waves_per_rev"][1].find("Integer").get("start") == "70"
+    for c in ("te", "load_centre", "friction"):  # the shipped model has every channel on
+        assert by_name[f"channel_{c}"][1].find("Boolean").get("start") == "true"
     # start values are the model file's, exactly
     m = default_model
     starts = {"Ra": m.surface.ra, "waviness_pp": m.surface.pinion.pp, "waviness_angle": m.surface.pinion.theta,
