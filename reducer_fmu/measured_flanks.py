@@ -55,6 +55,7 @@ from pathlib import Path
 
 import numpy as np
 import scipy.optimize
+import scipy.sparse
 
 from .geometry import PairGeometry
 
@@ -63,8 +64,9 @@ UM = 1e-6
 REQUIRED_COLUMNS = ("tooth", "flank", "trace", "position_mm", "deviation_um")
 FLANKS = ("left", "right")
 TRACES = ("profile", "lead")
+Q_MAX_PER_TOOTH = 10  # default search: q up to 10 waves per tooth pitch
 SIGNIFICANCE = 6.0  # a component is kept while PP / stderr(PP) exceeds this
-ANGLE_SCAN_DEG = 0.05  # step of the initial tan(theta) scan
+MAX_ANGLE_DEG = 80.0  # waviness angles searched: |theta| <= this
 
 
 class FlankFileError(ValueError):
@@ -250,26 +252,36 @@ class _Detrender:
     """Orthogonal projection removing an offset and a slope per trace (the nuisance parameters)."""
 
     def __init__(self, trace: np.ndarray, position: np.ndarray):
-        self.trace = trace
-        n = int(trace.max()) + 1
-        cnt = np.bincount(trace, minlength=n).astype(float)
-        mean = np.bincount(trace, position, minlength=n) / cnt
-        self.x = position - mean[trace]  # centred position: offset and slope columns are orthogonal
-        self.sxx = np.bincount(trace, self.x**2, minlength=n)
-        self.cnt = cnt
+        _, self.trace = np.unique(trace, return_inverse=True)  # traces numbered within this subset
+        n = int(self.trace.max()) + 1
         self.n = n
+        self.S = scipy.sparse.csr_matrix((np.ones(trace.size), (self.trace, np.arange(trace.size))),
+                                         shape=(n, trace.size))
+        cnt = np.asarray(self.S.sum(axis=1)).ravel()
+        self.x = position - (self.S @ position / cnt)[self.trace]  # centred: offset and slope orthogonal
+        self.cnt = cnt
+        self.sxx = self.S @ self.x**2
 
     def __call__(self, a: np.ndarray) -> np.ndarray:
         """Detrend the columns of ``a`` (n_points,) or (n_points, k) per trace."""
         a2 = a.reshape(a.shape[0], -1)
-        out = np.empty_like(a2)
-        for j in range(a2.shape[1]):
-            col = a2[:, j]
-            m = np.bincount(self.trace, col, minlength=self.n) / self.cnt
-            sl = np.divide(np.bincount(self.trace, col * self.x, minlength=self.n), self.sxx,
-                           out=np.zeros(self.n), where=self.sxx > 0)
-            out[:, j] = col - m[self.trace] - sl[self.trace] * self.x
-        return out.reshape(a.shape)
+        mean = (self.S @ a2) / self.cnt[:, None]
+        slope = np.divide(self.S @ (self.x[:, None] * a2), self.sxx[:, None],
+                          out=np.zeros((self.n, a2.shape[1])), where=self.sxx[:, None] > 0)
+        return (a2 - mean[self.trace] - self.x[:, None] * slope[self.trace]).reshape(a.shape)
+
+
+def _best_single(B: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Least-squares reduction of ``y @ y`` by each pair of columns (cos_j, sin_j) of ``B`` (n, 2k)."""
+    k = B.shape[1] // 2
+    c, s = B[:, :k], B[:, k:]
+    cc, ss, cs = (c * c).sum(0), (s * s).sum(0), (c * s).sum(0)
+    cy, sy = c.T @ y, s.T @ y
+    det = cc * ss - cs * cs
+    ok = det > 1e-30 * np.maximum(cc * ss, 1e-300)
+    a = np.divide(ss * cy - cs * sy, det, out=np.zeros(k), where=ok)
+    b = np.divide(cc * sy - cs * cy, det, out=np.zeros(k), where=ok)
+    return a * cy + b * sy
 
 
 def _basis(u, z, q, t, geo: MemberGeometry):
@@ -280,35 +292,35 @@ def _basis(u, z, q, t, geo: MemberGeometry):
 
 
 def _lstsq(B, y):
-    coef, *_ = np.linalg.lstsq(B, y, rcond=None)
+    # normal equations: a handful of nearly orthogonal sinusoid columns over thousands of points
+    coef, *_ = np.linalg.lstsq(B.T @ B, B.T @ y, rcond=None)
     return coef, y - B @ coef
 
 
 def _periodogram(u, y, detrend, q_max, geo):
-    """Least-squares reduction of ``sum y^2`` by one plane wave of each q = 1..q_max (profile points)."""
+    """Least-squares reduction of ``sum y^2`` by one plane wave of each q = 0..q_max (profile points)."""
     reduction = np.zeros(q_max + 1)
-    for q0 in range(1, q_max + 1, 64):  # blocks of q keep the basis matrix small
-        qs = np.arange(q0, min(q0 + 64, q_max + 1))
+    for q0 in range(1, q_max + 1, 128):  # blocks of q keep the basis matrix small
+        qs = np.arange(q0, min(q0 + 128, q_max + 1))
         B = detrend(_basis(u, np.zeros_like(u), qs, np.zeros(qs.size), geo))
-        k = qs.size
-        for i, q in enumerate(qs):
-            b = B[:, [i, k + i]]
-            coef, _ = _lstsq(b, y)
-            reduction[q] = float(y @ (b @ coef))
+        reduction[qs] = _best_single(B, y)
     return reduction
 
 
-def _angle_scan(u, z, y, q, detrend, geo, t_fixed):
-    """tan(theta) of a new component q that best explains ``y`` on the lead points."""
-    thetas = np.radians(np.arange(-85.0, 85.0 + 1e-9, ANGLE_SCAN_DEG))
-    best, best_red = 0.0, -1.0
-    for t in np.tan(thetas):
-        b = detrend(_basis(u, z, [q], [t], geo))
-        coef, _ = _lstsq(b, y)
-        red = float(y @ (b @ coef))
-        if red > best_red:
-            best, best_red = float(t), red
-    return best
+def _angle_scan(u, z, y, q, detrend, geo):
+    """tan(theta) of a new component q that best explains ``y`` on the lead points.
+
+    A wave q runs along a lead trace at ``kappa tan(theta)`` rad/m; its least-squares peak
+    in ``t = tan(theta)`` is ``2 pi / (kappa b)`` wide, so ``t`` is scanned uniformly at a
+    quarter of that (|theta| <= :data:`MAX_ANGLE_DEG`); the joint fit refines it.
+    """
+    kappa = 2.0 * math.pi * q / geo.circumference
+    step = 0.25 * 2.0 * math.pi / (kappa * geo.b)
+    t_max = math.tan(math.radians(MAX_ANGLE_DEG))
+    t = np.linspace(-t_max, t_max, int(math.ceil(2 * t_max / step)) + 1)
+    red = np.concatenate([_best_single(detrend(_basis(u, z, np.full(tb.size, q), tb, geo)), y)
+                          for tb in np.array_split(t, max(1, t.size // 128))])
+    return float(t[int(np.argmax(red))])
 
 
 @dataclass(frozen=True)
@@ -408,6 +420,13 @@ def _uncertainties(tr, detrend, y, qs, ts, coef, sigma):
     return out
 
 
+def _spacing(tr: Traces) -> float:
+    """Typical distance between the points of a profile trace (m)."""
+    prof = tr.kind == 0
+    d = np.diff(np.unique(tr.position[prof]))
+    return float(np.median(d)) if d.size else tr.geometry.pbt / 100.0
+
+
 def fit_waviness(tr: Traces, max_components: int = 6, q_max: int | None = None) -> FlankFit:
     """Fit the sinusoidal components of the whole-gear waviness to measured traces.
 
@@ -418,8 +437,8 @@ def fit_waviness(tr: Traces, max_components: int = 6, q_max: int | None = None) 
     max_components : int
         Most components to fit (fewer when a further one is not significant).
     q_max : int, optional
-        Largest waves per revolution searched (default: 20 z, bounded by the profile
-        sampling's Nyquist limit).
+        Largest waves per revolution searched (default: :data:`Q_MAX_PER_TOOTH` z,
+        bounded by the profile sampling's Nyquist limit).
 
     Returns
     -------
@@ -434,9 +453,8 @@ def fit_waviness(tr: Traces, max_components: int = 6, q_max: int | None = None) 
     if not prof.any() or not lead.any():
         raise FlankFileError(f"{tr.path}: the fit needs profile and lead traces (angles come from the leads); "
                              f"got {int(prof.sum())} profile and {int(lead.sum())} lead points")
-    spacing = np.median(np.diff(np.sort(tr.position[prof])))
-    nyquist = int(geo.circumference / (2.0 * max(spacing, 1e-9)))
-    q_max = min(q_max or 20 * geo.z_teeth, max(nyquist, 1))
+    nyquist = int(geo.circumference / (2.0 * _spacing(tr)))
+    q_max = min(q_max or Q_MAX_PER_TOOTH * geo.z_teeth, max(nyquist, 1))
     det_prof = _Detrender(tr.trace[prof], tr.position[prof])
     det_lead = _Detrender(tr.trace[lead], tr.position[lead])
     qs, ts = [], []
@@ -451,7 +469,7 @@ def fit_waviness(tr: Traces, max_components: int = 6, q_max: int | None = None) 
         q = int(np.argmax(red))
         if red[q] <= 0.0:
             break
-        t = _angle_scan(tr.u[lead], tr.z[lead], res[lead], q, det_lead, geo, ts)
+        t = _angle_scan(tr.u[lead], tr.z[lead], res[lead], q, det_lead, geo)
         trial_q, trial_t = qs + [q], _refine(tr, detrend, y, qs + [q], ts + [t])
         trial_coef, trial_res = _solve(tr, detrend, y, trial_q, trial_t)
         dof = max(len(y) - 2 * detrend.n - 3 * len(trial_q), 1)
@@ -525,8 +543,7 @@ def measured_map(tr: Traces, fit: FlankFit) -> MeasuredMap:
     ts = [math.tan(c.theta) for c in fit.components]
     y = detrend(tr.eps)
     res = _solve(tr, detrend, y, qs, ts)[1] if qs else y
-    spacing = float(np.median(np.diff(np.sort(tr.position[prof]))))
-    n = max(16, int(round(geo.circumference / spacing)))
+    n = max(16, int(round(geo.circumference / _spacing(tr))))
     edges = np.linspace(0.0, geo.circumference, n + 1)
     u = np.mod(tr.u[prof], geo.circumference)
     idx = np.clip(np.searchsorted(edges, u, side="right") - 1, 0, n - 1)
@@ -560,3 +577,44 @@ def member_measurement(g: PairGeometry, measured, member: int):
     path = Path(measured.file)
     return _load(str(path), _digest(path), member_geometry(g, member), measured.drive_flank,
                  int(measured.max_components), measured.use)
+
+
+# ------------------------------------------------------------------ writing traces
+def trace_points(geometry: MemberGeometry, teeth, n_profile: int = 200, n_lead: int = 200,
+                 profile_face: float | None = None, lead_roll: float | None = None) -> dict:
+    """Where a measuring machine samples one profile and one lead trace per tooth (SI).
+
+    ``teeth`` 1-based; profile over the active profile at ``profile_face`` (default mid
+    face), lead over the face width at ``lead_roll`` (default mid active profile).
+    Returns arrays ``tooth`` (1-based), ``trace`` ("profile"/"lead"), ``position``,
+    ``at``, ``rho``, ``z`` (m), one entry per point.
+    """
+    geo = geometry
+    zf = 0.5 * geo.b if profile_face is None else profile_face
+    rl = 0.5 * (geo.rho_min + geo.rho_max) if lead_roll is None else lead_roll
+    rho_p = np.linspace(geo.rho_min, geo.rho_max, n_profile)
+    z_l = np.linspace(0.0, geo.b, n_lead)
+    out = {k: [] for k in ("tooth", "trace", "position", "at", "rho", "z")}
+    for t in teeth:
+        for kind, pos, at, rho, z in (("profile", rho_p, zf, rho_p, np.full(n_profile, zf)),
+                                      ("lead", z_l, rl, np.full(n_lead, rl), z_l)):
+            out["tooth"] += [int(t)] * len(pos)
+            out["trace"] += [kind] * len(pos)
+            out["position"] += list(pos)
+            out["at"] += [at] * len(pos)
+            out["rho"] += list(rho)
+            out["z"] += list(z)
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def write_traces(path, points: dict, deviation, flank: str = "left", header: str = "") -> Path:
+    """Write traces in the layout of :func:`read_traces` (``deviation`` in m, material added positive)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lines = [f"# {line}" for line in header.splitlines()] if header else []
+    lines.append(",".join(REQUIRED_COLUMNS + ("at_mm",)))
+    for t, kind, pos, at, dev in zip(points["tooth"], points["trace"], points["position"], points["at"],
+                                     np.asarray(deviation, dtype=float)):
+        lines.append(f"{t},{flank},{kind},{pos / MM:.6f},{dev / UM:.6f},{at / MM:.6f}")
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
