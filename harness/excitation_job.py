@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reducer_fmu import excitation, friction, stiffness, surface
+from reducer_fmu import excitation, friction, stiffness, waviness
 from reducer_fmu.model import RPM, load_model, with_overrides
 
 from . import plots
@@ -79,6 +79,12 @@ def summarise(model, tables: dict | None = None) -> tuple[dict, dict]:
         "mesh_efficiency": op["efficiency"],
         "friction_coefficient_mean": float(cond["mu"].mean()),
         "excitation_period_deg": math.degrees(ctx.period),
+        **_channel_summary(ctx, op, T),
+        "waviness_components": {member: [{"pp_um": c.pp * 1e6, "waves_per_rev": c.waves_per_rev,
+                                          "angle_deg": math.degrees(c.theta), "phase_deg": math.degrees(c.phase),
+                                          "kind": "tooth-periodic" if c.waves_per_rev % zt == 0 else "ghost"}
+                                         for c in waviness.components(g, model.surface, k)]
+                                for k, member, zt in ((1, "pinion", g.z1), (2, "gear", g.z2))},
         "stiffness_direction": "transverse line of action (force T/rb1, TE along it)",
         "inputs": {
             "model": model.source, "model_hash": model.hash,
@@ -91,8 +97,35 @@ def summarise(model, tables: dict | None = None) -> tuple[dict, dict]:
     if tables is not None:
         summary["table_build_seconds"] = float(tables["build_seconds"])
         summary["table_shape_angle_torque_speed"] = list(tables["km"].shape)
+        v = excitation.validity(tables)
+        summary["validity"] = {
+            "definition": "a (torque, speed) column is outside the linear model with any contact loss or a loaded "
+                          f"mean mesh stiffness more than {100 * v.limit:.0f} % from the modal model's "
+                          f"({v.km_modal:.4g} N/m)",
+            "outside": [{"torque_Nm": float(v.torque[i]), "speed_rpm": float(v.speed[j] / RPM),
+                         "reasons": v.reasons(i, j)} for i, j in zip(*np.nonzero(~v.valid))]}
     curves = {"ctx": ctx, "op": op, "ideal": ideal, "km_dry": km_dry, "cond": cond}
     return summary, curves
+
+
+def _channel_summary(ctx, op, torque) -> dict:
+    """Load-centre and friction figures at the operating point (mesh-order amplitudes over the table period)."""
+    g = ctx.g
+    fn = torque / (g.rb1 * math.cos(g.beta_b))
+    n_cycles = round(ctx.period / g.mesh_angle)  # the mesh order sits on this bin of the period's spectrum
+
+    def mesh_order(x):
+        return float(2 * abs(np.fft.rfft(x)[n_cycles]) / len(x))
+
+    return {"load_centroid_face_peak_to_peak_mm": float(np.ptp(op["lc_face"]) / fn * 1e3),
+            "load_centroid_path_peak_to_peak_mm": float(np.ptp(op["lc_path"]) / fn * 1e3),
+            "tilting_moment_mesh_order_Nm": mesh_order(math.cos(g.beta_b) * op["lc_face"]),
+            "load_centre_moment_mesh_order_Nm": mesh_order(math.sin(g.beta_b) * op["lc_path"]
+                                                           - math.cos(g.beta_b) * op["lc_face"]),
+            "friction_force_mean_N": float(op["friction_force"].mean()),
+            "friction_force_mesh_order_N": mesh_order(op["friction_force"]),
+            "transmission_error_force_mesh_order_N": mesh_order(op["ste"]) * float(op["km"].mean())
+            / math.cos(g.beta_b)}
 
 
 def write_plots(model, out: Path, curves: dict) -> list[Path]:
@@ -106,7 +139,10 @@ def write_plots(model, out: Path, curves: dict) -> list[Path]:
         plots.plot_contact_conditions(out / "contact_conditions.png", cond["s"], cond["mu"], cond["sr"],
                                       cond["film_parameter"], label),
     ]
-    rho, z, eps = surface.flank_map(g, model.surface, member=1, tooth=0, n_profile=120, n_axial=80)
+    fn = model.operating.torque / (g.rb1 * math.cos(g.beta_b))
+    files.append(plots.plot_channels(out / "excitation_channels.png", ctx.phi, op["lc_face"] / fn,
+                                     op["lc_path"] / fn, op["friction_force"], g.mesh_angle, label))
+    rho, z, eps = waviness.flank_map(g, model.surface, member=1, tooth=0, n_profile=120, n_axial=80)
     # contact lines of pinion tooth 0 at successive instants (geometry.py conventions)
     rho0 = g.rb1 * math.tan(g.alpha_wt) + g.s_start
     lines = []
@@ -115,11 +151,13 @@ def write_plots(model, out: Path, curves: dict) -> list[Path]:
         keep = (rl >= rho.min()) & (rl <= rho.max())
         if keep.any():
             lines.append((rl[keep], z[keep]))
-    w = model.surface.pinion
+    comps = waviness.components(g, model.surface, 1)
+    text = "; ".join(f"PP {c.pp * 1e6:.3g} um, {math.degrees(c.theta):.3g} deg, q {c.waves_per_rev}" for c in comps[:3])
+    text += f" (+{len(comps) - 3} more)" if len(comps) > 3 else ""
     files.append(plots.plot_waviness_map(
         out / "waviness_map.png", rho, z, eps, lines,
-        f"Pinion flank waviness PP {w.pp * 1e6:g} um, theta {math.degrees(w.theta):g} deg, "
-        f"{w.waves_per_rev} waves/rev\nblack: contact lines (at beta_b = {math.degrees(g.beta_b):.2f} deg)"))
+        f"Pinion flank waviness: {text or 'none'}"
+        f"\nblack: contact lines (at beta_b = {math.degrees(g.beta_b):.2f} deg)"))
     return files
 
 
@@ -147,6 +185,12 @@ def run(args) -> int:
           f"{summary['ste_peak_to_peak_um']:.3f} um (ideal surfaces {summary['ste_ideal_peak_to_peak_um']:.3f} um)")
     print(f"  mesh efficiency {summary['mesh_efficiency'] * 100:.2f} % "
           f"({summary['mesh_power_loss_W']:.1f} W sliding loss)")
+    print(f"  load centroid: {summary['load_centroid_face_peak_to_peak_mm']:.3f} mm p-p across the face, "
+          f"{summary['load_centroid_path_peak_to_peak_mm']:.3f} mm along the path; mesh-order moment "
+          f"{summary['load_centre_moment_mesh_order_Nm']:.3f} N.m; friction force mesh order "
+          f"{summary['friction_force_mesh_order_N']:.2f} N (TE force {summary['transmission_error_force_mesh_order_N']:.1f} N)")
+    for o in summary["validity"]["outside"]:
+        print(f"  outside the linear model at {o['torque_Nm']:g} N.m, {o['speed_rpm']:.0f} rpm: {'; '.join(o['reasons'])}")
     print(f"  tables {tuple(tables['km'].shape)} (angle x torque x speed) built in "
           f"{summary['table_build_seconds']:.2f} s")
     for f in [npz, out / "excitation.json", *files]:

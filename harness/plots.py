@@ -85,3 +85,23 @@ def plot_waviness_map(path, rho, z, eps, contact_lines, title: str):
     ax.set_ylabel("roll distance on the flank (mm)")
     ax.set_title(title)
     return _save(fig, path)
+
+
+def plot_channels(path, phi, centroid_face, centroid_path, friction_force, mesh_angle, label_op: str,
+                  n_cycles: int = 3):
+    """Load centroid across the face and along the path, and the net friction force, over a few mesh cycles."""
+    sel = phi < n_cycles * mesh_angle
+    deg = np.degrees(phi[sel])
+    fig, axes = plt.subplots(3, 1, figsize=(8.5, 7.5), sharex=True)
+    for ax, y, lab in zip(axes, (centroid_face * 1e3, centroid_path * 1e3, friction_force),
+                          ("load centroid\nacross the face,\nfrom mid face (mm)",
+                           "load centroid\nalong the path,\nfrom the pitch point (mm)",
+                           "net friction force\non the pinion\nalong e_r (N)")):
+        ax.plot(deg, y[sel])
+        for c in range(n_cycles + 1):
+            ax.axvline(np.degrees(c * mesh_angle), color="0.85", lw=0.8, zorder=0)
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+    axes[0].set_title(f"Excitation channels beyond the TE, {label_op} (docs/excitation.md)")
+    axes[-1].set_xlabel("pinion roll angle (deg); grey lines: one mesh cycle")
+    return _save(fig, path)

@@ -6,6 +6,13 @@ through a speed ramp at constant input torque (default: the study's 600 -> 6000 
 writes: the raw result (``runup.csv`` in fmpy's CSV format and ``runup.npz``),
 ``resonances.json`` and the printed resonance table, order cuts of the 12 housing
 channels, the order map, the Campbell diagram (PNG) and ``report.html``.
+
+Excitation channels (:mod:`harness.channel_shares`): alongside the FMU run, a second
+process runs the same inputs through the FMU's own dynamic model channel by channel
+(transmission error, + load centre, + friction), so the report shows each channel's
+share of the seat response (``channel_cuts.npz``, ``channel_cuts_<O>.png``, the
+``excitation_channels`` entry of ``resonances.json``) and marks the speeds where the
+linear model is outside its validity (tables' flags).
 """
 from __future__ import annotations
 
@@ -127,16 +134,23 @@ def _simulate_worker(fmu_path: str, signal: np.ndarray, stop_time: float, output
     return res
 
 
-def simulate(fmu_path, signal: np.ndarray, output_interval: float, show_progress: bool = True) -> np.ndarray:
-    """fmpy.simulate_fmu of ``fmu_path`` with ``signal`` in a worker process; checks it ran to the end."""
+def simulate(fmu_path, signal: np.ndarray, output_interval: float, show_progress: bool = True,
+             alongside=None):
+    """fmpy.simulate_fmu of ``fmu_path`` with ``signal`` in a worker process; checks it ran to the end.
+
+    ``alongside``: ``(function, args)`` run in a second worker process at the same time;
+    then ``(result, its result)`` is returned.
+    """
     stop = float(signal["time"][-1])
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
+    with ProcessPoolExecutor(max_workers=2 if alongside else 1, mp_context=ctx) as pool:
+        other = pool.submit(alongside[0], *alongside[1]) if alongside else None
         res = pool.submit(_simulate_worker, str(fmu_path), signal, stop, output_interval, show_progress).result()
+        extra = other.result() if other else None
     if res["time"][-1] < stop - 0.5 * output_interval:
         raise RuntimeError(f"the FMU stopped at t = {res['time'][-1]:.6g} s of {stop:.6g} s "
                            f"(fmi2Discard: see the FMU log; an input left the model's range?)")
-    return res
+    return (res, extra) if alongside else res
 
 
 # ----------------------------------------------------------------------- analysis
@@ -198,7 +212,11 @@ def run(args) -> int:
         print(f"run-up {args.rpm_from:g} -> {args.rpm_to:g} rpm in {duration:.2f} s at {args.torque:g} N.m, "
               f"{args.sample_rate:g} Hz, FMU {fmu}", file=sys.stderr)
     t1 = time.perf_counter()
-    res = simulate(fmu, signal, 1.0 / args.sample_rate, show_progress=not args.quiet)
+    from . import channel_shares
+
+    res, chan = simulate(fmu, signal, 1.0 / args.sample_rate, show_progress=not args.quiet,
+                         alongside=(channel_shares.analyse_channels,
+                                    (str(fmu), signal, track, args.scaling, args.sensor_band, args.sample_rate)))
     t_sim = time.perf_counter() - t1
 
     import fmpy.util
@@ -220,6 +238,16 @@ def run(args) -> int:
         "sample_rate_hz": args.sample_rate, "fmu": str(fmu), "model_hash": model.hash,
         "natural_frequencies_hz": [float(f) for f in nat_hz[:40]],
         "channels": rows, "fmu_build_seconds": t_build, "simulation_seconds": t_sim,
+        "excitation_channels": {
+            "definition": "order amplitude of the response to the excitation channels added one at a time "
+                          "(te: transmission error alone; +load_centre; +friction = every channel, the FMU's "
+                          "output), and of each channel alone, from the FMU's dynamic model (linear in the "
+                          "channels); the same order tracking as the run-up",
+            "channels_on": chan["channels"],
+            "sum_vs_fmu_max_relative_difference": channel_shares.fmu_difference(chan, res),
+            "at_maximum": channel_shares.share_rows(chan, rows),
+            "outside_linear_model_rpm": [float(r) for r in chan["rpm"][chan["flagged"]]],
+            "validity_messages": chan["flag_messages"]},
     }
     (out / "resonances.json").write_text(json.dumps(summary, indent=2) + "\n")
     label = "sensor band 2-15000 Hz" if args.sensor_band else "unfiltered"
@@ -232,13 +260,20 @@ def run(args) -> int:
     o_axis, m_rpm, omap = ana["map"]
     files.append(order_plots.plot_order_map(out / "order_map.png", o_axis, m_rpm, omap, scaling=args.scaling,
                                             channel_label=labels[-2]))
+    files.append(channel_shares.plot_cumulative_cuts(out / f"channel_cuts_{track[0]:g}.png", chan, track[0], 0,
+                                                     labels, args.scaling))
+    channel_shares.save(out / "channel_cuts.npz", chan, track)
     f, c_rpm, camp = ana["campbell"]
     files.append(order_plots.plot_campbell(out / "campbell.png", f, c_rpm, camp, natural_freqs_hz=nat_hz[nat_hz < 0.5 * args.sample_rate],
                                            scaling=args.scaling, channel_label=labels[-2],
                                            max_frequency_hz=0.5 * args.sample_rate))
     print(format_resonance_table(rows, track[0], args.scaling))
     report = write_report(out, model, summary, files)
-    for p in [out / "runup.csv", out / "runup.npz", out / "resonances.json", *files, report]:
+    if chan["flagged"].any():
+        print(f"  WARNING: {int(chan['flagged'].sum())} of {len(chan['flagged'])} order-tracking blocks are outside "
+              f"the linear model's validity (shaded in the plots): {chan['flag_messages'][0]}")
+    for p in [out / "runup.csv", out / "runup.npz", out / "resonances.json", out / "channel_cuts.npz", *files,
+              report]:
         print(f"  wrote {p}")
     print(f"  FMU build {t_build:.1f} s, simulation {t_sim:.1f} s")
     return 0
@@ -278,8 +313,26 @@ def write_report(out: Path, model, summary: dict, files: list[Path]) -> Path:
                   f"{order:g} x rpm / 60 (eq. 43)."),
          "table": (res_rows, [("seat", "bearing seat", ""), ("dir", "direction", ""), ("rpm", "speed (rpm)", ".0f"),
                               ("amp", "amplitude (m/s2)", ".4g"), ("mode", "natural frequency of the largest peak", "")])},
+        _channel_section(summary),
         {"heading": "Run-up", "images": [(f, f.stem.replace("_", " ")) for f in files]},
         {"heading": "Excitation at the operating point", "images": [(f, f.stem.replace("_", " ")) for f in exc_files]},
         {"heading": "Natural frequencies (Hz)", "json": summary["natural_frequencies_hz"][:20]},
     ]
     return write_html(out / "report.html", f"reducer-fmu run-up: {model.meta.name}", sections)
+
+
+def _channel_section(summary: dict) -> dict:
+    """Report section: each excitation channel's share at every seat's maximum, validity marks."""
+    ch = summary["excitation_channels"]
+    rows = ch["at_maximum"]
+    keys = [k for k in rows[0] if "+" in k or k == "te"] if rows else []
+    cols = [("seat", "bearing seat", ""), ("direction", "direction", ""), ("rpm", "speed (rpm)", ".0f")]
+    cols += [(k, k.replace("+", " + ") + " (m/s2)", ".4g") for k in keys]
+    cols += [("linear_model_valid", "linear model valid", "")]
+    flagged = ch["outside_linear_model_rpm"]
+    note = (f"{ch['definition']}. Channels on: {', '.join(ch['channels_on'])}. Sum of the channels against the "
+            f"FMU's output: {ch['sum_vs_fmu_max_relative_difference']:.1e} (largest relative difference). ")
+    note += (f"Outside the linear model's validity at {len(flagged)} speeds "
+             f"({min(flagged):.0f} - {max(flagged):.0f} rpm): {'; '.join(ch['validity_messages'])}."
+             if flagged else "Every speed of the run-up is inside the linear model's validity (tables' flags).")
+    return {"heading": f"Excitation channels (order {summary['order']:g})", "text": note, "table": (rows, cols)}

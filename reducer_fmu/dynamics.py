@@ -619,12 +619,45 @@ def only_channel(dm: DynamicModel, channel: str) -> DynamicModel:
 
 
 def simulate_channels(dm: DynamicModel, speed, torque, h: float) -> dict:
-    """:func:`simulate` once per channel that is on, each channel alone: ``{channel: y}``.
+    """Seat accelerations of each channel that is on, each channel alone: ``{channel: (n+1, 12)}``.
 
-    The model is linear in the channels, so the responses add up to that of ``dm``
-    (to rounding): the share of each channel in the total.
+    One pass: a modal state per channel, all propagated by one product per step with the
+    matrix of :func:`simulate` (each channel's state sees only its own columns). The model
+    is linear in the channels, so the responses add up to that of ``dm`` (to rounding) and
+    give each channel's share of the seat response. Rows as :func:`simulate`.
     """
-    return {c: simulate(only_channel(dm, c), speed, torque, h)[1] for c in dm.channels}
+    speed = np.asarray(speed, dtype=float)
+    torque = np.broadcast_to(np.asarray(torque, dtype=float), speed.shape)
+    prop = propagator(dm, h)
+    n, m1, n_ch = dm.n_modes, prop.m + 1, len(dm.channels)
+    # rows of the input vector that belong to each channel: TE's m + 1, then each column's
+    owner = ["te"] + list(dm.x_channel)
+    Z = np.zeros((2 * n + m1 * (1 + dm.n_x), n_ch))
+    X = np.zeros((2 * n, n_ch))
+    acc = np.empty((len(speed) + 1, n_ch, 12))
+    for j, c in enumerate(dm.channels):
+        alone = only_channel(dm, c)
+        x0 = initial_state(alone, float(speed[0]), float(torque[0]))
+        X[:, j] = x0[STATE_SIZE_FIXED:]
+        acc[0, j] = outputs(alone, propagator(alone, h), x0, float(speed[0]), float(torque[0]))[:12]
+    phi = 0.0
+    slot = {c: j for j, c in enumerate(dm.channels)}
+    for k, (s_, T_) in enumerate(zip(speed, torque)):
+        check_inputs(dm, float(s_), float(T_))
+        rows, w = _columns(dm, float(T_), float(s_))
+        angles = phi + (float(s_) * prop.h / prop.m) * dm.sub_steps[:m1]
+        cols = [_table_at(dm, dm.dste_t, angles, rows, w)]
+        if dm.n_x:
+            cols += list(_extra_windows(dm, angles, rows, w))
+        Z[:2 * n] = X
+        for c, (name, u) in enumerate(zip(owner, cols)):
+            if name in slot:
+                Z[2 * n + c * m1:2 * n + (c + 1) * m1, slot[name]] = u
+        R = prop.H @ Z
+        X = R[:2 * n]
+        acc[k + 1] = R[2 * n:2 * n + 12].T
+        phi = float(angles[-1])
+    return {c: acc[:, j] for j, c in enumerate(dm.channels)}
 
 
 def validity_message(dm: DynamicModel, torque: float, speed: float) -> str | None:

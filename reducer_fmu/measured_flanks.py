@@ -502,6 +502,16 @@ def fit_waviness(tr: Traces, max_components: int = 6, q_max: int | None = None) 
                     periodogram=first_periodogram if first_periodogram is not None else np.zeros(1))
 
 
+def fitted_values(tr: Traces, fit: FlankFit) -> tuple[np.ndarray, np.ndarray]:
+    """The data and the fitted components at every point, both detrended per trace (m)."""
+    detrend = _Detrender(tr.trace, tr.position)
+    y = detrend(tr.eps)
+    qs = [c.waves_per_rev for c in fit.components]
+    if not qs:
+        return y, np.zeros_like(y)
+    return y, y - _solve(tr, detrend, y, qs, [math.tan(c.theta) for c in fit.components])[1]
+
+
 # ------------------------------------------------------------------ the measured map
 @dataclass(frozen=True, eq=False)
 class MeasuredMap:
@@ -537,12 +547,10 @@ class MeasuredMap:
 def measured_map(tr: Traces, fit: FlankFit) -> MeasuredMap:
     """Reconstruct the whole-gear map from the profile traces and the fit (:class:`MeasuredMap`)."""
     geo = tr.geometry
-    detrend = _Detrender(tr.trace, tr.position)
     prof = tr.kind == 0
-    qs = [c.waves_per_rev for c in fit.components]
     ts = [math.tan(c.theta) for c in fit.components]
-    y = detrend(tr.eps)
-    res = _solve(tr, detrend, y, qs, ts)[1] if qs else y
+    y, fitted = fitted_values(tr, fit)
+    res = y - fitted
     n = max(16, int(round(geo.circumference / _spacing(tr))))
     edges = np.linspace(0.0, geo.circumference, n + 1)
     u = np.mod(tr.u[prof], geo.circumference)
@@ -551,7 +559,7 @@ def measured_map(tr: Traces, fit: FlankFit) -> MeasuredMap:
     tot = np.bincount(idx, res[prof], minlength=n)
     resid = np.divide(tot, cnt, out=np.zeros(n), where=cnt > 0)
     z0 = float(np.mean(tr.z[prof]))
-    tan_theta = ts[int(np.argmax([c.pp for c in fit.components]))] if qs else 0.0
+    tan_theta = ts[int(np.argmax([c.pp for c in fit.components]))] if ts else 0.0
     return MeasuredMap(geometry=geo, components=fit.components, u_grid=0.5 * (edges[1:] + edges[:-1]),
                        residual=resid, z0=z0, tan_theta=tan_theta)
 

@@ -283,24 +283,25 @@ def test_channels_superpose_linearly(model, small_tables, structure):
     speed = np.linspace(2500, 5500, 600) * RPM
     torque = np.linspace(40.0, 80.0, 600)
     _, y, _ = dynamics.simulate(dm, speed, torque, 5e-5)
-    parts = dynamics.simulate_channels(dm, speed, torque, 5e-5)
-    acc = sum(p[:, :12] for p in parts.values())
+    parts = dynamics.simulate_channels(dm, speed, torque, 5e-5)  # one pass, one state per channel
     scale = np.abs(y[:, :12]).max()
-    assert np.max(np.abs(acc - y[:, :12])) < 1e-12 * scale
-    for name, p in parts.items():  # each channel contributes
-        assert np.abs(p[:, :12]).max() > 1e-3 * scale, name
+    assert np.max(np.abs(sum(parts.values()) - y[:, :12])) < 1e-12 * scale
+    alone = {c: dynamics.simulate(dynamics.only_channel(dm, c), speed, torque, 5e-5)[1] for c in dm.channels}
+    for name, p in parts.items():  # each channel contributes, and is the channel simulated alone
+        assert np.abs(p).max() > 1e-3 * scale, name
+        assert np.max(np.abs(alone[name][:, :12] - p)) < 1e-12 * scale, name
     # the mesh approach superposes too (dte = mean STE + approach / cos(beta_b))
     dte = dynamics.OUTPUT_NAMES.index("dte")
     held = np.concatenate([[0], np.arange(len(speed))])  # row i holds the inputs of step i - 1
     mean = np.array([dynamics.mean_ste(dm, torque[k], speed[k]) for k in held])
-    dyn = sum(p[:, dte] - mean for p in parts.values())
+    dyn = sum(a[:, dte] - mean for a in alone.values())
     assert np.max(np.abs(dyn - (y[:, dte] - mean))) < 1e-9 * np.abs(y[:, dte] - mean).max()
     # scaling one channel's table scales its response
     scaled = dict(small_tables, friction_force=2 * small_tables["friction_force"],
                   friction_arm=2 * small_tables["friction_arm"], friction_tilt=2 * small_tables["friction_tilt"])
     d2 = dynamics.build_dynamic_model(model, scaled, structure=structure, channels=("friction",))
     _, y2, _ = dynamics.simulate(d2, speed, torque, 5e-5)
-    np.testing.assert_allclose(y2[:, :12], 2 * parts["friction"][:, :12], rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(y2[:, :12], 2 * parts["friction"], rtol=0, atol=1e-12 * scale)
 
 
 def test_extra_channels_off_give_the_single_channel_model_bit_for_bit(model, structure):

@@ -96,11 +96,19 @@ def test_cli_writes_report(tmp_path, capsys):
     for key in ("contact_ratio_transverse", "contact_ratio_overlap", "base_helix_angle_deg",
                 "mean_mesh_stiffness_N_per_m", "mesh_stiffness_min_N_per_m", "mesh_stiffness_max_N_per_m",
                 "mean_mesh_stiffness_no_friction_N_per_m", "iso6336_c_gamma_alpha_N_per_m",
-                "ste_mean_um", "ste_peak_to_peak_um", "mesh_efficiency", "inputs"):
+                "ste_mean_um", "ste_peak_to_peak_um", "mesh_efficiency", "inputs",
+                "load_centroid_face_peak_to_peak_mm", "tilting_moment_mesh_order_Nm", "friction_force_mesh_order_N",
+                "validity", "waviness_components"):
         assert key in summary, key
+    # the figures at 50 N.m / 4400 rpm: order-23 tilting moment ~1.2 N.m, friction ~3.3 N
+    assert summary["tilting_moment_mesh_order_Nm"] == pytest.approx(1.24, rel=0.02)
+    assert summary["friction_force_mesh_order_N"] == pytest.approx(3.3, rel=0.02)
+    assert {(o["torque_Nm"], round(o["speed_rpm"])) for o in summary["validity"]["outside"]} == {
+        (10.0, r) for r in (500, 1000, 2000, 4000, 6000, 8000, 10000)}  # 10 N.m: contact opens
     assert summary["mesh_stiffness_min_N_per_m"] <= summary["mean_mesh_stiffness_N_per_m"] \
         <= summary["mesh_stiffness_max_N_per_m"]
-    for f in ("excitation.npz", "mesh_stiffness.png", "ste.png", "contact_conditions.png", "waviness_map.png"):
+    for f in ("excitation.npz", "mesh_stiffness.png", "ste.png", "contact_conditions.png", "waviness_map.png",
+              "excitation_channels.png"):
         assert (out / f).stat().st_size > 1000, f
     # command-line surface override: no waviness -> the STE fluctuation is the ideal one
     out2 = tmp_path / "exc2"

@@ -82,6 +82,8 @@ PRELUDE = textwrap.dedent('''
             for k, v in (params or {}).items():
                 if self.types[k] == "Integer":
                     self.fmu.setInteger([self.vr[k]], [int(v)])
+                elif self.types[k] == "Boolean":
+                    self.fmu.setBoolean([self.vr[k]], [bool(v)])
                 else:
                     self.fmu.setReal([self.vr[k]], [float(v)])
             if speed is not None:
@@ -685,7 +687,13 @@ def test_parameters_select_tables_and_model(fmu_path, tmp_path, default_model, b
     ramp_t = list(np.linspace(30.0, 280.0, 200))
     spec = {"ideal": {"params": {"waviness_pp": 0.0}} | _constant(speed, 50.0, n_ideal),
             "no_excitation": {"params": {"excitation_gain": 0.0}, "speed": [speed] * 200, "torque": ramp_t},
-            "damping": {"params": {"mesh_damping_ratio": 0.1}} | _constant(speed, 50.0, 200)}
+            "damping": {"params": {"mesh_damping_ratio": 0.1}} | _constant(speed, 50.0, 200),
+            # issue 10: the load-centre and friction channels off = the single TE channel
+            "te_only": {"params": {"channel_load_centre": False, "channel_friction": False},
+                        "speed": list(np.linspace(speed, 3 * speed, 300)), "torque": list(np.linspace(40, 90, 300))},
+            "no_friction": {"params": {"channel_friction": False}} | _constant(speed, 50.0, 200),
+            # 10 N.m is flagged in the default tables (contact opens): one warning per instance
+            "flagged": {"params": {}, "speed": [speed] * 300, "torque": list(np.linspace(50.0, 10.0, 300))}}
     (tmp_path / "spec.json").write_text(json.dumps(spec))
     info = json.loads(run_script(PARAMETER_RUN, fmu_path, tmp_path / "p.npz", tmp_path / "spec.json"))
     got = dict(np.load(tmp_path / "p.npz"))
@@ -694,6 +702,22 @@ def test_parameters_select_tables_and_model(fmu_path, tmp_path, default_model, b
     logs = {k: "\n".join(m for _, m in v["messages"]) for k, v in info.items()}
     assert "excitation tables: recomputed" in logs["ideal"]
     assert "excitation tables: bundled" in logs["damping"] and "mesh_damping_ratio" in logs["damping"]
+    assert "excitation tables: bundled" in logs["te_only"] and "channels te, model" in logs["te_only"]
+
+    # channels off: bit for bit the single-channel model, the one of tables without channel arrays too
+    te_tables = excitation.build_tables(default_model, channels=False)
+    for tabs in (built["tables"], te_tables):
+        dm_te = dynamics.build_dynamic_model(default_model, tabs, channels=("te",))
+        _, y_te, _ = dynamics.simulate(dm_te, spec["te_only"]["speed"], spec["te_only"]["torque"], H)
+        assert np.array_equal(got["te_only"][:, :-1], y_te)
+    dm_nf = dynamics.build_dynamic_model(default_model, built["tables"], channels=("te", "load_centre"))
+    _, y_nf, _ = dynamics.simulate(dm_nf, spec["no_friction"]["speed"], spec["no_friction"]["torque"], H)
+    assert rel_diff(got["no_friction"][:, :-1], y_nf) <= 1e-12
+    # validity: one warning per instance, naming the point and the reason; none at the default point
+    warned = [m for s_, m in info["flagged"]["messages"] if s_ == 1 and "outside the linear model" in m]
+    assert len(warned) == 1 and "contact loss" in warned[0], info["flagged"]["messages"]
+    assert not any("outside the linear model" in m for v in info.values() if v is not info["flagged"]
+                   for _, m in v["messages"])
 
     # ideal surfaces == in-process model with the same override and freshly built tables
     m_ideal = with_overrides(default_model, **{"surface.pinion.waviness_pp_um": 0.0})
@@ -757,3 +781,42 @@ def test_with_the_null_fmu_in_one_process(fmu_path, main_runs, tmp_path):
     # the host imported reducer_fmu first (as the harness does): its copy runs, and the log says so
     text = "\n".join(m for _, m in out["messages"])
     assert "imported earlier in this process" in text and "matches the bundled package" in text
+
+
+@pytest.mark.slow
+def test_every_waviness_component_is_a_parameter(tmp_path, default_model):
+    """A model with a waviness spectrum on both members: each component's fields are FMU parameters,
+    and setting them gives the in-process model with the same overrides."""
+    text = DEFAULT_MODEL.read_text()
+    text = text.replace("[surface.gear]", "[[surface.pinion.components]]\npp_um = 1.0\nwaves_per_rev = 46\n"
+                                          "angle_deg = -10.0\nphase_deg = 30.0\n\n[surface.gear]", 1)
+    text = text.replace("waviness_pp_um = 0.0                # ASSUMPTION: the study puts waviness on the pinion only",
+                        "waviness_pp_um = 0.5", 1).replace("waviness_waves_per_rev = 0\n", "waviness_waves_per_rev = 31\n", 1)
+    text = text.replace("torque_nm = [10.0, 25.0, 50.0, 100.0, 150.0, 200.0, 300.0]", "torque_nm = [25.0, 50.0, 100.0]")
+    text = text.replace("speed_rpm = [500.0, 1000.0, 2000.0, 4000.0, 6000.0, 8000.0, 10000.0]",
+                        "speed_rpm = [1000.0, 4000.0, 6000.0]")
+    path = tmp_path / "spectrum.toml"
+    path.write_text(text)
+    m = load_model(path)
+    assert len(m.surface.pinion.components) == 1 and m.surface.gear.waves_per_rev == 31
+    names = {p.name: p for p in parameters_for(m)}
+    assert names["waviness_2_pp"].key == "surface.pinion.components.0.pp_um"
+    assert names["waviness_2_waves_per_rev"].integer and names["gear_waviness_pp"].key == "surface.gear.waviness_pp_um"
+    fmu = build_fmu(path, tmp_path / "fmu")
+    speed = 3000 * RPM
+    spec = {"base": {"params": {}} | _constant(speed, 50.0, 150),
+            "changed": {"params": {"waviness_2_pp": 2.0e-6, "waviness_2_angle": math.radians(15.0),
+                                   "gear_waviness_pp": 1.0e-6, "channel_friction": False}} | _constant(speed, 50.0, 150)}
+    (tmp_path / "spec.json").write_text(json.dumps(spec))
+    info = json.loads(run_script(PARAMETER_RUN, fmu, tmp_path / "p.npz", tmp_path / "spec.json"))
+    got = dict(np.load(tmp_path / "p.npz"))
+    assert "excitation tables: recomputed" in "\n".join(msg for _, msg in info["changed"]["messages"])
+    for name, over, channels in (("base", {}, None), ("changed", {"surface.pinion.components.0.pp_um": 2.0,
+                                                                  "surface.pinion.components.0.angle_deg": 15.0,
+                                                                  "surface.gear.waviness_pp_um": 1.0},
+                                                      ("te", "load_centre"))):
+        mm = with_overrides(m, **over) if over else m
+        d = dynamics.build_dynamic_model(mm, excitation.build_tables(mm), channels=channels)
+        _, y, _ = dynamics.simulate(d, spec[name]["speed"], spec[name]["torque"], H)
+        assert rel_diff(got[name][:, :-1], y) <= 1e-12, name
+    assert rel_diff(got["changed"][:, :12], got["base"][:, :12]) > 1e-3

@@ -17,7 +17,7 @@ from conftest import DEFAULT_MODEL
 
 TRUE = (NS(pp=2.5e-6, waves_per_rev=70, theta=math.radians(20.0), phase=0.7),  # ghost, the default's
         NS(pp=1.0e-6, waves_per_rev=46, theta=math.radians(-10.0), phase=-1.2),  # tooth-periodic (2 z1)
-        NS(pp=1.5e-6, waves_per_rev=5, theta=math.radians(30.0), phase=2.0))  # long wave
+        NS(pp=1.5e-6, waves_per_rev=13, theta=math.radians(30.0), phase=2.0))  # a long ghost wave
 MISSING = (4, 11, 12)
 
 
@@ -174,3 +174,20 @@ def test_model_file_errors_for_measured_flanks(tmp_path, geometry):
     h1 = load_model(p).hash
     path.write_text(path.read_text().replace("\n1,left,profile,", "\n1,left,profile,", 1) + "\n")
     assert load_model(p).hash != h1
+
+
+def test_flanks_command_writes_the_fit_and_the_model_entries(geometry, tmp_path, capsys):
+    from harness.cli import main
+
+    path, _ = _synthetic(geometry, tmp_path / "pinion.csv", comps=TRUE[:1])
+    out = tmp_path / "fit"
+    assert main(["flanks", str(path), str(DEFAULT_MODEL), "--out", str(out), "--max-components", "2"]) == 0
+    fit = __import__("json").loads((out / "flank_fit.json").read_text())
+    assert fit["components"][0]["waves_per_rev"] == 70 and fit["teeth_missing"] == list(MISSING)
+    entries = (out / "flank_components.toml").read_text()
+    assert "[[surface.pinion.components]]" in entries and "waves_per_rev = 70" in entries
+    assert (out / "flank_fit.png").stat().st_size > 1000
+    bad = tmp_path / "bad.csv"
+    bad.write_text(path.read_text().replace("\n1,left,profile", "\n1,left,profile,", 1).replace("tooth,", "teeth,", 1))
+    assert main(["flanks", str(bad), "--out", str(out)]) == 2
+    assert "bad.csv: line" in capsys.readouterr().err

@@ -41,7 +41,19 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
         for key in ("seat", "direction", "rpm_at_max", "max_amplitude_m_per_s2", "peaks"):
             assert key in row
     html = (out / "report.html").read_text()
-    assert html.count("data:image/png;base64,") >= 8
+    assert html.count("data:image/png;base64,") >= 9
+    # issue 10: each excitation channel's share, from the FMU's own model, adds up to the FMU's output
+    ch = summary["excitation_channels"]
+    assert ch["channels_on"] == ["te", "load_centre", "friction"]
+    assert ch["sum_vs_fmu_max_relative_difference"] < 1e-6
+    assert len(ch["at_maximum"]) == 12 and ch["outside_linear_model_rpm"] == []  # 50 N.m: inside
+    for r in ch["at_maximum"]:
+        assert r["te+load_centre+friction"] == pytest.approx(
+            next(c for c in summary["channels"] if c["channel"].endswith(f"{r['seat']}.a{r['direction'].lower()}"))
+            ["max_amplitude_m_per_s2"], rel=1e-6)
+    with np.load(out / "channel_cuts.npz") as cuts:
+        assert cuts["cut:te"].shape == cuts["cut:te+load_centre+friction"].shape
+    assert "Excitation channels" in html and (out / "channel_cuts_23.png").stat().st_size > 1000
     # every order-23 peak above 20 % of its channel maximum sits where 23 n / 60 meets a
     # natural frequency, within the order cut's speed resolution: the speed span of one
     # order-tracking block (8 revolutions), over which a block averages
