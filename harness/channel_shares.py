@@ -72,12 +72,12 @@ def analyse_channels(fmu_path, signal: np.ndarray, track, scaling: str, with_sen
             x = sensor_band(x, sample_rate)
         return orders.order_cut(t[keep], x, signal["motor_speed"][keep], track, scaling=scaling)
 
-    alone = {c: cut(acc[c]) for c in dm.channels}
-    cuts = {label(s): cut(sum(acc[c] for c in s)) for s in cumulative_sets(dm.channels)}
+    alone = {c: cut(acc[c]) for c in dm.channel_names}
+    cuts = {label(s): cut(sum(acc[c] for c in s)) for s in cumulative_sets(dm.channel_names)}
     rpm = next(iter(cuts.values()))[0]
     T = float(np.mean(torque))
     msgs = [dynamics.validity_message(dm, T, r * 2 * np.pi / 60.0) for r in rpm]
-    return {"channels": list(dm.channels), "rpm": rpm, "cuts": {k: v[1] for k, v in cuts.items()},
+    return {"channels": list(dm.channel_names), "rpm": rpm, "cuts": {k: v[1] for k, v in cuts.items()},
             "alone": {k: v[1] for k, v in alone.items()}, "flagged": np.array([m is not None for m in msgs]),
             "flag_messages": sorted({m for m in msgs if m})[:3], "total_every_16": sum(acc.values())[::16]}
 

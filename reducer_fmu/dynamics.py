@@ -42,7 +42,7 @@ generalised-force vector Q (n_dof,) times a table ``u(angle, torque, speed)`` re
 the STE. Per column the modal force is ``Phi^T Q``, and the truncated modes keep their
 static share of the mesh approach (``V^T (K^-1 - Phi Omega^-2 Phi^T) Q``) and of the
 seat displacements. The step's input vector is ``[x, u_te(0..m), u_col1(0..m), ...]``
-(:attr:`DynamicModel.columns` lists them); a channel switched off has no columns (the
+(:attr:`DynamicModel.channel_columns` lists them); a channel switched off has no columns (the
 TE channel off keeps its column with a zero gain), so with only ``te`` on the step is
 the single-channel step, operation for operation. ``excitation_gain`` scales every
 channel. The model is linear in the columns: responses to channels superpose.
@@ -124,7 +124,7 @@ class DynamicModel:
     sub_steps: np.ndarray  # 0, 1, 2, ... (sub-step counter)
     window_x: np.ndarray  # 0, 1, 2, ... (angle-table positions of a window)
     # excitation channels beyond "te" (module docstring): one entry per column
-    channels: tuple = ("te",)  # enabled channels, in CHANNELS order
+    channel_names: tuple = ("te",)  # enabled channels, in mesh_forces.CHANNELS order
     te_gain: float = 1.0  # 1: the TE channel is on, 0: off
     x_names: tuple = ()  # column names
     x_channel: tuple = ()  # channel of each column
@@ -147,22 +147,48 @@ class DynamicModel:
         return len(self.x_names)
 
     @property
-    def columns(self) -> tuple:
-        """Every excitation column in input-vector order, as plain data (for exporters, C1).
+    def channel_columns(self) -> tuple:
+        """Every excitation column in input-vector order, as plain data (C1; the native exporter's view).
 
-        ``(channel, name, gamma (n_modes,), table (n_torque*n_speed, n_angle + pad),
-        r_mesh (m per unit u), r_out (12,), gain)``: the TE column first (table = STE
-        fluctuation in m; its residuals per metre of transverse STE), then the others.
+        :class:`ChannelColumn` each: the TE column first (table: the STE fluctuation, m),
+        then the load-centre and friction columns; tables unpadded (n_torque*n_speed, n_angle).
         """
+        n_angle = int(round(self.period / self.d_angle))
         nts = self.dste_t.shape[0]
-        te_res = self.r_mesh * self.k_n * self.cos_beta_b
-        cols = [("te", "ste", self.gamma, self.dste_t, te_res, self.r_out * self.k_n * self.cos_beta_b,
-                 self.excitation_gain * self.te_gain)]
+        cols = [ChannelColumn("te", "ste", "m", self.gamma, self.dste_t[:, :n_angle],
+                              approach=self.r_mesh * self.k_n * self.cos_beta_b,
+                              mesh_force=-self.k_n * self.cos_beta_b, ste=1.0, switch=self.te_gain,
+                              seat_residual=self.r_out * self.k_n * self.cos_beta_b)]
         for c in range(self.n_x):
-            cols.append((self.x_channel[c], self.x_names[c], self.x_gamma[c], self.x_t[c * nts:(c + 1) * nts],
-                         float(self.x_r_mesh[c]), self.x_r_out[c], self.excitation_gain))
+            cols.append(ChannelColumn(self.x_channel[c], self.x_names[c], self.x_units[c], self.x_gamma[c],
+                                      self.x_t[c * nts:(c + 1) * nts, :n_angle], approach=float(self.x_r_mesh[c]),
+                                      mesh_force=0.0, ste=0.0, switch=1.0, seat_residual=self.x_r_out[c]))
         return tuple(cols)
 
+
+@dataclass(frozen=True)
+class ChannelColumn:
+    """One excitation column of a :class:`DynamicModel` (module docstring, C1).
+
+    Per unit table value: ``gamma`` (n_modes,) modal force, ``approach`` the truncated
+    modes' normal mesh approach (m), ``mesh_force`` its direct term in the ``mesh_force``
+    output (N; the TE column's ``-k_n cos(beta_b)``, 0 for the others, which enter it
+    through the approach), ``ste`` its share of the ``ste`` output, ``seat_residual``
+    (12,) the truncated modes' seat displacements (m); ``switch`` 1 on, 0 off (the TE
+    column stays in the input vector when off); ``table`` (n_torque*n_speed, n_angle)
+    the fluctuation about the angle mean, in ``unit``. ``excitation_gain`` scales all.
+    """
+
+    channel: str
+    name: str
+    unit: str
+    gamma: np.ndarray
+    table: np.ndarray
+    approach: float
+    mesh_force: float
+    ste: float
+    switch: float
+    seat_residual: np.ndarray
 
 
 def enabled_channels(model, channels=None) -> tuple:
@@ -260,7 +286,7 @@ def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, o
         d_angle=d_angle, period=float(tables["period"]), excitation_gain=float(excitation_gain),
         torque_axis=tuple(float(v) for v in tables["torque"]), speed_axis=tuple(float(v) for v in speed_axis),
         sub_steps=np.arange(pad, dtype=float), window_x=np.arange(pad + 2, dtype=float),
-        channels=on, te_gain=1.0 if "te" in on else 0.0, invalid_columns=invalid, validity=val, **extra)
+        channel_names=on, te_gain=1.0 if "te" in on else 0.0, invalid_columns=invalid, validity=val, **extra)
 
 
 def _extra_columns(model, st, tables, on, Phi, omega, q_static_of, rows, transposed, n_angle, nts) -> dict:
@@ -604,13 +630,13 @@ def simulate(dm: DynamicModel, speed, torque, h: float, state=None):
 
 def only_channel(dm: DynamicModel, channel: str) -> DynamicModel:
     """A copy of ``dm`` driven by one of its channels alone (same modes, tables and propagation)."""
-    if channel not in dm.channels:
-        raise ValueError(f"channel {channel!r} is not on in this model (on: {', '.join(dm.channels)})")
+    if channel not in dm.channel_names:
+        raise ValueError(f"channel {channel!r} is not on in this model (on: {', '.join(dm.channel_names)})")
     keep = [c for c in range(dm.n_x) if dm.x_channel[c] == channel]
     nts = dm.dste_t.shape[0]
     rows = np.concatenate([np.arange(c * nts, (c + 1) * nts) for c in keep]) if keep else np.zeros(0, int)
     return dataclasses.replace(
-        dm, channels=(channel,), te_gain=1.0 if channel == "te" else 0.0,
+        dm, channel_names=(channel,), te_gain=1.0 if channel == "te" else 0.0,
         x_names=tuple(dm.x_names[c] for c in keep), x_channel=tuple(dm.x_channel[c] for c in keep),
         x_units=tuple(dm.x_units[c] for c in keep),
         x_gamma=dm.x_gamma[keep] if keep else None, x_t=dm.x_t[rows] if keep else None,
@@ -629,19 +655,19 @@ def simulate_channels(dm: DynamicModel, speed, torque, h: float) -> dict:
     speed = np.asarray(speed, dtype=float)
     torque = np.broadcast_to(np.asarray(torque, dtype=float), speed.shape)
     prop = propagator(dm, h)
-    n, m1, n_ch = dm.n_modes, prop.m + 1, len(dm.channels)
+    n, m1, n_ch = dm.n_modes, prop.m + 1, len(dm.channel_names)
     # rows of the input vector that belong to each channel: TE's m + 1, then each column's
     owner = ["te"] + list(dm.x_channel)
     Z = np.zeros((2 * n + m1 * (1 + dm.n_x), n_ch))
     X = np.zeros((2 * n, n_ch))
     acc = np.empty((len(speed) + 1, n_ch, 12))
-    for j, c in enumerate(dm.channels):
+    for j, c in enumerate(dm.channel_names):
         alone = only_channel(dm, c)
         x0 = initial_state(alone, float(speed[0]), float(torque[0]))
         X[:, j] = x0[STATE_SIZE_FIXED:]
         acc[0, j] = outputs(alone, propagator(alone, h), x0, float(speed[0]), float(torque[0]))[:12]
     phi = 0.0
-    slot = {c: j for j, c in enumerate(dm.channels)}
+    slot = {c: j for j, c in enumerate(dm.channel_names)}
     for k, (s_, T_) in enumerate(zip(speed, torque)):
         check_inputs(dm, float(s_), float(T_))
         rows, w = _columns(dm, float(T_), float(s_))
@@ -657,7 +683,7 @@ def simulate_channels(dm: DynamicModel, speed, torque, h: float) -> dict:
         X = R[:2 * n]
         acc[k + 1] = R[2 * n:2 * n + 12].T
         phi = float(angles[-1])
-    return {c: acc[:, j] for j, c in enumerate(dm.channels)}
+    return {c: acc[:, j] for j, c in enumerate(dm.channel_names)}
 
 
 def validity_message(dm: DynamicModel, torque: float, speed: float) -> str | None:

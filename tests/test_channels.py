@@ -279,14 +279,14 @@ def small_tables(model):
 
 def test_channels_superpose_linearly(model, small_tables, structure):
     dm = dynamics.build_dynamic_model(model, small_tables, structure=structure)
-    assert dm.channels == ("te", "load_centre", "friction") and dm.n_x == 4
+    assert dm.channel_names == ("te", "load_centre", "friction") and dm.n_x == 4
     speed = np.linspace(2500, 5500, 600) * RPM
     torque = np.linspace(40.0, 80.0, 600)
     _, y, _ = dynamics.simulate(dm, speed, torque, 5e-5)
     parts = dynamics.simulate_channels(dm, speed, torque, 5e-5)  # one pass, one state per channel
     scale = np.abs(y[:, :12]).max()
     assert np.max(np.abs(sum(parts.values()) - y[:, :12])) < 1e-12 * scale
-    alone = {c: dynamics.simulate(dynamics.only_channel(dm, c), speed, torque, 5e-5)[1] for c in dm.channels}
+    alone = {c: dynamics.simulate(dynamics.only_channel(dm, c), speed, torque, 5e-5)[1] for c in dm.channel_names}
     for name, p in parts.items():  # each channel contributes, and is the channel simulated alone
         assert np.abs(p).max() > 1e-3 * scale, name
         assert np.max(np.abs(alone[name][:, :12] - p)) < 1e-12 * scale, name
@@ -330,3 +330,47 @@ def test_te_channel_off_leaves_the_mesh_force_static(model, small_tables, struct
     assert np.abs(y[:, :12]).max() > 0  # the moment still shakes the housing
     ste = y[:, dynamics.OUTPUT_NAMES.index("ste")]
     assert np.ptp(ste) > 0  # the STE output is still the table's
+
+
+def test_channel_columns_describe_the_step_completely(model, small_tables, structure):
+    # C1: a step written only against DynamicModel.channel_columns (what a native core reads),
+    # exact FOH sub-step by sub-step, reproduces dynamics.step's accelerations, DTE and mesh force
+    from reducer_fmu.structure.integrators import exact_coefficients, exact_step
+
+    dm = dynamics.build_dynamic_model(model, small_tables, structure=structure)
+    cols = dm.channel_columns
+    assert [c.channel for c in cols] == ["te", "load_centre", "friction", "friction", "friction"]
+    h, speed, torque = 5e-5, 3500 * RPM, 70.0
+    prop = dynamics.propagator(dm, h)
+    state = dynamics.initial_state(dm, speed, torque, angle=0.4)
+    rows, w = dynamics._columns(dm, torque, speed)
+    n_angle = cols[0].table.shape[1]
+
+    def u_at(col, angle):  # periodic-linear in angle, bilinear in (torque, speed)
+        a = (angle % dm.period) / dm.d_angle
+        i = int(a)
+        v = w @ col.table[rows][:, [i % n_angle, (i + 1) % n_angle]]
+        return v[0] + (a - i) * (v[1] - v[0])
+
+    c = exact_coefficients(dm.omega, dm.zeta, h / prop.m, hold="foh")
+    x = state[2:].reshape(2, -1)
+    phi = state[0]
+    for j in range(prop.m):
+        a0, a1 = phi + j * speed * h / prop.m, phi + (j + 1) * speed * h / prop.m
+        f0 = sum(col.switch * dm.excitation_gain * col.gamma * u_at(col, a0) for col in cols)
+        f1 = sum(col.switch * dm.excitation_gain * col.gamma * u_at(col, a1) for col in cols)
+        x = exact_step(c, x, f0, f1)
+    end = phi + speed * h
+    u_end = [col.switch * dm.excitation_gain * u_at(col, end) for col in cols]
+    eta, eta_d = x
+    force = sum(u * col.gamma for u, col in zip(u_end, cols))
+    acc = dm.phi_out @ (force - 2 * dm.zeta * dm.omega * eta_d - dm.omega**2 * eta)
+    approach = dm.v_modes @ eta + sum(u * col.approach for u, col in zip(u_end, cols))
+    mean = dynamics.mean_ste(dm, torque, speed)
+    mesh_force = (torque / (dm.rb1 * dm.cos_beta_b) + dm.k_n * approach + dm.c_n * (dm.v_modes @ eta_d)
+                  + sum(u * col.mesh_force for u, col in zip(u_end, cols)))
+    _, y = dynamics.step(dm, prop, state, speed, torque)
+    np.testing.assert_allclose(y[:12], acc, rtol=0, atol=1e-9 * np.abs(acc).max())
+    assert y[12] == pytest.approx(mean + approach / dm.cos_beta_b, rel=1e-12)
+    assert y[13] == pytest.approx(mesh_force, rel=1e-12)
+    assert y[17] == pytest.approx(mean + sum(u * col.ste for u, col in zip(u_end, cols)), rel=1e-12)
