@@ -1,9 +1,13 @@
-"""Excitation preprocessor benchmark: table build time, and exact vs stepping load sharing.
+"""Excitation preprocessor benchmark: table build time with every channel against the TE channel alone,
+and exact vs stepping load sharing.
 
 Run: ``OMP_NUM_THREADS=1 python benchmarks/bench_excitation.py [MODEL]``
 Prints, measured in this one run on one core: the time to build the full default table
-set, and the ratio (study's +/- step iteration time) / (exact solve time) on the loaded
-mesh of the default operating point, at step sizes whose accuracy the exact solve beats.
+set with every channel (TE, load centre, friction, validity flags) and with the TE
+channel alone (the tables of the first version), their ratio, the measured-flank fit of
+the example traces, and the ratio (study's +/- step iteration time) / (exact solve time)
+on the loaded mesh of the default operating point, at step sizes whose accuracy the exact
+solve beats.
 """
 import os
 
@@ -11,6 +15,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import sys  # noqa: E402
+import tempfile  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -20,14 +26,28 @@ from reducer_fmu.transmission_error import solve_load_sharing, solve_load_sharin
 from timing import best_of  # noqa: E402  (benchmarks/timing.py)
 
 
-
-
 def main(path="models/ev_reducer.toml"):
     model = load_model(path)
-    t_build, tables = best_of(lambda: excitation.build_tables(model), 3)
+    # interleaved, so that both see the same machine load
+    t_te, t_all = [], []
+    for _ in range(3):
+        t, te = best_of(lambda: excitation.build_tables(model, channels=False), 1)
+        t_te.append(t)
+        t, tables = best_of(lambda: excitation.build_tables(model), 1)
+        t_all.append(t)
     n_angle, n_t, n_s = tables["km"].shape
-    print(f"full table set {n_angle} angles x {n_t} torques x {n_s} speeds "
-          f"({n_t * n_s} operating points): {t_build:.3f} s (best of 3; target < 2 s)")
+    print(f"full table set {n_angle} angles x {n_t} torques x {n_s} speeds ({n_t * n_s} operating points), "
+          f"best of 3 (target < 2 s with every channel):")
+    print(f"  every channel (TE, load centre, friction, validity): {min(t_all):.3f} s")
+    print(f"  TE channel alone:                                    {min(t_te):.3f} s")
+    print(f"  ratio every channel / TE alone: {min(t_all) / min(t_te):.2f}")
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "examples"))
+    import measured_flanks as example  # examples/measured_flanks.py
+
+    with tempfile.TemporaryDirectory() as tmp:
+        t_fit, _ = best_of(lambda: example.main(Path(tmp)), 1)
+    print(f"measured-flank example (synthetic traces, fit, two STE evaluations): {t_fit:.2f} s")
 
     cases = [("default surface errors, operating torque", model, model.operating.torque),
              ("waviness 10 um PP at 25 N.m (contacts open)",

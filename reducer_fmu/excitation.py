@@ -88,6 +88,9 @@ class MeshContext:
     zeta: np.ndarray  # (n_contacts,) axial position from the middle of the face, m
     mu_index: np.ndarray  # (n_angle, n_contacts) segment of s_path holding s_c (linear interpolation)
     mu_weight: np.ndarray  # (n_angle, n_contacts) weight of the segment's upper node
+    abs_s: np.ndarray  # |s_c|
+    sgn: np.ndarray  # sign(s_c): -1 approach, +1 recess, 0 at the pitch point (and off contact)
+    sgn_zeta: np.ndarray  # sign(s_c) zeta
 
     @property
     def phi(self) -> np.ndarray:
@@ -126,9 +129,10 @@ def mesh_context(model, positions_per_mesh_cycle: int | None = None, period: flo
     pos = np.clip((s_c - s_path[0]) / (s_path[1] - s_path[0]), 0.0, PATH_POINTS - 1.0)
     index = np.minimum(pos.astype(np.intp), PATH_POINTS - 2)
     zeta = np.tile(grid.z - 0.5 * g.b, grid.s.shape[1])
+    sgn = np.sign(s_c)
     return MeshContext(model=model, g=g, grid=grid, period=period, eps=eps, in_contact=in_contact,
                        s_path=s_path, sampling=stiffness.slice_sampling(g, grid), s_c=s_c, zeta=zeta,
-                       mu_index=index, mu_weight=pos - index)
+                       mu_index=index, mu_weight=pos - index, abs_s=np.abs(s_c), sgn=sgn, sgn_zeta=sgn * zeta)
 
 
 def friction_along_path(ctx: MeshContext, torque: float, omega1: float) -> np.ndarray:
@@ -153,7 +157,8 @@ def contact_friction(ctx: MeshContext, mu_path: np.ndarray) -> np.ndarray:
     return lo + ctx.mu_weight * (mu_path[ctx.mu_index + 1] - lo)
 
 
-def operating_state(ctx: MeshContext, torque: float, omega1: float, with_friction: bool = True) -> dict:
+def operating_state(ctx: MeshContext, torque: float, omega1: float, with_friction: bool = True,
+                    channels: bool = True) -> dict:
     """km, loaded STE, contact loads, sliding loss, load centre and friction over ``ctx.phi``.
 
     Parameters
@@ -172,7 +177,7 @@ def operating_state(ctx: MeshContext, torque: float, omega1: float, with_frictio
     ``ctx.s_path``), ``efficiency``, the contact sums of the module docstring
     ``lc_path``, ``lc_face`` (N.m), ``friction_force`` (N), ``friction_arm``,
     ``friction_tilt`` (N.m), and ``opened`` (bool per angle: some contact in geometric
-    contact carries no load).
+    contact carries no load). ``channels=False`` leaves out the load-centre and friction sums.
     """
     if not (torque > 0.0 and omega1 > 0.0):
         raise ValueError(f"operating point needs torque > 0 and speed > 0, got {torque} N.m, {omega1} rad/s")
@@ -182,20 +187,22 @@ def operating_state(ctx: MeshContext, torque: float, omega1: float, with_frictio
     load = torque / g.rb1
     x, loads = solve_load_sharing(k, ctx.eps, load)
     cb = math.cos(g.beta_b)
-    fn = loads / cb  # normal load of each contact
-    mu_fn = contact_friction(ctx, mu_path) * fn
-    sgn = np.sign(ctx.s_c)
+    # contact sums of the module docstring; F_c = P_c / cos(beta_b) is applied to the sums
+    mu_p = contact_friction(ctx, mu_path)
+    np.multiply(mu_p, loads, out=mu_p)  # mu_c P_c
+    dot = lambda a, b: np.einsum("ij,ij->i", a, b)  # noqa: E731 - row sums of a product, no temporary
+    friction_arm = dot(mu_p, ctx.abs_s) / cb
     omega2 = omega1 * g.z1 / g.z2
-    vs = (omega1 + omega2) * ctx.s_c  # sliding speed, as friction.kinematics
-    power_loss = (mu_fn * np.abs(vs)).sum(axis=1)
-    signed = mu_fn * sgn
-    return {"km": k.sum(axis=1), "km_loaded": np.where(loads > 0.0, k, 0.0).sum(axis=1),
-            "ste": x, "loads": loads, "power_loss": power_loss, "mu_path": mu_path,
-            "efficiency": float(friction.mesh_efficiency(power_loss.mean(), torque, omega1)),
-            "lc_path": (fn * ctx.s_c).sum(axis=1), "lc_face": fn @ ctx.zeta,
-            "friction_force": signed.sum(axis=1), "friction_arm": (mu_fn * np.abs(ctx.s_c)).sum(axis=1),
-            "friction_tilt": signed @ ctx.zeta,
-            "opened": np.any(ctx.in_contact & ~(loads > 0.0), axis=1)}
+    power_loss = (omega1 + omega2) * friction_arm  # sum mu F |v_s|, v_s = (w1 + w2) s (friction.kinematics)
+    out = {"km": k.sum(axis=1), "km_loaded": np.where(loads > 0.0, k, 0.0).sum(axis=1),
+           "ste": x, "loads": loads, "power_loss": power_loss, "mu_path": mu_path,
+           "efficiency": float(friction.mesh_efficiency(power_loss.mean(), torque, omega1)),
+           "opened": np.any(ctx.in_contact & ~(loads > 0.0), axis=1)}
+    if channels:
+        out.update(lc_path=dot(loads, ctx.s_c) / cb, lc_face=(loads @ ctx.zeta) / cb,
+                   friction_force=dot(mu_p, ctx.sgn) / cb, friction_arm=friction_arm,
+                   friction_tilt=dot(mu_p, ctx.sgn_zeta) / cb)
+    return out
 
 
 def build_tables(model, torques=None, speeds=None,
@@ -235,7 +242,7 @@ def build_tables(model, torques=None, speeds=None,
     total, done = len(torques) * len(speeds), 0
     for i, torque in enumerate(torques):
         for j, omega in enumerate(speeds):
-            st = operating_state(ctx, float(torque), float(omega))
+            st = operating_state(ctx, float(torque), float(omega), channels=channels)
             for name in out:
                 out[name][:, i, j] = st[name]
             loss_fraction[i, j] = st["opened"].mean()
