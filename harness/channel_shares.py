@@ -64,13 +64,16 @@ def analyse_channels(fmu_path, signal: np.ndarray, track, scaling: str, with_sen
     speed, torque = signal["motor_speed"][:-1], signal["motor_torque"][:-1]
     acc = dynamics.simulate_channels(dm, speed, torque, 1.0 / sample_rate)  # rows as the FMU's result
     t = signal["time"]
-    keep = signal["motor_speed"] > 0
+    # the speed each result row was reached with (as fmpy records it: row k + 1 holds the input
+    # of the step that ended there), so that the blocks are those of the FMU's order tracking
+    held = np.concatenate((signal["motor_speed"][:1], speed))
+    keep = held > 0
 
     def cut(x):
         x = x[keep]
         if with_sensor:
             x = sensor_band(x, sample_rate)
-        return orders.order_cut(t[keep], x, signal["motor_speed"][keep], track, scaling=scaling)
+        return orders.order_cut(t[keep], x, held[keep], track, scaling=scaling)
 
     alone = {c: cut(acc[c]) for c in dm.channel_names}
     cuts = {label(s): cut(sum(acc[c] for c in s)) for s in cumulative_sets(dm.channel_names)}

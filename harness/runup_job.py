@@ -293,9 +293,9 @@ def write_report(out: Path, model, summary: dict, files: list[Path]) -> Path:
         ("teeth (pinion / gear)", f"{p.z1} / {p.z2}"), ("normal module (mm)", f"{p.mn * 1e3:g}"),
         ("face width (mm)", f"{p.b * 1e3:g}"), ("helix angle (deg)", f"{math.degrees(p.beta):g}"),
         ("Ra (um)", f"{model.surface.ra * 1e6:g}"),
-        ("pinion waviness PP (um) / angle (deg) / waves per rev",
-         f"{model.surface.pinion.pp * 1e6:g} / {math.degrees(model.surface.pinion.theta):g} / "
-         f"{model.surface.pinion.waves_per_rev}"),
+        *((f"{name} waviness PP (um) / angle (deg) / waves per rev",
+           "; ".join(f"{c.pp * 1e6:.3g} / {math.degrees(c.theta):.3g} / {c.waves_per_rev}" for c in comps) or "none")
+          for name, comps in (("pinion", _components(model, 1)), ("gear", _components(model, 2)))),
         ("mean mesh stiffness (N/m)", f"{exc_summary['mean_mesh_stiffness_N_per_m']:.4g}"),
         ("contact ratios (transverse / overlap)",
          f"{exc_summary['contact_ratio_transverse']:.3f} / {exc_summary['contact_ratio_overlap']:.3f}"),
@@ -319,6 +319,13 @@ def write_report(out: Path, model, summary: dict, files: list[Path]) -> Path:
         {"heading": "Natural frequencies (Hz)", "json": summary["natural_frequencies_hz"][:20]},
     ]
     return write_html(out / "report.html", f"reducer-fmu run-up: {model.meta.name}", sections)
+
+
+def _components(model, member: int) -> tuple:
+    from reducer_fmu.geometry import pair_geometry
+    from reducer_fmu.waviness import components
+
+    return components(pair_geometry(model.pair), model.surface, member)
 
 
 def _channel_section(summary: dict) -> dict:

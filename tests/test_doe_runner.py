@@ -319,8 +319,11 @@ def test_window_holds_the_periodic_steady_state_and_reset_leaves_nothing(fmu_fil
     np.testing.assert_array_equal(np.array([res[2]["p2p"], res[2]["rms"]]), ra)
     assert not np.allclose(np.array([res[1]["p2p"], res[1]["rms"]]), ra)  # another point differs
     np.testing.assert_allclose(rb, ra, rtol=1e-2)  # measured: 5e-5
-    # without the settling the start transient is in the window: the check can see it (measured: 96 %)
-    assert np.max(np.abs(np.array([res[4]["p2p"], res[4]["rms"]]) / ra - 1)) > 0.1
+    # without the settling the start transient is in the window: the check can see it, i.e. it
+    # moves a metric by several times the periodicity tolerance above (measured: 96 % with the
+    # transmission-error channel alone, 5.6 % with the load-centre and friction channels on: the
+    # transient is as large pointwise, but it moves the window's p2p and RMS less)
+    assert np.max(np.abs(np.array([res[4]["p2p"], res[4]["rms"]]) / ra - 1)) > 3e-2
 
 
 def _cli(args, **kw):
