@@ -54,29 +54,28 @@ def _copy_package(dest: Path) -> None:
         shutil.copy2(f, target)
 
 
+def _copy_data_file(model_path: Path, name: str, key: str, dest: Path) -> None:
+    """Copy a data file the model names (relative to it) to the same relative place under ``dest``."""
+    rel = Path(name)
+    if rel.is_absolute() or ".." in rel.parts:
+        raise ModelError(f"{model_path}: {key} {name!r} must be relative and inside the model's folder to be "
+                         f"bundled in the FMU")
+    (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(model_path.parent / rel, dest / rel)
+
+
 def _copy_model(m, model_path: Path, dest: Path) -> str:
-    """Copy the model file (and a file housing's matrices) to ``dest``; return its name."""
+    """Copy the model file (and the data files it reads) to ``dest``; return its name."""
     dest.mkdir(parents=True)
     shutil.copy2(model_path, dest / model_path.name)
     if m.housing is not None and m.housing.source == "file":
         for name in (m.housing.stiffness_file, m.housing.mass_file):
-            if not name:
-                continue
-            rel = Path(name)
-            if rel.is_absolute() or ".." in rel.parts:
-                raise ModelError(f"{model_path}: [housing] file {name!r} must be relative and inside the "
-                                 f"model's folder to be bundled in the FMU")
-            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(model_path.parent / rel, dest / rel)
+            if name:
+                _copy_data_file(model_path, name, "[housing] file", dest)
     for member in ("pinion", "gear"):  # measured flank traces (the fit runs inside the FMU)
         name = m.raw["surface"][member].get("measured", {}).get("file")
         if name:
-            rel = Path(name)
-            if rel.is_absolute() or ".." in rel.parts:
-                raise ModelError(f"{model_path}: [surface.{member}.measured].file {name!r} must be relative and "
-                                 f"inside the model's folder to be bundled in the FMU")
-            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(model_path.parent / rel, dest / rel)
+            _copy_data_file(model_path, name, f"[surface.{member}.measured].file", dest)
     return model_path.name
 
 

@@ -46,7 +46,6 @@ waviness model on the detrended data, the RMS residual and the noise estimate.
 """
 from __future__ import annotations
 
-import csv
 import functools
 import hashlib
 import math
@@ -57,6 +56,7 @@ import numpy as np
 import scipy.optimize
 import scipy.sparse
 
+from .csv_data import data_rows
 from .geometry import PairGeometry
 
 MM = 1e-3
@@ -159,31 +159,22 @@ def read_traces(path, geometry: MemberGeometry, drive_flank: str) -> Traces:
     if drive_flank not in FLANKS:
         raise ValueError(f"drive_flank must be one of {FLANKS}, got {drive_flank!r}")
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FlankFileError(f"{path}: cannot read measured-flank file: {exc}") from None
-    lines = [(i + 1, ln) for i, ln in enumerate(text.splitlines())
-             if ln.strip() and not ln.lstrip().startswith("#")]
-    if not lines:
-        raise FlankFileError(f"{path}: empty file, expected a header {','.join(REQUIRED_COLUMNS)}")
-    rows = list(csv.reader([ln for _, ln in lines]))
-    header = [h.strip() for h in rows[0]]
+    header, body, header_line = data_rows(path, "measured-flank file", ",".join(REQUIRED_COLUMNS), FlankFileError)
     col = {}
     for name in REQUIRED_COLUMNS + ("at_mm",):
         if header.count(name) > 1:
-            _fail(path, lines[0][0], f"header column {name!r} repeated")
+            _fail(path, header_line, f"header column {name!r} repeated")
         if name in header:
             col[name] = header.index(name)
         elif name != "at_mm":
-            _fail(path, lines[0][0], f"header column {name!r} missing (header is {header}; need "
+            _fail(path, header_line, f"header column {name!r} missing (header is {header}; need "
                                      f"{', '.join(REQUIRED_COLUMNS)}, optionally at_mm)")
     geo = geometry
     mid = {"profile": 0.5 * geo.b, "lead": 0.5 * (geo.rho_min + geo.rho_max)}
     out = {k: [] for k in ("tooth", "kind", "position", "at", "dev")}
     trace_lines: dict = {}
     other = 0
-    for row, (lineno, _) in zip(rows[1:], lines[1:]):
+    for lineno, row in body:
         def cell(name):
             j = col[name]
             return row[j].strip() if j < len(row) else ""

@@ -16,13 +16,14 @@ Units are SI (m, rad) everywhere except the CSV columns, which are labelled
 """
 from __future__ import annotations
 
-import csv
 import math
 from pathlib import Path
 
 import numpy as np
 from scipy import ndimage
 from scipy.integrate import trapezoid
+
+from .csv_data import data_rows
 
 
 MM = 1e-3
@@ -222,25 +223,16 @@ def load_profile_csv(path) -> tuple[np.ndarray, np.ndarray]:
         and column.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: cannot read profile file: {exc}") from None
-    lines = [(i + 1, ln) for i, ln in enumerate(text.splitlines())
-             if ln.strip() and not ln.lstrip().startswith("#")]
-    if not lines:
-        raise ValueError(f"{path}: empty file, expected a header 'position_mm,deviation_um'")
-    rows = list(csv.reader([ln for _, ln in lines]))
-    header = [h.strip() for h in rows[0]]
+    header, body, header_line = data_rows(path, "profile file", "'position_mm,deviation_um'")
     cols = {}
     for name in ("position_mm", "deviation_um"):
         if header.count(name) != 1:
             what = "missing" if name not in header else "repeated"
-            raise ValueError(f"{path}: line {lines[0][0]}: header column {name!r} {what} "
+            raise ValueError(f"{path}: line {header_line}: header column {name!r} {what} "
                              f"(header is {header}; need position_mm and deviation_um)")
         cols[name] = header.index(name)
-    data = np.empty((len(rows) - 1, 2))
-    for r, (row, (lineno, _)) in enumerate(zip(rows[1:], lines[1:])):
+    data = np.empty((len(body), 2))
+    for r, (lineno, row) in enumerate(body):
         for c, name in enumerate(("position_mm", "deviation_um")):
             j = cols[name]
             cell = row[j].strip() if j < len(row) else ""
@@ -257,7 +249,7 @@ def load_profile_csv(path) -> tuple[np.ndarray, np.ndarray]:
     bad = np.flatnonzero(np.diff(data[:, 0]) <= 0.0)
     if bad.size:
         r = bad[0] + 1
-        raise ValueError(f"{path}: line {lines[r + 1][0]}, column position_mm: positions must "
+        raise ValueError(f"{path}: line {body[r][0]}, column position_mm: positions must "
                          f"increase strictly, got {data[r, 0]:g} after {data[r - 1, 0]:g}")
     return data[:, 0] * MM, data[:, 1] * UM
 
