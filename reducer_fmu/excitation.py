@@ -86,10 +86,15 @@ class MeshContext:
     sampling: stiffness.SliceSampling  # where the slices fall on the stiffness path grid
     s_c: np.ndarray  # (n_angle, n_contacts) path position of each contact, m (0 where not in contact)
     zeta: np.ndarray  # (n_contacts,) axial position from the middle of the face, m
-    mu_index: np.ndarray  # (n_angle, n_contacts) segment of s_path holding s_c (linear interpolation)
-    mu_weight: np.ndarray  # (n_angle, n_contacts) weight of the segment's upper node
+    # the contacts in geometric contact, flattened (a third of the grid): the contact sums run over them
+    flat: np.ndarray  # their flat index in (n_angle, n_contacts)
+    row: np.ndarray  # their angle index
+    mu_index: np.ndarray  # segment of s_path holding s_c (linear interpolation, clamped at the ends)
+    mu_weight: np.ndarray  # weight of the segment's upper node
+    s_in: np.ndarray  # s_c
     abs_s: np.ndarray  # |s_c|
-    sgn: np.ndarray  # sign(s_c): -1 approach, +1 recess, 0 at the pitch point (and off contact)
+    sgn: np.ndarray  # sign(s_c): -1 approach, +1 recess, 0 at the pitch point
+    zeta_in: np.ndarray  # zeta
     sgn_zeta: np.ndarray  # sign(s_c) zeta
 
     @property
@@ -125,14 +130,18 @@ def mesh_context(model, positions_per_mesh_cycle: int | None = None, period: flo
     in_contact = grid.in_contact.reshape(n_angle, n_c)
     s_path = np.linspace(g.s_start, g.s_end, PATH_POINTS)
     s_c = np.where(in_contact, grid.s.reshape(n_angle, n_c), 0.0)
-    # np.interp's clamping at the path ends (partial slices have their centre off the path)
-    pos = np.clip((s_c - s_path[0]) / (s_path[1] - s_path[0]), 0.0, PATH_POINTS - 1.0)
-    index = np.minimum(pos.astype(np.intp), PATH_POINTS - 2)
     zeta = np.tile(grid.z - 0.5 * g.b, grid.s.shape[1])
-    sgn = np.sign(s_c)
+    flat = np.flatnonzero(in_contact)
+    s_in = s_c.ravel()[flat]
+    # np.interp's clamping at the path ends (partial slices have their centre off the path)
+    pos = np.clip((s_in - s_path[0]) / (s_path[1] - s_path[0]), 0.0, PATH_POINTS - 1.0)
+    index = np.minimum(pos.astype(np.intp), PATH_POINTS - 2)
+    sgn = np.sign(s_in)
+    zeta_in = zeta[flat % n_c]
     return MeshContext(model=model, g=g, grid=grid, period=period, eps=eps, in_contact=in_contact,
                        s_path=s_path, sampling=stiffness.slice_sampling(g, grid), s_c=s_c, zeta=zeta,
-                       mu_index=index, mu_weight=pos - index, abs_s=np.abs(s_c), sgn=sgn, sgn_zeta=sgn * zeta)
+                       flat=flat, row=flat // n_c, mu_index=index, mu_weight=pos - index, s_in=s_in,
+                       abs_s=np.abs(s_in), sgn=sgn, zeta_in=zeta_in, sgn_zeta=sgn * zeta_in)
 
 
 def friction_along_path(ctx: MeshContext, torque: float, omega1: float) -> np.ndarray:
@@ -151,10 +160,17 @@ def slice_stiffness(ctx: MeshContext, mu_path: np.ndarray | None) -> np.ndarray:
     return np.where(ctx.in_contact, k.reshape(ctx.in_contact.shape), 0.0)
 
 
-def contact_friction(ctx: MeshContext, mu_path: np.ndarray) -> np.ndarray:
-    """Friction coefficient at every contact (n_angle, n_contacts): ``mu_path`` linear at ``s_c``."""
+def _contact_mu(ctx: MeshContext, mu_path: np.ndarray) -> np.ndarray:
+    """Friction coefficient at the contacts in contact (``ctx.flat``): ``mu_path`` linear at ``s_c``."""
     lo = mu_path[ctx.mu_index]
     return lo + ctx.mu_weight * (mu_path[ctx.mu_index + 1] - lo)
+
+
+def contact_friction(ctx: MeshContext, mu_path: np.ndarray) -> np.ndarray:
+    """Friction coefficient at every contact (n_angle, n_contacts), 0 where not in contact."""
+    out = np.zeros(ctx.in_contact.shape)
+    out.flat[ctx.flat] = _contact_mu(ctx, mu_path)
+    return out
 
 
 def operating_state(ctx: MeshContext, torque: float, omega1: float, with_friction: bool = True,
@@ -187,11 +203,16 @@ def operating_state(ctx: MeshContext, torque: float, omega1: float, with_frictio
     load = torque / g.rb1
     x, loads = solve_load_sharing(k, ctx.eps, load)
     cb = math.cos(g.beta_b)
-    # contact sums of the module docstring; F_c = P_c / cos(beta_b) is applied to the sums
-    mu_p = contact_friction(ctx, mu_path)
-    np.multiply(mu_p, loads, out=mu_p)  # mu_c P_c
-    dot = lambda a, b: np.einsum("ij,ij->i", a, b)  # noqa: E731 - row sums of a product, no temporary
-    friction_arm = dot(mu_p, ctx.abs_s) / cb
+    # contact sums of the module docstring over the contacts in contact; F_c = P_c / cos(beta_b)
+    # is applied to the sums
+    p_in = loads.ravel()[ctx.flat]
+    mu_p = _contact_mu(ctx, mu_path) * p_in  # mu_c P_c
+    n_angle = loads.shape[0]
+
+    def per_angle(weights):
+        return np.bincount(ctx.row, weights=weights, minlength=n_angle) / cb
+
+    friction_arm = per_angle(mu_p * ctx.abs_s)
     omega2 = omega1 * g.z1 / g.z2
     power_loss = (omega1 + omega2) * friction_arm  # sum mu F |v_s|, v_s = (w1 + w2) s (friction.kinematics)
     out = {"km": k.sum(axis=1), "km_loaded": np.where(loads > 0.0, k, 0.0).sum(axis=1),
@@ -199,9 +220,9 @@ def operating_state(ctx: MeshContext, torque: float, omega1: float, with_frictio
            "efficiency": float(friction.mesh_efficiency(power_loss.mean(), torque, omega1)),
            "opened": np.any(ctx.in_contact & ~(loads > 0.0), axis=1)}
     if channels:
-        out.update(lc_path=dot(loads, ctx.s_c) / cb, lc_face=(loads @ ctx.zeta) / cb,
-                   friction_force=dot(mu_p, ctx.sgn) / cb, friction_arm=friction_arm,
-                   friction_tilt=dot(mu_p, ctx.sgn_zeta) / cb)
+        out.update(lc_path=per_angle(p_in * ctx.s_in), lc_face=per_angle(p_in * ctx.zeta_in),
+                   friction_force=per_angle(mu_p * ctx.sgn), friction_arm=friction_arm,
+                   friction_tilt=per_angle(mu_p * ctx.sgn_zeta))
     return out
 
 
