@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reducer_fmu import dynamics, excitation
+from reducer_fmu import channel_response, dynamics, excitation
 from reducer_fmu.model import RPM, load_model, with_overrides
 from reducer_fmu.structure.assembly import SEAT_ORDER
 
@@ -34,7 +34,7 @@ def steady(dm, rpm: float, torque: float) -> dict:
     settle = 5.0 / float(np.min(dm.zeta * dm.omega))
     n_rev = 60.0 / rpm
     n = int(round((settle + REVS * n_rev) / h))
-    acc = dynamics.simulate_channels(dm, np.full(n, rpm * RPM), torque, h)
+    acc = channel_response.simulate_channels(dm, np.full(n, rpm * RPM), torque, h)
     keep = int(round(REVS * n_rev / h))
     return {c: a[-keep:] for c, a in acc.items()}, keep
 

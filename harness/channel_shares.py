@@ -4,7 +4,7 @@ The FMU's dynamics is linear in its excitation channels (transmission error ``te
 ``load_centre``, ``friction``: docs/excitation.md), so the run-up response is the sum of
 the responses to each channel alone. :func:`analyse_channels` rebuilds the FMU's dynamic
 model from the FMU itself (bundled model and tables, the model file's channel switches),
-runs the run-up's inputs through :func:`reducer_fmu.dynamics.simulate_channels` (one pass,
+runs the run-up's inputs through :func:`reducer_fmu.channel_response.simulate_channels` (one pass,
 one modal state per channel), and order-tracks the cumulative sums the way the run-up
 tracks the FMU's outputs:
 
@@ -55,14 +55,14 @@ def analyse_channels(fmu_path, signal: np.ndarray, track, scaling: str, with_sen
     ``flagged`` (n_blocks,) bool with ``flag_messages`` (validity), and ``total_every_16``
     (the sum of every channel, every 16th sample, to check against the FMU's result).
     """
-    from reducer_fmu import dynamics
+    from reducer_fmu import channel_response, dynamics
 
     from .runup_job import model_from_fmu
 
     model, _ = model_from_fmu(fmu_path)
     dm = dynamics.build_dynamic_model(model, fmu_tables(fmu_path))
     speed, torque = signal["motor_speed"][:-1], signal["motor_torque"][:-1]
-    acc = dynamics.simulate_channels(dm, speed, torque, 1.0 / sample_rate)  # rows as the FMU's result
+    acc = channel_response.simulate_channels(dm, speed, torque, 1.0 / sample_rate)  # rows as the FMU's result
     t = signal["time"]
     # the speed each result row was reached with (as fmpy records it: row k + 1 holds the input
     # of the step that ended there), so that the blocks are those of the FMU's order tracking

@@ -20,7 +20,7 @@ def _commands() -> dict[str, tuple[str, str]]:
         "modes": ("harness.modes_job", "modal analysis of the structural model (natural frequencies, mode shapes)"),
         "calibrate": ("harness.calibrate_job", "model updating of the structural model against the study's modal table"),
         "doe": ("harness.doe_job", "sensitivity study (Latin hypercube through the FMU, contributions, Pareto charts)"),
-        "flanks": ("harness.flanks_job", "measured flank traces: whole-gear waviness map, fitted components, fit quality"),
+        "flanks": ("harness.flanks_job", "measured flank traces: whole-gear waviness map, fitted components"),
     }
 
 

@@ -188,9 +188,11 @@ def run(args) -> int:
     print(f"  load centroid: {summary['load_centroid_face_peak_to_peak_mm']:.3f} mm p-p across the face, "
           f"{summary['load_centroid_path_peak_to_peak_mm']:.3f} mm along the path; mesh-order moment "
           f"{summary['load_centre_moment_mesh_order_Nm']:.3f} N.m; friction force mesh order "
-          f"{summary['friction_force_mesh_order_N']:.2f} N (TE force {summary['transmission_error_force_mesh_order_N']:.1f} N)")
+          f"{summary['friction_force_mesh_order_N']:.2f} N "
+          f"(TE force {summary['transmission_error_force_mesh_order_N']:.1f} N)")
     for o in summary["validity"]["outside"]:
-        print(f"  outside the linear model at {o['torque_Nm']:g} N.m, {o['speed_rpm']:.0f} rpm: {'; '.join(o['reasons'])}")
+        print(f"  outside the linear model at {o['torque_Nm']:g} N.m, {o['speed_rpm']:.0f} rpm: "
+              f"{'; '.join(o['reasons'])}")
     print(f"  tables {tuple(tables['km'].shape)} (angle x torque x speed) built in "
           f"{summary['table_build_seconds']:.2f} s")
     for f in [npz, out / "excitation.json", *files]:

@@ -23,7 +23,8 @@ from .cli import DEFAULT_MODEL
 
 def add_arguments(p) -> None:
     p.add_argument("traces", help="measured-flank CSV (tooth, flank, trace, position_mm, deviation_um[, at_mm])")
-    p.add_argument("model", nargs="?", default=DEFAULT_MODEL, help=f"model file for the geometry (default {DEFAULT_MODEL})")
+    p.add_argument("model", nargs="?", default=DEFAULT_MODEL,
+                   help=f"model file for the geometry (default {DEFAULT_MODEL})")
     p.add_argument("--member", choices=("pinion", "gear"), default="pinion", help="which member was measured")
     p.add_argument("--drive-flank", choices=("left", "right"), default="left",
                    help="which of the file's flanks is the drive flank (default left)")

@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from reducer_fmu import dynamics, excitation, friction, mesh_forces, stiffness
+from reducer_fmu import channel_response, dynamics, excitation, friction, mesh_forces, stiffness
 from reducer_fmu.model import RPM, with_overrides
 from reducer_fmu.structure.assembly import build_structure
 
@@ -283,10 +283,11 @@ def test_channels_superpose_linearly(model, small_tables, structure):
     speed = np.linspace(2500, 5500, 600) * RPM
     torque = np.linspace(40.0, 80.0, 600)
     _, y, _ = dynamics.simulate(dm, speed, torque, 5e-5)
-    parts = dynamics.simulate_channels(dm, speed, torque, 5e-5)  # one pass, one state per channel
+    parts = channel_response.simulate_channels(dm, speed, torque, 5e-5)  # one pass, one state per channel
     scale = np.abs(y[:, :12]).max()
     assert np.max(np.abs(sum(parts.values()) - y[:, :12])) < 1e-12 * scale
-    alone = {c: dynamics.simulate(dynamics.only_channel(dm, c), speed, torque, 5e-5)[1] for c in dm.channel_names}
+    alone = {c: dynamics.simulate(channel_response.only_channel(dm, c), speed, torque, 5e-5)[1]
+             for c in dm.channel_names}
     for name, p in parts.items():  # each channel contributes, and is the channel simulated alone
         assert np.abs(p).max() > 1e-3 * scale, name
         assert np.max(np.abs(alone[name][:, :12] - p)) < 1e-12 * scale, name
