@@ -42,6 +42,25 @@ def main(path="models/ev_reducer.toml"):
     print(f"  TE channel alone:                                    {min(t_te):.3f} s")
     print(f"  ratio every channel / TE alone: {min(t_all) / min(t_te):.2f}")
 
+    # the channels' cost in the FMU's step: dynamics.step in a loop, 20 kHz, 4400 rpm
+    from reducer_fmu import dynamics
+    from reducer_fmu.model import RPM
+
+    per_step = {}
+    for label, ch in (("every channel", None), ("TE channel alone", ("te",))):
+        dm = dynamics.build_dynamic_model(model, tables, channels=ch)
+        prop = dynamics.propagator(dm, 5e-5)
+        state = dynamics.initial_state(dm, 4400 * RPM, 50.0)
+
+        def loop(state=state, dm=dm, prop=prop):
+            for _ in range(4000):
+                state, _ = dynamics.step(dm, prop, state, 4400 * RPM, 50.0)
+
+        per_step[label] = best_of(loop, 3)[0] / 4000
+    print("dynamics.step per 50 us communication step (4400 rpm, "
+          f"{prop.m} sub-steps): every channel {per_step['every channel'] * 1e6:.1f} us, TE alone "
+          f"{per_step['TE channel alone'] * 1e6:.1f} us (ratio {per_step['every channel'] / per_step['TE channel alone']:.2f})")
+
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "examples"))
     import measured_flanks as example  # examples/measured_flanks.py
 

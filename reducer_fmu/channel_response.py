@@ -22,13 +22,11 @@ def only_channel(dm: DynamicModel, channel: str) -> DynamicModel:
     if channel not in dm.channel_names:
         raise ValueError(f"channel {channel!r} is not on in this model (on: {', '.join(dm.channel_names)})")
     keep = [c for c in range(dm.n_x) if dm.x_channel[c] == channel]
-    nts = dm.dste_t.shape[0]
-    rows = np.concatenate([np.arange(c * nts, (c + 1) * nts) for c in keep]) if keep else np.zeros(0, int)
     return dataclasses.replace(
         dm, channel_names=(channel,), te_gain=1.0 if channel == "te" else 0.0,
         x_names=tuple(dm.x_names[c] for c in keep), x_channel=tuple(dm.x_channel[c] for c in keep),
         x_units=tuple(dm.x_units[c] for c in keep),
-        x_gamma=dm.x_gamma[keep] if keep else None, x_t=dm.x_t[rows] if keep else None,
+        x_gamma=dm.x_gamma[keep] if keep else None, x_t=np.ascontiguousarray(dm.x_t[:, keep]) if keep else None,
         x_mean=dm.x_mean[keep] if keep else None, x_r_mesh=dm.x_r_mesh[keep] if keep else None,
         x_r_out=dm.x_r_out[keep] if keep else None)
 

@@ -130,7 +130,7 @@ class DynamicModel:
     x_channel: tuple = ()  # channel of each column
     x_units: tuple = ()
     x_gamma: np.ndarray = None  # (n_x, n_modes) modal force per unit u
-    x_t: np.ndarray = None  # (n_x * n_torque * n_speed, n_angle + pad) fluctuation tables
+    x_t: np.ndarray = None  # (n_torque * n_speed, n_x, n_angle + pad) fluctuation tables
     x_mean: np.ndarray = None  # (n_x, n_torque * n_speed) angle means taken out
     x_r_mesh: np.ndarray = None  # (n_x,) residual normal mesh approach per unit u, m
     x_r_out: np.ndarray = None  # (n_x, 12) residual seat displacement per unit u, m
@@ -161,7 +161,7 @@ class DynamicModel:
                               seat_residual=self.r_out * self.k_n * self.cos_beta_b)]
         for c in range(self.n_x):
             cols.append(ChannelColumn(self.x_channel[c], self.x_names[c], self.x_units[c], self.x_gamma[c],
-                                      self.x_t[c * nts:(c + 1) * nts, :n_angle], approach=float(self.x_r_mesh[c]),
+                                      self.x_t[:, c, :n_angle], approach=float(self.x_r_mesh[c]),
                                       mesh_force=0.0, ste=0.0, switch=1.0, seat_residual=self.x_r_out[c]))
         return tuple(cols)
 
@@ -314,7 +314,7 @@ def _extra_columns(model, st, tables, on, Phi, omega, q_static_of, rows, transpo
     V[st.mesh.dof_map()] = st.mesh.V
     u = np.stack([np.asarray(col.u, dtype=float).reshape(n_angle, nts) for col in cols])
     mean = u.mean(axis=1)
-    x_t = np.concatenate([transposed(u[c] - mean[c]) for c in range(n_x)])
+    x_t = np.ascontiguousarray(np.stack([transposed(u[c] - mean[c]) for c in range(n_x)], axis=1))
     return dict(x_names=tuple(c.name for c in cols), x_channel=tuple(c.channel for c in cols),
                 x_units=tuple(c.unit for c in cols), x_gamma=np.ascontiguousarray(gamma), x_t=x_t, x_mean=mean,
                 x_r_mesh=V @ q_static - V @ kept, x_r_out=(q_static[rows] - kept[rows]).T.copy())
@@ -493,9 +493,8 @@ def _extra_windows(dm: DynamicModel, angles: np.ndarray, cols, weights) -> np.nd
     i0 = int(a0)
     rel = (angles - angles[0]) / dm.d_angle + (a0 - i0)
     n = int(rel[-1]) + 2
-    nts = dm.dste_t.shape[0]
-    rows = (np.arange(dm.n_x)[:, None] * nts + cols[None, :]).ravel()
-    window = np.tensordot(dm.x_t[rows, i0:i0 + n].reshape(dm.n_x, len(cols), n), weights, axes=([1], [0]))
+    block = dm.x_t[cols, :, i0:i0 + n]  # (4 columns, n_x, n): blended in one product
+    window = (weights @ block.reshape(len(cols), -1)).reshape(dm.n_x, n)
     j = rel.astype(np.intp)
     lo = window[:, j]
     return lo + (rel - j) * (window[:, j + 1] - lo)
