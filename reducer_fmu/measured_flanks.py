@@ -561,9 +561,14 @@ def _digest(path: Path) -> str:
 
 
 @functools.lru_cache(maxsize=8)
-def _load(path: str, digest: str, geometry: MemberGeometry, drive_flank: str, max_components: int, use: str):
+def _fitted(path: str, digest: str, geometry: MemberGeometry, drive_flank: str, max_components: int):
     tr = read_traces(path, geometry, drive_flank)
-    fit = fit_waviness(tr, max_components)
+    return tr, fit_waviness(tr, max_components)
+
+
+@functools.lru_cache(maxsize=8)
+def _load(path: str, digest: str, geometry: MemberGeometry, drive_flank: str, max_components: int, use: str):
+    tr, fit = _fitted(path, digest, geometry, drive_flank, max_components)
     return fit, (measured_map(tr, fit) if use == "map" else None)
 
 

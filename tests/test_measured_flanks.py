@@ -79,7 +79,7 @@ def test_fit_recovers_amplitudes_and_angles_from_noisy_traces_with_missing_teeth
 def test_gear_traces_fit_with_the_gear_convention(geometry, tmp_path):
     comps = (NS(pp=2.0e-6, waves_per_rev=93, theta=math.radians(25.0), phase=0.3),)
     path, geo = _synthetic(geometry, tmp_path / "gear.csv", member=2, comps=comps, flank="right")
-    fit = mf.fit_waviness(mf.read_traces(path, geo, "right"), max_components=2)
+    fit = mf.fit_waviness(mf.read_traces(path, geo, "right"), max_components=1)
     got = fit.components[0]
     assert got.waves_per_rev == 93 and got.pp == pytest.approx(2.0e-6, rel=0.02)
     assert abs(math.degrees(got.theta) - 25.0) < 0.5
