@@ -13,7 +13,7 @@ import dataclasses
 
 import numpy as np
 
-from .dynamics import (STATE_SIZE_FIXED, DynamicModel, _columns, _extra_windows, _table_at, check_inputs,
+from .dynamics import (STATE_SIZE_FIXED, DynamicModel, _all_windows, _columns, _table_at, check_inputs,
                        initial_state, outputs, propagator)
 
 
@@ -26,7 +26,8 @@ def only_channel(dm: DynamicModel, channel: str) -> DynamicModel:
         dm, channel_names=(channel,), te_gain=1.0 if channel == "te" else 0.0,
         x_names=tuple(dm.x_names[c] for c in keep), x_channel=tuple(dm.x_channel[c] for c in keep),
         x_units=tuple(dm.x_units[c] for c in keep),
-        x_gamma=dm.x_gamma[keep] if keep else None, x_t=np.ascontiguousarray(dm.x_t[:, keep]) if keep else None,
+        x_gamma=dm.x_gamma[keep] if keep else None,
+        x_t=np.ascontiguousarray(dm.x_t[:, [0] + [1 + c for c in keep]]) if keep else None,
         x_mean=dm.x_mean[keep] if keep else None, x_r_mesh=dm.x_r_mesh[keep] if keep else None,
         x_r_out=dm.x_r_out[keep] if keep else None)
 
@@ -59,9 +60,7 @@ def simulate_channels(dm: DynamicModel, speed, torque, h: float) -> dict:
         check_inputs(dm, float(s_), float(T_))
         rows, w = _columns(dm, float(T_), float(s_))
         angles = phi + (float(s_) * prop.h / prop.m) * dm.sub_steps[:m1]
-        cols = [_table_at(dm, dm.dste_t, angles, rows, w)]
-        if dm.n_x:
-            cols += list(_extra_windows(dm, angles, rows, w))
+        cols = list(_all_windows(dm, angles, rows, w)) if dm.n_x else [_table_at(dm, dm.dste_t, angles, rows, w)]
         Z[:2 * n] = X
         for c, (name, u) in enumerate(zip(owner, cols)):
             if name in slot:

@@ -130,7 +130,8 @@ class DynamicModel:
     x_channel: tuple = ()  # channel of each column
     x_units: tuple = ()
     x_gamma: np.ndarray = None  # (n_x, n_modes) modal force per unit u
-    x_t: np.ndarray = None  # (n_torque * n_speed, n_x, n_angle + pad) fluctuation tables
+    x_t: np.ndarray = None  # (n_torque * n_speed, 1 + n_x, n_angle + pad): the STE fluctuation, then the
+    # further columns' fluctuation tables (one look-up reads every column of a step)
     x_mean: np.ndarray = None  # (n_x, n_torque * n_speed) angle means taken out
     x_r_mesh: np.ndarray = None  # (n_x,) residual normal mesh approach per unit u, m
     x_r_out: np.ndarray = None  # (n_x, 12) residual seat displacement per unit u, m
@@ -161,7 +162,7 @@ class DynamicModel:
                               seat_residual=self.r_out * self.k_n * self.cos_beta_b)]
         for c in range(self.n_x):
             cols.append(ChannelColumn(self.x_channel[c], self.x_names[c], self.x_units[c], self.x_gamma[c],
-                                      self.x_t[:, c, :n_angle], approach=float(self.x_r_mesh[c]),
+                                      self.x_t[:, 1 + c, :n_angle], approach=float(self.x_r_mesh[c]),
                                       mesh_force=0.0, ste=0.0, switch=1.0, seat_residual=self.x_r_out[c]))
         return tuple(cols)
 
@@ -272,8 +273,9 @@ def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, o
 
     ste = np.asarray(tables["ste"], dtype=float).reshape(n_angle, nts)
     ste_mean = ste.mean(axis=0)
+    dste_t = transposed(ste - ste_mean)
     extra = _extra_columns(model, st, tables, on, Phi, omega, q_static_of=lambda Q: scipy.linalg.solve(
-        st.K, Q, assume_a="sym"), rows=rows, transposed=transposed, n_angle=n_angle, nts=nts)
+        st.K, Q, assume_a="sym"), rows=rows, transposed=transposed, n_angle=n_angle, nts=nts, dste_t=dste_t)
     val = excitation.validity(tables, km_modal=k_t)
     invalid = None if val is None else ~val.valid.reshape(nts)
     return DynamicModel(
@@ -281,7 +283,7 @@ def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, o
         k_t=k_t, k_n=mesh.k, c_n=mesh.c, cos_beta_b=cb, rb1=st.geometry.rb1,
         ratio=st.geometry.z2 / st.geometry.z1, cutoff_hz=float(cutoff_hz),
         natural_frequencies_hz=res.frequencies_hz.copy(), mode_descriptions=res.descriptions,
-        dste_t=transposed(ste - ste_mean), ste_mean=ste_mean, loss_t=transposed(tables["power_loss"]),
+        dste_t=dste_t, ste_mean=ste_mean, loss_t=transposed(tables["power_loss"]),
         torque=np.asarray(tables["torque"], dtype=float), speed=speed_axis,
         d_angle=d_angle, period=float(tables["period"]), excitation_gain=float(excitation_gain),
         torque_axis=tuple(float(v) for v in tables["torque"]), speed_axis=tuple(float(v) for v in speed_axis),
@@ -289,7 +291,7 @@ def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, o
         channel_names=on, te_gain=1.0 if "te" in on else 0.0, invalid_columns=invalid, validity=val, **extra)
 
 
-def _extra_columns(model, st, tables, on, Phi, omega, q_static_of, rows, transposed, n_angle, nts) -> dict:
+def _extra_columns(model, st, tables, on, Phi, omega, q_static_of, rows, transposed, n_angle, nts, dste_t) -> dict:
     """Modal data of the load-centre and friction columns that are on (:mod:`reducer_fmu.mesh_forces`)."""
     wanted = [c for c in on if c != "te"]
     cols = []
@@ -314,7 +316,7 @@ def _extra_columns(model, st, tables, on, Phi, omega, q_static_of, rows, transpo
     V[st.mesh.dof_map()] = st.mesh.V
     u = np.stack([np.asarray(col.u, dtype=float).reshape(n_angle, nts) for col in cols])
     mean = u.mean(axis=1)
-    x_t = np.ascontiguousarray(np.stack([transposed(u[c] - mean[c]) for c in range(n_x)], axis=1))
+    x_t = np.ascontiguousarray(np.stack([dste_t] + [transposed(u[c] - mean[c]) for c in range(n_x)], axis=1))
     return dict(x_names=tuple(c.name for c in cols), x_channel=tuple(c.channel for c in cols),
                 x_units=tuple(c.unit for c in cols), x_gamma=np.ascontiguousarray(gamma), x_t=x_t, x_mean=mean,
                 x_r_mesh=V @ q_static - V @ kept, x_r_out=(q_static[rows] - kept[rows]).T.copy())
@@ -487,14 +489,14 @@ def _table_at(dm: DynamicModel, table_t: np.ndarray, angles: np.ndarray, cols, w
     return np.interp(rel, dm.window_x[:n], window)
 
 
-def _extra_windows(dm: DynamicModel, angles: np.ndarray, cols, weights) -> np.ndarray:
-    """:func:`_table_at` for every further column at once: (n_x, len(angles))."""
+def _all_windows(dm: DynamicModel, angles: np.ndarray, cols, weights) -> np.ndarray:
+    """:func:`_table_at` for the STE and every further column at once: (1 + n_x, len(angles))."""
     a0 = math.fmod(float(angles[0]), dm.period) / dm.d_angle
     i0 = int(a0)
     rel = (angles - angles[0]) / dm.d_angle + (a0 - i0)
     n = int(rel[-1]) + 2
-    block = dm.x_t[cols, :, i0:i0 + n]  # (4 columns, n_x, n): blended in one product
-    window = (weights @ block.reshape(len(cols), -1)).reshape(dm.n_x, n)
+    block = dm.x_t[cols, :, i0:i0 + n]  # (4 columns, 1 + n_x, n): blended in one product
+    window = (weights @ block.reshape(len(cols), -1)).reshape(-1, n)
     j = rel.astype(np.intp)
     lo = window[:, j]
     return lo + (rel - j) * (window[:, j + 1] - lo)
@@ -502,7 +504,7 @@ def _extra_windows(dm: DynamicModel, angles: np.ndarray, cols, weights) -> np.nd
 
 def _extra_at(dm: DynamicModel, angle: float, cols, weights) -> np.ndarray:
     """Every further column's fluctuation at one angle (n_x,)."""
-    return _extra_windows(dm, np.array([float(angle)]), cols, weights)[:, 0]
+    return _all_windows(dm, np.array([float(angle)]), cols, weights)[1:, 0]
 
 
 def _scalar_at(dm: DynamicModel, table_t: np.ndarray, angle: float, cols, weights) -> float:
@@ -531,10 +533,12 @@ def step(dm: DynamicModel, prop: Propagator, state: np.ndarray, speed: float, to
     check_inputs(dm, speed, torque)
     rows, w = _columns(dm, torque, speed)
     angles = state[0] + (speed * prop.h / prop.m) * dm.sub_steps[:prop.m + 1]
-    du = _table_at(dm, dm.dste_t, angles, rows, w)
-    if dm.n_x:
-        r = prop.H @ np.concatenate((state[STATE_SIZE_FIXED:], du, _extra_windows(dm, angles, rows, w).ravel()))
+    if dm.n_x:  # every column in one look-up
+        u = _all_windows(dm, angles, rows, w)
+        du = u[0]
+        r = prop.H @ np.concatenate((state[STATE_SIZE_FIXED:], u.ravel()))
     else:
+        du = _table_at(dm, dm.dste_t, angles, rows, w)
         r = prop.H @ np.concatenate((state[STATE_SIZE_FIXED:], du))
     n2 = 2 * dm.n_modes
     new = np.empty_like(state)
