@@ -19,22 +19,11 @@ order-tracking block.
 """
 from __future__ import annotations
 
-import io
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
-from . import orders
 from .runup import sensor_band
-
-
-def fmu_tables(fmu_path) -> dict:
-    """The excitation tables bundled in an FMU (``resources/tables.npz``)."""
-    with zipfile.ZipFile(fmu_path) as z:
-        data = z.read("resources/tables.npz")
-    with np.load(io.BytesIO(data), allow_pickle=False) as t:
-        return {k: t[k] for k in t.files}
 
 
 def cumulative_sets(channels) -> list[tuple]:
@@ -46,21 +35,24 @@ def label(channel_set) -> str:
     return "+".join(channel_set)
 
 
-def analyse_channels(fmu_path, signal: np.ndarray, track, scaling: str, with_sensor: bool,
-                     sample_rate: float) -> dict:
+def analyse_channels(fmu_path, signal: np.ndarray, orders, scaling: str, with_sensor: bool,
+                     sample_rate: float, cut_settings: dict) -> dict:
     """Order cuts of the cumulative channel sums for the run-up ``signal`` (fmpy input array).
 
-    Returns a dict: ``rpm`` (n_blocks,), ``cuts`` {label: (n_blocks, n_orders, 12)} for
-    :func:`cumulative_sets`, ``alone`` {channel: (n_blocks, n_orders, 12)}, ``channels``,
-    ``flagged`` (n_blocks,) bool with ``flag_messages`` (validity), and ``total_every_16``
-    (the sum of every channel, every 16th sample, to check against the FMU's result).
+    ``orders``: the tracked orders; ``cut_settings``: the run-up's ``revs_per_block``,
+    ``hop_revs`` and ``max_order`` of :func:`harness.order_spectra.track_orders`, so the
+    blocks are the FMU result's. Returns a dict: ``rpm`` (n_blocks,), ``cuts`` {label:
+    (n_blocks, n_orders, 12)} for :func:`cumulative_sets`, ``alone`` {channel: same},
+    ``channels``, ``flagged`` (n_blocks,) bool with ``flag_messages`` (validity), and
+    ``total_every_16`` (the sum of every channel, every 16th sample, to check against the
+    FMU's result).
     """
     from reducer_fmu import channel_response, dynamics
 
-    from .runup_job import model_from_fmu
+    from .order_spectra import track_orders
+    from .runup_job import fmu_dynamic_model, model_from_fmu
 
-    model, _ = model_from_fmu(fmu_path)
-    dm = dynamics.build_dynamic_model(model, fmu_tables(fmu_path))
+    dm, _ = fmu_dynamic_model(fmu_path, model_from_fmu(fmu_path)[0])  # the FMU's tables and parameter defaults
     speed, torque = signal["motor_speed"][:-1], signal["motor_torque"][:-1]
     acc = channel_response.simulate_channels(dm, speed, torque, 1.0 / sample_rate)  # rows as the FMU's result
     t = signal["time"]
@@ -73,15 +65,15 @@ def analyse_channels(fmu_path, signal: np.ndarray, track, scaling: str, with_sen
         x = x[keep]
         if with_sensor:
             x = sensor_band(x, sample_rate)
-        return orders.order_cut(t[keep], x, held[keep], track, scaling=scaling)
+        return track_orders(t[keep], x, held[keep], orders, scaling=scaling, **cut_settings)
 
     alone = {c: cut(acc[c]) for c in dm.channel_names}
     cuts = {label(s): cut(sum(acc[c] for c in s)) for s in cumulative_sets(dm.channel_names)}
-    rpm = next(iter(cuts.values()))[0]
+    rpm = next(iter(cuts.values())).rpm
     T = float(np.mean(torque))
     msgs = [dynamics.validity_message(dm, T, r * 2 * np.pi / 60.0) for r in rpm]
-    return {"channels": list(dm.channel_names), "rpm": rpm, "cuts": {k: v[1] for k, v in cuts.items()},
-            "alone": {k: v[1] for k, v in alone.items()}, "flagged": np.array([m is not None for m in msgs]),
+    return {"channels": list(dm.channel_names), "rpm": rpm, "cuts": {k: v.amplitude for k, v in cuts.items()},
+            "alone": {k: v.amplitude for k, v in alone.items()}, "flagged": np.array([m is not None for m in msgs]),
             "flag_messages": sorted({m for m in msgs if m})[:3], "total_every_16": sum(acc.values())[::16]}
 
 
@@ -94,21 +86,51 @@ def fmu_difference(ana: dict, fmu_result) -> float:
     return float(np.max(np.abs(fmu_acc[:n] - ana["total_every_16"][:n])) / np.max(np.abs(fmu_acc[:n])))
 
 
-def share_rows(ana: dict, rows: list[dict], order_index: int = 0) -> list[dict]:
-    """Per seat and direction, at the speed of the order's maximum (``rows`` of the resonance
-    table): the amplitude of each cumulative set and of each channel alone (m/s2)."""
+def share_rows(ana: dict, rows: list[dict], order_index: int) -> list[dict]:
+    """Per seat and direction, at the order's maximum (``rows`` of the resonance table): the amplitude
+    of each cumulative set and of each channel alone (m/s2).
+
+    Read like the maximum itself (:func:`harness.order_peaks.cut_maximum`): on the parabola
+    through the three blocks around it, at the vertex of the every-channel cut, so the
+    every-channel value is the table's maximum and the others are read at the same speed.
+    """
+    from .order_peaks import parabolic_vertex
     from .runup import CHANNELS
 
     out = []
     rpm = ana["rpm"]
+    total = ana["cuts"][label(ana["channels"])]
     for r in rows:
         c = CHANNELS.index(r["channel"])
         k = int(np.argmin(np.abs(rpm - r["rpm_at_max"])))
-        out.append({"seat": r["seat"], "direction": r["direction"], "rpm": float(rpm[k]),
-                    **{lab: float(v[k, order_index, c]) for lab, v in ana["cuts"].items()},
-                    **{f"{ch} alone": float(v[k, order_index, c]) for ch, v in ana["alone"].items()},
+        inner = 0 < k < rpm.size - 1
+        delta = parabolic_vertex(*total[k - 1:k + 2, order_index, c])[0] if inner else 0.0
+
+        def read(v):
+            if not inner:
+                return float(v[k, order_index, c])
+            ym, y0, yp = v[k - 1:k + 2, order_index, c]
+            return float(y0 + 0.5 * delta * (yp - ym) + 0.5 * delta**2 * (yp - 2.0 * y0 + ym))
+
+        out.append({"seat": r["seat"], "direction": r["direction"], "rpm": float(r["rpm_at_max"]),
+                    **{lab: read(v) for lab, v in ana["cuts"].items()},
+                    **{f"{ch} alone": read(v) for ch, v in ana["alone"].items()},
                     "linear_model_valid": bool(not ana["flagged"][k])})
     return out
+
+
+def summary(ana: dict, rows: list[dict], order_index: int, fmu_result) -> dict:
+    """The ``excitation_channels`` entry of resonances.json (the mesh order's rows)."""
+    return {
+        "definition": "order amplitude of the response to the excitation channels added one at a time "
+                      "(te: transmission error alone; +load_centre; +friction = every channel, the FMU's "
+                      "output), and of each channel alone, from the FMU's dynamic model (linear in the "
+                      "channels); the same order tracking as the run-up",
+        "channels_on": ana["channels"],
+        "sum_vs_fmu_max_relative_difference": fmu_difference(ana, fmu_result),
+        "at_maximum": share_rows(ana, rows, order_index),
+        "outside_linear_model_rpm": [float(r) for r in ana["rpm"][ana["flagged"]]],
+        "validity_messages": ana["flag_messages"]}
 
 
 def at_speeds(ana: dict, rpms, order_index: int = 0) -> dict:
@@ -120,13 +142,31 @@ def at_speeds(ana: dict, rpms, order_index: int = 0) -> dict:
     return out
 
 
-def save(path, ana: dict, track) -> Path:
+def save(path, ana: dict, orders) -> Path:
     """``channel_cuts.npz``: rpm, orders, per set ``cut:<label>`` and ``alone:<channel>`` (n_blocks, n_orders, 12)."""
-    arrays = {"rpm": ana["rpm"], "orders": np.asarray(track, dtype=float), "flagged": ana["flagged"]}
+    arrays = {"rpm": ana["rpm"], "orders": np.asarray(orders, dtype=float), "flagged": ana["flagged"]}
     arrays |= {f"cut:{k}": v for k, v in ana["cuts"].items()}
     arrays |= {f"alone:{k}": v for k, v in ana["alone"].items()}
     np.savez_compressed(path, **arrays)
     return Path(path)
+
+
+def section(summary_: dict, order: float, figure=None) -> dict:
+    """The report section: each channel's share at every seat's maximum, and the validity marks."""
+    ch = summary_["excitation_channels"]
+    rows = ch["at_maximum"]
+    keys = [k for k in rows[0] if "+" in k or k == "te"] if rows else []
+    cols = [("seat", "bearing seat", ""), ("direction", "direction", ""), ("rpm", "speed (rpm)", ".0f")]
+    cols += [(k, k.replace("+", " + ") + " (m/s2)", ".4g") for k in keys]
+    cols += [("linear_model_valid", "linear model valid", "")]
+    flagged = ch["outside_linear_model_rpm"]
+    note = (f"{ch['definition']}. Channels on: {', '.join(ch['channels_on'])}. Sum of the channels against the "
+            f"FMU's output: {ch['sum_vs_fmu_max_relative_difference']:.1e} (largest relative difference). ")
+    note += (f"Outside the linear model's validity at {len(flagged)} speeds "
+             f"({min(flagged):.0f} - {max(flagged):.0f} rpm): {'; '.join(ch['validity_messages'])}."
+             if flagged else "Every speed of the run-up is inside the linear model's validity (tables' flags).")
+    return {"heading": f"Excitation channels (order {order:g})", "text": note, "table": (rows, cols),
+            "images": [figure] if figure else []}
 
 
 def plot_cumulative_cuts(path, ana: dict, order: float, order_index: int, channel_labels, scaling: str) -> Path:

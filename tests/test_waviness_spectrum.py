@@ -120,3 +120,16 @@ def test_validity_flag_where_contact_opens_and_not_at_the_default_point(model):
     assert "outside the linear model" in dynamics.validity_message(dm, 149.0, W)  # weight on 50 N.m
     assert dynamics.validity_message(dm, 150.0, W) is None  # weight 0 on the flagged 50 N.m column
     assert dynamics.validity_message(dynamics.build_dynamic_model(model, tabs["default"]), 50.0, W) is None
+
+
+def test_tracked_orders_follow_every_component(model):
+    # C2: the run-up tracks the orders of the whole spectrum, the first component and the listed ones
+    from harness.model_orders import tracked_orders
+
+    m = with_overrides(model, **{"surface.pinion.components": [dict(COMPONENT, waves_per_rev=46),
+                                                               dict(COMPONENT, waves_per_rev=5)]})
+    by_order = {t.order: t for t in tracked_orders(m, max_order=100)}
+    for o in (70, 47, 93, 5, 18, 28, 41):  # ghosts q = 70, 5 and their mesh sidebands
+        assert o in by_order, o
+    assert by_order[46].kind == "mesh"  # the tooth-periodic component adds no line of its own
+    assert not any(t.kind != "mesh" and abs(t.order - 46) < 1e-9 for t in by_order.values())
