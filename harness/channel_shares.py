@@ -1,21 +1,28 @@
 """Each excitation channel's share of the run-up's seat response, and where the linear model holds.
 
 The FMU's dynamics is linear in its excitation channels (transmission error ``te``,
-``load_centre``, ``friction``: docs/excitation.md), so the run-up response is the sum of
-the responses to each channel alone. :func:`analyse_channels` rebuilds the FMU's dynamic
-model from the FMU itself (bundled model and tables, the model file's channel switches),
-runs the run-up's inputs through :func:`reducer_fmu.channel_response.simulate_channels` (one pass,
-one modal state per channel), and order-tracks the cumulative sums the way the run-up
-tracks the FMU's outputs:
+``load_centre``, ``friction``: docs/excitation.md), so the seat response is the sum of the
+responses to each channel alone. For the channels added one at a time,
 
 * ``te``: the transmission error alone (the study's excitation);
 * ``te+load_centre``: plus the load-centre moments;
-* ``te+load_centre+friction``: plus friction, i.e. every channel (this equals the FMU's
-  output; the largest difference is reported).
+* ``te+load_centre+friction``: plus friction, i.e. every channel (the FMU's output),
+
+and for each channel alone, the tracked orders' amplitudes are computed one of two ways:
+
+* ``steady`` (default, :func:`steady_channels`): the steady-state order response of each
+  channel (:mod:`reducer_fmu.steady_state`, the run-up's own reference, from the FMU's own
+  dynamic model), summed as complex coefficients over the channels of a set. Seconds; the
+  every-channel set is the run-up's steady-state reference itself, which the run-up reads
+  within 5 % at the default sweep rate.
+* ``time`` (:func:`analyse_channels`): the run-up's inputs through
+  :func:`reducer_fmu.channel_response.simulate_channels` (one pass, one modal state per
+  channel) in a second process alongside the FMU run, order-tracked like the FMU's output:
+  the run-up's own channel shares, transients included; the every-channel set equals the
+  FMU's output (the largest difference is reported). A second core for the length of the run.
 
 The operating points outside the linear model's validity (tables' flags, C3: contact
-loss or a loaded mean stiffness more than 10 % from the modal model's) are marked per
-order-tracking block.
+loss or a loaded mean stiffness more than 10 % from the modal model's) are marked per speed.
 """
 from __future__ import annotations
 
@@ -72,9 +79,30 @@ def analyse_channels(fmu_path, signal: np.ndarray, orders, scaling: str, with_se
     rpm = next(iter(cuts.values())).rpm
     T = float(np.mean(torque))
     msgs = [dynamics.validity_message(dm, T, r * 2 * np.pi / 60.0) for r in rpm]
-    return {"channels": list(dm.channel_names), "rpm": rpm, "cuts": {k: v.amplitude for k, v in cuts.items()},
+    return {"method": "time", "channels": list(dm.channel_names), "rpm": rpm,
+            "cuts": {k: v.amplitude for k, v in cuts.items()},
             "alone": {k: v.amplitude for k, v in alone.items()}, "flagged": np.array([m is not None for m in msgs]),
             "flag_messages": sorted({m for m in msgs if m})[:3], "total_every_16": sum(acc.values())[::16]}
+
+
+def steady_channels(dm, orders, rpm, torque: float, scaling: str, step_size: float) -> dict:
+    """The ``steady`` shares (module docstring): same dict as :func:`analyse_channels` over ``rpm``.
+
+    ``rpm`` the speed grid (the run-up's steady-state grid), ``step_size`` the FMU's
+    communication step (its first-order-hold factor, as the run-up's reference).
+    """
+    from reducer_fmu import channel_response, dynamics
+    from reducer_fmu.steady_state import steady_state_orders
+
+    speeds = np.asarray(rpm, dtype=float) * 2 * np.pi / 60.0
+    coef = {c: steady_state_orders(channel_response.only_channel(dm, c), orders, speeds, torque, scaling=scaling,
+                                   step_size=step_size).complex_amplitude for c in dm.channel_names}
+    factor = np.sqrt(2.0) if scaling == "rms" else 2.0  # two-sided coefficient -> RMS or peak
+    cuts = {label(s): factor * np.abs(sum(coef[c] for c in s)) for s in cumulative_sets(dm.channel_names)}
+    msgs = [dynamics.validity_message(dm, torque, w) for w in speeds]
+    return {"method": "steady", "channels": list(dm.channel_names), "rpm": np.asarray(rpm, dtype=float),
+            "cuts": cuts, "alone": {c: factor * np.abs(v) for c, v in coef.items()},
+            "flagged": np.array([m is not None for m in msgs]), "flag_messages": sorted({m for m in msgs if m})[:3]}
 
 
 def fmu_difference(ana: dict, fmu_result) -> float:
@@ -90,9 +118,10 @@ def share_rows(ana: dict, rows: list[dict], order_index: int) -> list[dict]:
     """Per seat and direction, at the order's maximum (``rows`` of the resonance table): the amplitude
     of each cumulative set and of each channel alone (m/s2).
 
-    Read like the maximum itself (:func:`harness.order_peaks.cut_maximum`): on the parabola
-    through the three blocks around it, at the vertex of the every-channel cut, so the
-    every-channel value is the table's maximum and the others are read at the same speed.
+    ``time``: read like the maximum itself (:func:`harness.order_peaks.cut_maximum`), on the
+    parabola through the three blocks around it at the vertex of the every-channel cut, so
+    the every-channel value is the table's maximum and the others are read at the same
+    speed. ``steady``: at the grid speed nearest to the maximum's.
     """
     from .order_peaks import parabolic_vertex
     from .runup import CHANNELS
@@ -103,7 +132,7 @@ def share_rows(ana: dict, rows: list[dict], order_index: int) -> list[dict]:
     for r in rows:
         c = CHANNELS.index(r["channel"])
         k = int(np.argmin(np.abs(rpm - r["rpm_at_max"])))
-        inner = 0 < k < rpm.size - 1
+        inner = ana["method"] == "time" and 0 < k < rpm.size - 1
         delta = parabolic_vertex(*total[k - 1:k + 2, order_index, c])[0] if inner else 0.0
 
         def read(v):
@@ -119,15 +148,28 @@ def share_rows(ana: dict, rows: list[dict], order_index: int) -> list[dict]:
     return out
 
 
-def summary(ana: dict, rows: list[dict], order_index: int, fmu_result) -> dict:
-    """The ``excitation_channels`` entry of resonances.json (the mesh order's rows)."""
+def summary(ana: dict, rows: list[dict], order_index: int, fmu_result=None, steady_total=None) -> dict:
+    """The ``excitation_channels`` entry of resonances.json (the mesh order's rows).
+
+    ``time``: the every-channel set against ``fmu_result``'s accelerations; ``steady``:
+    against ``steady_total`` (the run-up's steady-state amplitudes, (n_rpm, n_orders, 12)).
+    """
+    every = ana["cuts"][label(ana["channels"])]
+    if ana["method"] == "time":
+        check = {"sum_vs_fmu_max_relative_difference": fmu_difference(ana, fmu_result)}
+        how = ("the run-up's inputs through the FMU's dynamic model, one modal state per channel, order-tracked "
+               "like the FMU's output")
+    else:
+        check = {"sum_vs_steady_state_max_relative_difference":
+                 float(np.max(np.abs(every - steady_total)) / np.max(np.abs(steady_total)))
+                 if steady_total is not None else None}
+        how = ("the steady-state order response of each channel (reducer_fmu.steady_state), summed as complex "
+               "coefficients; the run-up reads within 5 % of it at the default sweep rate")
     return {
         "definition": "order amplitude of the response to the excitation channels added one at a time "
                       "(te: transmission error alone; +load_centre; +friction = every channel, the FMU's "
-                      "output), and of each channel alone, from the FMU's dynamic model (linear in the "
-                      "channels); the same order tracking as the run-up",
-        "channels_on": ana["channels"],
-        "sum_vs_fmu_max_relative_difference": fmu_difference(ana, fmu_result),
+                      f"output), and of each channel alone, from the FMU's dynamic model: {how}",
+        "method": ana["method"], "channels_on": ana["channels"], **check,
         "at_maximum": share_rows(ana, rows, order_index),
         "outside_linear_model_rpm": [float(r) for r in ana["rpm"][ana["flagged"]]],
         "validity_messages": ana["flag_messages"]}
@@ -144,7 +186,8 @@ def at_speeds(ana: dict, rpms, order_index: int = 0) -> dict:
 
 def save(path, ana: dict, orders) -> Path:
     """``channel_cuts.npz``: rpm, orders, per set ``cut:<label>`` and ``alone:<channel>`` (n_blocks, n_orders, 12)."""
-    arrays = {"rpm": ana["rpm"], "orders": np.asarray(orders, dtype=float), "flagged": ana["flagged"]}
+    arrays = {"rpm": ana["rpm"], "orders": np.asarray(orders, dtype=float), "flagged": ana["flagged"],
+              "method": np.str_(ana["method"])}
     arrays |= {f"cut:{k}": v for k, v in ana["cuts"].items()}
     arrays |= {f"alone:{k}": v for k, v in ana["alone"].items()}
     np.savez_compressed(path, **arrays)
@@ -160,8 +203,13 @@ def section(summary_: dict, order: float, figure=None) -> dict:
     cols += [(k, k.replace("+", " + ") + " (m/s2)", ".4g") for k in keys]
     cols += [("linear_model_valid", "linear model valid", "")]
     flagged = ch["outside_linear_model_rpm"]
-    note = (f"{ch['definition']}. Channels on: {', '.join(ch['channels_on'])}. Sum of the channels against the "
-            f"FMU's output: {ch['sum_vs_fmu_max_relative_difference']:.1e} (largest relative difference). ")
+    if ch["method"] == "time":
+        check = f"Sum of the channels against the FMU's output: {ch['sum_vs_fmu_max_relative_difference']:.1e}"
+    else:
+        check = (f"Every channel against the run-up's steady-state reference: "
+                 f"{ch['sum_vs_steady_state_max_relative_difference']:.1e}")
+    note = (f"{ch['definition']}. Channels on: {', '.join(ch['channels_on'])}. {check} (largest relative "
+            f"difference). ")
     note += (f"Outside the linear model's validity at {len(flagged)} speeds "
              f"({min(flagged):.0f} - {max(flagged):.0f} rpm): {'; '.join(ch['validity_messages'])}."
              if flagged else "Every speed of the run-up is inside the linear model's validity (tables' flags).")
@@ -193,5 +241,6 @@ def plot_cumulative_cuts(path, ana: dict, order: float, order_index: int, channe
     for ax in axes[:, 0]:
         ax.set_ylabel(f"{'RMS' if scaling == 'rms' else 'peak'} (m/s2)")
     axes[0, 0].legend(fontsize=8)
-    fig.suptitle(f"Order {order:g} of the housing accelerations by excitation channel (cumulative)")
+    how = "steady state" if ana["method"] == "steady" else "run-up"
+    fig.suptitle(f"Order {order:g} of the housing accelerations by excitation channel (cumulative, {how})")
     return _save(fig, path)

@@ -14,12 +14,12 @@ the modal model (:mod:`reducer_fmu.steady_state`) and writes:
 * an order-cut PNG per tracked order, the order map, the Campbell diagram and
   ``report.html`` (:mod:`harness.runup_report`).
 
-Excitation channels (:mod:`harness.channel_shares`, docs/excitation.md): alongside the
-FMU run, a second process runs the same inputs through the FMU's own dynamic model channel
-by channel (transmission error, + load centre, + friction), order-tracked like the FMU's
-output, so the report shows each channel's share of the seat response
-(``channel_cuts.npz``, ``channel_cuts_<O>.png``, ``excitation_channels`` in
-``resonances.json``) and shades the speeds outside the linear model's validity.
+Excitation channels (:mod:`harness.channel_shares`, docs/excitation.md): the report shows
+each channel's share of the seat response (transmission error, + load centre, + friction;
+``channel_cuts.npz``, ``channel_cuts_<O>.png``, ``excitation_channels`` in
+``resonances.json``), from the steady-state response of each channel by default, or with
+``--channel-shares time`` from the run-up's own inputs through the FMU's dynamic model in
+a second process alongside the FMU run; speeds outside the linear model's validity are shaded.
 
 Processing settings (docs/method.md section 8): order cuts from Hann blocks of
 :data:`CUT_REVS` revolutions every :data:`CUT_HOP_REVS` revolution, the order map from
@@ -100,6 +100,10 @@ def add_arguments(p) -> None:
     p.add_argument("--csv", action="store_true", help="also write runup.csv (fmpy's CSV format; large)")
     p.add_argument("--mdf", action="store_true", help="also write runup.mf4 (ASAM MDF4 of the time channels)")
     p.add_argument("--no-uff", action="store_true", help="do not write the UFF 58 files")
+    p.add_argument("--channel-shares", choices=("steady", "time"), default="steady",
+                   help="each excitation channel's share: from the steady-state response of each channel (default, "
+                        "seconds) or from the run-up's inputs channel by channel (exact for the run, a second core "
+                        "for the length of the run)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -446,12 +450,15 @@ def run(args) -> int:
     t1 = time.perf_counter()
     from . import channel_shares
 
-    cut_settings = {"revs_per_block": CUT_REVS, "hop_revs": CUT_HOP_REVS,
-                    "max_order": 1.1 * max(t.order for t in tracked)}  # as analyse(): the same blocks
-    res, chan = simulate(fmu, signal, 1.0 / args.sample_rate, show_progress=not args.quiet,
-                         alongside=(channel_shares.analyse_channels,
-                                    (str(fmu), signal, [t.order for t in tracked], args.scaling, args.sensor_band,
-                                     args.sample_rate, cut_settings)))
+    if args.channel_shares == "time":
+        cut_settings = {"revs_per_block": CUT_REVS, "hop_revs": CUT_HOP_REVS,
+                        "max_order": 1.1 * max(t.order for t in tracked)}  # as analyse(): the same blocks
+        res, chan = simulate(fmu, signal, 1.0 / args.sample_rate, show_progress=not args.quiet,
+                             alongside=(channel_shares.analyse_channels,
+                                        (str(fmu), signal, [t.order for t in tracked], args.scaling,
+                                         args.sensor_band, args.sample_rate, cut_settings)))
+    else:
+        res, chan = simulate(fmu, signal, 1.0 / args.sample_rate, show_progress=not args.quiet), None
     t_sim = time.perf_counter() - t1
 
     t2 = time.perf_counter()
@@ -464,6 +471,9 @@ def run(args) -> int:
     sections = order_sections(ana, nat_int, desc_int)
     mesh = next((s for s in sections if s["order"] == model.pair.z1), sections[0])
     k_mesh = [t.order for t in tracked].index(mesh["order"])
+    if chan is None:  # steady-state channel shares on the run-up's steady-state grid
+        chan = channel_shares.steady_channels(dm, [t.order for t in tracked], ana.steady.rpm, args.torque,
+                                              args.scaling, 1.0 / args.sample_rate)
     t_ana = time.perf_counter() - t2
     written = write_result_files(out, res, args, model, nvh_files)
     summary = {
@@ -482,7 +492,8 @@ def run(args) -> int:
                          "rpm_step": STEADY_RPM_STEP, "step_size_s": 1.0 / args.sample_rate},
         "modes": modes, "natural_frequencies_hz": [m["frequency_hz"] for m in integrated],
         "validity": runup_report.validity_flags(tables, args.torque, args.rpm_from, args.rpm_to),
-        "excitation_channels": channel_shares.summary(chan, mesh["channels"], k_mesh, res),
+        "excitation_channels": channel_shares.summary(chan, mesh["channels"], k_mesh, res,
+                                                      None if ana.steady is None else ana.steady.amplitude),
         "fmu_build_seconds": t_build, "simulation_seconds": t_sim, "analysis_seconds": t_ana,
     }
     files = runup_report.write_plots(out, ana, summary, db_range, shared_y=args.cut_scale == "shared")

@@ -136,6 +136,7 @@ class DynamicModel:
     x_r_mesh: np.ndarray = None  # (n_x,) residual normal mesh approach per unit u, m
     x_r_out: np.ndarray = None  # (n_x, 12) residual seat displacement per unit u, m
     invalid_columns: np.ndarray = None  # (n_torque * n_speed,) bool: outside the linear model
+    invalid_torques: tuple = ()  # per torque of the axis: some speed column of it is outside
     validity: object = None  # reducer_fmu.excitation.Validity against k_t, or None
 
     @property
@@ -278,6 +279,7 @@ def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, o
         st.K, Q, assume_a="sym"), rows=rows, transposed=transposed, n_angle=n_angle, nts=nts, dste_t=dste_t)
     val = excitation.validity(tables, km_modal=k_t)
     invalid = None if val is None else ~val.valid.reshape(nts)
+    invalid_torques = () if val is None else tuple(bool(v) for v in (~val.valid).any(axis=1))
     return DynamicModel(
         omega=omega, zeta=zeta, gamma=gamma, v_modes=v_modes, phi_out=Phi[rows], r_mesh=r_mesh, r_out=r_out,
         k_t=k_t, k_n=mesh.k, c_n=mesh.c, cos_beta_b=cb, rb1=st.geometry.rb1,
@@ -288,7 +290,8 @@ def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, o
         d_angle=d_angle, period=float(tables["period"]), excitation_gain=float(excitation_gain),
         torque_axis=tuple(float(v) for v in tables["torque"]), speed_axis=tuple(float(v) for v in speed_axis),
         sub_steps=np.arange(pad, dtype=float), window_x=np.arange(pad + 2, dtype=float),
-        channel_names=on, te_gain=1.0 if "te" in on else 0.0, invalid_columns=invalid, validity=val, **extra)
+        channel_names=on, te_gain=1.0 if "te" in on else 0.0, invalid_columns=invalid, invalid_torques=invalid_torques,
+        validity=val, **extra)
 
 
 def _extra_columns(model, st, tables, on, Phi, omega, q_static_of, rows, transposed, n_angle, nts, dste_t) -> dict:
@@ -638,6 +641,9 @@ def validity_message(dm: DynamicModel, torque: float, speed: float) -> str | Non
     from with a non-zero weight is flagged (:func:`reducer_fmu.excitation.validity`).
     """
     if dm.invalid_columns is None or not dm.invalid_columns.any():
+        return None
+    it, wt = _axis_weights(dm.torque_axis, torque)  # cheap first: is a flagged torque row in the blend?
+    if not ((wt < 1.0 and dm.invalid_torques[it]) or (wt > 0.0 and dm.invalid_torques[it + 1])):
         return None
     rows, w = _columns(dm, torque, speed)
     bad = [int(r) for r, wt in zip(rows, w) if wt > 0.0 and dm.invalid_columns[r]]

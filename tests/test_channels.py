@@ -375,3 +375,22 @@ def test_channel_columns_describe_the_step_completely(model, small_tables, struc
     assert y[12] == pytest.approx(mean + approach / dm.cos_beta_b, rel=1e-12)
     assert y[13] == pytest.approx(mesh_force, rel=1e-12)
     assert y[17] == pytest.approx(mean + sum(u * col.ste for u, col in zip(u_end, cols)), rel=1e-12)
+
+
+def test_steady_state_channel_shares_add_up_to_the_steady_state(model, small_tables, structure):
+    # the run-up report's default shares: each channel's steady-state response, summed as complex
+    # coefficients; every channel together is the run-up's steady-state reference itself
+    from harness import channel_shares
+    from reducer_fmu.steady_state import steady_state_orders
+
+    dm = dynamics.build_dynamic_model(model, small_tables, structure=structure)
+    rpm = np.linspace(2500.0, 5500.0, 31)
+    orders = [23.0, 46.0, 70.0]
+    ana = channel_shares.steady_channels(dm, orders, rpm, 50.0, "rms", 2e-5)
+    total = steady_state_orders(dm, orders, rpm * RPM, 50.0, scaling="rms", step_size=2e-5).amplitude
+    every = ana["cuts"]["te+load_centre+friction"]
+    assert np.max(np.abs(every - total)) < 1e-12 * total.max()
+    assert np.all(ana["cuts"]["te"] == ana["alone"]["te"])
+    # the channels alone do not add as magnitudes (phases), but never exceed their sum
+    assert np.all(every <= sum(ana["alone"].values()) * (1 + 1e-12))
+    assert list(ana["cuts"]) == ["te", "te+load_centre", "te+load_centre+friction"] and not ana["flagged"].any()

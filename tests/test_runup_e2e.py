@@ -32,7 +32,8 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
     # a sub-range around the 1018 Hz mode (order 23 at 2656 rpm) at the default sweep rate
     rpm_from, rpm_to = 2400.0, 3000.0
     assert main(["runup", str(DEFAULT_MODEL), "--out", str(out), "--rpm-from", str(rpm_from),
-                 "--rpm-to", str(rpm_to), "--quiet", "--mdf", "--csv", "--map-channel", "input_left.y"]) == 0
+                 "--rpm-to", str(rpm_to), "--quiet", "--mdf", "--csv", "--map-channel", "input_left.y",
+                 "--channel-shares", "time"]) == 0
     orders = [1, 22, 23, 24, 46, 47, 69, 70, 92, 93]
     for name in ("runup.npz", "runup.csv", "runup.mf4", "order_cuts.uff", "spectra.uff", "resonances.json",
                  *(f"order_cut_{o}.png" for o in orders), "order_map.png", "campbell.png", "report.html"):
@@ -65,7 +66,7 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
     # issue 10: each excitation channel's share, from the FMU's own model, adds up to the FMU's output
     html = (out / "report.html").read_text()
     ch = summary["excitation_channels"]
-    assert ch["channels_on"] == ["te", "load_centre", "friction"]
+    assert ch["method"] == "time" and ch["channels_on"] == ["te", "load_centre", "friction"]
     assert ch["sum_vs_fmu_max_relative_difference"] < 1e-6
     assert len(ch["at_maximum"]) == 12 and ch["outside_linear_model_rpm"] == []  # 50 N.m: inside
     for r in ch["at_maximum"]:
