@@ -278,8 +278,11 @@ def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, o
     extra = _extra_columns(model, st, tables, on, Phi, omega, q_static_of=lambda Q: scipy.linalg.solve(
         st.K, Q, assume_a="sym"), rows=rows, transposed=transposed, n_angle=n_angle, nts=nts, dste_t=dste_t)
     val = excitation.validity(tables, km_modal=k_t)
-    invalid = None if val is None else ~val.valid.reshape(nts)
-    invalid_torques = () if val is None else tuple(bool(v) for v in (~val.valid).any(axis=1))
+    # operating-point tables (excitation.build_tables_at): only the computed columns are flagged;
+    # the others are never read with a nonzero weight
+    flagged = None if val is None else ~val.valid & np.asarray(tables.get("computed", True), dtype=bool)
+    invalid = None if val is None else flagged.reshape(nts)
+    invalid_torques = () if val is None else tuple(bool(v) for v in flagged.any(axis=1))
     return DynamicModel(
         omega=omega, zeta=zeta, gamma=gamma, v_modes=v_modes, phi_out=Phi[rows], r_mesh=r_mesh, r_out=r_out,
         k_t=k_t, k_n=mesh.k, c_n=mesh.c, cos_beta_b=cb, rb1=st.geometry.rb1,

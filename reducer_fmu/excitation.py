@@ -48,6 +48,8 @@ The angle axis spans the excitation period of the surface errors
 (:func:`reducer_fmu.waviness.excitation_period`): one mesh cycle for ideal teeth, one
 pinion revolution for pinion waviness, the hunting period when both members carry it.
 Tables are saved as one ``.npz`` (:func:`save_tables`) that plain ``numpy.load`` reads.
+:func:`build_tables_at` computes the same table set (every channel, the validity arrays)
+at the few columns one operating point reads (a DOE run, issue 9).
 """
 from __future__ import annotations
 
@@ -256,37 +258,48 @@ def build_tables(model, torques=None, speeds=None,
     torques = np.asarray(model.tables.torque if torques is None else torques, dtype=float)
     speeds = np.asarray(model.tables.speed if speeds is None else speeds, dtype=float)
     ctx = mesh_context(model)
+    every = [(i, j) for i in range(len(torques)) for j in range(len(speeds))]
+    out = _columns(ctx, torques, speeds, every, channels, progress)
+    return _table_set(ctx, torques, speeds, out, slice_stiffness(ctx, None).sum(axis=1), t0)
+
+
+def _columns(ctx: MeshContext, torques, speeds, columns, channels: bool, progress=None) -> dict:
+    """:func:`operating_state` at the (torque index, speed index) ``columns``: the tables of
+    :func:`build_tables` and ``contact_loss_fraction`` (n_torque, n_speed), NaN elsewhere."""
     shape = (len(ctx.phi), len(torques), len(speeds))
     names = ("km", "km_loaded", "ste", "power_loss") + (CHANNEL_TABLES if channels else ())
-    out = {name: np.empty(shape) for name in names}
-    loss_fraction = np.empty(shape[1:])
-    total, done = len(torques) * len(speeds), 0
-    for i, torque in enumerate(torques):
-        for j, omega in enumerate(speeds):
-            st = operating_state(ctx, float(torque), float(omega), channels=channels)
-            for name in out:
-                out[name][:, i, j] = st[name]
-            loss_fraction[i, j] = st["opened"].mean()
-            done += 1
-            if progress:
-                progress(done, total)
-    km_dry = slice_stiffness(ctx, None).sum(axis=1)
+    out = {name: np.full(shape, np.nan) for name in names}
+    out["contact_loss_fraction"] = np.full(shape[1:], np.nan)
+    for done, (i, j) in enumerate(columns, start=1):
+        st = operating_state(ctx, float(torques[i]), float(speeds[j]), channels=channels)
+        for name in names:
+            out[name][:, i, j] = st[name]
+        out["contact_loss_fraction"][i, j] = st["opened"].mean()
+        if progress:
+            progress(done, len(columns))
+    return out
+
+
+def _table_set(ctx: MeshContext, torques, speeds, out: dict, km_dry: np.ndarray, t0: float, **extra) -> dict:
+    """The table file's dict from :func:`_columns`' arrays: validity arrays, units, metadata."""
     km_modal = float(km_dry.mean())  # eq. 39: the modal model's mean mesh stiffness (dry, over whole cycles)
     km_loaded_mean = out["km_loaded"].mean(axis=0)
     deviation = km_loaded_mean / km_modal - 1.0
+    loss_fraction = out["contact_loss_fraction"]
     units = {"angle": "rad", "torque": "N.m", "speed": "rad/s", "km": "N/m", "km_loaded": "N/m", "ste": "m",
              "power_loss": "W", "km_dry": "N/m", "period": "rad", "lc_path": "N.m", "lc_face": "N.m",
              "friction_force": "N", "friction_arm": "N.m", "friction_tilt": "N.m",
              "contact_loss_fraction": "1", "km_loaded_mean": "N/m", "km_modal": "N/m",
              "stiffness_deviation": "1", "valid": "bool", "validity_limit": "1"}
-    return {"angle": ctx.phi, "torque": torques, "speed": speeds, **out, "km_dry": km_dry,
-            "contact_loss_fraction": loss_fraction, "km_loaded_mean": km_loaded_mean,
-            "km_modal": np.float64(km_modal), "stiffness_deviation": deviation,
-            "valid": (loss_fraction == 0.0) & (np.abs(deviation) <= VALIDITY_LIMIT),
+    with np.errstate(invalid="ignore"):  # NaN columns (not computed) compare False: not known valid
+        valid = (loss_fraction == 0.0) & (np.abs(deviation) <= VALIDITY_LIMIT)
+    return {"angle": ctx.phi, "torque": np.asarray(torques, dtype=float), "speed": np.asarray(speeds, dtype=float),
+            **out, "km_dry": km_dry, "km_loaded_mean": km_loaded_mean,
+            "km_modal": np.float64(km_modal), "stiffness_deviation": deviation, "valid": valid,
             "validity_limit": np.float64(VALIDITY_LIMIT),
             "period": np.float64(ctx.period), "format": np.str_(TABLE_FORMAT),
-            "model_hash": np.str_(model.hash), "units": np.str_(json.dumps(units)),
-            "surface": np.str_(json.dumps(model.raw["surface"], sort_keys=True)),
+            "model_hash": np.str_(ctx.model.hash), "units": np.str_(json.dumps(units)),
+            "surface": np.str_(json.dumps(ctx.model.raw["surface"], sort_keys=True)), **extra,
             "build_seconds": np.float64(time.perf_counter() - t0)}
 
 
@@ -354,3 +367,90 @@ def load_tables(path: str | Path) -> dict:
     if str(tables.get("format", "")) != TABLE_FORMAT:
         raise ValueError(f"{path}: not a reducer-fmu excitation table file")
     return tables
+
+
+# ------------------------------------------------------------------ one operating point (DOE)
+def interpolation_columns(axis, value: float) -> tuple[list[int], list[int]]:
+    """Indices of ``axis`` that linear interpolation at ``value`` reads: ``(all read,
+    with nonzero weight)``, clamped at the ends as :mod:`reducer_fmu.dynamics` does."""
+    axis = [float(a) for a in axis]
+    if len(axis) == 1 or value <= axis[0]:
+        return ([0, min(1, len(axis) - 1)], [0])
+    if value >= axis[-1]:
+        return ([len(axis) - 2, len(axis) - 1], [len(axis) - 1])
+    i = int(np.searchsorted(axis, value, side="right")) - 1
+    w = (value - axis[i]) / (axis[i + 1] - axis[i])
+    return [i, i + 1], [j for j, wj in ((i, 1.0 - w), (i + 1, w)) if wj != 0.0]
+
+
+_GEOMETRY_CACHE: dict = {}  # geometry key -> (MeshContext of that geometry, dry slice km)
+
+
+def _geometry_key(model, period: float) -> str:
+    from .model import model_hash
+
+    return model_hash({"pair": model.raw["pair"], "material": model.raw["material"],
+                       "numerics": model.raw["numerics"], "period": repr(period)})
+
+
+def mesh_context_reusing_geometry(model) -> tuple[MeshContext, np.ndarray]:
+    """:func:`mesh_context` of ``model`` and its dry slice-stiffness km, reusing the contact
+    grid, slice sampling and dry stiffness of an earlier call with the same gear pair,
+    material, numerics and excitation period (a DOE varies only the surface errors, which
+    enter through the separations ``eps`` alone: those are recomputed). Keeps the last 4."""
+    g = pair_geometry(model.pair)
+    period = waviness.excitation_period(g, model.surface)
+    key = _geometry_key(model, period)
+    hit = _GEOMETRY_CACHE.get(key)
+    if hit is None:
+        ctx = mesh_context(model, period=period)
+        km_dry = slice_stiffness(ctx, None).sum(axis=1)
+        while len(_GEOMETRY_CACHE) >= 4:
+            _GEOMETRY_CACHE.pop(next(iter(_GEOMETRY_CACHE)))
+        _GEOMETRY_CACHE[key] = (ctx, km_dry)
+        return ctx, km_dry
+    base, km_dry = hit
+    n_angle = len(base.phi)
+    eps = waviness.mesh_separation(base.g, base.grid, model.surface).reshape(n_angle, -1)
+    from dataclasses import replace
+
+    return replace(base, model=model, eps=eps), km_dry
+
+
+def build_tables_at(model, torque: float, speed: float, ctx: MeshContext | None = None,
+                    channels: bool = True) -> dict:
+    """:func:`build_tables` computed only at the columns that interpolation at one
+    operating point reads (input torque N.m, pinion speed rad/s): 1-4 operating points
+    instead of the whole grid, for runs at a constant operating point (the DOE).
+
+    Same keys and shapes as :func:`build_tables`, every channel and the validity arrays
+    included (the full axes are kept, so the dynamic model, its sub-stepping and its
+    outputs at this point are bit-identical to those from the full tables). Columns read
+    with nonzero weight are computed; columns read with weight 0 hold a copy of a
+    computed one (0 x value = 0 exactly); every other column is NaN (its ``valid`` flag
+    False: not known to be valid). ``computed`` (n_torque, n_speed) bool marks the
+    computed columns and ``operating_point`` = (torque, speed) the point they serve.
+    ``ctx`` reuses a :func:`mesh_context` of the same surface and numerics (default:
+    :func:`mesh_context_reusing_geometry`).
+    """
+    t0 = time.perf_counter()
+    torques = np.asarray(model.tables.torque, dtype=float)
+    speeds = np.asarray(model.tables.speed, dtype=float)
+    t_read, t_used = interpolation_columns(torques, torque)
+    s_read, s_used = interpolation_columns(speeds, speed)
+    if ctx is None:
+        ctx, km_dry = mesh_context_reusing_geometry(model)
+    else:
+        km_dry = slice_stiffness(ctx, None).sum(axis=1)
+    used = [(i, j) for i in t_used for j in s_used]
+    out = _columns(ctx, torques, speeds, used, channels)
+    computed = np.zeros((len(torques), len(speeds)), dtype=bool)
+    computed[tuple(np.array(used).T)] = True
+    for i in t_read:  # zero-weight neighbours: finite copies of the nearest computed column
+        for j in s_read:
+            if not computed[i, j]:
+                src = (min(t_used, key=lambda a: abs(a - i)), min(s_used, key=lambda a: abs(a - j)))
+                for a in out.values():
+                    a[..., i, j] = a[(..., *src)]
+    return _table_set(ctx, torques, speeds, out, km_dry, t0, computed=computed,
+                      operating_point=np.array([float(torque), float(speed)]))

@@ -394,3 +394,28 @@ def test_steady_state_channel_shares_add_up_to_the_steady_state(model, small_tab
     # the channels alone do not add as magnitudes (phases), but never exceed their sum
     assert np.all(every <= sum(ana["alone"].values()) * (1 + 1e-12))
     assert list(ana["cuts"]) == ["te", "te+load_centre", "te+load_centre+friction"] and not ana["flagged"].any()
+
+
+def test_operating_point_tables_carry_every_channel_and_the_validity_flags(model, small_tables, structure):
+    # the DOE's tables per run (issue 9, excitation.build_tables_at) hold the same channel and
+    # validity arrays as the full tables at the columns the operating point reads, so the
+    # dynamic model with every channel on steps to the same outputs bit for bit
+    small = with_overrides(model, **{"tables.torque_nm": [25.0, 50.0, 100.0],
+                                     "tables.speed_rpm": [2000.0, 4000.0, 6000.0]})
+    at = excitation.build_tables_at(small, 60.0, 4400 * RPM)
+    c = at["computed"]
+    assert c.sum() == 4 and c[1:3, 1:3].all()  # 50/100 N.m x 4000/6000 rpm
+    for name in ("km", "km_loaded", "ste", "power_loss") + excitation.CHANNEL_TABLES:
+        np.testing.assert_array_equal(at[name][:, c], small_tables[name][:, c], err_msg=name)
+        assert np.isnan(at[name][:, ~c]).all()  # the others are not computed
+    for name in ("contact_loss_fraction", "km_loaded_mean", "stiffness_deviation", "valid"):
+        np.testing.assert_array_equal(np.asarray(at[name])[c], np.asarray(small_tables[name])[c], err_msg=name)
+    assert not at["valid"][~c].any()  # not computed: not known to be valid
+    np.testing.assert_array_equal(excitation.validity(at).valid[c], excitation.validity(small_tables).valid[c])
+    dm_at = dynamics.build_dynamic_model(small, at, structure=structure)
+    dm_full = dynamics.build_dynamic_model(small, small_tables, structure=structure)
+    assert dm_at.channel_names == dm_full.channel_names == ("te", "load_centre", "friction")
+    assert not dm_at.invalid_columns.any()  # the NaN columns are not flagged in the model
+    speed, torque = np.full(200, 4400 * RPM), np.full(200, 60.0)
+    np.testing.assert_array_equal(dynamics.simulate(dm_at, speed, torque, 5e-5)[1],
+                                  dynamics.simulate(dm_full, speed, torque, 5e-5)[1])
