@@ -6,7 +6,9 @@ runs the design of experiments of method.md section 9 at one operating point per
 (the study's two are 4400 and 8000 rpm at 50 N.m: two calls, two folders). Factors
 default to the study's (``ra_um`` 0.4-1.6, ``waviness_pp_um`` 2.5-10,
 ``waviness_angle_deg`` 10-40); ``--factor`` overrides a range or adds any Real FMU
-parameter under its own name in SI. The method is in docs/doe.md.
+parameter under its own name in SI, or any field of any waviness component of the model
+in display units (``waviness_2_pp_um``, ``gear_waviness_angle_deg``, ...:
+:func:`harness.doe_study.factor_aliases`). The method is in docs/doe.md.
 
 Each run holds the speed and torque constant, waits for the steady state (5 time
 constants ``1/(zeta w)`` of the slowest-decaying mode of the model) and takes, over whole
@@ -76,7 +78,8 @@ def add_arguments(p) -> None:
                         f"surrogate with Q2 >= 0.9 or this many runs (default max(--samples, {DEFAULT_MAX_SAMPLES}))")
     p.add_argument("--seed", type=int, default=0, help="design seed (default 0); run ids depend on it")
     p.add_argument("--factor", action="append", default=[], metavar="NAME=LOW:HIGH",
-                   help="override or add a factor (repeatable), e.g. ra_um=0.4:1.6 or mesh_damping_ratio=0.03:0.1")
+                   help="override or add a factor (repeatable), e.g. ra_um=0.4:1.6, mesh_damping_ratio=0.03:0.1 or "
+                        "any waviness component's field: waviness_2_pp_um=0:5, gear_waviness_angle_deg=-30:30")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=2,
                        help="local dask cluster of K worker processes (default 2); 0 = serial, no dask")

@@ -419,3 +419,28 @@ def test_operating_point_tables_carry_every_channel_and_the_validity_flags(model
     speed, torque = np.full(200, 4400 * RPM), np.full(200, 60.0)
     np.testing.assert_array_equal(dynamics.simulate(dm_at, speed, torque, 5e-5)[1],
                                   dynamics.simulate(dm_full, speed, torque, 5e-5)[1])
+
+
+def test_runup_report_marks_the_operating_points_outside_the_linear_model(model, structure):
+    # C3 in the run-up: 10 N.m opens contacts in the default tables (the default 50 N.m does not);
+    # a run at 15 N.m reads the flagged 10 N.m column, so the report lists it, the channel shares
+    # flag every speed of the run and mark the resonance rows; a run at 50 N.m marks nothing
+    from harness import channel_shares, runup_report
+
+    tabs = excitation.build_tables(model, torques=[10.0, 25.0, 50.0], speeds=[2000 * RPM, 4000 * RPM])
+    dm = dynamics.build_dynamic_model(model, tabs, structure=structure)
+    val = runup_report.validity_flags(tabs, 15.0, 2500.0, 3500.0)
+    assert [(o["torque_Nm"], round(o["speed_rpm"])) for o in val["outside"]] == [(10.0, 2000), (10.0, 4000)]
+    assert all("contact loss" in o["reasons"][0] for o in val["outside"])
+    assert runup_report.validity_flags(tabs, 50.0, 2500.0, 3500.0)["outside"] == []
+    rpm = np.linspace(2500.0, 3500.0, 5)
+    for torque, flagged in ((15.0, True), (50.0, False)):
+        ana = channel_shares.steady_channels(dm, [23.0], rpm, torque, "rms", 2e-5)
+        assert ana["flagged"].tolist() == [flagged] * rpm.size
+        rows = [{"channel": "housing.output_right.ax", "seat": "output_right", "direction": "X", "rpm_at_max": 3000.0}]
+        summary = channel_shares.summary(ana, rows, 0, steady_total=ana["cuts"]["te+load_centre+friction"])
+        assert summary["at_maximum"][0]["linear_model_valid"] is (not flagged)
+        assert summary["outside_linear_model_rpm"] == (rpm.tolist() if flagged else [])
+        text = channel_shares.section({"excitation_channels": summary}, 23.0)["text"]
+        assert ("Outside the linear model's validity at 5 speeds" in text) is flagged
+        assert ("contact loss" in text) is flagged
