@@ -185,11 +185,14 @@ def at_speeds(ana: dict, rpms, order_index: int = 0) -> dict:
 
 
 def save(path, ana: dict, orders) -> Path:
-    """``channel_cuts.npz``: rpm, orders, per set ``cut:<label>`` and ``alone:<channel>`` (n_blocks, n_orders, 12)."""
+    """``channel_cuts.npz``: rpm, orders, per set ``cut:<label>`` and ``alone:<channel>`` (n_rpm, n_orders, 12,
+    float32, m/s2): n_rpm the steady-state grid or the order-tracking blocks (``method``)."""
     arrays = {"rpm": ana["rpm"], "orders": np.asarray(orders, dtype=float), "flagged": ana["flagged"],
               "method": np.str_(ana["method"])}
-    arrays |= {f"cut:{k}": v for k, v in ana["cuts"].items()}
-    arrays |= {f"alone:{k}": v for k, v in ana["alone"].items()}
+    # float32: 7 digits are plenty for amplitudes, and the steady-state grid (1 rpm) makes
+    # float64 sets ~30 MB that do not compress
+    arrays |= {f"cut:{k}": np.asarray(v, dtype=np.float32) for k, v in ana["cuts"].items()}
+    arrays |= {f"alone:{k}": np.asarray(v, dtype=np.float32) for k, v in ana["alone"].items()}
     np.savez_compressed(path, **arrays)
     return Path(path)
 
