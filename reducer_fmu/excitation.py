@@ -1,23 +1,55 @@
-"""Mesh-excitation look-up tables: km, loaded STE and sliding loss over angle x torque x speed.
+"""Mesh-excitation look-up tables over angle x torque x speed: STE, load centre, friction, validity.
 
-This is the preprocessor the FMU interpolates (method.md sections 3-6). For one
-surface-error set it chains:
+This is the preprocessor the FMU interpolates (method.md sections 3-6, docs/excitation.md).
+For one surface-error set it chains:
 
 1. the contact grid of every slice of every tooth pair (geometry, slice method);
-2. the whole-gear waviness separation at each contact (surface, eqs. 4-7);
+2. the whole-gear waviness separation at each contact (waviness spectrum, eqs. 4-7);
 3. per operating point (input torque T, pinion speed w1): friction along the path
    (friction, eqs. 2-3 or Xu 2007) -> friction-corrected slice stiffness (stiffness,
-   eqs. 9-17) -> km (eq. 20) -> exact load sharing and loaded STE (eqs. 22-25) ->
-   sliding power loss sum(mu F_n |v_s|).
+   eqs. 9-17) -> km (eq. 20) -> exact load sharing and loaded STE (eqs. 22-25) -> from
+   the contact loads: the sliding power loss, the load centre and the friction forces.
 
 Friction needs the load per unit length before the load sharing is known; it is taken
 as the normal force over the mean total contact-line length, ``w = T / (rb1 b eps_alpha)``
 (the normal force ``T / (rb1 cos(beta_b))`` over ``b eps_alpha / cos(beta_b)``).
 
+Contact quantities (one pass over the contacts, every slice of every pair in contact).
+With ``P_c`` the transverse load of contact c (eq. 24), ``F_c = P_c / cos(beta_b)`` its
+normal load, ``s_c`` its path position (m, from the pitch point towards the pinion tip),
+``zeta_c = z_c - b/2`` its axial position from the middle of the face (m, the slice
+coordinate of :mod:`reducer_fmu.geometry`, z_c = 0 is the face end that enters contact
+first), ``mu_c`` the friction coefficient there (``mu_path`` interpolated linearly at
+``s_c``) and ``sgn_c = sign(s_c)`` (-1 approach, +1 recess):
+
+* ``power_loss = sum mu_c F_c |v_s(s_c)|`` (W), ``v_s = (w1 + w2) s`` the sliding speed;
+* load centre: ``lc_path = sum F_c s_c`` and ``lc_face = sum F_c zeta_c`` (N.m): the
+  first moments of the normal load about the pitch line and the middle of the face; the
+  centroid of the load is ``lc_path / F`` along the path and ``lc_face / F`` across the
+  face, ``F = sum F_c = T / (rb1 cos(beta_b))``;
+* friction (force on the pinion along ``+e_r``, the normal of the plane of action,
+  ``e_r = n_t x e_z``): ``friction_force = sum mu_c F_c sgn_c`` (N), ``friction_arm =
+  sum mu_c F_c |s_c|`` (N.m), ``friction_tilt = sum mu_c F_c sgn_c zeta_c`` (N.m). The
+  friction force on the pinion at a contact is ``mu F sgn e_r``: it points to the pinion's
+  root in approach and to its tip in recess, opposes the slip and reverses at the pitch
+  point (:mod:`reducer_fmu.friction` derives the direction); the gear takes the opposite
+  force. ``(w1 + w2) friction_arm = power_loss`` exactly (same mu_c).
+
+These are tabulated in the plane-of-action frame, independent of the structure;
+:mod:`reducer_fmu.mesh_forces` turns them into generalised forces on the shaft nodes.
+
+Validity of the linear model (:func:`validity`): per (torque, speed) column, the
+fraction of mesh positions where a contact in geometric contact carries no load (the
+mesh has opened: eq. 23's delta < 0), and the loaded mean mesh stiffness (only loaded
+slices) against the stiffness the modal model is built with (the mean dry km, eq. 39);
+a column is valid with no contact loss and a stiffness within :data:`VALIDITY_LIMIT`.
+
 The angle axis spans the excitation period of the surface errors
-(:func:`reducer_fmu.surface.excitation_period`): one mesh cycle for ideal teeth, one
+(:func:`reducer_fmu.waviness.excitation_period`): one mesh cycle for ideal teeth, one
 pinion revolution for pinion waviness, the hunting period when both members carry it.
 Tables are saved as one ``.npz`` (:func:`save_tables`) that plain ``numpy.load`` reads.
+:func:`build_tables_at` computes the same table set (every channel, the validity arrays)
+at the few columns one operating point reads (a DOE run, issue 9).
 """
 from __future__ import annotations
 
@@ -30,12 +62,16 @@ from typing import Callable
 
 import numpy as np
 
-from . import friction, stiffness, surface
+from . import friction, stiffness, waviness
 from .geometry import ContactGrid, PairGeometry, contact_grid, pair_geometry
 from .transmission_error import solve_load_sharing
 
 TABLE_FORMAT = "reducer-fmu excitation tables v1"
 PATH_POINTS = 257  # samples of the single-slice curves along the path of contact
+VALIDITY_LIMIT = 0.10  # largest relative difference of the loaded mean km from the modal model's
+CHANNEL_TABLES = ("lc_path", "lc_face", "friction_force", "friction_arm", "friction_tilt")
+VALIDITY_TABLES = ("contact_loss_fraction", "km_loaded_mean", "km_modal", "stiffness_deviation", "valid",
+                   "validity_limit")
 
 
 @dataclass(frozen=True)
@@ -50,6 +86,18 @@ class MeshContext:
     in_contact: np.ndarray  # (n_angle, n_contacts) bool
     s_path: np.ndarray  # (PATH_POINTS,) path positions, m
     sampling: stiffness.SliceSampling  # where the slices fall on the stiffness path grid
+    s_c: np.ndarray  # (n_angle, n_contacts) path position of each contact, m (0 where not in contact)
+    zeta: np.ndarray  # (n_contacts,) axial position from the middle of the face, m
+    # the contacts in geometric contact, flattened (a third of the grid): the contact sums run over them
+    flat: np.ndarray  # their flat index in (n_angle, n_contacts)
+    row: np.ndarray  # their angle index
+    mu_index: np.ndarray  # segment of s_path holding s_c (linear interpolation, clamped at the ends)
+    mu_weight: np.ndarray  # weight of the segment's upper node
+    s_in: np.ndarray  # s_c
+    abs_s: np.ndarray  # |s_c|
+    sgn: np.ndarray  # sign(s_c): -1 approach, +1 recess, 0 at the pitch point
+    zeta_in: np.ndarray  # zeta
+    sgn_zeta: np.ndarray  # sign(s_c) zeta
 
     @property
     def phi(self) -> np.ndarray:
@@ -71,20 +119,31 @@ def mesh_context(model, positions_per_mesh_cycle: int | None = None, period: flo
     g = pair_geometry(model.pair)
     n_per = positions_per_mesh_cycle or model.numerics.positions_per_mesh_cycle
     if period is None:
-        period = surface.excitation_period(g, model.surface) if with_waviness else g.mesh_angle
+        period = waviness.excitation_period(g, model.surface) if with_waviness else g.mesh_angle
     n_cycles = max(1, round(period / g.mesh_angle))
     n_angle = n_cycles * n_per
     phi = np.arange(n_angle) * (period / n_angle)
     grid = contact_grid(g, phi, model.numerics.slices)
     n_c = grid.s.shape[1] * grid.s.shape[2]
     if with_waviness:
-        eps = surface.mesh_separation(g, grid, model.surface).reshape(n_angle, n_c)
+        eps = waviness.mesh_separation(g, grid, model.surface).reshape(n_angle, n_c)
     else:
         eps = np.zeros((n_angle, n_c))
     in_contact = grid.in_contact.reshape(n_angle, n_c)
     s_path = np.linspace(g.s_start, g.s_end, PATH_POINTS)
+    s_c = np.where(in_contact, grid.s.reshape(n_angle, n_c), 0.0)
+    zeta = np.tile(grid.z - 0.5 * g.b, grid.s.shape[1])
+    flat = np.flatnonzero(in_contact)
+    s_in = s_c.ravel()[flat]
+    # np.interp's clamping at the path ends (partial slices have their centre off the path)
+    pos = np.clip((s_in - s_path[0]) / (s_path[1] - s_path[0]), 0.0, PATH_POINTS - 1.0)
+    index = np.minimum(pos.astype(np.intp), PATH_POINTS - 2)
+    sgn = np.sign(s_in)
+    zeta_in = zeta[flat % n_c]
     return MeshContext(model=model, g=g, grid=grid, period=period, eps=eps, in_contact=in_contact,
-                       s_path=s_path, sampling=stiffness.slice_sampling(g, grid))
+                       s_path=s_path, sampling=stiffness.slice_sampling(g, grid), s_c=s_c, zeta=zeta,
+                       flat=flat, row=flat // n_c, mu_index=index, mu_weight=pos - index, s_in=s_in,
+                       abs_s=np.abs(s_in), sgn=sgn, zeta_in=zeta_in, sgn_zeta=sgn * zeta_in)
 
 
 def friction_along_path(ctx: MeshContext, torque: float, omega1: float) -> np.ndarray:
@@ -103,8 +162,22 @@ def slice_stiffness(ctx: MeshContext, mu_path: np.ndarray | None) -> np.ndarray:
     return np.where(ctx.in_contact, k.reshape(ctx.in_contact.shape), 0.0)
 
 
-def operating_state(ctx: MeshContext, torque: float, omega1: float, with_friction: bool = True) -> dict:
-    """km, loaded STE, contact loads and sliding loss over ``ctx.phi`` at one operating point.
+def _contact_mu(ctx: MeshContext, mu_path: np.ndarray) -> np.ndarray:
+    """Friction coefficient at the contacts in contact (``ctx.flat``): ``mu_path`` linear at ``s_c``."""
+    lo = mu_path[ctx.mu_index]
+    return lo + ctx.mu_weight * (mu_path[ctx.mu_index + 1] - lo)
+
+
+def contact_friction(ctx: MeshContext, mu_path: np.ndarray) -> np.ndarray:
+    """Friction coefficient at every contact (n_angle, n_contacts), 0 where not in contact."""
+    out = np.zeros(ctx.in_contact.shape)
+    out.flat[ctx.flat] = _contact_mu(ctx, mu_path)
+    return out
+
+
+def operating_state(ctx: MeshContext, torque: float, omega1: float, with_friction: bool = True,
+                    channels: bool = True) -> dict:
+    """km, loaded STE, contact loads, sliding loss, load centre and friction over ``ctx.phi``.
 
     Parameters
     ----------
@@ -117,8 +190,12 @@ def operating_state(ctx: MeshContext, torque: float, omega1: float, with_frictio
     -------
     dict with ``km`` (N/m, eq. 20: every slice in geometric contact), ``km_loaded``
     (N/m, only the slices that carry load: the tangent stiffness of the loaded mesh,
-    lower than ``km`` where waviness opens contacts), ``ste`` (m), ``power_loss`` (W), ``loads`` (N per contact,
-    transverse), ``mu_path`` (friction coefficient on ``ctx.s_path``) and ``efficiency``.
+    lower than ``km`` where waviness opens contacts), ``ste`` (m), ``power_loss`` (W),
+    ``loads`` (N per contact, transverse), ``mu_path`` (friction coefficient on
+    ``ctx.s_path``), ``efficiency``, the contact sums of the module docstring
+    ``lc_path``, ``lc_face`` (N.m), ``friction_force`` (N), ``friction_arm``,
+    ``friction_tilt`` (N.m), and ``opened`` (bool per angle: some contact in geometric
+    contact carries no load). ``channels=False`` leaves out the load-centre and friction sums.
     """
     if not (torque > 0.0 and omega1 > 0.0):
         raise ValueError(f"operating point needs torque > 0 and speed > 0, got {torque} N.m, {omega1} rad/s")
@@ -127,18 +204,32 @@ def operating_state(ctx: MeshContext, torque: float, omega1: float, with_frictio
     k = slice_stiffness(ctx, mu_path if with_friction else None)
     load = torque / g.rb1
     x, loads = solve_load_sharing(k, ctx.eps, load)
-    # sliding loss: mu * F_n * |v_s| per contact, F_n = transverse load / cos(beta_b)
-    vs = friction.kinematics(g, ctx.s_path, omega1)["vs"]
-    mu_vs = np.interp(ctx.grid.s.reshape(k.shape), ctx.s_path, mu_path * np.abs(vs))
-    power_loss = (mu_vs * loads).sum(axis=1) / math.cos(g.beta_b)
-    return {"km": k.sum(axis=1), "km_loaded": np.where(loads > 0.0, k, 0.0).sum(axis=1),
-            "ste": x, "loads": loads, "power_loss": power_loss,
-            "mu_path": mu_path,
-            "efficiency": float(friction.mesh_efficiency(power_loss.mean(), torque, omega1))}
+    cb = math.cos(g.beta_b)
+    # contact sums of the module docstring over the contacts in contact; F_c = P_c / cos(beta_b)
+    # is applied to the sums
+    p_in = loads.ravel()[ctx.flat]
+    mu_p = _contact_mu(ctx, mu_path) * p_in  # mu_c P_c
+    n_angle = loads.shape[0]
+
+    def per_angle(weights):
+        return np.bincount(ctx.row, weights=weights, minlength=n_angle) / cb
+
+    friction_arm = per_angle(mu_p * ctx.abs_s)
+    omega2 = omega1 * g.z1 / g.z2
+    power_loss = (omega1 + omega2) * friction_arm  # sum mu F |v_s|, v_s = (w1 + w2) s (friction.kinematics)
+    out = {"km": k.sum(axis=1), "km_loaded": np.where(loads > 0.0, k, 0.0).sum(axis=1),
+           "ste": x, "loads": loads, "power_loss": power_loss, "mu_path": mu_path,
+           "efficiency": float(friction.mesh_efficiency(power_loss.mean(), torque, omega1)),
+           "opened": np.any(ctx.in_contact & ~(loads > 0.0), axis=1)}
+    if channels:
+        out.update(lc_path=per_angle(p_in * ctx.s_in), lc_face=per_angle(p_in * ctx.zeta_in),
+                   friction_force=per_angle(mu_p * ctx.sgn), friction_arm=friction_arm,
+                   friction_tilt=per_angle(mu_p * ctx.sgn_zeta))
+    return out
 
 
 def build_tables(model, torques=None, speeds=None,
-                 progress: Callable[[int, int], None] | None = None) -> dict:
+                 progress: Callable[[int, int], None] | None = None, channels: bool = True) -> dict:
     """The FMU's look-up tables for ``model``'s surface errors.
 
     Parameters
@@ -149,37 +240,114 @@ def build_tables(model, torques=None, speeds=None,
         Pinion speed axis, rad/s (default: ``model.tables.speed``).
     progress : callable(done, total), optional
         Called after each operating point.
+    channels : bool
+        False leaves out the load-centre and friction tables (the transmission-error
+        channel alone, as the first table files had).
 
     Returns
     -------
     dict of numpy arrays: ``angle`` (rad, pinion, over one excitation period),
-    ``torque`` (N.m), ``speed`` (rad/s), ``km``, ``ste``, ``power_loss`` with shape
-    (n_angle, n_torque, n_speed) in N/m, m, W; ``km_dry`` (n_angle,) without friction;
-    and metadata (units, model hash, period, build time).
+    ``torque`` (N.m), ``speed`` (rad/s); with shape (n_angle, n_torque, n_speed):
+    ``km``, ``km_loaded`` (N/m), ``ste`` (m), ``power_loss`` (W) and the channel tables
+    :data:`CHANNEL_TABLES` (``lc_path``, ``lc_face``, ``friction_arm``, ``friction_tilt``
+    in N.m, ``friction_force`` in N; module docstring); ``km_dry`` (n_angle,) without
+    friction; the validity arrays :data:`VALIDITY_TABLES` (see :func:`validity`); and
+    metadata (units, model hash, period, build time).
     """
     t0 = time.perf_counter()
     torques = np.asarray(model.tables.torque if torques is None else torques, dtype=float)
     speeds = np.asarray(model.tables.speed if speeds is None else speeds, dtype=float)
     ctx = mesh_context(model)
+    every = [(i, j) for i in range(len(torques)) for j in range(len(speeds))]
+    out = _columns(ctx, torques, speeds, every, channels, progress)
+    return _table_set(ctx, torques, speeds, out, slice_stiffness(ctx, None).sum(axis=1), t0)
+
+
+def _columns(ctx: MeshContext, torques, speeds, columns, channels: bool, progress=None) -> dict:
+    """:func:`operating_state` at the (torque index, speed index) ``columns``: the tables of
+    :func:`build_tables` and ``contact_loss_fraction`` (n_torque, n_speed), NaN elsewhere."""
     shape = (len(ctx.phi), len(torques), len(speeds))
-    out = {name: np.empty(shape) for name in ("km", "km_loaded", "ste", "power_loss")}
-    total, done = len(torques) * len(speeds), 0
-    for i, torque in enumerate(torques):
-        for j, omega in enumerate(speeds):
-            st = operating_state(ctx, float(torque), float(omega))
-            for name in out:
-                out[name][:, i, j] = st[name]
-            done += 1
-            if progress:
-                progress(done, total)
-    km_dry = slice_stiffness(ctx, None).sum(axis=1)
+    names = ("km", "km_loaded", "ste", "power_loss") + (CHANNEL_TABLES if channels else ())
+    out = {name: np.full(shape, np.nan) for name in names}
+    out["contact_loss_fraction"] = np.full(shape[1:], np.nan)
+    for done, (i, j) in enumerate(columns, start=1):
+        st = operating_state(ctx, float(torques[i]), float(speeds[j]), channels=channels)
+        for name in names:
+            out[name][:, i, j] = st[name]
+        out["contact_loss_fraction"][i, j] = st["opened"].mean()
+        if progress:
+            progress(done, len(columns))
+    return out
+
+
+def _table_set(ctx: MeshContext, torques, speeds, out: dict, km_dry: np.ndarray, t0: float, **extra) -> dict:
+    """The table file's dict from :func:`_columns`' arrays: validity arrays, units, metadata."""
+    km_modal = float(km_dry.mean())  # eq. 39: the modal model's mean mesh stiffness (dry, over whole cycles)
+    km_loaded_mean = out["km_loaded"].mean(axis=0)
+    deviation = km_loaded_mean / km_modal - 1.0
+    loss_fraction = out["contact_loss_fraction"]
     units = {"angle": "rad", "torque": "N.m", "speed": "rad/s", "km": "N/m", "km_loaded": "N/m", "ste": "m",
-             "power_loss": "W", "km_dry": "N/m", "period": "rad"}
-    return {"angle": ctx.phi, "torque": torques, "speed": speeds, **out, "km_dry": km_dry,
+             "power_loss": "W", "km_dry": "N/m", "period": "rad", "lc_path": "N.m", "lc_face": "N.m",
+             "friction_force": "N", "friction_arm": "N.m", "friction_tilt": "N.m",
+             "contact_loss_fraction": "1", "km_loaded_mean": "N/m", "km_modal": "N/m",
+             "stiffness_deviation": "1", "valid": "bool", "validity_limit": "1"}
+    with np.errstate(invalid="ignore"):  # NaN columns (not computed) compare False: not known valid
+        valid = (loss_fraction == 0.0) & (np.abs(deviation) <= VALIDITY_LIMIT)
+    return {"angle": ctx.phi, "torque": np.asarray(torques, dtype=float), "speed": np.asarray(speeds, dtype=float),
+            **out, "km_dry": km_dry, "km_loaded_mean": km_loaded_mean,
+            "km_modal": np.float64(km_modal), "stiffness_deviation": deviation, "valid": valid,
+            "validity_limit": np.float64(VALIDITY_LIMIT),
             "period": np.float64(ctx.period), "format": np.str_(TABLE_FORMAT),
-            "model_hash": np.str_(model.hash), "units": np.str_(json.dumps(units)),
-            "surface": np.str_(json.dumps(model.raw["surface"], sort_keys=True)),
+            "model_hash": np.str_(ctx.model.hash), "units": np.str_(json.dumps(units)),
+            "surface": np.str_(json.dumps(ctx.model.raw["surface"], sort_keys=True)), **extra,
             "build_seconds": np.float64(time.perf_counter() - t0)}
+
+
+@dataclass(frozen=True)
+class Validity:
+    """Where the linear model holds, per (torque, speed) column of the tables (C3).
+
+    ``torque`` (N.m) and ``speed`` (rad/s) axes; arrays (n_torque, n_speed):
+    ``contact_loss_fraction`` (share of mesh positions where a contact in geometric
+    contact carries no load), ``stiffness_deviation`` (loaded mean km over the modal
+    model's, minus 1), ``valid`` (no contact loss and ``|deviation| <= limit``);
+    ``km_modal`` (N/m) the stiffness compared against, ``limit`` (0.10).
+    """
+
+    torque: np.ndarray
+    speed: np.ndarray
+    contact_loss_fraction: np.ndarray
+    stiffness_deviation: np.ndarray
+    valid: np.ndarray
+    km_modal: float
+    limit: float
+
+    def reasons(self, i: int, j: int) -> list[str]:
+        """Why column (torque i, speed j) is outside the linear model (empty when valid)."""
+        out = []
+        if self.contact_loss_fraction[i, j] > 0.0:
+            out.append(f"contact loss at {100 * self.contact_loss_fraction[i, j]:.0f} % of the mesh positions")
+        if abs(self.stiffness_deviation[i, j]) > self.limit:
+            out.append(f"loaded mean mesh stiffness {100 * self.stiffness_deviation[i, j]:+.0f} % from the modal "
+                       f"model's {self.km_modal:.4g} N/m (limit {100 * self.limit:.0f} %)")
+        return out
+
+
+def validity(tables: dict, km_modal: float | None = None) -> Validity | None:
+    """The validity flags stored in ``tables`` (:func:`build_tables`), or None for tables without them.
+
+    ``km_modal`` (N/m) re-evaluates the stiffness criterion against another modal
+    stiffness than the one stored (the dynamic model passes the stiffness it was built with).
+    """
+    if "contact_loss_fraction" not in tables:
+        return None
+    loss = np.asarray(tables["contact_loss_fraction"], dtype=float)
+    limit = float(tables["validity_limit"])
+    k = float(tables["km_modal"]) if km_modal is None else float(km_modal)
+    deviation = np.asarray(tables["km_loaded_mean"], dtype=float) / k - 1.0
+    return Validity(torque=np.asarray(tables["torque"], dtype=float), speed=np.asarray(tables["speed"], dtype=float),
+                    contact_loss_fraction=loss, stiffness_deviation=deviation,
+                    valid=(loss == 0.0) & (np.abs(deviation) <= limit), km_modal=k, limit=limit)
 
 
 def save_tables(path: str | Path, tables: dict) -> Path:
@@ -231,7 +399,7 @@ def mesh_context_reusing_geometry(model) -> tuple[MeshContext, np.ndarray]:
     material, numerics and excitation period (a DOE varies only the surface errors, which
     enter through the separations ``eps`` alone: those are recomputed). Keeps the last 4."""
     g = pair_geometry(model.pair)
-    period = surface.excitation_period(g, model.surface)
+    period = waviness.excitation_period(g, model.surface)
     key = _geometry_key(model, period)
     hit = _GEOMETRY_CACHE.get(key)
     if hit is None:
@@ -243,24 +411,26 @@ def mesh_context_reusing_geometry(model) -> tuple[MeshContext, np.ndarray]:
         return ctx, km_dry
     base, km_dry = hit
     n_angle = len(base.phi)
-    eps = surface.mesh_separation(base.g, base.grid, model.surface).reshape(n_angle, -1)
+    eps = waviness.mesh_separation(base.g, base.grid, model.surface).reshape(n_angle, -1)
     from dataclasses import replace
 
     return replace(base, model=model, eps=eps), km_dry
 
 
-def build_tables_at(model, torque: float, speed: float, ctx: MeshContext | None = None) -> dict:
+def build_tables_at(model, torque: float, speed: float, ctx: MeshContext | None = None,
+                    channels: bool = True) -> dict:
     """:func:`build_tables` computed only at the columns that interpolation at one
     operating point reads (input torque N.m, pinion speed rad/s): 1-4 operating points
     instead of the whole grid, for runs at a constant operating point (the DOE).
 
-    Same keys and shapes as :func:`build_tables` (the full axes are kept, so the dynamic
-    model, its sub-stepping and its outputs at this point are bit-identical to those
-    from the full tables). Columns read with nonzero weight are computed; columns read
-    with weight 0 hold a copy of a computed one (0 x value = 0 exactly); every other
-    column is NaN. ``computed`` (n_torque, n_speed) bool marks the computed columns and
-    ``operating_point`` = (torque, speed) the point they serve. ``ctx`` reuses a
-    :func:`mesh_context` of the same surface and numerics (default:
+    Same keys and shapes as :func:`build_tables`, every channel and the validity arrays
+    included (the full axes are kept, so the dynamic model, its sub-stepping and its
+    outputs at this point are bit-identical to those from the full tables). Columns read
+    with nonzero weight are computed; columns read with weight 0 hold a copy of a
+    computed one (0 x value = 0 exactly); every other column is NaN (its ``valid`` flag
+    False: not known to be valid). ``computed`` (n_torque, n_speed) bool marks the
+    computed columns and ``operating_point`` = (torque, speed) the point they serve.
+    ``ctx`` reuses a :func:`mesh_context` of the same surface and numerics (default:
     :func:`mesh_context_reusing_geometry`).
     """
     t0 = time.perf_counter()
@@ -272,27 +442,15 @@ def build_tables_at(model, torque: float, speed: float, ctx: MeshContext | None 
         ctx, km_dry = mesh_context_reusing_geometry(model)
     else:
         km_dry = slice_stiffness(ctx, None).sum(axis=1)
-    shape = (len(ctx.phi), len(torques), len(speeds))
-    out = {name: np.full(shape, np.nan) for name in ("km", "km_loaded", "ste", "power_loss")}
-    computed = np.zeros(shape[1:], dtype=bool)
-    for i in t_used:
-        for j in s_used:
-            st = operating_state(ctx, float(torques[i]), float(speeds[j]))
-            for name in out:
-                out[name][:, i, j] = st[name]
-            computed[i, j] = True
+    used = [(i, j) for i in t_used for j in s_used]
+    out = _columns(ctx, torques, speeds, used, channels)
+    computed = np.zeros((len(torques), len(speeds)), dtype=bool)
+    computed[tuple(np.array(used).T)] = True
     for i in t_read:  # zero-weight neighbours: finite copies of the nearest computed column
         for j in s_read:
             if not computed[i, j]:
-                src_i = min(t_used, key=lambda a: abs(a - i))
-                src_j = min(s_used, key=lambda a: abs(a - j))
-                for name in out:
-                    out[name][:, i, j] = out[name][:, src_i, src_j]
-    units = {"angle": "rad", "torque": "N.m", "speed": "rad/s", "km": "N/m", "km_loaded": "N/m", "ste": "m",
-             "power_loss": "W", "km_dry": "N/m", "period": "rad"}
-    return {"angle": ctx.phi, "torque": torques, "speed": speeds, **out, "km_dry": km_dry,
-            "period": np.float64(ctx.period), "format": np.str_(TABLE_FORMAT),
-            "model_hash": np.str_(model.hash), "units": np.str_(json.dumps(units)),
-            "surface": np.str_(json.dumps(model.raw["surface"], sort_keys=True)),
-            "computed": computed, "operating_point": np.array([float(torque), float(speed)]),
-            "build_seconds": np.float64(time.perf_counter() - t0)}
+                src = (min(t_used, key=lambda a: abs(a - i)), min(s_used, key=lambda a: abs(a - j)))
+                for a in out.values():
+                    a[..., i, j] = a[(..., *src)]
+    return _table_set(ctx, torques, speeds, out, km_dry, t0, computed=computed,
+                      operating_point=np.array([float(torque), float(speed)]))

@@ -54,38 +54,45 @@ def _copy_package(dest: Path) -> None:
         shutil.copy2(f, target)
 
 
+def _copy_data_file(model_path: Path, name: str, key: str, dest: Path, source: Path | None = None) -> None:
+    """Copy a data file the model names (relative to it) to the same relative place under ``dest``
+    (from ``source`` when given, e.g. the housing cache, else from next to the model)."""
+    rel = Path(name)
+    if rel.is_absolute() or ".." in rel.parts:
+        raise ModelError(f"{model_path}: {key} {name!r} must be relative and inside the model's folder to be "
+                         f"bundled in the FMU")
+    (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(source if source is not None else model_path.parent / rel, dest / rel)
+
+
 def _copy_model(m, model_path: Path, dest: Path) -> str:
-    """Copy the model file and the housing files it needs to ``dest``; return its name.
+    """Copy the model file and the data files it needs to ``dest``; return its name.
 
     A file housing's matrices (and, in the reducer form, the interface map of a .mtx/.op4
     superelement) keep their relative paths; a built-in solid housing's superelement is
     copied (from the shipped file or the cache, whichever matched) to
-    ``[housing].superelement_file``, so the FMU never needs the FE mesher.
+    ``[housing].superelement_file``, so the FMU never needs the FE mesher; measured flank
+    traces are copied too (the fit runs inside the FMU).
     """
     dest.mkdir(parents=True)
     shutil.copy2(model_path, dest / model_path.name)
+    for member in ("pinion", "gear"):
+        name = m.raw["surface"][member].get("measured", {}).get("file")
+        if name:
+            _copy_data_file(model_path, name, f"[surface.{member}.measured].file", dest)
     h = m.housing
     if h is None:
         return model_path.name
-
-    def bundle(name: str, source: Path) -> None:
-        rel = Path(name)
-        if rel.is_absolute() or ".." in rel.parts:
-            raise ModelError(f"{model_path}: [housing] file {name!r} must be relative and inside the "
-                             f"model's folder to be bundled in the FMU")
-        (dest / rel).parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(source, dest / rel)
-
     if h.source == "file":
         for name in (h.stiffness_file, h.mass_file):
             if name:
-                bundle(name, model_path.parent / name)
+                _copy_data_file(model_path, name, "[housing] file", dest)
         if m.structure is not None and m.structure.form == "reducer":
             from .structure.superelement_io import interface_path
 
             ip = interface_path(Path(h.stiffness_file))
             if (model_path.parent / ip).exists():
-                bundle(str(ip), model_path.parent / ip)
+                _copy_data_file(model_path, str(ip), "[housing] interface map", dest)
     elif h.source == "solid":
         from .structure.superelement import superelement_path
 
@@ -94,7 +101,7 @@ def _copy_model(m, model_path: Path, dest: Path) -> str:
         found = superelement_path(m)
         if found is None:
             raise ModelError(f"{model_path}: the housing superelement was not built (run reducer housing MODEL)")
-        bundle(h.superelement_file, found)
+        _copy_data_file(model_path, h.superelement_file, "[housing].superelement_file", dest, source=found)
     return model_path.name
 
 

@@ -33,7 +33,8 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
     # 1050 Hz and 1118 Hz (output shaft bending) modes
     rpm_from, rpm_to = 2400.0, 3000.0
     assert main(["runup", str(DEFAULT_MODEL), "--out", str(out), "--rpm-from", str(rpm_from),
-                 "--rpm-to", str(rpm_to), "--quiet", "--mdf", "--csv", "--map-channel", "input_left.y"]) == 0
+                 "--rpm-to", str(rpm_to), "--quiet", "--mdf", "--csv", "--map-channel", "input_left.y",
+                 "--channel-shares", "time"]) == 0
     orders = [1, 22, 23, 24, 46, 47, 69, 70, 92, 93]
     for name in ("runup.npz", "runup.csv", "runup.mf4", "order_cuts.uff", "spectra.uff", "resonances.json",
                  *(f"order_cut_{o}.png" for o in orders), "order_map.png", "campbell.png", "report.html"):
@@ -69,6 +70,20 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
         for row in s["channels"]:
             for key in ("seat", "direction", "rpm_at_max", "max_amplitude_m_per_s2", "peaks"):
                 assert key in row
+    # issue 10: each excitation channel's share, from the FMU's own model, adds up to the FMU's output
+    html = (out / "report.html").read_text()
+    ch = summary["excitation_channels"]
+    assert ch["method"] == "time" and ch["channels_on"] == ["te", "load_centre", "friction"]
+    assert ch["sum_vs_fmu_max_relative_difference"] < 1e-6
+    assert len(ch["at_maximum"]) == 12 and ch["outside_linear_model_rpm"] == []  # 50 N.m: inside
+    for r in ch["at_maximum"]:
+        assert r["te+load_centre+friction"] == pytest.approx(
+            next(c for c in summary["channels"] if c["channel"].endswith(f"{r['seat']}.a{r['direction'].lower()}"))
+            ["max_amplitude_m_per_s2"], rel=1e-6)
+    with np.load(out / "channel_cuts.npz") as cuts:
+        assert cuts["cut:te"].shape == cuts["cut:te+load_centre+friction"].shape
+    assert "Excitation channels" in html and (out / "channel_cuts_23.png").stat().st_size > 1000
+    assert summary["validity"]["outside"] == []  # the run's 50 N.m reads no flagged column
     # every order-23 peak sits where 23 n / 60 meets a natural frequency, within the peak's speed
     # smear (one block) plus that mode's half-power half-width zeta f_n (~20 Hz: where modes
     # 70-100 Hz apart overlap, their sum peaks off either natural frequency, e.g. input_left Y
