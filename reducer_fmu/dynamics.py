@@ -155,6 +155,7 @@ class DynamicModel:
         """This model's outputs, in :func:`step`'s order: ``acc_names`` then :data:`SCALAR_OUTPUTS`."""
         return tuple(self.acc_names) + SCALAR_OUTPUTS
 
+    @property
     def n_x(self) -> int:
         """Number of excitation columns beyond the TE column."""
         return len(self.x_names)

@@ -292,7 +292,7 @@ def test_channels_superpose_linearly(model, small_tables, structure):
         assert np.abs(p).max() > 1e-3 * scale, name
         assert np.max(np.abs(alone[name][:, :12] - p)) < 1e-12 * scale, name
     # the mesh approach superposes too (dte = mean STE + approach / cos(beta_b))
-    dte = dynamics.OUTPUT_NAMES.index("dte")
+    dte = dm.output_names.index("dte")  # after the model's acceleration outputs (seats, sensors)
     held = np.concatenate([[0], np.arange(len(speed))])  # row i holds the inputs of step i - 1
     mean = np.array([dynamics.mean_ste(dm, torque[k], speed[k]) for k in held])
     dyn = sum(a[:, dte] - mean for a in alone.values())
@@ -329,7 +329,7 @@ def test_te_channel_off_leaves_the_mesh_force_static(model, small_tables, struct
     d = dynamics.build_dynamic_model(model, small_tables, structure=structure, channels=("load_centre",))
     _, y, _ = dynamics.simulate(d, np.full(300, 3000 * RPM), 50.0, 5e-5)
     assert np.abs(y[:, :12]).max() > 0  # the moment still shakes the housing
-    ste = y[:, dynamics.OUTPUT_NAMES.index("ste")]
+    ste = y[:, d.output_names.index("ste")]
     assert np.ptp(ste) > 0  # the STE output is still the table's
 
 
@@ -371,10 +371,11 @@ def test_channel_columns_describe_the_step_completely(model, small_tables, struc
     mesh_force = (torque / (dm.rb1 * dm.cos_beta_b) + dm.k_n * approach + dm.c_n * (dm.v_modes @ eta_d)
                   + sum(u * col.mesh_force for u, col in zip(u_end, cols)))
     _, y = dynamics.step(dm, prop, state, speed, torque)
-    np.testing.assert_allclose(y[:12], acc, rtol=0, atol=1e-9 * np.abs(acc).max())
-    assert y[12] == pytest.approx(mean + approach / dm.cos_beta_b, rel=1e-12)
-    assert y[13] == pytest.approx(mesh_force, rel=1e-12)
-    assert y[17] == pytest.approx(mean + sum(u * col.ste for u, col in zip(u_end, cols)), rel=1e-12)
+    na = dm.n_acc  # the seats' rows, then the model's sensors' (C1)
+    np.testing.assert_allclose(y[:na], acc, rtol=0, atol=1e-9 * np.abs(acc).max())
+    assert y[na] == pytest.approx(mean + approach / dm.cos_beta_b, rel=1e-12)
+    assert y[na + 1] == pytest.approx(mesh_force, rel=1e-12)
+    assert y[na + 5] == pytest.approx(mean + sum(u * col.ste for u, col in zip(u_end, cols)), rel=1e-12)
 
 
 def test_steady_state_channel_shares_add_up_to_the_steady_state(model, small_tables, structure):
@@ -387,7 +388,10 @@ def test_steady_state_channel_shares_add_up_to_the_steady_state(model, small_tab
     rpm = np.linspace(2500.0, 5500.0, 31)
     orders = [23.0, 46.0, 70.0]
     ana = channel_shares.steady_channels(dm, orders, rpm, 50.0, "rms", 2e-5)
-    total = steady_state_orders(dm, orders, rpm * RPM, 50.0, scaling="rms", step_size=2e-5).amplitude
+    from harness.runup import CHANNELS
+
+    total = steady_state_orders(dm, orders, rpm * RPM, 50.0, scaling="rms", step_size=2e-5,
+                                outputs=CHANNELS).amplitude  # the shares are of the 12 seat channels
     every = ana["cuts"]["te+load_centre+friction"]
     assert np.max(np.abs(every - total)) < 1e-12 * total.max()
     assert np.all(ana["cuts"]["te"] == ana["alone"]["te"])

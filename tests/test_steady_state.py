@@ -65,18 +65,23 @@ def _folded_content(dm, orders, speed, h):
     n = int(round(2 * np.pi / (speed * h)))
     N = n * m  # sub-steps per revolution
     ds = 2 * np.pi / N
+    chans = ss.excitation_channels(dm)  # every excitation column, its modal force and table
     cols, w = dynamics._columns(dm, 50.0, speed)
-    u = dynamics._table_at(dm, dm.dste_t, np.arange(N) * ds, cols, w)
-    spectrum = np.fft.fft(u) / N
+    blend = np.zeros(chans[0].table.shape[1])
+    np.add.at(blend, cols, w)
+    grid = np.arange(chans[0].table.shape[0] + 1) * dm.d_angle
+    phi = np.arange(N) * ds
+    spectra = np.stack([np.fft.fft(np.interp(phi, grid, np.append(c.table @ blend, c.table[0] @ blend))) / N
+                        for c in chans])  # the sub-step sequences the FMU reads
+    forces = np.stack([c.force for c in chans])
     names, rows = ss.acceleration_outputs(dm, CHANNELS)
     k = np.arange(-200, 201)
     k = k[k != 0]
     out = []
     for o in orders:
         oo = o + k * n
-        coef = spectrum[np.round(oo).astype(int) % N] * np.sinc(oo * ds / 2 / np.pi) ** 2
-        out.append(ss.order_response(dm.omega, dm.zeta, rows, [dm.excitation_gain * dm.gamma], coef[None], oo * speed)
-                   .sum(axis=0))
+        coef = spectra[:, np.round(oo).astype(int) % N] * np.sinc(oo * ds / 2 / np.pi) ** 2
+        out.append(ss.order_response(dm.omega, dm.zeta, rows, forces, coef, oo * speed).sum(axis=0))
     return np.array(out)
 
 
@@ -145,7 +150,8 @@ def _strongest_crossing_rpm(dm, order, rpm_lo, rpm_hi):
 
 def test_slow_sweep_converges_to_the_steady_state(default_dm):
     """A run-up through the strongest order-23 resonance between 2000 and 3000 rpm (default
-    model: 954 Hz, the housing on its mounts, at ~2490 rpm; the study form's 1018 Hz at 2656 rpm)
+    model with every excitation channel on: 1118 Hz, output shaft bending, at ~2920 rpm; TE
+    alone: 954 Hz, the housing on its mounts, at ~2490 rpm; the study form's 1018 Hz at 2656 rpm)
     read by the run-up's own tracker: swept at the rate of a 32 s 600-6000 rpm ramp the cut lies
     on the steady state; at the rate of a 4 s ramp its peaks fall short. The sub-range is that
     peak +/- 200 rpm (two half-power bandwidths 2 zeta rpm ~ 100 rpm of a 2 % mode): the start-up
@@ -164,8 +170,14 @@ def test_slow_sweep_converges_to_the_steady_state(default_dm):
         sig = runup.input_signal(lo, hi, duration, 50.0, FS)
         res = runup.simulate_in_process(dm, sig, CHANNELS)
         ana = analyse(res, tracked, "rms", FS, False, dm=dm, torque=50.0, band_hz=3000.0)
-        cut = ana.cut.amplitude[:, 0, :]
-        ref = np.stack([np.interp(ana.cut.rpm, ana.steady.rpm, ana.steady.amplitude[:, 0, c]) for c in range(12)], 1)
+        # the comparison starts 50 rpm into the ramp: the run starts quasi-static, not in the steady
+        # state, and a crossing next to the start (the default model's 1050 Hz mode at 2738 rpm)
+        # would read its start-up transient (50 rpm: 0.3 s at the slow rate, > 30 decay times of
+        # a 1 kHz 2 % mode)
+        after = ana.cut.rpm >= lo + 50.0
+        cut = ana.cut.amplitude[after, 0, :]
+        ref = np.stack([np.interp(ana.cut.rpm[after], ana.steady.rpm, ana.steady.amplitude[:, 0, c])
+                        for c in range(12)], 1)
         peak_ratio = ana.maxima[0][1] / order_peaks.cut_maximum(ana.steady.rpm, ana.steady.amplitude[:, 0, :])[1]
         out[full_ramp_s] = (np.abs(cut - ref).max(axis=0) / ref.max(axis=0), peak_ratio)
     curve_err, ratio = out[32.0]
