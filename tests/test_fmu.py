@@ -802,6 +802,7 @@ def test_every_waviness_component_is_a_parameter(tmp_path, default_model):
                         "speed_rpm = [1000.0, 4000.0, 6000.0]")
     path = tmp_path / "spectrum.toml"
     path.write_text(text)
+    shutil.copy(DEFAULT_MODEL.parent / "ev_reducer.housing.npz", tmp_path)  # the shipped housing superelement
     m = load_model(path)
     assert len(m.surface.pinion.components) == 1 and m.surface.gear.waves_per_rev == 31
     names = {p.name: p for p in parameters_for(m)}

@@ -139,7 +139,9 @@ def test_waviness_raises_the_waviness_orders_not_the_mesh_order(model, default_t
     for pp in (2.5, 10.0):
         m = with_overrides(model, **{"surface.pinion.waviness_pp_um": pp})
         tables = default_tables if pp == 2.5 else excitation.build_tables(m)
-        dm = dynamics.build_dynamic_model(m, tables)
+        # the TE channel alone: the claim is the waviness's path through the transmission error (with
+        # the load-centre and friction channels on, order 24 of the reducer form rises 1.7x, not 2x)
+        dm = dynamics.build_dynamic_model(m, tables, channels=("te",))
         ana = runup_job.analyse(runup.simulate_in_process(dm, sig), tracked, "rms", 51200.0, False,
                                 band_hz=3000.0)
         sections = runup_job.order_sections(ana, nat[:dm.n_modes], [""] * dm.n_modes)
