@@ -2,10 +2,11 @@
 
 * :class:`DaskBackend`: a ``dask.distributed`` ``LocalCluster`` of worker processes with
   one thread each, or an existing scheduler (``--scheduler tcp://host:port``: the FMU's
-  bytes travel with the tasks, so workers need the ``harness`` package but not a shared
-  file system). A worker that dies mid-run has its tasks rescheduled on the others by
-  the scheduler (``distributed.scheduler.allowed-failures``); the study records each
-  run once, when its result comes back.
+  bytes reach every worker, present or joining later, by a worker plugin the scheduler
+  keeps, so workers need the ``harness`` package but not a shared file system). A worker
+  that dies mid-run has its run rescheduled on the others by the scheduler
+  (``distributed.scheduler.allowed-failures``), and a run the cluster cancels is
+  submitted again; the study records each run once, when its result comes back.
 * :class:`ProcessBackend`: one spawned worker process, runs one after another (the
   serial mode, ``--workers 0``).
 * :class:`InlineBackend`: in the calling process (tests and debugging only).
@@ -19,6 +20,8 @@ import contextlib
 import os
 from pathlib import Path
 from typing import Iterator, Mapping
+
+from distributed.diagnostics.plugin import WorkerPlugin
 
 from .doe_design import StudyError
 from .doe_worker import FmuSource, RunSpec
@@ -106,12 +109,50 @@ class ProcessBackend:
             self._pool = None
 
 
+class FmuPlugin(WorkerPlugin):
+    """Dask worker plugin carrying the FMU's bytes (:func:`harness.doe_worker.provide_fmu`).
+
+    The scheduler keeps a registered plugin and runs :meth:`setup` on every worker that
+    is there or joins later, so no worker depends on data held by another one (scattered
+    data lives on workers: dask's replica reduction may leave one copy, and killing its
+    worker cancelled every run that needed it).
+    """
+
+    def __init__(self, fmu: FmuSource, data: bytes):
+        self.fmu, self.data = fmu, data
+        self.name = f"reducer-doe-fmu-{fmu.sha256[:16]}"
+
+    def setup(self, worker=None) -> None:
+        from .doe_worker import provide_fmu
+
+        provide_fmu(self.fmu, self.data)
+
+    def teardown(self, worker=None) -> None:
+        from .doe_worker import forget_fmu
+
+        forget_fmu(self.fmu)
+
+
+#: Times a run whose future was cancelled by the cluster (not by a result of the run) is
+#: submitted again before the study stops on it.
+RESUBMITS = 3
+
+
 class DaskBackend:
     """Runs on a ``dask.distributed`` cluster.
 
     ``scheduler``: address of an existing scheduler (``tcp://host:8786``); otherwise a
     ``LocalCluster`` of ``workers`` processes with one thread each is started here and
-    closed by :meth:`close`. The FMU's bytes are scattered to every worker once.
+    closed by :meth:`close`. The FMU's bytes reach every worker by :class:`FmuPlugin`;
+    the tasks depend on no data held by a worker.
+
+    Losing a worker loses no run: the scheduler reschedules the run it was doing (up to
+    ``distributed.scheduler.allowed-failures`` times per run: beyond that the run is
+    recorded as failed with dask's ``KilledWorker``, as a run that kills its worker every
+    time does); a run whose future the cluster cancels is submitted again (up to
+    :data:`RESUBMITS` times). A run still cancelled after that is not recorded: the study
+    stops with :class:`harness.doe_design.StudyError` once the other runs are in, and the
+    same command resumes it.
     """
 
     def __init__(self, workers: int = 2, scheduler: str | None = None):
@@ -119,6 +160,7 @@ class DaskBackend:
 
         from distributed import Client, LocalCluster
 
+        self._plugins: list[str] = []
         if scheduler:
             self.cluster = None
             self.client = Client(scheduler)
@@ -143,18 +185,45 @@ class DaskBackend:
             self.client = Client(self.cluster)
             self.description = f"dask LocalCluster, {workers} worker processes x 1 thread"
 
+    def _provide(self, fmu: FmuSource) -> None:
+        import hashlib
+
+        data = Path(fmu.path).read_bytes()
+        if hashlib.sha256(data).hexdigest() != fmu.sha256:
+            raise StudyError(f"the FMU {fmu.path} changed since the study started (SHA-256 differs)")
+        plugin = FmuPlugin(fmu, data)
+        if plugin.name not in self._plugins:
+            self.client.register_plugin(plugin)
+            self._plugins.append(plugin.name)
+
+    def _submit(self, fn, fmu, spec):
+        return self.client.submit(fn, fmu, spec, key=f"doe-run-{spec.run_id}-{os.urandom(4).hex()}", pure=False)
+
     def results(self, fn, fmu: FmuSource, specs):
         from distributed import as_completed
 
         specs = list(specs)
         if not specs:
             return
-        data = self.client.scatter(Path(fmu.path).read_bytes(), broadcast=True)
-        futures = {self.client.submit(fn, fmu, spec, data, key=f"doe-run-{spec.run_id}-{os.urandom(4).hex()}",
-                                      pure=False): spec for spec in specs}
+        self._provide(fmu)
+        futures = {self._submit(fn, fmu, spec): spec for spec in specs}
+        resubmits = dict.fromkeys((s.run_id for s in specs), 0)
+        lost = []
+        pending = as_completed(list(futures))
         try:
-            for fut in as_completed(list(futures)):
+            for fut in pending:
                 spec = futures.pop(fut)
+                if fut.cancelled():
+                    # not a result of the run: the cluster dropped it (connection, lost data)
+                    fut.release()
+                    if resubmits[spec.run_id] < RESUBMITS:
+                        resubmits[spec.run_id] += 1
+                        new = self._submit(fn, fmu, spec)
+                        futures[new] = spec
+                        pending.add(new)
+                    else:
+                        lost.append(spec.run_id)
+                    continue
                 try:
                     res = fut.result()
                 except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: recorded, the study goes on
@@ -164,11 +233,19 @@ class DaskBackend:
         finally:
             if futures:
                 self.client.cancel(list(futures))
+        if lost:
+            raise StudyError(f"the dask cluster cancelled run(s) {', '.join(lost)} {RESUBMITS + 1} times; "
+                             f"the other runs are recorded: run the same command again to resume")
 
     def close(self) -> None:
-        self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
+        try:
+            for name in self._plugins:  # a shared scheduler should not keep the FMU
+                with contextlib.suppress(Exception):
+                    self.client.unregister_worker_plugin(name)
+        finally:
+            self.client.close()
+            if self.cluster is not None:
+                self.cluster.close()
 
 
 def make_backend(workers: int = 2, scheduler: str | None = None):

@@ -243,7 +243,8 @@ def run_study(specs: list[RunSpec], fmu: FmuSource, csv_path, columns, metric_na
     retry_failed : False (default): a failed run counts as finished (a deterministic
         simulation fails again); True: failed rows are removed and the runs re-run.
     max_runs : run at most this many pending runs in this call (then stop; resume later).
-    progress : ``progress(done, total)`` after each run (:class:`harness.progress.Progress`).
+    progress : ``progress(done, total)`` at the start, once the backend is up (a
+        :class:`harness.progress.Progress` starts its rate there) and after each run.
     run_fn : the task, ``run_fn(fmu, spec) -> dict`` (default :func:`simulate_run`).
     design_ids : run ids that may be in ``csv_path`` (default: those of ``specs``): the
         whole nested design when ``specs`` is one batch of it; rows outside ``specs`` are
@@ -285,6 +286,8 @@ def run_study(specs: list[RunSpec], fmu: FmuSource, csv_path, columns, metric_na
         be = backend() if owned else backend
         t_start = time.perf_counter() - t0
         description = be.description
+        if progress:
+            progress(done, total)  # the backend is up: the rate starts here
         try:
             for spec, res in be.results(run_fn, fmu, pending):
                 row = result_row(spec, res, metric_names)

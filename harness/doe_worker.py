@@ -119,6 +119,7 @@ class FmuSource:
 
 _LOCK = threading.Lock()
 _FILES: dict[str, tuple[str, str]] = {}  # sha256 -> (fmu file, extracted dir)
+_PROVIDED: dict[str, tuple[str, bytes]] = {}  # sha256 -> (file name, bytes) given by provide_fmu
 _INSTANCES: dict[tuple[str, int], "_Instance"] = {}
 _ABANDONED: list = []  # instances after fmi2Error/Fatal: never freed (pythonfmu would crash)
 _TEMP_DIRS: list[str] = []
@@ -141,8 +142,28 @@ def _scratch_root() -> str | None:
         return None
 
 
+def provide_fmu(fmu: FmuSource, data: bytes) -> None:
+    """Make the FMU's bytes available to this process's runs (a dask worker plugin calls it
+    when the worker starts: :class:`harness.doe_backends.FmuPlugin`). Checked against
+    ``fmu.sha256``."""
+    import hashlib
+
+    if hashlib.sha256(data).hexdigest() != fmu.sha256:
+        raise RunFailed(f"the bytes given for {fmu.path} are not that FMU's (SHA-256 differs)")
+    with _LOCK:
+        _PROVIDED[fmu.sha256] = (os.path.basename(fmu.path), data)
+
+
+def forget_fmu(fmu: FmuSource) -> None:
+    """Drop the bytes given by :func:`provide_fmu` (the extracted copy stays for the runs)."""
+    with _LOCK:
+        _PROVIDED.pop(fmu.sha256, None)
+
+
 def _local_fmu(fmu: FmuSource, data: bytes | None) -> tuple[str, str]:
-    """(file, extracted dir) of ``fmu`` in this process: extracted once, from ``data`` if given."""
+    """(file, extracted dir) of ``fmu`` in this process, extracted once: from ``data`` if
+    given, else from the bytes of :func:`provide_fmu`, else from ``fmu.path`` (a shared or
+    local file system)."""
     with _LOCK:
         if fmu.sha256 in _FILES:
             return _FILES[fmu.sha256]
@@ -158,8 +179,14 @@ def _local_fmu(fmu: FmuSource, data: bytes | None) -> tuple[str, str]:
             multiprocessing.util.Finalize(None, _cleanup, exitpriority=10)
         tmp = tempfile.mkdtemp(prefix="reducer_doe_", dir=_scratch_root())
         _TEMP_DIRS.append(tmp)
+        if data is None and fmu.sha256 in _PROVIDED:
+            data = _PROVIDED[fmu.sha256][1]
         if data is None:
-            data = Path(fmu.path).read_bytes()
+            try:
+                data = Path(fmu.path).read_bytes()
+            except OSError as exc:
+                raise RunFailed(f"this worker cannot read the FMU {fmu.path} ({exc.strerror}) and was not "
+                                f"given its bytes") from None
         if hashlib.sha256(data).hexdigest() != fmu.sha256:
             raise RunFailed(f"the FMU {fmu.path} changed since the study started (SHA-256 differs)")
         path = os.path.join(tmp, os.path.basename(fmu.path) or "model.fmu")
@@ -290,7 +317,7 @@ def _drop_instance(fmu: FmuSource) -> None:
 def simulate_run(fmu: FmuSource, spec: RunSpec, data: bytes | None = None) -> dict:
     """Run ``spec`` on this process's instance of ``fmu``; never raises for a failing run.
 
-    ``data``: the FMU's bytes when the worker cannot read ``fmu.path`` (a remote cluster).
+    ``data``: the FMU's bytes (else those of :func:`provide_fmu`, else ``fmu.path`` is read).
     Returns a dict: run_id, status ("ok"/"failed"), error, metrics (list in
     :func:`harness.doe_metrics.metric_columns` order; None if failed), wall_time_s,
     fmu_init_s, fmu_steps_s, worker (host:pid), package_report (which ``reducer_fmu``

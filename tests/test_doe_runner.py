@@ -26,6 +26,7 @@ from harness import doe_metrics as metrics
 from harness import doe_records as records
 from harness import doe_worker as worker
 from harness.doe_design import Factor, StudyError, resolve_factors
+from harness.doe_worker import RunSpec
 from harness.doe_adaptive import adaptive_study
 from harness.doe_study import FACTOR_PARAMETERS, HEADLINE_SEAT, assemble_study
 from harness.doe_report import write_outputs
@@ -205,6 +206,97 @@ def test_resume_runs_every_run_exactly_once(tmp_path):
     rows = records.read_runs(path, COLUMNS).rows
     assert sorted(r["run_id"] for r in rows) == [s.run_id for s in specs]
     assert all(r["status"] == "ok" for r in rows)
+
+
+class FakeClock:
+    """A clock the fake runs and backend advance: the progress test times nothing real."""
+
+    def __init__(self):
+        self.t = 1000.0
+
+    def __call__(self):
+        return self.t
+
+
+def test_resumed_study_estimates_the_time_left_from_this_sessions_runs(tmp_path):
+    """6 of 10 runs are in runs.csv; the resumed call starts its backend in 5 s and takes 2 s a
+    run: after its first run 3 runs are left, ~6 s, not 0 (elapsed / all done x left, counting
+    the 6 found finished) and not 21 s (counting the backend start in the rate)."""
+    import io
+
+    from harness.progress import Progress
+
+    specs, fmu = _specs(10), worker.FmuSource("none.fmu", "0" * 64)
+    path = tmp_path / "runs.csv"
+    names = ["dte.p2p_m", "dte.rms_m"]
+    records.run_study(specs, fmu, path, COLUMNS, names, backends.InlineBackend(), max_runs=6, run_fn=FakeRuns())
+    clock, fake = FakeClock(), FakeRuns()
+
+    def run_2s(fmu, spec):
+        clock.t += 2.0
+        return fake(fmu, spec)
+
+    def start_5s():
+        clock.t += 5.0
+        return backends.InlineBackend()
+
+    stream = io.StringIO()
+    bar = Progress("doe", "runs", stream=stream, clock=clock)
+    res = records.run_study(specs, fmu, path, COLUMNS, names, start_5s, progress=bar, run_fn=run_2s)
+    assert (res.skipped, res.ran) == (6, 4)
+    lines = stream.getvalue().splitlines()
+    assert [line.split("] ")[1].split(" runs")[0] for line in lines] == ["6/10", "7/10", "8/10", "9/10", "10/10"]
+    assert "time left unknown" in lines[0]
+    assert [line.rsplit(", ", 1)[1].strip() for line in lines[1:]] == ["~6 s left", "~4 s left", "~2 s left",
+                                                                        "~0 s left"]
+    # under a second with runs left: "<1 s", never "0 s"
+    quick = Progress("doe", "runs", stream=io.StringIO(), clock=clock)
+    quick(0, 100)
+    clock.t += 0.1
+    quick(50, 100)
+    assert quick.stream.getvalue().rstrip().endswith("<1 s left")
+
+
+def cancelled_until(fmu, spec):
+    """Dask task: the first ``cancels`` attempts of the run cancel their own future (as the
+    cluster does when a run's data is lost), then it returns. Attempts are counted by files
+    next to ``fmu.path``."""
+    from distributed import Future, get_client, get_worker
+
+    folder = Path(fmu.path).parent
+    attempt = len(list(folder.glob(f"{spec.run_id}.*")))
+    (folder / f"{spec.run_id}.{attempt}").touch()
+    if attempt < dict(spec.record)["cancels"]:
+        client = get_client()
+        client.cancel([Future(get_worker().get_current_task(), client)], force=True)
+        time.sleep(0.2)
+    return {"run_id": spec.run_id, "attempt": attempt}
+
+
+def test_runs_the_cluster_cancels_are_submitted_again(tmp_path):
+    """A cancelled future is not a result: the run is submitted again and yielded once; one
+    cancelled more than RESUBMITS times is not yielded, and the study stops with a StudyError
+    after the other runs are in (nothing is written for it: a resume runs it)."""
+    from distributed import LocalCluster
+
+    (tmp_path / "x.fmu").write_bytes(b"not an FMU: the task does not open it")
+    fmu = worker.FmuSource.of(tmp_path / "x.fmu")
+    spec = RunSpec("r", (), (), 0.0, 0.0, 1e-3, 1, 1, ())
+    once, always = spec.replace(run_id="once", record=(("cancels", 1),)), spec.replace(
+        run_id="always", record=(("cancels", 99),))
+    fine = spec.replace(run_id="fine", record=(("cancels", 0),))
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        be = backends.DaskBackend(scheduler=cluster.scheduler_address)
+        try:
+            got = {}
+            with pytest.raises(StudyError, match=r"cancelled run\(s\) always 4 times"):
+                for sp, res in be.results(cancelled_until, fmu, [once, always, fine]):
+                    assert sp.run_id not in got
+                    got[sp.run_id] = res
+        finally:
+            be.close()
+    assert got == {"once": {"run_id": "once", "attempt": 1}, "fine": {"run_id": "fine", "attempt": 0}}
+    assert len(list(tmp_path.glob("always.*"))) == backends.RESUBMITS + 1
 
 
 def test_another_study_in_the_folder_is_refused(tmp_path):
@@ -580,10 +672,13 @@ def _wait_for(predicate, timeout, what, procs=()):
 
 
 @pytest.mark.slow
-def test_real_cluster_with_a_killed_worker(fmu_file, tmp_path):
+def test_real_cluster_with_killed_workers(fmu_file, tmp_path):
     """`dask scheduler` and two `dask worker` processes from the command line on localhost tcp
-    (OS-assigned ports), a study through --scheduler, one worker SIGKILLed mid-study: the
-    scheduler reschedules its run, every run is recorded exactly once and ok."""
+    (OS-assigned ports), a study through --scheduler. Mid-study one worker is SIGKILLed (the
+    scheduler reschedules its run on the other), then the other one too, and a third worker
+    joins the empty cluster: every run is recorded exactly once and ok. The third worker gets
+    the FMU from the scheduler's worker plugin; data held only by the killed workers (a
+    scattered FMU) would be lost and its runs cancelled."""
     dask_cli = str(Path(sys.executable).with_name("dask"))
     env = {**os.environ, **backends.WORKER_ENVIRON}
     env.pop("MALLOC_TRIM_THRESHOLD_", None)
@@ -596,6 +691,21 @@ def test_real_cluster_with_a_killed_worker(fmu_file, tmp_path):
         return subprocess.Popen([dask_cli, *args], cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
                                 start_new_session=True)
 
+    def start_worker(k):
+        return start(["worker", "--scheduler-file", str(sched_file), "--nthreads", "1", "--no-nanny",
+                      "--no-dashboard", "--name", f"w{k}", "--local-directory", str(tmp_path / f"w{k}")],
+                     f"worker{k}")
+
+    def kill(victim):
+        os.kill(victim.pid, signal.SIGKILL)
+        victim.wait(timeout=30)
+
+    n = 12
+    csv_path = tmp_path / "study" / "runs.csv"
+
+    def recorded():
+        return csv_path.read_bytes().count(b"\n") - 1 if csv_path.exists() else 0
+
     procs = [start(["scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
                     "--scheduler-file", str(sched_file)], "scheduler")]
     try:
@@ -603,10 +713,7 @@ def test_real_cluster_with_a_killed_worker(fmu_file, tmp_path):
         time.sleep(0.2)
         address = json.loads(sched_file.read_text())["address"]
         assert address.startswith("tcp://127.0.0.1:") and not address.endswith(":8786")
-        for k in range(2):
-            procs.append(start(["worker", "--scheduler-file", str(sched_file), "--nthreads", "1", "--no-nanny",
-                                "--no-dashboard", "--name", f"w{k}", "--local-directory", str(tmp_path / f"w{k}")],
-                               f"worker{k}"))
+        procs += [start_worker(0), start_worker(1)]
         from distributed import Client
 
         with Client(address, timeout=60) as client:
@@ -614,26 +721,31 @@ def test_real_cluster_with_a_killed_worker(fmu_file, tmp_path):
             names = {a: w["name"] for a, w in client.scheduler_info()["workers"].items()}
             pids = {names[a]: pid for a, pid in client.run(os.getpid).items()}
         assert sorted(pids) == ["w0", "w1"] and sorted(pids.values()) == sorted(p.pid for p in procs[1:])
-        out = tmp_path / "study"
-        study = _study(fmu_file, 12, seed=5, settling_time=0.005, max_samples=12)
-        cli = _cli(["--fmu", fmu_file, "--samples", 12, "--max-samples", 12, "--seed", 5, "--out", out,
+        study = _study(fmu_file, n, seed=5, settling_time=0.005, max_samples=n)
+        cli = _cli(["--fmu", fmu_file, "--samples", n, "--max-samples", n, "--seed", 5, "--out", csv_path.parent,
                     "--settling-time", 0.005, "--scheduler", address, "--quiet", "--no-analysis"], env=env)
-        csv_path = out / "runs.csv"
-        _wait_for(lambda: csv_path.exists() and csv_path.read_bytes().count(b"\n") >= 3, 300,
-                  "two finished runs", [cli])
-        victim = procs[1]
-        os.kill(victim.pid, signal.SIGKILL)
-        victim.wait(timeout=30)
-        done_at_kill = csv_path.read_bytes().count(b"\n") - 1
-        assert done_at_kill < 12, "the kill must come mid-study"
+        _wait_for(lambda: recorded() >= 2, 300, "two finished runs", [cli])
+        kill(procs[1])  # w0, whatever it was doing
+        at_first_kill = recorded()
+        _wait_for(lambda: recorded() > at_first_kill, 300, "a run after the first kill", [cli])
+        kill(procs[2])  # w1: no worker left
+        at_second_kill = recorded()
+        assert at_second_kill < n, "the second kill must come mid-study"
+        procs.append(start_worker(2))
         stdout, stderr = cli.communicate(timeout=600)
         assert cli.returncode == 0, stderr.decode()[-3000:]
         rows = records.read_runs(csv_path, study.columns).rows
         ids = [r["run_id"] for r in rows]
-        assert len(ids) == len(set(ids)) == 12 and set(ids) == {s.run_id for s in study.specs}
+        assert len(ids) == len(set(ids)) == n and set(ids) == {s.run_id for s in study.specs}
         assert all(r["status"] == "ok" for r in rows), [r["error"] for r in rows if r["error"]]
-        survivors = {r["worker"] for r in rows[done_at_kill:]}
-        assert survivors == {f"{os.uname().nodename}:{procs[2].pid}"}  # the rest ran on the live worker
+        host = os.uname().nodename
+        late = {f"{host}:{procs[3].pid}"}
+        assert {r["worker"] for r in rows} <= {f"{host}:{p.pid}" for p in procs[1:]}
+        # the runs recorded after the second kill ran on the late worker, but for at most one
+        # result each killed worker had already sent
+        on_late = sum(r["worker"] in late for r in rows)
+        assert n - at_second_kill - 2 <= on_late <= n - at_second_kill, (on_late, at_second_kill)
+        assert {r["worker"] for r in rows[at_second_kill + 2:]} <= late
     finally:
         for p in procs:
             if p.poll() is None:
