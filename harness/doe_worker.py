@@ -6,8 +6,9 @@ a constant operating point and the sampling of :mod:`harness.doe_metrics`.
 :func:`simulate_run` is the task a backend (:mod:`harness.doe_backends`) runs. It keeps
 one FMU instance per (FMU content, thread) in a per-process cache and reuses it with
 ``fmi2Reset`` (pythonfmu builds a fresh slave object on reset): instantiation and the
-FMU's process caches (tables, structure) are paid once per worker. It drives the FMU
-with fmpy's low-level API (parameters and inputs set in initialisation mode, then
+FMU's process caches (tables, structure) are paid once per worker. The FMU file is
+extracted once per process from the bytes :func:`provide_fmu` was given (a dask worker
+plugin), else from ``FmuSource.path``. It drives the FMU with fmpy's low-level API (parameters and inputs set in initialisation mode, then
 ``doStep``/``getReal``): ``n_settle`` steps of ``settle_step_s`` with no output read,
 then ``n_window`` steps of ``step_s`` recorded. It never raises for a failing run: an
 fmi2Discard (bad parameter or input, see the FMU log), a non-finite output or any other
@@ -119,7 +120,7 @@ class FmuSource:
 
 _LOCK = threading.Lock()
 _FILES: dict[str, tuple[str, str]] = {}  # sha256 -> (fmu file, extracted dir)
-_PROVIDED: dict[str, tuple[str, bytes]] = {}  # sha256 -> (file name, bytes) given by provide_fmu
+_PROVIDED: dict[str, bytes] = {}  # sha256 -> the FMU's bytes given by provide_fmu
 _INSTANCES: dict[tuple[str, int], "_Instance"] = {}
 _ABANDONED: list = []  # instances after fmi2Error/Fatal: never freed (pythonfmu would crash)
 _TEMP_DIRS: list[str] = []
@@ -151,7 +152,7 @@ def provide_fmu(fmu: FmuSource, data: bytes) -> None:
     if hashlib.sha256(data).hexdigest() != fmu.sha256:
         raise RunFailed(f"the bytes given for {fmu.path} are not that FMU's (SHA-256 differs)")
     with _LOCK:
-        _PROVIDED[fmu.sha256] = (os.path.basename(fmu.path), data)
+        _PROVIDED[fmu.sha256] = data
 
 
 def forget_fmu(fmu: FmuSource) -> None:
@@ -179,8 +180,8 @@ def _local_fmu(fmu: FmuSource, data: bytes | None) -> tuple[str, str]:
             multiprocessing.util.Finalize(None, _cleanup, exitpriority=10)
         tmp = tempfile.mkdtemp(prefix="reducer_doe_", dir=_scratch_root())
         _TEMP_DIRS.append(tmp)
-        if data is None and fmu.sha256 in _PROVIDED:
-            data = _PROVIDED[fmu.sha256][1]
+        if data is None:
+            data = _PROVIDED.get(fmu.sha256)
         if data is None:
             try:
                 data = Path(fmu.path).read_bytes()
