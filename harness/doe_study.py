@@ -116,14 +116,30 @@ def _least_damped_model(model, factors, variables):
     return with_overrides(model, **overrides) if overrides else model
 
 
+def factor_aliases(model) -> dict[str, tuple[str, float]]:
+    """:data:`FACTOR_PARAMETERS` and, for every waviness component of ``model`` (the FMU's
+    ``waviness_<k>_pp``, ``gear_waviness_angle``, ...: :func:`reducer_fmu.fmu_slave.parameters_for`),
+    its Real fields in display units: ``waviness_2_pp_um``, ``gear_waviness_angle_deg``,
+    ``waviness_3_phase_deg``, ... (a raw parameter name is a factor in SI all the same)."""
+    from reducer_fmu.fmu_slave import parameters_for
+
+    out = dict(FACTOR_PARAMETERS)
+    for p in parameters_for(model):
+        if "waviness" in p.name and not (p.integer or p.boolean) and p.display_unit:
+            out.setdefault(f"{p.name}_{p.display_unit}", (p.name, p.scale))
+    return out
+
+
 def wavy_model(model, factors):
-    """The model as the study's wavy runs see it: the pinion waviness at the top of a
-    ``waviness_pp`` factor's range (so a model without waviness of its own gets the period and
-    the orders its runs will have), else the model itself."""
-    for f in factors:
-        if f.parameter == "waviness_pp" and f.high > 0:
-            return with_overrides(model, **{"surface.pinion.waviness_pp_um": f.high * f.scale / UM})
-    return model
+    """The model as the study's wavy runs see it: each waviness amplitude that a factor varies
+    (any component of either member) at the top of the factor's range, so a model without that
+    waviness of its own gets the period and the orders its runs will have; else the model itself."""
+    from reducer_fmu.fmu_slave import parameters_for
+
+    amplitudes = {p.name: p for p in parameters_for(model) if "waviness" in p.name and p.name.endswith("_pp")}
+    overrides = {amplitudes[f.parameter].key: f.high * f.scale / amplitudes[f.parameter].scale
+                 for f in factors if f.parameter in amplitudes and f.high > 0}
+    return with_overrides(model, **overrides) if overrides else model
 
 
 def study_orders(model, factors, max_order: float | None = None) -> list:
@@ -203,7 +219,7 @@ def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, 
         fmu_file = cached_fmu(build_from, quiet=quiet)
     variables = _fmu_variables(fmu_file)
     params = {n: v.type for n, v in variables.items() if v.causality == "parameter"}
-    factors = resolve_factors(factor_specs, params, FACTOR_PARAMETERS)
+    factors = resolve_factors(factor_specs, params, factor_aliases(model))
     warnings = []
     for f in factors:
         v = variables[f.parameter]

@@ -34,6 +34,24 @@ force is the scalar ``u(t)`` times a fixed modal vector, the ``m`` sub-steps col
 into one matrix product per communication step (:class:`Propagator`), so the cost is
 independent of the modal count to first order and exact for any ``h``.
 
+Excitation channels (docs/excitation.md). The transmission-error channel ``te`` above is
+the first of an ordered tuple of channels; :mod:`reducer_fmu.mesh_forces` adds
+``load_centre`` (the moment of the static mesh force moving along the face width and
+the path) and ``friction`` (sliding-friction forces and moments), each as columns: a
+generalised-force vector Q (n_dof,) times a table ``u(angle, torque, speed)`` read like
+the STE. Per column the modal force is ``Phi^T Q``, and the truncated modes keep their
+static share of the mesh approach (``V^T (K^-1 - Phi Omega^-2 Phi^T) Q``) and of the
+seat displacements. The step's input vector is ``[x, u_te(0..m), u_col1(0..m), ...]``
+(:attr:`DynamicModel.channel_columns` lists them); a channel switched off has no columns (the
+TE channel off keeps its column with a zero gain), so with only ``te`` on the step is
+the single-channel step, operation for operation. ``excitation_gain`` scales every
+channel. The model is linear in the columns: responses to channels superpose
+(:mod:`reducer_fmu.channel_response` runs each channel alone).
+
+Validity (:func:`validity_message`): the tables flag (torque, speed) columns where the
+linearisation does not hold (contact loss, or a loaded mean stiffness more than 10 %
+from the modal model's, :func:`reducer_fmu.excitation.validity`).
+
 Inputs are held constant over a communication step (pinion speed and torque).
 """
 from __future__ import annotations
@@ -46,6 +64,7 @@ import numpy as np
 import scipy.linalg
 from threadpoolctl import threadpool_limits
 
+from . import excitation, mesh_forces
 from .structure.assembly import SEAT_ORDER, build_structure
 from .structure.integrators import exact_coefficients
 from .structure.modal import modal_analysis
@@ -104,31 +123,118 @@ class DynamicModel:
     speed_axis: tuple
     sub_steps: np.ndarray  # 0, 1, 2, ... (sub-step counter)
     window_x: np.ndarray  # 0, 1, 2, ... (angle-table positions of a window)
+    # excitation channels beyond "te" (module docstring): one entry per column
+    channel_names: tuple = ("te",)  # enabled channels, in mesh_forces.CHANNELS order
+    te_gain: float = 1.0  # 1: the TE channel is on, 0: off
+    x_names: tuple = ()  # column names
+    x_channel: tuple = ()  # channel of each column
+    x_units: tuple = ()
+    x_gamma: np.ndarray = None  # (n_x, n_modes) modal force per unit u
+    x_t: np.ndarray = None  # (n_torque * n_speed, 1 + n_x, n_angle + pad): the STE fluctuation, then the
+    # further columns' fluctuation tables (one look-up reads every column of a step)
+    x_mean: np.ndarray = None  # (n_x, n_torque * n_speed) angle means taken out
+    x_r_mesh: np.ndarray = None  # (n_x,) residual normal mesh approach per unit u, m
+    x_r_out: np.ndarray = None  # (n_x, 12) residual seat displacement per unit u, m
+    invalid_columns: np.ndarray = None  # (n_torque * n_speed,) bool: outside the linear model
+    invalid_torques: tuple = ()  # per torque of the axis: some speed column of it is outside
+    validity: object = None  # reducer_fmu.excitation.Validity against k_t, or None
 
     @property
     def n_modes(self) -> int:
         return self.omega.size
 
+    @property
+    def n_x(self) -> int:
+        """Number of excitation columns beyond the TE column."""
+        return len(self.x_names)
+
+    @property
+    def channel_columns(self) -> tuple:
+        """Every excitation column in input-vector order, as plain data (C1; the native exporter's view).
+
+        :class:`ChannelColumn` each: the TE column first (table: the STE fluctuation, m),
+        then the load-centre and friction columns; tables unpadded (n_torque*n_speed, n_angle).
+        """
+        n_angle = int(round(self.period / self.d_angle))
+        nts = self.dste_t.shape[0]
+        cols = [ChannelColumn("te", "ste", "m", self.gamma, self.dste_t[:, :n_angle],
+                              approach=self.r_mesh * self.k_n * self.cos_beta_b,
+                              mesh_force=-self.k_n * self.cos_beta_b, ste=1.0, switch=self.te_gain,
+                              seat_residual=self.r_out * self.k_n * self.cos_beta_b)]
+        for c in range(self.n_x):
+            cols.append(ChannelColumn(self.x_channel[c], self.x_names[c], self.x_units[c], self.x_gamma[c],
+                                      self.x_t[:, 1 + c, :n_angle], approach=float(self.x_r_mesh[c]),
+                                      mesh_force=0.0, ste=0.0, switch=1.0, seat_residual=self.x_r_out[c]))
+        return tuple(cols)
+
+
+@dataclass(frozen=True)
+class ChannelColumn:
+    """One excitation column of a :class:`DynamicModel` (module docstring, C1).
+
+    Per unit table value: ``gamma`` (n_modes,) modal force, ``approach`` the truncated
+    modes' normal mesh approach (m), ``mesh_force`` its direct term in the ``mesh_force``
+    output (N; the TE column's ``-k_n cos(beta_b)``, 0 for the others, which enter it
+    through the approach), ``ste`` its share of the ``ste`` output, ``seat_residual``
+    (12,) the truncated modes' seat displacements (m); ``switch`` 1 on, 0 off (the TE
+    column stays in the input vector when off); ``table`` (n_torque*n_speed, n_angle)
+    the fluctuation about the angle mean, in ``unit``. ``excitation_gain`` scales all.
+    """
+
+    channel: str
+    name: str
+    unit: str
+    gamma: np.ndarray
+    table: np.ndarray
+    approach: float
+    mesh_force: float
+    ste: float
+    switch: float
+    seat_residual: np.ndarray
+
+
+def enabled_channels(model, channels=None) -> tuple:
+    """The channels switched on, in :data:`reducer_fmu.mesh_forces.CHANNELS` order.
+
+    ``channels``: None = the model file's ``[channels]`` table (all on when the table is
+    absent); otherwise an iterable of channel names, or a mapping name -> bool.
+    """
+    known = mesh_forces.CHANNELS
+    if channels is None:
+        sw = getattr(model, "channels", None)
+        on = set(known) if sw is None else {c for c in known if getattr(sw, c)}
+    elif hasattr(channels, "items"):
+        on = {c for c, v in channels.items() if v}
+    else:
+        on = set(channels)
+    unknown = on - set(known)
+    if unknown:
+        raise ValueError(f"unknown excitation channel(s) {', '.join(sorted(unknown))} "
+                         f"(known: {', '.join(known)})")
+    return tuple(c for c in known if c in on)
 
 
 def build_dynamic_model(model, tables: dict, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
-                        excitation_gain: float = 1.0, structure=None) -> DynamicModel:
+                        excitation_gain: float = 1.0, structure=None, channels=None) -> DynamicModel:
     """Modal model of ``model`` driven by the excitation ``tables`` (:func:`excitation.build_tables`).
 
     ``cutoff_hz``: keep the modes up to this frequency (default 20 kHz: twice the
     10 kHz Nyquist of the default 20 kHz communication rate, and above twice the
     third mesh harmonic at 6000 rpm, 13.8 kHz). ``excitation_gain`` scales the mesh
-    excitation (1 = physical, 0 = none: a diagnostic).
+    excitation (1 = physical, 0 = none: a diagnostic). ``channels``: which excitation
+    channels are on (:func:`enabled_channels`; default: the model file's switches).
+    Raises ValueError if a channel is on and the tables lack its arrays.
 
     BLAS runs single-threaded here: the eigensolver's rounding depends on the thread
     count (1e-12 relative in the modes between 1 and 2 OpenBLAS threads), and the FMU
     must give bit-identical outputs whatever thread settings its host process has.
     """
+    on = enabled_channels(model, channels)
     with threadpool_limits(limits=1, user_api="blas"):
-        return _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure)
+        return _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, on)
 
 
-def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure) -> DynamicModel:
+def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, on) -> DynamicModel:
     if not (cutoff_hz > 0.0 and math.isfinite(cutoff_hz)):
         raise ValueError(f"cut-off frequency must be finite and > 0 Hz, got {cutoff_hz}")
     st = structure if structure is not None else build_structure(model)
@@ -168,16 +274,58 @@ def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure) -
 
     ste = np.asarray(tables["ste"], dtype=float).reshape(n_angle, nts)
     ste_mean = ste.mean(axis=0)
+    dste_t = transposed(ste - ste_mean)
+    extra = _extra_columns(model, st, tables, on, Phi, omega, q_static_of=lambda Q: scipy.linalg.solve(
+        st.K, Q, assume_a="sym"), rows=rows, transposed=transposed, n_angle=n_angle, nts=nts, dste_t=dste_t)
+    val = excitation.validity(tables, km_modal=k_t)
+    # operating-point tables (excitation.build_tables_at): only the computed columns are flagged;
+    # the others are never read with a nonzero weight
+    flagged = None if val is None else ~val.valid & np.asarray(tables.get("computed", True), dtype=bool)
+    invalid = None if val is None else flagged.reshape(nts)
+    invalid_torques = () if val is None else tuple(bool(v) for v in flagged.any(axis=1))
     return DynamicModel(
         omega=omega, zeta=zeta, gamma=gamma, v_modes=v_modes, phi_out=Phi[rows], r_mesh=r_mesh, r_out=r_out,
         k_t=k_t, k_n=mesh.k, c_n=mesh.c, cos_beta_b=cb, rb1=st.geometry.rb1,
         ratio=st.geometry.z2 / st.geometry.z1, cutoff_hz=float(cutoff_hz),
         natural_frequencies_hz=res.frequencies_hz.copy(), mode_descriptions=res.descriptions,
-        dste_t=transposed(ste - ste_mean), ste_mean=ste_mean, loss_t=transposed(tables["power_loss"]),
+        dste_t=dste_t, ste_mean=ste_mean, loss_t=transposed(tables["power_loss"]),
         torque=np.asarray(tables["torque"], dtype=float), speed=speed_axis,
         d_angle=d_angle, period=float(tables["period"]), excitation_gain=float(excitation_gain),
         torque_axis=tuple(float(v) for v in tables["torque"]), speed_axis=tuple(float(v) for v in speed_axis),
-        sub_steps=np.arange(pad, dtype=float), window_x=np.arange(pad + 2, dtype=float))
+        sub_steps=np.arange(pad, dtype=float), window_x=np.arange(pad + 2, dtype=float),
+        channel_names=on, te_gain=1.0 if "te" in on else 0.0, invalid_columns=invalid, invalid_torques=invalid_torques,
+        validity=val, **extra)
+
+
+def _extra_columns(model, st, tables, on, Phi, omega, q_static_of, rows, transposed, n_angle, nts, dste_t) -> dict:
+    """Modal data of the load-centre and friction columns that are on (:mod:`reducer_fmu.mesh_forces`)."""
+    wanted = [c for c in on if c != "te"]
+    cols = []
+    if wanted:
+        fr = mesh_forces.frame(st.geometry, model.structure.mounting_angle, model.structure.pinion_hand,
+                               pinion_centre=st.coordinates[st.pinion_node])
+        cols = [c for c in mesh_forces.columns(tables, fr) if c.channel in wanted]
+        missing = [c for c in wanted if not any(col.channel == c for col in cols)]
+        if missing:
+            raise ValueError(f"excitation channel(s) {', '.join(missing)} are on but the tables have no "
+                             f"arrays for them (built with channels=False?): rebuild the tables")
+    n_x = len(cols)
+    if not n_x:
+        return {}
+    Q = np.zeros((st.n_dof, n_x))
+    for c, col in enumerate(cols):
+        Q[st.mesh.dof_map(), c] = col.vector
+    gamma = (Phi.T @ Q).T  # (n_x, n_modes)
+    q_static = q_static_of(Q)
+    kept = Phi @ (gamma / omega**2).T  # (n_dof, n_x)
+    V = np.zeros(st.n_dof)
+    V[st.mesh.dof_map()] = st.mesh.V
+    u = np.stack([np.asarray(col.u, dtype=float).reshape(n_angle, nts) for col in cols])
+    mean = u.mean(axis=1)
+    x_t = np.ascontiguousarray(np.stack([dste_t] + [transposed(u[c] - mean[c]) for c in range(n_x)], axis=1))
+    return dict(x_names=tuple(c.name for c in cols), x_channel=tuple(c.channel for c in cols),
+                x_units=tuple(c.unit for c in cols), x_gamma=np.ascontiguousarray(gamma), x_t=x_t, x_mean=mean,
+                x_r_mesh=V @ q_static - V @ kept, x_r_out=(q_static[rows] - kept[rows]).T.copy())
 
 
 def modal_damping_ratios(structure, modal) -> np.ndarray:
@@ -196,18 +344,18 @@ class Propagator:
     """Exact propagation over one communication step of ``m`` equal sub-steps.
 
     With ``x`` the modal state ``[eta, eta']`` (2 n) and ``u`` the STE fluctuation at
-    the ``m + 1`` sub-step ends (m), the new state is ``G @ [x, u]``: the per-mode 2x2
-    transition of the whole step and the exact first-order-hold response to the
-    piecewise-linear ``u`` (the modal force is ``gamma u``) in one matrix.
-    ``O @ [x, u_end]`` gives the 12 seat accelerations, the normal mesh approach and
-    its rate at the step end.
+    the ``m + 1`` sub-step ends (m), followed by each further column's ``u`` at the same
+    sub-step ends, the new state is ``G @ [x, u]``: the per-mode 2x2 transition of the
+    whole step and the exact first-order-hold response to the piecewise-linear ``u``
+    (the modal force is ``gamma u`` per column) in one matrix. ``O @ [x, u_end]`` gives
+    the 12 seat accelerations, the normal mesh approach and its rate at the step end.
     """
 
     h: float
     m: int
-    G: np.ndarray  # (2 n, 2 n + m + 1)
-    O: np.ndarray  # (14, 2 n + 1)
-    H: np.ndarray  # (2 n + 14, 2 n + m + 1): [G; O acting through G], one product per step
+    G: np.ndarray  # (2 n, 2 n + (m + 1) (1 + n_x))
+    O: np.ndarray  # (14, 2 n + 1 + n_x)
+    H: np.ndarray  # (2 n + 14, 2 n + (m + 1) (1 + n_x)): [G; O acting through G], one product per step
 
 
 def propagator(dm: DynamicModel, h: float) -> Propagator:
@@ -221,7 +369,8 @@ def propagator(dm: DynamicModel, h: float) -> Propagator:
                          f"(at most {MAX_WINDOW}): split it into shorter steps")
     c = exact_coefficients(dm.omega, dm.zeta, h / m, hold="foh").matrix  # (2, 4, n)
     A = c[:, :2, :]
-    gain = dm.excitation_gain * dm.gamma
+    te_gain = dm.excitation_gain * dm.te_gain
+    gain = te_gain * dm.gamma
     b0, b1 = c[:, 2, :] * gain, c[:, 3, :] * gain  # per unit u at the sub-step start / end
     powers = [np.broadcast_to(np.eye(2)[:, :, None], A.shape).copy()]
     for _ in range(m):
@@ -231,23 +380,37 @@ def propagator(dm: DynamicModel, h: float) -> Propagator:
         Ap = powers[m - 1 - j]
         W[:, :, j] += np.einsum("ijn,jn->in", Ap, b0)
         W[:, :, j + 1] += np.einsum("ijn,jn->in", Ap, b1)
-    G = np.zeros((2 * n, 2 * n + m + 1))
+    n_x = dm.n_x
+    G = np.zeros((2 * n, 2 * n + (m + 1) * (1 + n_x)))
     idx = np.arange(n)
     for i in range(2):
         for k in range(2):
             G[i * n + idx, k * n + idx] = powers[m][i, k]
-    G[:, 2 * n:] = W.reshape(2 * n, m + 1)
+    G[:, 2 * n:2 * n + m + 1] = W.reshape(2 * n, m + 1)
+    if n_x:
+        gx = dm.excitation_gain * dm.x_gamma  # (n_x, n)
+        b0x, b1x = c[:, 2, None, :] * gx[None], c[:, 3, None, :] * gx[None]  # (2, n_x, n)
+        Wx = np.zeros((2, n_x, n, m + 1))
+        for j in range(m):
+            Ap = powers[m - 1 - j]
+            Wx[:, :, :, j] += np.einsum("ijn,jxn->ixn", Ap, b0x)
+            Wx[:, :, :, j + 1] += np.einsum("ijn,jxn->ixn", Ap, b1x)
+        G[:, 2 * n + m + 1:] = Wx.transpose(0, 2, 1, 3).reshape(2 * n, n_x * (m + 1))
     # outputs: eta'' = gain u - 2 zeta w eta' - w^2 eta; approach = V Phi eta + residual
-    O = np.zeros((14, 2 * n + 1))
+    O = np.zeros((14, 2 * n + 1 + n_x))
     O[:12, :n] = dm.phi_out * -(dm.omega**2)
     O[:12, n:2 * n] = dm.phi_out * -(2.0 * dm.zeta * dm.omega)
     O[:12, 2 * n] = dm.phi_out @ gain
     O[12, :n] = dm.v_modes
-    O[12, 2 * n] = dm.excitation_gain * dm.r_mesh * dm.k_n * dm.cos_beta_b
+    O[12, 2 * n] = te_gain * dm.r_mesh * dm.k_n * dm.cos_beta_b
     O[13, n:2 * n] = dm.v_modes
+    if n_x:
+        O[:12, 2 * n + 1:] = dm.phi_out @ gx.T
+        O[12, 2 * n + 1:] = dm.excitation_gain * dm.x_r_mesh
     # outputs at the step end in terms of the step's inputs [x_old, u]: O [G z, u_m]
     H_out = O[:, :2 * n] @ G
-    H_out[:, -1] += O[:, 2 * n]
+    for col in range(1 + n_x):
+        H_out[:, 2 * n + (m + 1) * col + m] += O[:, 2 * n + col]
     return Propagator(h=float(h), m=m, G=G, O=O, H=np.ascontiguousarray(np.vstack([G, H_out])))
 
 
@@ -259,10 +422,14 @@ def initial_state(dm: DynamicModel, speed: float, torque: float, angle: float = 
     velocity), which avoids the start-up transient of a structure at rest.
     """
     check_inputs(dm, speed, torque)
-    du = _scalar_at(dm, dm.dste_t, angle, *_columns(dm, torque, speed))
+    cols, w = _columns(dm, torque, speed)
+    du = _scalar_at(dm, dm.dste_t, angle, cols, w)
     x = np.zeros(STATE_SIZE_FIXED + 2 * dm.n_modes)
     x[0], x[1] = angle, time
-    x[STATE_SIZE_FIXED:STATE_SIZE_FIXED + dm.n_modes] = dm.excitation_gain * dm.gamma * du / dm.omega**2
+    force = (dm.excitation_gain * dm.te_gain) * dm.gamma * du
+    if dm.n_x:
+        force = force + dm.excitation_gain * (_extra_at(dm, angle, cols, w) @ dm.x_gamma)
+    x[STATE_SIZE_FIXED:STATE_SIZE_FIXED + dm.n_modes] = force / dm.omega**2
     return x
 
 
@@ -328,6 +495,24 @@ def _table_at(dm: DynamicModel, table_t: np.ndarray, angles: np.ndarray, cols, w
     return np.interp(rel, dm.window_x[:n], window)
 
 
+def _all_windows(dm: DynamicModel, angles: np.ndarray, cols, weights) -> np.ndarray:
+    """:func:`_table_at` for the STE and every further column at once: (1 + n_x, len(angles))."""
+    a0 = math.fmod(float(angles[0]), dm.period) / dm.d_angle
+    i0 = int(a0)
+    rel = (angles - angles[0]) / dm.d_angle + (a0 - i0)
+    n = int(rel[-1]) + 2
+    block = dm.x_t[cols, :, i0:i0 + n]  # (4 columns, 1 + n_x, n): blended in one product
+    window = (weights @ block.reshape(len(cols), -1)).reshape(-1, n)
+    j = rel.astype(np.intp)
+    lo = window[:, j]
+    return lo + (rel - j) * (window[:, j + 1] - lo)
+
+
+def _extra_at(dm: DynamicModel, angle: float, cols, weights) -> np.ndarray:
+    """Every further column's fluctuation at one angle (n_x,)."""
+    return _all_windows(dm, np.array([float(angle)]), cols, weights)[1:, 0]
+
+
 def _scalar_at(dm: DynamicModel, table_t: np.ndarray, angle: float, cols, weights) -> float:
     """:func:`_table_at` at one angle with scalar arithmetic (cheaper than arrays for one point)."""
     a0 = math.fmod(angle, dm.period) / dm.d_angle
@@ -354,8 +539,13 @@ def step(dm: DynamicModel, prop: Propagator, state: np.ndarray, speed: float, to
     check_inputs(dm, speed, torque)
     rows, w = _columns(dm, torque, speed)
     angles = state[0] + (speed * prop.h / prop.m) * dm.sub_steps[:prop.m + 1]
-    du = _table_at(dm, dm.dste_t, angles, rows, w)
-    r = prop.H @ np.concatenate((state[STATE_SIZE_FIXED:], du))
+    if dm.n_x:  # every column in one look-up
+        u = _all_windows(dm, angles, rows, w)
+        du = u[0]
+        r = prop.H @ np.concatenate((state[STATE_SIZE_FIXED:], u.ravel()))
+    else:
+        du = _table_at(dm, dm.dste_t, angles, rows, w)
+        r = prop.H @ np.concatenate((state[STATE_SIZE_FIXED:], du))
     n2 = 2 * dm.n_modes
     new = np.empty_like(state)
     new[0] = angles[-1]
@@ -369,7 +559,7 @@ def _outputs(dm, lin, angle, speed, torque, du, rows, w) -> np.ndarray:
     normal approach, its rate) at the step end, the pinion angle and the STE fluctuation there."""
     y = np.empty(len(OUTPUT_NAMES))
     y[:12] = lin[:12]
-    e_n = dm.cos_beta_b * dm.excitation_gain * du
+    e_n = dm.cos_beta_b * (dm.excitation_gain * dm.te_gain) * du
     ste_mean = _mean_ste(dm, rows, w)
     y[12] = ste_mean + lin[12] / dm.cos_beta_b
     y[13] = torque / (dm.rb1 * dm.cos_beta_b) + dm.k_n * (lin[12] - e_n) + dm.c_n * lin[13]
@@ -395,7 +585,10 @@ def outputs(dm: DynamicModel, prop: Propagator, state: np.ndarray, speed: float,
     """Outputs (:data:`OUTPUT_NAMES`) at ``state`` for the held inputs, without stepping."""
     rows, w = _columns(dm, torque, speed)
     du = _scalar_at(dm, dm.dste_t, float(state[0]), rows, w)
-    lin = prop.O @ np.append(state[STATE_SIZE_FIXED:], du)
+    z = np.append(state[STATE_SIZE_FIXED:], du)
+    if dm.n_x:
+        z = np.concatenate((z, _extra_at(dm, float(state[0]), rows, w)))
+    lin = prop.O @ z
     return _outputs(dm, lin, float(state[0]), speed, torque, du, rows, w)
 
 
@@ -410,10 +603,17 @@ def seat_response(dm: DynamicModel, state: np.ndarray, torque: float, speed: flo
     """
     n = dm.n_modes
     eta, eta_d = state[STATE_SIZE_FIXED:STATE_SIZE_FIXED + n], state[STATE_SIZE_FIXED + n:]
-    u = dm.excitation_gain * _scalar_at(dm, dm.dste_t, float(state[0]), *_columns(dm, torque, speed))
-    eta_dd = dm.gamma * u - 2.0 * dm.zeta * dm.omega * eta_d - dm.omega**2 * eta
+    cols, w = _columns(dm, torque, speed)
+    u = dm.excitation_gain * dm.te_gain * _scalar_at(dm, dm.dste_t, float(state[0]), cols, w)
+    force = dm.gamma * u
     force_n = dm.k_n * dm.cos_beta_b * u  # generalised force along V, N
-    return {"displacement": dm.phi_out @ eta + dm.r_out * force_n, "velocity": dm.phi_out @ eta_d,
+    residual = dm.r_out * force_n
+    if dm.n_x:
+        ux = dm.excitation_gain * _extra_at(dm, float(state[0]), cols, w)
+        force = force + ux @ dm.x_gamma
+        residual = residual + ux @ dm.x_r_out
+    eta_dd = force - 2.0 * dm.zeta * dm.omega * eta_d - dm.omega**2 * eta
+    return {"displacement": dm.phi_out @ eta + residual, "velocity": dm.phi_out @ eta_d,
             "acceleration": dm.phi_out @ eta_dd}
 
 
@@ -435,3 +635,26 @@ def simulate(dm: DynamicModel, speed, torque, h: float, state=None):
         rows.append(y)
         times.append(state[1])
     return np.array(times), np.array(rows), state
+
+
+def validity_message(dm: DynamicModel, torque: float, speed: float) -> str | None:
+    """Why the operating point is outside the linear model's validity, or None (also for tables without flags).
+
+    The point is outside when any of the (up to 4) table columns it is interpolated
+    from with a non-zero weight is flagged (:func:`reducer_fmu.excitation.validity`).
+    """
+    if dm.invalid_columns is None or not dm.invalid_columns.any():
+        return None
+    it, wt = _axis_weights(dm.torque_axis, torque)  # cheap first: is a flagged torque row in the blend?
+    if not ((wt < 1.0 and dm.invalid_torques[it]) or (wt > 0.0 and dm.invalid_torques[it + 1])):
+        return None
+    rows, w = _columns(dm, torque, speed)
+    bad = [int(r) for r, wt in zip(rows, w) if wt > 0.0 and dm.invalid_columns[r]]
+    if not bad:
+        return None
+    ns = len(dm.speed_axis)
+    i, j = divmod(bad[0], ns)
+    v = dm.validity
+    return (f"operating point {torque:.4g} N.m, {speed * 60 / (2 * math.pi):.0f} rpm is outside the linear "
+            f"model's validity (table column {v.torque[i]:g} N.m, {v.speed[j] * 60 / (2 * math.pi):.0f} rpm: "
+            + "; ".join(v.reasons(i, j)) + ")")

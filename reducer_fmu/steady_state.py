@@ -3,7 +3,7 @@
 At a constant pinion speed ``W`` (rad/s) and torque the model the FMU integrates is linear
 and time-invariant (:mod:`reducer_fmu.dynamics`, linearised eq. 42), and every excitation
 channel ``c`` is a table ``u_c(phi)`` periodic in the pinion angle ``phi`` with the
-excitation period ``P`` (:func:`reducer_fmu.surface.excitation_period`). Written as a
+excitation period ``P`` (:func:`reducer_fmu.waviness.excitation_period`). Written as a
 Fourier series in pinion orders ``O`` (cycles per pinion revolution, eq. 43),
 
     u_c(phi) = sum_O U_c(O) exp(i O phi),   O = k 2 pi / P, k integer,
@@ -67,14 +67,15 @@ class Channel:
 
 
 def excitation_channels(dm) -> list[Channel]:
-    """The excitation channels of a dynamic model (CONTRACTS.md C1; today the STE fluctuation "te").
+    """The excitation columns of a dynamic model (CONTRACTS.md C1): the STE fluctuation "te" and
+    the load-centre and friction columns that are on (:attr:`reducer_fmu.dynamics.DynamicModel.channel_columns`).
 
-    Each channel's modal force includes the model's ``excitation_gain``.
+    Each column's modal force includes the model's ``excitation_gain`` and its switch.
     """
-    chans = getattr(dm, "channels", None)
-    if chans is not None:  # the generic shape: a tuple of channels with force vector and table
-        return [Channel(c.name, np.asarray(c.gamma, dtype=float) * dm.excitation_gain,
-                        _period_of(dm, c.table_t)) for c in chans]
+    cols = getattr(dm, "channel_columns", None)
+    if cols is not None:
+        return [Channel(c.name, np.asarray(c.gamma, dtype=float) * (dm.excitation_gain * c.switch),
+                        np.ascontiguousarray(np.asarray(c.table, dtype=float).T)) for c in cols]
     return [Channel("te", dm.excitation_gain * np.asarray(dm.gamma, dtype=float), _period_of(dm, dm.dste_t))]
 
 

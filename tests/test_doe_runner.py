@@ -30,7 +30,7 @@ from harness.doe_worker import RunSpec
 from harness.doe_adaptive import adaptive_study
 from harness.doe_study import FACTOR_PARAMETERS, HEADLINE_SEAT, assemble_study
 from harness.doe_report import write_outputs
-from reducer_fmu.model import RPM
+from reducer_fmu.model import DEG, RPM, UM
 
 from conftest import DEFAULT_MODEL, ROOT
 
@@ -371,6 +371,51 @@ def test_tracked_orders_of_the_default_model():
     assert study_orders(ideal, factors) == tracked_orders(model)  # the waviness_pp factor brings q = 70 in
 
 
+def test_every_waviness_component_and_ra_are_factors_and_the_orders_follow_them():
+    """Issue 10 in the DOE: any Real field of any waviness component of either member is a factor
+    (display units, or the raw FMU parameter in SI), reaching the FMU in SI; the study's orders and
+    period are those of the model with each varied amplitude at the top of its range."""
+    from harness.doe_study import factor_aliases, study_orders, wavy_model
+    from harness.model_orders import tracked_orders
+    from reducer_fmu.fmu_slave import parameters_for
+    from reducer_fmu.model import load_model, with_overrides
+    from reducer_fmu.surface import excitation_period
+    from reducer_fmu.geometry import pair_geometry
+
+    base = load_model(DEFAULT_MODEL)
+    model = with_overrides(base, **{"surface.pinion.components": [{"pp_um": 0.0, "waves_per_rev": 31,
+                                                                   "angle_deg": 0.0, "phase_deg": 0.0}],
+                                    "surface.gear.waviness_waves_per_rev": 37})
+    params = {p.name: "Integer" if p.integer else "Boolean" if p.boolean else "Real" for p in parameters_for(model)}
+    aliases = factor_aliases(model)
+    assert aliases["waviness_2_pp_um"] == ("waviness_2_pp", UM) and aliases["gear_waviness_angle_deg"][1] == DEG
+    assert "waviness_2_waves_per_rev" not in aliases  # Integer: not a continuous factor
+    specs = ["waviness_2_pp_um=0:4", "waviness_2_phase_deg=0:90", "gear_waviness_pp_um=0:2", "ra_um=0.4:1.6"]
+    f = resolve_factors(specs, params, aliases)
+    assert [x.parameter for x in f] == ["Ra", "waviness_pp", "waviness_angle", "waviness_2_pp", "waviness_2_phase",
+                                        "gear_waviness_pp"]
+    plan = metrics.SamplingPlan(1e-4, 3, 4, 1, 1, 4)
+    point = {"run_id": "abc", "ra_um": 1.2, "waviness_pp_um": 5.0, "waviness_angle_deg": 30.0,
+             "waviness_2_pp_um": 3.0, "waviness_2_phase_deg": 45.0, "gear_waviness_pp_um": 1.5}
+    got = dict(worker.build_specs(f, [point], 400.0, 50.0, plan, ("dte",))[0].parameters)
+    assert got["waviness_2_pp"] == pytest.approx(3e-6, rel=1e-15) and got["Ra"] == pytest.approx(1.2e-6, rel=1e-15)
+    assert got["waviness_2_phase"] == pytest.approx(math.pi / 4, rel=1e-15)
+    assert got["gear_waviness_pp"] == pytest.approx(1.5e-6, rel=1e-15)
+    with pytest.raises(StudyError, match="Integer"):
+        resolve_factors(["waviness_2_waves_per_rev=10:80"], params, aliases)
+    # orders and period: every varied amplitude at its top (the model itself has them at 0)
+    wavy = with_overrides(model, **{"surface.pinion.waviness_pp_um": 10.0, "surface.pinion.components.0.pp_um": 4.0,
+                                    "surface.gear.waviness_pp_um": 2.0})
+    assert wavy_model(model, f).hash == wavy.hash
+    orders = [o.order for o in study_orders(model, f)]
+    assert orders == [o.order for o in tracked_orders(wavy)]
+    assert {31.0, 70.0, 23.0 + 31.0, 23.0 * 2 - 31.0} <= set(orders)
+    assert 31.0 not in [o.order for o in tracked_orders(model)]  # the model itself has no second component
+    assert any(abs(o - 37 * 23 / base.pair.z2) < 1e-9 for o in orders)  # the gear's, in pinion orders
+    g = pair_geometry(model.pair)
+    assert excitation_period(g, wavy_model(model, f).surface) == excitation_period(g, wavy.surface)
+
+
 # ------------------------------------------------------------------ analysis wiring
 def _synthetic_study(n=14, seed=3, max_samples=None, orders=()):
     factors = resolve_factors([], FMU_PARAMS, FACTOR_PARAMETERS)
@@ -578,8 +623,11 @@ def test_window_holds_the_periodic_steady_state_and_the_fast_paths_change_nothin
     assert not np.allclose(_metrics(res[1]), ra)  # another point differs
     k = 2 + len(study.orders)
     _close_per_channel(_metrics(res[3]), ra, k, 1e-3)  # measured: 3e-5
-    # without the settling the start transient is in the window: the check can see it (measured: 96 %)
-    assert np.max(np.abs(_metrics(res[4]) / ra - 1)) > 0.1
+    # without the settling the start transient is in the window: the check can see it, i.e. it
+    # moves a metric by several times the periodicity tolerance above (measured: 96 % with the
+    # transmission-error channel alone, 5.6 % of p2p/RMS with the load-centre and friction channels
+    # on: the transient is as large pointwise, but it moves the window's p2p and RMS less)
+    assert np.max(np.abs(_metrics(res[4]) / ra - 1)) > 3e-2
     np.testing.assert_array_equal(_metrics(res[5]), ra)  # full tables: the same numbers
     assert res[0]["fmu_init_s"] < res[5]["fmu_init_s"]
     _close_per_channel(_metrics(res[6]), ra, k, 1e-3)
