@@ -1,10 +1,15 @@
 """Build the reducer FMU (FMI 2.0 co-simulation) for a model file.
 
-``python build_fmu.py [models/ev_reducer.toml] [--out dist/]`` runs the excitation
-preprocessor for the model, bundles the model file, its tables (.npz) and the
-``reducer_fmu`` package into the FMU resources, writes ``dist/EVReducer.fmu`` and prints
-its path (the only line on stdout; the build stages go to stderr). Exit status 0 on
-success, 2 for an invalid model file.
+``python build_fmu.py [models/ev_reducer.toml] [--native] [--out dist/]`` runs the
+excitation preprocessor for the model and writes ``dist/EVReducer.fmu``:
+
+* default: the pythonfmu FMU (the model file, its tables and the ``reducer_fmu`` package
+  in the resources; the host needs Python >= 3.11 with numpy, scipy, threadpoolctl);
+* ``--native``: the native FMU (the step in C, compiled here with the system C compiler,
+  the model's numbers in a binary resource file; the host needs nothing).
+
+It prints the FMU's path (the only line on stdout; the build stages go to stderr). Exit
+status 0 on success, 2 for an invalid model file, 3 when the C compiler fails.
 """
 from __future__ import annotations
 
@@ -20,16 +25,25 @@ def main(argv=None) -> int:
     parser.add_argument("model", nargs="?", default=str(ROOT / "models" / "ev_reducer.toml"),
                         help="model file (default: models/ev_reducer.toml)")
     parser.add_argument("--out", default="dist", help="output folder (default: dist/)")
+    parser.add_argument("--native", action="store_true",
+                        help="build the native FMU (step in C, no Python in the host)")
     args = parser.parse_args(argv)
 
-    from reducer_fmu.fmu_build import build_fmu
     from reducer_fmu.model import ModelError
+    from reducer_fmu.native_core import CompileError
 
+    if args.native:
+        from reducer_fmu.fmu_native_build import build_native_fmu as build
+    else:
+        from reducer_fmu.fmu_build import build_fmu as build
     try:
-        path = build_fmu(args.model, args.out, progress=lambda line: print(line, file=sys.stderr))
+        path = build(args.model, args.out, progress=lambda line: print(line, file=sys.stderr))
     except ModelError as exc:
         print(f"build_fmu.py: {exc}", file=sys.stderr)
         return 2
+    except CompileError as exc:
+        print(f"build_fmu.py: {exc}", file=sys.stderr)
+        return 3
     print(path)
     return 0
 

@@ -142,7 +142,7 @@ def _num(text):
 
 def _least_damped_model(model, factors, variables):
     """The model with each damping factor at its least damped admissible end (settling bound)."""
-    from reducer_fmu.fmu_slave import PARAMETERS
+    from reducer_fmu.fmu_interface import PARAMETERS
 
     keys = {p.name: p for p in PARAMETERS}
     overrides = {}

@@ -92,7 +92,7 @@ def cached_fmu(model_path, cache_dir: Path = CACHE_DIR, quiet: bool = False) -> 
     change rebuilds instead of serving a stale FMU.
     """
     from reducer_fmu.fmu_build import PACKAGE_DIR, build_fmu
-    from reducer_fmu.fmu_slave import package_digest
+    from reducer_fmu.fmu_bundle import package_digest
 
     model = load_model(model_path)
     target = Path(cache_dir) / f"{model.hash}-{package_digest(PACKAGE_DIR)}"

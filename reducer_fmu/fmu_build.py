@@ -8,7 +8,10 @@ pass), stages a clean FMU resources folder and lets ``pythonfmu.FmuBuilder`` zip
     under a build-unique module name), ``reducer_fmu/`` (only the package's ``*.py``
     files), ``model/<model file>`` (plus a file housing's matrices, same relative paths),
     ``tables.npz`` (:func:`reducer_fmu.excitation.save_tables`) and ``build_info.json``
-    (model hash, package digest and version, file names, build times).
+    (model hash, package digest and version, file names, build times), and
+    ``libevr_core.so``, the C step compiled here (:mod:`reducer_fmu.native_core`; the
+    slave falls back to numpy when it is missing or does not load, e.g. when no C
+    compiler was found at build time).
 
 The FMU is ``<out_dir>/EVReducer.fmu`` (the class name is the modelIdentifier), written
 atomically (temporary file, then rename), so a reader never sees half an FMU.
@@ -29,8 +32,9 @@ import time
 import zipfile
 from pathlib import Path
 
-from . import dynamics, excitation
-from .fmu_slave import BUILD_INFO, MODEL_IDENTIFIER, package_digest
+from . import dynamics, excitation, native_core
+from .fmu_bundle import BUILD_INFO, CORE_LIBRARY, copy_model_file, package_digest
+from .fmu_interface import MODEL_IDENTIFIER
 from .model import ModelError, load_model
 
 PACKAGE_DIR = Path(__file__).resolve().parent
@@ -52,23 +56,6 @@ def _copy_package(dest: Path) -> None:
         target = dest / rel
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(f, target)
-
-
-def _copy_model(m, model_path: Path, dest: Path) -> str:
-    """Copy the model file (and a file housing's matrices) to ``dest``; return its name."""
-    dest.mkdir(parents=True)
-    shutil.copy2(model_path, dest / model_path.name)
-    if m.housing is not None and m.housing.source == "file":
-        for name in (m.housing.stiffness_file, m.housing.mass_file):
-            if not name:
-                continue
-            rel = Path(name)
-            if rel.is_absolute() or ".." in rel.parts:
-                raise ModelError(f"{model_path}: [housing] file {name!r} must be relative and inside the "
-                                 f"model's folder to be bundled in the FMU")
-            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(model_path.parent / rel, dest / rel)
-    return model_path.name
 
 
 def build_fmu(model_path, out_dir="dist", tables: dict | None = None, progress=None) -> Path:
@@ -122,7 +109,7 @@ def build_fmu(model_path, out_dir="dist", tables: dict | None = None, progress=N
         stage = Path(tmp) / "stage"
         stage.mkdir()
         _copy_package(stage / "reducer_fmu")
-        model_name = _copy_model(m, model_path, stage / "model")
+        model_name = copy_model_file(m, model_path, stage / "model")
         excitation.save_tables(stage / TABLES_FILE, tables)
         info = {"module": module, "model_identifier": MODEL_IDENTIFIER, "model_hash": m.hash,
                 "model_name": m.meta.name, "model_file": f"model/{model_name}", "tables_file": TABLES_FILE,
@@ -133,6 +120,12 @@ def build_fmu(model_path, out_dir="dist", tables: dict | None = None, progress=N
         script = stage / f"{module}.py"
         shutil.copy2(SLAVE_SOURCE, script)
         project = [stage / "reducer_fmu", stage / "model", stage / TABLES_FILE, stage / BUILD_INFO]
+        try:
+            t0 = time.perf_counter()
+            project.append(native_core.compile_library(stage / CORE_LIBRARY))
+            say(f"compiled the C core {CORE_LIBRARY}: {time.perf_counter() - t0:.2f} s")
+        except native_core.CompileError as exc:
+            say(f"no compiled core (the FMU steps with numpy): {exc}")
 
         from pythonfmu import FmuBuilder
 

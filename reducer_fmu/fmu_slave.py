@@ -1,95 +1,65 @@
-"""FMI 2.0 co-simulation slave of the reducer (pythonfmu 0.7.0): the product FMU.
+"""FMI 2.0 co-simulation slave of the reducer (pythonfmu 0.7.0): the pythonfmu FMU.
 
 :mod:`reducer_fmu.fmu_build` copies this file into the FMU as a top-level module with a
 build-unique name (``evreducer_<model hash>_<code digest>``; pythonfmu imports slaves as
 top-level modules, so two FMUs with one script name would run one module). The FMU's
 ``resources/`` holds that script, a clean copy of the ``reducer_fmu`` package, the model
-file, its excitation tables (``tables.npz``) and ``build_info.json``. The physics is
-:mod:`reducer_fmu.dynamics` (method.md eqs. 38-42); this module only maps FMI onto it.
-
-Interface (SI on the wire; rpm, um, deg are display units only)
----------------------------------------------------------------
-Inputs, held over a communication step: ``motor_speed`` (rad/s, pinion), ``motor_torque``
-(N.m, input torque). Outputs (:data:`OUTPUTS`): the 12 housing accelerations at the
-bearing seats (m/s2, :data:`reducer_fmu.dynamics.OUTPUT_NAMES`), ``dte`` (m),
-``mesh_force`` (N), ``output_speed`` (rad/s), ``output_torque`` (N.m), ``mesh_power_loss``
-(W), ``ste`` (m) and ``pinion_angle`` (rad, accumulated since the start, not wrapped).
-Parameters (:data:`PARAMETERS`, variability fixed: set them before
-``fmi2ExitInitializationMode``; the start values are the model file's): ``Ra``,
-``waviness_pp``, ``waviness_angle``, ``waviness_waves_per_rev`` (the pinion flank's
-waviness; the gear's stays as in the model file), ``mesh_damping_ratio``,
-``modal_damping_ratio_1``/``_2`` (the two Rayleigh target ratios of ``[damping]``),
-``cutoff_frequency`` (Hz) and ``excitation_gain`` (1 physical, 0 none).
+file, its excitation tables, the compiled core ``libevr_core.so`` and ``build_info.json``
+(:mod:`reducer_fmu.fmu_bundle`). The variables are :mod:`reducer_fmu.fmu_interface`'s;
+the physics is :mod:`reducer_fmu.dynamics` (method.md eqs. 38-42), stepped by the
+compiled C core (:mod:`reducer_fmu.native_core`, the native FMU's numerics) when it
+loads, else by numpy; this module only maps FMI onto it. Docs: ``docs/fmu.md``.
 
 Initialisation
 --------------
 At ``exit_initialization_mode`` the changed parameters become file-unit overrides of the
 bundled model (:func:`reducer_fmu.model.with_overrides`; values within 1e-12 relative of
-the file's are "unchanged" so a start value that went through XML does not count as a
-change). The bundled tables are used when the overridden model's excitation inputs (every
-table of the model except the structural ones, which the preprocessor does not read) hash
-like the bundled model's and the tables carry the bundled model's hash; otherwise the
-preprocessor recomputes them (about 1 s). The log says which. The modal model and the
-tables are cached per process (small LRU), so instances with equal parameters share them.
-The modes start at the quasi-static response to the inputs set at that moment.
+the file's are "unchanged" so a start value that went through XML does not count). The
+bundled tables are used when the overridden model's excitation inputs hash like the
+bundled model's; otherwise the preprocessor recomputes them (about 1 s). The log says
+which, and which numerical core steps. The modes start at the quasi-static response to
+the inputs set at that moment.
 
-Status codes in pythonfmu 0.7.0
--------------------------------
-``do_step`` returning False gives fmi2Discard (the instance stays usable). The return
-value of every other callback is ignored (fmi2OK), fmi2Error cannot be produced, and any
-Python exception gives fmi2Fatal *and* kills the instance for good: pythonfmu's exception
-handler releases the instance's Python objects without clearing its pointers, so any
-later call on it, ``fmi2FreeInstance`` included, works on freed objects (a host that
-frees the instance after the error, as FMI hosts do, crashed later in the garbage
-collector while these tests were written). So nothing here raises out of a callback
-after instantiation:
+Refusals and status codes in pythonfmu 0.7.0
+--------------------------------------------
+``do_step`` returning False gives fmi2Discard (the instance stays usable); the return
+value of every other callback is ignored (fmi2OK), fmi2Error cannot be produced, and a
+Python exception gives fmi2Fatal and leaves freed objects behind in pythonfmu's wrapper,
+so nothing raises out of a callback. pythonfmu forwards log messages only when the host
+turned debug logging on (``loggingOn`` / ``fmi2SetDebugLogging``), whatever their status.
+A refusal therefore reaches the user by every way left:
 
-* bad inputs or step sizes (NaN/inf, negative or above-table speed, torque <= 0 = coast
-  or outside the tables, step <= 0 or > :data:`MAX_STEP_S`): fmi2Discard and a logged
-  message; the state is not advanced, the next valid step continues from it. An
-  unexpected error in ``do_step`` is logged and gives fmi2Discard too.
-* invalid parameters (or invalid inputs at initialisation): a logged message (status
-  error) at ``fmi2ExitInitializationMode``, which then returns fmi2OK (the only safe
-  status); every later ``do_step`` gives fmi2Discard with that message, so no result is
-  produced from a model that does not exist. The instance can be terminated and freed.
-* a corrupt or foreign FMU state: ``fmi2DeSerializeFMUstate`` returns a "refused" state,
-  ``fmi2SetFMUstate`` logs why it refuses it and keeps the current state; the next
-  ``do_step`` gives fmi2Discard until a valid state is set.
+* the status (fmi2Discard from ``fmi2DoStep``);
+* a log message (status discard or error, category ``logStatusDiscard``/``logStatusError``);
+* the Integer outputs ``status`` and ``refused_steps``;
+* one line on the process's standard error for the first :data:`STDERR_REFUSALS` refusals
+  of an instance and a count at ``fmi2Terminate`` (``REDUCER_FMU_STDERR=0`` silences it),
+  because with debug logging off nothing else is printed.
 
-Communication steps
--------------------
-Any step size in (0, :data:`MAX_STEP_S`] works: :mod:`reducer_fmu.dynamics` sub-steps it
-(exact first-order hold); a step that would need more than :data:`MAX_SUBSTEPS` sub-steps
-(or more than the tables' padding allows) is split into equal chunks of one propagator.
-Inputs are held over the step.
+Refused: bad inputs or step sizes (NaN/inf, negative or above-table speed, torque <= 0 =
+coast or outside the tables, step <= 0 or > 100 s); the state is not advanced, the next
+valid step continues from it. Invalid parameters (or inputs) at initialisation: logged at
+``fmi2ExitInitializationMode`` and every ``do_step`` is refused. A corrupt or foreign FMU
+state: ``fmi2SetFMUstate`` logs why and keeps the current state; steps are refused until
+a valid state is set.
 
-Hosts
------
-Load one extraction of the FMU per process for all its instances and free every
-instance (``fmi2Terminate``, ``fmi2FreeInstance``) before the process exits: with three
-separately extracted copies of this FMU left alive at exit, the interpreter's exit
-corrupted the heap in about half the runs (pythonfmu 0.7.0 / fmpy 0.3.32; not seen with
-either precaution).
+Time: a ``currentCommunicationPoint`` that differs from the FMU's own time by more than
+1e-3 of the step (FMI: the master passes the FMU's time unless it restored a state) is
+accepted with a logged warning; the FMU's time jumps to it.
 
-FMU state
----------
-Complete: the dynamics state ``[phi, t, eta, eta']``, the last outputs, the current input
-values and a configuration key (module, model hash, cut-off, gain) that a restoring
-instance must match. Serialised with ``numpy.savez`` plus a schema string and read with
-``allow_pickle=False``; anything else is refused. Step sizes are canonicalised to 12
-significant digits before the propagator cache, so a replay after a restore is
-bit-identical whatever step sizes the instance saw before.
+Communication steps: any size in (0, 100 s]; steps that span more than 256 table
+increments at the top speed are split into equal chunks of one propagator.
+
+Hosts: load one extraction per process for all its instances. The pythonfmu 0.7.0
+exit-time fault is guarded at the first instantiation (:mod:`reducer_fmu.pythonfmu_exit`).
 """
 from __future__ import annotations
 
-import hashlib
-import json
 import math
+import os
 import sys
 import time
 from collections import OrderedDict
-from dataclasses import dataclass
-from io import BytesIO
 from pathlib import Path
 
 import numpy as np
@@ -104,179 +74,27 @@ if not __package__:
         sys.path.insert(0, _HERE)
 
 import reducer_fmu  # noqa: E402
-from reducer_fmu import dynamics, excitation  # noqa: E402
+from reducer_fmu import core_resource, dynamics, excitation, fmu_bundle, fmu_state, pythonfmu_exit  # noqa: E402
+from reducer_fmu import fmu_interface as iface  # noqa: E402
 from reducer_fmu import model as model_file  # noqa: E402
 
-MODEL_IDENTIFIER = "EVReducer"
-BUILD_INFO = "build_info.json"
-STATE_SCHEMA = "EVReducer FMU state v1"
-STATE_KEYS = ("schema", "config", "x", "y", "inputs")
-DEFAULT_STEP_S = 5e-5
-DEFAULT_STOP_S = 1.0
-MAX_SUBSTEPS = 256  # sub-steps per propagator: larger steps are split into equal chunks
-MAX_STEP_S = 100.0  # a longer communication step is refused (it would run for minutes)
-CACHE_SIZE = 4
+MODEL_IDENTIFIER = iface.MODEL_IDENTIFIER
+MAX_STEP_S = core_resource.MAX_STEP_S
+MAX_SUBSTEPS = core_resource.MAX_SUBSTEPS
 UNCHANGED_RTOL = 1e-12
-
-SEATS = ("input_left", "input_right", "output_left", "output_right")
+TIME_TOLERANCE = 1e-3  # of the step: a larger gap between host and FMU time is a jump
+STDERR_REFUSALS = 10
+STDERR_ENV = "REDUCER_FMU_STDERR"
+PARAMETERS = iface.PARAMETERS
 OUTPUTS = tuple(dynamics.OUTPUT_NAMES) + ("pinion_angle",)
-INPUTS = ("motor_speed", "motor_torque")
+STATUS_OK, STATUS_WARNING, STATUS_DISCARD = 0, 1, 2
 
 
-@dataclass(frozen=True)
-class Parameter:
-    """An FMU parameter: SI value = ``scale`` x model-file value of ``key`` (None: not a model key)."""
-
-    name: str
-    key: str | None
-    scale: float
-    unit: str | None
-    display_unit: str | None
-    description: str
-    integer: bool = False
-
-
-PARAMETERS = (
-    Parameter("Ra", "surface.ra_um", model_file.UM, "m", "um",
-              "arithmetic mean roughness Ra of both flanks (eq. 1)"),
-    Parameter("waviness_pp", "surface.pinion.waviness_pp_um", model_file.UM, "m", "um",
-              "peak-to-valley amplitude PP of the pinion flank waviness (eq. 7)"),
-    Parameter("waviness_angle", "surface.pinion.waviness_angle_deg", model_file.DEG, "rad", "deg",
-              "inclination of the pinion waviness crests to the tooth trace (eq. 5)"),
-    Parameter("waviness_waves_per_rev", "surface.pinion.waviness_waves_per_rev", 1.0, None, None,
-              "waviness waves around the whole pinion", integer=True),
-    Parameter("mesh_damping_ratio", "damping.mesh_damping_ratio", 1.0, None, None,
-              "mesh damping ratio zeta_m (eq. 32)"),
-    Parameter("modal_damping_ratio_1", "damping.ratio_1", 1.0, None, None,
-              "Rayleigh damping target ratio at [damping].frequency_1_hz (eq. 29)"),
-    Parameter("modal_damping_ratio_2", "damping.ratio_2", 1.0, None, None,
-              "Rayleigh damping target ratio at [damping].frequency_2_hz (eq. 29)"),
-    Parameter("cutoff_frequency", None, 1.0, "Hz", None,
-              "modes up to this natural frequency are integrated; the others respond "
-              "quasi-statically (residual mesh compliance)"),
-    Parameter("excitation_gain", None, 1.0, None, None,
-              "scale of the mesh excitation: 1 physical, 0 none (diagnostic)"),
-)
-
-_OUTPUT_TEXT = {
-    "dte": ("m", "um", "dynamic transmission error along the transverse line of action"),
-    "mesh_force": ("N", None, "dynamic contact force along the contact normal (static load included)"),
-    "output_speed": ("rad/s", "rpm", "output shaft speed"),
-    "output_torque": ("N.m", None, "output shaft torque after the mesh sliding loss"),
-    "mesh_power_loss": ("W", None, "mesh sliding friction power loss"),
-    "ste": ("m", "um", "loaded static transmission error at the current pinion angle"),
-    "pinion_angle": ("rad", "deg", "pinion rotation since the start of the simulation (not wrapped)"),
-}
-
-
-# ------------------------------------------------------------------ package identity
-def package_digest(package_dir) -> str:
-    """SHA-256 (16 hex digits) of a package's ``*.py`` files: relative paths and contents."""
-    root = Path(package_dir)
-    h = hashlib.sha256()
-    for f in sorted(p for p in root.rglob("*.py") if "__pycache__" not in p.parts):
-        h.update(f.relative_to(root).as_posix().encode())
-        h.update(b"\0")
-        h.update(f.read_bytes())
-        h.update(b"\0")
-    return h.hexdigest()[:16]
-
-
-_PACKAGE_REPORTS: dict = {}
-
-
-def package_report(resources: Path, build_info: dict) -> str:
-    """Which ``reducer_fmu`` this process runs (path, digest) versus the one bundled at build time."""
-    key = str(resources)
-    if key not in _PACKAGE_REPORTS:
-        used = Path(reducer_fmu.__file__).resolve().parent
-        bundled = (resources / "reducer_fmu").resolve()
-        digest = package_digest(used)
-        expected = build_info.get("package_digest", "?")
-        where = ("this FMU's bundled copy" if used == bundled
-                 else "a copy imported earlier in this process (by the host or another FMU instance)")
-        if digest == expected:
-            verdict = f"digest {digest} matches the bundled package"
-        else:
-            verdict = (f"WARNING: digest {digest} differs from the bundled package's {expected}: "
-                       f"the outputs may differ from those of the FMU alone")
-        _PACKAGE_REPORTS[key] = (f"reducer_fmu from {used} ({where}); {verdict}", digest == expected)
-    return _PACKAGE_REPORTS[key]
-
-
-# ------------------------------------------------------------------ process-wide caches
-class _LRU(OrderedDict):
-    def get_or(self, key, make):
-        if key in self:
-            self.move_to_end(key)
-            return self[key], True
-        value = make()
-        self[key] = value
-        while len(self) > CACHE_SIZE:
-            self.popitem(last=False)
-        return value, False
-
-
-_BUNDLES: dict = {}  # resources path -> (build_info, model, tables)
-_TABLES = _LRU()  # excitation key -> tables
-_MODELS = _LRU()  # (model hash, cutoff, gain) -> DynamicModel
-
-_STRUCTURE_KEYS = frozenset(name for name, _ in model_file.STRUCTURE_TABLES)
-
-
-def excitation_key(m) -> str:
-    """Hash of the model tables the excitation preprocessor reads (all but the structural ones)."""
-    return model_file.model_hash({k: v for k, v in m.raw.items() if k not in _STRUCTURE_KEYS})
-
-
-def _bundle(resources: Path):
-    key = str(resources)
-    if key not in _BUNDLES:
-        info = json.loads((resources / BUILD_INFO).read_text(encoding="utf-8"))
-        m = model_file.load_model(resources / info["model_file"])
-        _BUNDLES[key] = (info, m, None)
-    return _BUNDLES[key]
-
-
-def _bundled_tables(resources: Path):
-    info, m, tables = _bundle(resources)
-    if tables is None:
-        tables = excitation.load_tables(resources / info["tables_file"])
-        _BUNDLES[str(resources)] = (info, m, tables)
-    return tables
-
-
-def _file_value(p: Parameter, value):
+def _file_value(p: iface.Parameter, value):
     """SI parameter value -> model-file value (12 significant digits, so overrides hash stably)."""
     if p.integer:
         return int(value)
     return float(f"{value / p.scale:.12g}")
-
-
-def _raw_get(raw: dict, dotted: str):
-    node = raw
-    for part in dotted.split("."):
-        node = node[part]
-    return node
-
-
-def _schema_key(dotted: str):
-    table = model_file.SCHEMA
-    *tables, name = dotted.split(".")
-    for t in tables:
-        table = dict(table.subtables)[t]
-    return next(k for k in table.keys if k.name == name)
-
-
-def _bounds(p: Parameter) -> tuple:
-    """(min, max) in SI from the model schema (a strict bound is written as the limit)."""
-    if p.name == "cutoff_frequency" or p.name == "excitation_gain":
-        return 0.0, None
-    k = _schema_key(p.key)
-    lo = k.ge if k.ge is not None else k.gt
-    hi = k.le if k.le is not None else k.lt
-    # 15 digits: 10 um is written 1e-05, not 9.999999999999999e-06
-    return tuple(None if b is None else float(f"{b * p.scale:.15g}") for b in (lo, hi))
 
 
 def _canonical_step(h: float) -> float:
@@ -285,60 +103,77 @@ def _canonical_step(h: float) -> float:
     return float(f"{h:.12g}")
 
 
-# ------------------------------------------------------------------ the slave
+def _load_core(resources: Path):
+    """The compiled core's ctypes library bundled in the FMU, or (None, why not)."""
+    path = resources / fmu_bundle.CORE_LIBRARY
+    if not path.is_file():
+        return None, "no compiled core in the FMU"
+    try:
+        from reducer_fmu import native_core
+
+        return native_core.load_library(path), None
+    except OSError as exc:
+        return None, f"the compiled core does not load here ({exc})"
+
+
 class EVReducer(Fmi2Slave):
 
     author = "reducer-fmu"
     description = ("EV reducer gear whine: tooth-surface errors -> mesh excitation -> modal "
                    "structure -> housing acceleration at the 4 bearing seats")
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=DEFAULT_STOP_S, step_size=DEFAULT_STEP_S)
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=iface.DEFAULT_STOP_S,
+                                           step_size=iface.DEFAULT_STEP_S)
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._res = Path(self.resources)
-        info, base, _ = _bundle(self._res)
-        self._info = info
-        self._base = base
+        exit_guard = pythonfmu_exit.guard_exit(self._res, MODEL_IDENTIFIER)
+        info, base = fmu_bundle.bundle(self._res)
+        self._info, self._base = info, base
         self.version = info.get("package_version")
-        self._y = np.zeros(len(dynamics.OUTPUT_NAMES))  # dynamics.step's outputs
+        self._y = np.zeros(len(OUTPUTS))
         self._x = np.zeros(dynamics.STATE_SIZE_FIXED)  # pinion_angle is x[0]
-        self._dm = None
+        self._dm = self._core = None
         self._props = OrderedDict()  # canonical step -> (propagator, chunks)
         self._by_step = {}  # step size as received -> the same entry (skips canonicalising)
-        self._config = None
-        self._failure = None
+        self._config = self._failure = None
         self._start_time = 0.0
-        self._initialized = False
-        self._refused = False
+        self._initialized = self._refused_state = False
+        self.status = STATUS_OK
+        self.refused_steps = 0
+        self._stderr_left = STDERR_REFUSALS if os.environ.get(STDERR_ENV, "1") != "0" else 0
         self.motor_speed = float(base.operating.speed)
         self.motor_torque = float(base.operating.torque)
         self._defaults = {}
         for p in PARAMETERS:
-            if p.key is not None:
-                value = _raw_get(base.raw, p.key)
-                value = int(value) if p.integer else float(value) * p.scale
-            elif p.name == "cutoff_frequency":
-                value = float(dynamics.DEFAULT_CUTOFF_HZ)
-            else:
-                value = 1.0
-            self._defaults[p.name] = value
-            setattr(self, p.name, value)
-        for name in INPUTS:
-            self.register_variable(Real(name, causality=Fmi2Causality.input,
-                                        variability=Fmi2Variability.continuous,
-                                        setter=lambda v, name=name: setattr(self, name, float(v))))
-        for p in PARAMETERS:
-            cls = Integer if p.integer else Real
-            self.register_variable(cls(p.name, causality=Fmi2Causality.parameter,
-                                       variability=Fmi2Variability.fixed,
-                                       setter=lambda v, p=p: self._set_parameter(p, v)))
-        for i, name in enumerate(OUTPUTS):
-            # dotted names are not attribute paths: nested=False and an explicit getter
-            getter = (lambda i=i: self._y[i]) if name != "pinion_angle" else (lambda: self._x[0])
-            self.register_variable(Real(name, causality=Fmi2Causality.output,
-                                        variability=Fmi2Variability.continuous, getter=getter), nested=False)
-        report, _ = package_report(self._res, info)
+            self._defaults[p.name] = iface.parameter_default(p, base)
+            setattr(self, p.name, self._defaults[p.name])
+        tables = fmu_bundle.bundled_tables(self._res)
+        self._vars = iface.variables(base, _OutputNames(), tables["speed"], tables["torque"])
+        for v in self._vars:
+            self._register(v)
+        report, _ = fmu_bundle.package_report(reducer_fmu.__file__, self._res, info)
         self.log(f"{MODEL_IDENTIFIER} ({info.get('module', '?')}, model {info.get('model_hash', '?')}): {report}")
+        self.log(exit_guard)
+
+    def _register(self, v: iface.Variable) -> None:
+        if v.causality == "input":
+            self.register_variable(Real(v.name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
+                                        setter=lambda x, name=v.name: setattr(self, name, float(x))))
+        elif v.causality == "parameter":
+            cls = Integer if v.type == "Integer" else Real
+            self.register_variable(cls(v.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                                       setter=lambda x, p=v.parameter: self._set_parameter(p, x)))
+        elif v.type == "Integer":
+            self.register_variable(Integer(v.name, causality=Fmi2Causality.output,
+                                           variability=Fmi2Variability.discrete,
+                                           getter=lambda name=v.name: getattr(self, name)))
+        else:
+            i = v.native[1]
+            # dotted names are not attribute paths: nested=False and an explicit getter
+            self.register_variable(Real(v.name, causality=Fmi2Causality.output,
+                                        variability=Fmi2Variability.continuous,
+                                        getter=lambda i=i: self._y[i]), nested=False)
 
     # ---------------------------------------------------------------- model description
     def to_xml(self, model_options=dict()):
@@ -356,44 +191,12 @@ class EVReducer(Fmi2Slave):
 
     def interface_table(self) -> dict:
         """``{name: VariableMeta}`` of every variable (fmi_description.annotate_model_description)."""
-        from reducer_fmu.fmi_description import VariableMeta
-
-        tables = _bundled_tables(self._res)
-        knowns = INPUTS + tuple(p.name for p in PARAMETERS)
-        top = float(np.max(tables["speed"]))
-        table = {
-            "motor_speed": VariableMeta(
-                unit="rad/s", display_unit="rpm", min=0.0, max=top, nominal=float(self._base.operating.speed),
-                description="input shaft (motor, pinion) speed; 0 .. the tables' top speed; below the "
-                            "first table speed friction and STE are those of that speed"),
-            "motor_torque": VariableMeta(
-                unit="N.m", min=float(np.min(tables["torque"])), max=float(np.max(tables["torque"])),
-                nominal=float(self._base.operating.torque),
-                description="input shaft torque, drive flank (> 0; coast is not modelled)"),
-        }
-        for p in PARAMETERS:
-            lo, hi = _bounds(p)
-            if p.integer:
-                table[p.name] = VariableMeta(description=p.description)
-            else:
-                table[p.name] = VariableMeta(unit=p.unit, display_unit=p.display_unit, min=lo, max=hi,
-                                             description=p.description)
-        for name in OUTPUTS:
-            if name.startswith("housing."):
-                _, seat, axis = name.split(".")
-                unit, display, text = "m/s2", None, (f"housing acceleration at bearing seat {seat}, "
-                                                     f"global {axis[1]} axis")
-            else:
-                unit, display, text = _OUTPUT_TEXT[name]
-            # computed in do_step only: no direct feed-through at a communication point
-            table[name] = VariableMeta(unit=unit, display_unit=display, description=text,
-                                       dependencies=(), initial_dependencies=knowns)
-        return table
+        return iface.interface_table(self._vars)
 
     # ---------------------------------------------------------------- setters
-    def _set_parameter(self, p: Parameter, value):
+    def _set_parameter(self, p: iface.Parameter, value):
         if self._initialized:
-            self.log(f"parameter {p.name} is fixed: set it before initialisation; {value!r} ignored",
+            self.log(f"parameter {p.name} is fixed: set it before initialisation; {iface.plain(value)} ignored",
                      Fmi2Status.warning)
             return
         setattr(self, p.name, int(value) if p.integer else float(value))
@@ -409,7 +212,8 @@ class EVReducer(Fmi2Slave):
             msg = (f"initialisation failed: {exc}" if isinstance(exc, ValueError)
                    else f"initialisation failed ({type(exc).__name__}): {exc}")
             self._failure = msg
-            self.log(f"{msg}; every do_step will be discarded", Fmi2Status.error)
+            self.status = STATUS_DISCARD
+            self._refuse(f"{msg}; every do_step will be discarded", Fmi2Status.error)
 
     def _overrides(self) -> tuple[dict, list]:
         overrides, changed = {}, []
@@ -422,22 +226,19 @@ class EVReducer(Fmi2Slave):
             if p.key is None:
                 continue
             default = self._defaults[p.name]
-            if p.integer:
-                same = value == default
-            else:
-                same = abs(value - default) <= UNCHANGED_RTOL * abs(default)
+            same = value == default if p.integer else abs(value - default) <= UNCHANGED_RTOL * abs(default)
             if not same:
                 overrides[p.key] = _file_value(p, value)
-                changed.append(f"{p.name}={value!r}")
+                changed.append(f"{p.name}={iface.plain(value) if not p.integer else value}")
         return overrides, changed
 
     def _configure(self):
         overrides, changed = self._overrides()
         cutoff, gain = float(self.cutoff_frequency), float(self.excitation_gain)
         if not cutoff > 0.0:
-            raise ValueError(f"parameter cutoff_frequency must be > 0 Hz, got {cutoff!r}")
+            raise ValueError(f"parameter cutoff_frequency must be > 0 Hz, got {iface.plain(cutoff)}")
         if not gain >= 0.0:
-            raise ValueError(f"parameter excitation_gain must be >= 0 (1 physical, 0 none), got {gain!r}")
+            raise ValueError(f"parameter excitation_gain must be >= 0 (1 physical, 0 none), got {iface.plain(gain)}")
         base = self._base
         try:
             m = model_file.with_overrides(base, **overrides) if overrides else base
@@ -446,33 +247,53 @@ class EVReducer(Fmi2Slave):
         if any(k.startswith("damping.ratio") for k in overrides) and m.damping.rayleigh_from != "modal_ratios":
             self.log("modal_damping_ratio_1/2 have no effect: the model's [damping] uses "
                      "rayleigh_from = coefficients", Fmi2Status.warning)
-        bundled = _bundled_tables(self._res)
-        reuse = excitation_key(m) == excitation_key(base) and str(bundled["model_hash"]) == base.hash
+        bundled = fmu_bundle.bundled_tables(self._res)
+        reuse = (fmu_bundle.excitation_key(m) == fmu_bundle.excitation_key(base)
+                 and str(bundled["model_hash"]) == base.hash)
         if reuse:
             tables = bundled
             self.log(f"excitation tables: bundled (model {base.hash})"
                      + (f"; changed parameters {', '.join(changed)} do not enter the excitation" if changed else ""))
         else:
             t0 = time.perf_counter()
-            tables, hit = _TABLES.get_or(excitation_key(m), lambda: excitation.build_tables(m))
+            tables, hit = fmu_bundle.TABLES.get_or(fmu_bundle.excitation_key(m), lambda: excitation.build_tables(m))
             self.log(f"excitation tables: {'recomputed earlier in this process' if hit else 'recomputed'} "
                      f"for {', '.join(changed) or 'the model'} (model {m.hash}, bundled tables are for "
                      f"{bundled['model_hash']}) in {time.perf_counter() - t0:.2f} s")
-        dm, _ = _MODELS.get_or((m.hash, repr(cutoff), repr(gain)),
-                               lambda: dynamics.build_dynamic_model(m, tables, cutoff, gain))
+        dm, _ = fmu_bundle.MODELS.get_or((m.hash, repr(cutoff), repr(gain)),
+                                         lambda: dynamics.build_dynamic_model(m, tables, cutoff, gain))
         speed, torque = float(self.motor_speed), float(self.motor_torque)
         try:
             x = dynamics.initial_state(dm, speed, torque, 0.0, self._start_time)
         except dynamics.InputError as exc:
             raise ValueError(f"inputs at initialisation: {exc}") from None
-        self._dm, self._x = dm, x
+        self._dm = dm
         self._props.clear()
         self._by_step.clear()
         self._config = f"{self._info.get('module', '?')}|{m.hash}|{cutoff!r}|{gain!r}"
-        self._y = dynamics.outputs(dm, self._propagators(DEFAULT_STEP_S)[0], x, speed, torque)
+        core_text = self._start_core(dm, speed, torque)
+        if self._core is None:
+            self._x = x
+            self._y[:-1] = dynamics.outputs(dm, self._propagators(iface.DEFAULT_STEP_S)[0], x, speed, torque)
+            self._y[-1] = x[0]
         self._initialized, self._failure = True, None
+        self.status, self.refused_steps = STATUS_OK, 0
         self.log(f"initialised: {dm.n_modes} modes up to {cutoff:g} Hz, excitation gain {gain:g}, "
-                 f"model {m.hash}")
+                 f"model {m.hash}; {core_text}")
+
+    def _start_core(self, dm, speed, torque) -> str:
+        """Step in the compiled core when it loads (same numbers as numpy to 1e-12); say which."""
+        self._core = None
+        lib, why = _load_core(self._res)
+        if lib is None:
+            return f"numerical core: numpy ({why})"
+        from reducer_fmu import native_core
+
+        core = native_core.Core(lib, core_resource.write_core_resource(dm))
+        core.init(speed, torque, 0.0, self._start_time)
+        self._core = core
+        self._x, self._y = core.state, core.outputs
+        return "numerical core: compiled C (libevr_core.so)"
 
     def _propagators(self, h: float):
         """(propagator, chunks): ``chunks`` equal steps of ``prop.h`` make the step ``h``."""
@@ -498,118 +319,106 @@ class EVReducer(Fmi2Slave):
             self._props.popitem(last=False)
         return entry
 
+    def _refuse(self, msg: str, status=Fmi2Status.discard) -> bool:
+        """Say a refusal every way pythonfmu allows (module docstring); returns False (fmi2Discard)."""
+        self.log(msg, status)
+        if self._stderr_left > 0:
+            self._stderr_left -= 1
+            more = "" if self._stderr_left else f" (further refusals are counted in refused_steps; {STDERR_ENV}=0 " \
+                                                f"silences these lines)"
+            print(f"{MODEL_IDENTIFIER} {self.instance_name}: {msg}{more}", file=sys.stderr, flush=True)
+        return False
+
     def do_step(self, current_time, step_size):
         try:
-            return self._do_step(current_time, step_size)
+            ok = self._do_step(float(current_time), float(step_size))
         except Exception as exc:  # noqa: BLE001 - an exception here would be fmi2Fatal
-            self.log(f"do_step at t = {current_time!r} s: internal error {type(exc).__name__}: {exc}; "
-                     f"step discarded", Fmi2Status.discard)
-            return False
+            ok = self._refuse(f"do_step at t = {iface.plain(current_time)} s: internal error "
+                              f"{type(exc).__name__}: {exc}; step discarded")
+        if not ok:
+            self.status = STATUS_DISCARD
+            self.refused_steps += 1
+        return ok
 
-    def _do_step(self, current_time, step_size):
+    def _do_step(self, t: float, h: float) -> bool:
         if not self._initialized:
-            self.log(f"do_step at t = {current_time!r} s: the instance cannot step: "
-                     f"{self._failure or 'it is not initialised'}; step discarded", Fmi2Status.discard)
-            return False
-        if not (step_size > 0.0 and step_size <= MAX_STEP_S):
-            self.log(f"do_step at t = {current_time!r} s: communication step {step_size!r} s must be "
-                     f"> 0 and <= {MAX_STEP_S:g} s; step discarded", Fmi2Status.discard)
-            return False
-        speed, torque = self.motor_speed, self.motor_torque
-        prop, chunks = self._propagators(step_size)
-        x = self._x
+            return self._refuse(f"do_step at t = {iface.plain(t)} s: the instance cannot step: "
+                                f"{self._failure or 'it is not initialised'}; step discarded")
+        if not (h > 0.0 and h <= MAX_STEP_S):
+            return self._refuse(f"do_step at t = {iface.plain(t)} s: communication step {iface.plain(h)} s must be "
+                                f"> 0 and <= {MAX_STEP_S:g} s; step discarded")
+        own = float(self._x[1])
+        jumped = not abs(t - own) <= TIME_TOLERANCE * h
+        speed, torque = float(self.motor_speed), float(self.motor_torque)
         try:
-            for _ in range(chunks):
-                x, y = dynamics.step(self._dm, prop, x, speed, torque)
-        except dynamics.InputError as exc:
-            self.log(f"do_step at t = {current_time!r} s: {exc}; step discarded, state kept at "
-                     f"t = {self._x[1]!r} s", Fmi2Status.discard)
-            return False
-        self._x, self._y = x, y
+            if self._core is not None:
+                self._core.step(h, speed, torque)
+            else:
+                prop, chunks = self._propagators(h)
+                x = self._x
+                for _ in range(chunks):
+                    x, y = dynamics.step(self._dm, prop, x, speed, torque)
+                self._x = x
+                self._y[:-1] = y
+                self._y[-1] = x[0]
+        except ValueError as exc:  # dynamics.InputError, native_core.CoreError
+            return self._refuse(f"do_step at t = {iface.plain(t)} s: {exc}; step discarded, state kept at "
+                                f"t = {iface.plain(own)} s")
+        self._x[1] = t + h  # the host's clock: no drift between its sum of steps and ours
+        if jumped:
+            # FMI: the master passes the FMU's own time unless it restored a state; after a
+            # refused step hosts often move on, so the jump is accepted and said
+            self.log(f"do_step: currentCommunicationPoint {iface.plain(t)} s differs from the FMU's time "
+                     f"{iface.plain(own)} s by {t - own:.6g} s; accepted: the FMU's time jumped to "
+                     f"{iface.plain(t)} s (the interval was not simulated)", Fmi2Status.warning)
+            self.status = STATUS_WARNING
+        else:
+            self.status = STATUS_OK
         return True
 
     def terminate(self):
-        pass
+        if self.refused_steps and os.environ.get(STDERR_ENV, "1") != "0":
+            print(f"{MODEL_IDENTIFIER} {self.instance_name}: terminated after {self.refused_steps} refused "
+                  f"communication step(s)", file=sys.stderr, flush=True)
 
     # ---------------------------------------------------------------- FMU state
     def _get_fmu_state(self):
         if not self._initialized:
-            return {"schema": STATE_SCHEMA, "refused": "state taken while the instance could not step "
-                                                       f"({self._failure or 'not initialised'})"}
-        return {"schema": STATE_SCHEMA, "config": self._config, "x": self._x.copy(), "y": self._y.copy(),
-                "inputs": np.array([self.motor_speed, self.motor_torque], dtype=float)}
+            return fmu_state.refused("state taken while the instance could not step "
+                                     f"({self._failure or 'not initialised'})")
+        return {"schema": fmu_state.STATE_SCHEMA, "config": self._config, "x": self._x.copy(), "y": self._y.copy(),
+                "inputs": np.array([self.motor_speed, self.motor_torque], dtype=float),
+                "counters": np.array([self.status, self.refused_steps], dtype=float)}
 
     def _set_fmu_state(self, state):
-        reason = self._check_state(state)
+        reason = fmu_state.check_state(state, self._config if self._dm is not None else None,
+                                       self._x.shape, self._y.shape)
         if reason is not None:
             if self._initialized:
                 self._failure = f"a refused FMU state was set ({reason}); set a valid state to continue"
                 self._initialized = False
-                self._refused = True
+                self._refused_state = True
             self.log(f"fmi2SetFMUstate refused: {reason}; the state is unchanged and do_step is "
                      f"discarded until a valid state is set", Fmi2Status.error)
             return
-        self._x = state["x"].copy()
-        self._y = state["y"].copy()
+        self._x[:] = state["x"]  # in place: with the compiled core these are its arrays
+        self._y[:] = state["y"]
         self.motor_speed, self.motor_torque = (float(v) for v in state["inputs"])
-        if self._refused:
-            self._initialized, self._failure, self._refused = True, None, False
-
-    def _check_state(self, state) -> str | None:
-        """Why ``state`` cannot be restored here, or None."""
-        if not isinstance(state, dict) or state.get("schema") != STATE_SCHEMA:
-            return "not an EVReducer state"
-        if "refused" in state:
-            return str(state["refused"])
-        if set(state) != set(STATE_KEYS):
-            return f"fields {sorted(state)}, expected {sorted(STATE_KEYS)}"
-        if self._dm is None:
-            return "this instance is not initialised (set the same parameters and initialise it first)"
-        if state["config"] != self._config:
-            return (f"the state is for configuration {state['config']!r}, this instance is "
-                    f"{self._config!r} (module|model hash|cut-off|gain)")
-        for k, shape in {"x": self._x.shape, "y": self._y.shape, "inputs": (2,)}.items():
-            a = state[k]
-            if not isinstance(a, np.ndarray) or a.dtype != np.float64 or a.shape != shape:
-                return f"state field {k!r}: expected float64 {shape}"
-        if not np.all(np.isfinite(state["x"])):
-            return "the dynamics state is not finite"
-        return None
+        self.status, self.refused_steps = (int(v) for v in state["counters"])
+        if self._refused_state:
+            self._initialized, self._failure, self._refused_state = True, None, False
 
     @staticmethod
     def _fmu_state_to_bytes(state) -> bytes:
-        buf = BytesIO()
-        if "refused" in state:
-            np.savez(buf, schema=np.str_(state["schema"]), refused=np.str_(state["refused"]))
-        else:
-            np.savez(buf, schema=np.str_(state["schema"]), config=np.str_(state["config"]),
-                     x=state["x"], y=state["y"], inputs=state["inputs"])
-        return buf.getvalue()
+        return fmu_state.to_bytes(state)
 
     @staticmethod
     def _fmu_state_from_bytes(data: bytes):
-        """The state in ``data``, or a "refused" state saying why not (never raises)."""
-        try:
-            with np.load(BytesIO(bytes(data)), allow_pickle=False) as z:
-                fields = set(z.files)
-                if fields == {"schema", "refused"}:
-                    keys = ("schema", "refused")
-                elif fields == set(STATE_KEYS):
-                    keys = STATE_KEYS
-                else:
-                    raise ValueError(f"fields {sorted(fields)}")
-                state = {k: z[k] for k in keys}
-            for k in ("schema", "config", "refused"):
-                if k in state:
-                    if state[k].dtype.kind != "U" or state[k].shape != ():
-                        raise ValueError(f"field {k!r} is not a string")
-                    state[k] = str(state[k])
-            if state["schema"] != STATE_SCHEMA:
-                raise ValueError(f"schema {state['schema']!r}")
-            for k in ("x", "y", "inputs"):
-                if k in state and (state[k].dtype != np.float64 or state[k].ndim != 1):
-                    raise ValueError(f"field {k!r} is not a float64 vector")
-        except Exception as exc:  # noqa: BLE001 - garbage in any form is refused the same way
-            return {"schema": STATE_SCHEMA,
-                    "refused": f"not a serialised {MODEL_IDENTIFIER} state ({type(exc).__name__}: {exc})"}
-        return state
+        return fmu_state.from_bytes(data, MODEL_IDENTIFIER)
+
+
+class _OutputNames:
+    """The slice of a DynamicModel :func:`iface.variables` reads before the model exists."""
+
+    phi_out = np.zeros((len(dynamics.OUTPUT_NAMES) - 6, 0))
+    cutoff_hz = dynamics.DEFAULT_CUTOFF_HZ

@@ -1,0 +1,169 @@
+"""The native core's resource file: a DynamicModel as the numbers the C step reads.
+
+:func:`write_core_resource` is the one exporter (DynamicModel -> resource file, CONTRACTS
+C1): the native FMU carries its output in ``resources/evreducer.core``, a native DOE run
+rewrites it per run, and the pythonfmu slave hands the same bytes to the compiled core
+in memory. The C reader is ``reducer_fmu/native/evr_core.c``; the layout is documented
+in ``docs/fmu.md`` ("The native FMU's resource file") and :data:`LAYOUT`.
+
+Generic in the model's sizes: excitation channels (:func:`channels`; today one, "te",
+the loaded-STE fluctuation) and acceleration rows (:func:`reducer_fmu.fmu_interface.
+acceleration_names`). Issues that add channels (10) or sensor rows (14) extend
+:func:`channels` / the DynamicModel, not the C code.
+
+All numbers little-endian: int32 sizes, float64 values, tables row-major by (torque,
+speed) column with the angle along the row, *not* padded (the C code wraps the angle
+index modulo the period).
+"""
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import fmu_interface as iface
+
+MAGIC = b"EVRCORE1"
+END_MAGIC = b"EVREND01"
+N_SCALARS = 12
+MAX_STEP_S = 100.0  # a longer communication step is refused (it would run for minutes)
+MAX_SUBSTEPS = 256  # sub-steps per propagator: larger steps are split into equal chunks
+RESOURCE_NAME = "evreducer.core"
+DAMPING_STEP = 0.01  # change of a damping ratio for its (exact, affine) slope; inside every bound
+
+LAYOUT = """\
+bytes 0-7     magic "EVRCORE1"
+int32 x 8     n_modes, n_channels, n_acc, n_torque, n_speed, n_angle, n_damping, n_vars
+char x 64     GUID of the modelDescription this file belongs to (NUL padded)
+float64 x 12  k_n, c_n, cos_beta_b, rb1, ratio z2/z1, d_angle, period, excitation_gain,
+              cutoff_hz, max_step_s, max_substeps, 0
+float64       omega (n), zeta (n), v_modes (n), phi_acc (n_acc, n),
+              damping parameters at build (n_damping), d zeta / d parameter (n_damping, n),
+              torque axis (n_torque), speed axis (n_speed), ste_mean (n_torque*n_speed),
+              loss (n_torque*n_speed, n_angle),
+              per channel: gamma (n), [approach, mesh_force, ste, switch] (4),
+                           table (n_torque*n_speed, n_angle),
+              variables (n_vars, 7): vr, type (0 Real 1 Integer), kind, index, start, min, max
+uint32        length of the names block; names of the variables, NUL separated
+bytes         end marker "EVREND01"
+"""
+
+
+@dataclass(frozen=True)
+class Channel:
+    """An excitation channel: modal force per unit table value ``gamma`` (n_modes,), its
+    periodic ``table`` (n_columns, n_angle) and per unit value its residual (truncated-mode)
+    normal mesh approach (m), its direct mesh-force term (N) and its share of the ``ste``
+    output; ``switch``: 1 on, 0 off."""
+
+    name: str
+    gamma: np.ndarray
+    table: np.ndarray
+    approach: float
+    mesh_force: float
+    ste: float
+    switch: float = 1.0
+
+
+def channels(dm) -> tuple[Channel, ...]:
+    """The excitation channels of ``dm`` (today: "te", the loaded-STE fluctuation, eq. 42)."""
+    n_angle = int(round(dm.period / dm.d_angle))
+    return (Channel("te", dm.gamma, dm.dste_t[:, :n_angle], approach=dm.r_mesh * dm.k_n * dm.cos_beta_b,
+                    mesh_force=-dm.k_n * dm.cos_beta_b, ste=1.0),)
+
+
+@dataclass(frozen=True)
+class DampingBasis:
+    """zeta(p) = zeta + sum_k sens[k] (p_k - p0[k]) for the named damping parameters."""
+
+    names: tuple
+    p0: np.ndarray
+    sens: np.ndarray  # (n_damping, n_modes)
+
+
+def damping_basis(model, dm, structure=None) -> DampingBasis:
+    """Sensitivities of the modal damping ratios to the FMU's damping parameters.
+
+    The damping matrix ``C = alpha M + beta K_s + C_el + c_n V V^T`` is linear in
+    ``alpha, beta`` (a fixed 2x2 solve from the two Rayleigh target ratios) and in
+    ``c_n`` (proportional to the mesh damping ratio), and the modes do not depend on C:
+    so each modal ratio is affine in the three parameters, and one unit change of each
+    gives the exact slope. With ``rayleigh_from = "coefficients"`` the target ratios have
+    no effect (slope 0).
+    """
+    from threadpoolctl import threadpool_limits
+
+    from .dynamics import modal_damping_ratios
+    from .model import with_overrides
+    from .structure.assembly import build_structure
+    from .structure.modal import modal_analysis
+
+    params = [p for p in iface.PARAMETERS if p.native == "damping"]
+    with threadpool_limits(limits=1, user_api="blas"):
+        st = structure if structure is not None else build_structure(model)
+        res = modal_analysis(st)
+        keep = res.frequencies_hz <= dm.cutoff_hz
+        base = modal_damping_ratios(st, res)[keep]
+        sens, p0 = [], []
+        for p in params:
+            v0 = iface.parameter_default(p, model)
+            p0.append(v0)
+            _, hi = iface.parameter_bounds(p)
+            step = DAMPING_STEP if hi is None or v0 + DAMPING_STEP * p.scale <= hi else -DAMPING_STEP
+            other = with_overrides(model, **{p.key: v0 / p.scale + step})
+            z = modal_damping_ratios(build_structure(other), res)[keep]
+            sens.append((z - base) / (step * p.scale))
+    return DampingBasis(tuple(p.name for p in params), np.array(p0, dtype=float),
+                        np.array(sens, dtype=float).reshape(len(params), dm.n_modes))
+
+
+def write_core_resource(dm, target=None, *, guid: str = "", variables=(), damping: DampingBasis | None = None,
+                        max_step_s: float = MAX_STEP_S) -> bytes:
+    """The resource file of ``dm`` (bytes); also written to ``target`` when given.
+
+    ``variables``: :func:`reducer_fmu.fmu_interface.variables` (the value references the C
+    FMI layer serves; empty for the pythonfmu slave's in-memory core). ``damping``: the
+    damping parameters the C code may change (:func:`damping_basis`; None: none).
+    """
+    chans = channels(dm)
+    n = dm.n_modes
+    nts = dm.torque.size * dm.speed.size
+    n_angle = chans[0].table.shape[1]
+    phi_acc = np.asarray(dm.phi_out, dtype=float)
+    basis = damping or DampingBasis((), np.zeros(0), np.zeros((0, n)))
+    if len(guid.encode()) > 64:
+        raise ValueError("GUID longer than 64 bytes")
+    parts = [MAGIC, struct.pack("<8i", n, len(chans), phi_acc.shape[0], dm.torque.size, dm.speed.size, n_angle,
+                                len(basis.names), len(variables)),
+             guid.encode().ljust(64, b"\0")]
+    scalars = [dm.k_n, dm.c_n, dm.cos_beta_b, dm.rb1, dm.ratio, dm.d_angle, dm.period, dm.excitation_gain,
+               dm.cutoff_hz, max_step_s, MAX_SUBSTEPS, 0.0]
+    assert len(scalars) == N_SCALARS
+    arrays = [np.array(scalars), dm.omega, dm.zeta, dm.v_modes, phi_acc, basis.p0, basis.sens, dm.torque, dm.speed,
+              dm.ste_mean, dm.loss_t[:, :n_angle]]
+    for ch in chans:
+        if ch.table.shape != (nts, n_angle) or ch.gamma.shape != (n,):
+            raise ValueError(f"channel {ch.name}: table {ch.table.shape} / gamma {ch.gamma.shape} do not fit "
+                             f"({nts}, {n_angle}) / ({n},)")
+        arrays += [ch.gamma, np.array([ch.approach, ch.mesh_force, ch.ste, ch.switch]), ch.table]
+    rows = []
+    for v in variables:
+        kind, index = v.native
+        lo = v.meta.min if v.meta.min is not None else math.nan
+        hi = v.meta.max if v.meta.max is not None else math.nan
+        start = v.start if v.start is not None else math.nan
+        rows.append([v.vr, 0 if v.type == "Real" else 1, kind, index, start, lo, hi])
+    arrays.append(np.array(rows, dtype=float).reshape(len(variables), 7))
+    parts += [np.ascontiguousarray(a, dtype="<f8").tobytes() for a in arrays]
+    names = b"".join(v.name.encode() + b"\0" for v in variables)
+    parts += [struct.pack("<I", len(names)), names, END_MAGIC]
+    data = b"".join(parts)
+    if target is not None:
+        target = Path(target)
+        partial = target.with_name(f".{target.name}.tmp")
+        partial.write_bytes(data)
+        partial.replace(target)  # a reader never sees half a file
+    return data

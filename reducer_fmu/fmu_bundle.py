@@ -1,0 +1,128 @@
+"""What a built FMU carries and what the pythonfmu slave keeps per process.
+
+* Package identity: :func:`package_digest` (the ``reducer_fmu`` code, Python and C
+  sources) and :func:`package_report` (which copy of the package the slave runs).
+* The bundle in ``resources/``: ``build_info.json``, the model file
+  (:func:`copy_model_file`), the excitation tables, and for the pythonfmu FMU the
+  compiled core ``libevr_core.so`` (:mod:`reducer_fmu.native_core`).
+* Process-wide caches of the slave: the bundle per extraction, recomputed tables and
+  modal models (small LRU), so instances with equal parameters share them.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+from collections import OrderedDict
+from pathlib import Path
+
+from . import excitation
+from . import model as model_file
+
+BUILD_INFO = "build_info.json"
+CORE_LIBRARY = "libevr_core.so"
+CACHE_SIZE = 4
+CODE_SUFFIXES = (".py", ".c", ".h")
+
+
+def package_digest(package_dir) -> str:
+    """SHA-256 (16 hex digits) of a package's code files (``*.py``, ``*.c``, ``*.h``): paths and contents."""
+    root = Path(package_dir)
+    h = hashlib.sha256()
+    files = (p for p in root.rglob("*") if p.suffix in CODE_SUFFIXES and "__pycache__" not in p.parts)
+    for f in sorted(files):
+        h.update(f.relative_to(root).as_posix().encode())
+        h.update(b"\0")
+        h.update(f.read_bytes())
+        h.update(b"\0")
+    return h.hexdigest()[:16]
+
+
+_PACKAGE_REPORTS: dict = {}
+
+
+def package_report(package_file, resources: Path, build_info: dict) -> tuple[str, bool]:
+    """Which ``reducer_fmu`` this process runs (path, digest) versus the one bundled at build time.
+
+    ``package_file``: ``reducer_fmu.__file__`` of the running package.
+    """
+    key = str(resources)
+    if key not in _PACKAGE_REPORTS:
+        used = Path(package_file).resolve().parent
+        bundled = (resources / "reducer_fmu").resolve()
+        digest = package_digest(used)
+        expected = build_info.get("package_digest", "?")
+        where = ("this FMU's bundled copy" if used == bundled
+                 else "a copy imported earlier in this process (by the host or another FMU instance)")
+        if digest == expected:
+            verdict = f"digest {digest} matches the bundled package"
+        else:
+            verdict = (f"WARNING: digest {digest} differs from the bundled package's {expected}: "
+                       f"the outputs may differ from those of the FMU alone")
+        _PACKAGE_REPORTS[key] = (f"reducer_fmu from {used} ({where}); {verdict}", digest == expected)
+    return _PACKAGE_REPORTS[key]
+
+
+def copy_model_file(m, model_path: Path, dest: Path) -> str:
+    """Copy the model file (and a file housing's matrices) to ``dest``; return its name."""
+    dest.mkdir(parents=True)
+    shutil.copy2(model_path, dest / model_path.name)
+    if m.housing is not None and m.housing.source == "file":
+        for name in (m.housing.stiffness_file, m.housing.mass_file):
+            if not name:
+                continue
+            rel = Path(name)
+            if rel.is_absolute() or ".." in rel.parts:
+                raise model_file.ModelError(f"{model_path}: [housing] file {name!r} must be relative and inside "
+                                            f"the model's folder to be bundled in the FMU")
+            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(model_path.parent / rel, dest / rel)
+    return model_path.name
+
+
+class LRU(OrderedDict):
+    """A small least-recently-used cache: ``get_or(key, make) -> (value, hit)``."""
+
+    def get_or(self, key, make):
+        if key in self:
+            self.move_to_end(key)
+            return self[key], True
+        value = make()
+        self[key] = value
+        while len(self) > CACHE_SIZE:
+            self.popitem(last=False)
+        return value, False
+
+
+_BUNDLES: dict = {}  # resources path -> [build_info, model, tables or None]
+TABLES = LRU()  # excitation key -> tables
+MODELS = LRU()  # (model hash, cutoff, gain) -> DynamicModel
+
+_STRUCTURE_KEYS = frozenset(name for name, _ in model_file.STRUCTURE_TABLES)
+
+
+def excitation_key(m) -> str:
+    """Hash of the model tables the excitation preprocessor reads (all but the structural ones)."""
+    return model_file.model_hash({k: v for k, v in m.raw.items() if k not in _STRUCTURE_KEYS})
+
+
+def bundle(resources: Path):
+    """``(build_info, bundled model)`` of the FMU extracted around ``resources`` (cached)."""
+    key = str(resources)
+    if key not in _BUNDLES:
+        info = json.loads((resources / BUILD_INFO).read_text(encoding="utf-8"))
+        m = model_file.load_model(resources / info["model_file"])
+        _BUNDLES[key] = [info, m, None]
+    info, m, _ = _BUNDLES[key]
+    return info, m
+
+
+def bundled_tables(resources: Path):
+    """The excitation tables bundled in the FMU (read once per extraction)."""
+    entry = _BUNDLES[str(resources)] if str(resources) in _BUNDLES else None
+    if entry is None:
+        bundle(resources)
+        entry = _BUNDLES[str(resources)]
+    if entry[2] is None:
+        entry[2] = excitation.load_tables(resources / entry[0]["tables_file"])
+    return entry[2]

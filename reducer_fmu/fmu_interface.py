@@ -1,0 +1,237 @@
+"""The reducer FMU's variables, shared by both FMU kinds (pythonfmu and native C).
+
+One ordered list (:func:`variables`) gives every variable's name, value reference, type,
+causality, variability, start value and metadata (unit, display unit, range,
+description, dependencies). The pythonfmu slave registers its variables in this order,
+so pythonfmu numbers them as listed; the native build writes the same list into its
+``modelDescription.xml`` and into the resource file (:mod:`reducer_fmu.core_resource`),
+where the C code finds, per value reference, what the variable is.
+
+Interface (SI on the wire; rpm, um, deg are display units only)
+---------------------------------------------------------------
+Inputs (held over a communication step): ``motor_speed`` (rad/s, pinion), ``motor_torque``
+(N.m). Parameters (:data:`PARAMETERS`, variability fixed: set before
+``fmi2ExitInitializationMode``; start values are the model file's). Real outputs
+(:func:`output_names`): the acceleration rows of the DynamicModel
+(``housing.<seat>.a<x,y,z>``, m/s2), ``dte`` (m), ``mesh_force`` (N), ``output_speed``
+(rad/s), ``output_torque`` (N.m), ``mesh_power_loss`` (W), ``ste`` (m), ``pinion_angle``
+(rad). Integer outputs (:data:`STATUS_OUTPUTS`): ``status``, the FMI status of the last
+``fmi2DoStep`` (0 OK, 1 warning, 2 discard, 3 error) and ``refused_steps``, the count of
+refused steps since initialisation, so a host that records outputs sees refusals even
+with logging off.
+
+In the native FMU, parameters that need the Python preprocessor (surface errors,
+cut-off; :attr:`Parameter.native`) are constants of the build: declared
+``causality="local" variability="constant"`` with the build's value; the others (damping
+ratios, excitation gain, channel switches) stay tunable parameters.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from . import dynamics
+from . import model as model_file
+from .fmi_description import VariableMeta
+
+MODEL_IDENTIFIER = "EVReducer"
+INPUTS = ("motor_speed", "motor_torque")
+FIXED_OUTPUTS = ("dte", "mesh_force", "output_speed", "output_torque", "mesh_power_loss", "ste", "pinion_angle")
+STATUS_OUTPUTS = ("status", "refused_steps")
+# whole nanoseconds (libcosim's clock): 20 us = 50 kHz, Nyquist 25 kHz above the 20 kHz cut-off
+DEFAULT_STEP_S = 2e-5
+DEFAULT_STOP_S = 1.0
+
+# native kinds (the C code's variable table; reducer_fmu/native/evr_core.h)
+NATIVE_INPUT, NATIVE_OUTPUT, NATIVE_GAIN, NATIVE_DAMPING, NATIVE_SWITCH, NATIVE_CONSTANT, NATIVE_STATUS = range(7)
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """An FMU parameter: SI value = ``scale`` x model-file value of ``key`` (None: not a model key).
+
+    ``native``: how the native FMU honours it: ``"constant"`` (fixed at build),
+    ``"gain"``, ``"damping"`` (zeta is affine in it: :func:`reducer_fmu.core_resource.damping_basis`)
+    or ``"switch"``.
+    """
+
+    name: str
+    key: str | None
+    scale: float
+    unit: str | None
+    display_unit: str | None
+    description: str
+    integer: bool = False
+    native: str = "constant"
+
+
+PARAMETERS = (
+    Parameter("Ra", "surface.ra_um", model_file.UM, "m", "um",
+              "arithmetic mean roughness Ra of both flanks (eq. 1)"),
+    Parameter("waviness_pp", "surface.pinion.waviness_pp_um", model_file.UM, "m", "um",
+              "peak-to-valley amplitude PP of the pinion flank waviness (eq. 7)"),
+    Parameter("waviness_angle", "surface.pinion.waviness_angle_deg", model_file.DEG, "rad", "deg",
+              "inclination of the pinion waviness crests to the tooth trace (eq. 5)"),
+    Parameter("waviness_waves_per_rev", "surface.pinion.waviness_waves_per_rev", 1.0, None, None,
+              "waviness waves around the whole pinion", integer=True),
+    Parameter("mesh_damping_ratio", "damping.mesh_damping_ratio", 1.0, None, None,
+              "mesh damping ratio zeta_m (eq. 32)", native="damping"),
+    Parameter("modal_damping_ratio_1", "damping.ratio_1", 1.0, None, None,
+              "Rayleigh damping target ratio at [damping].frequency_1_hz (eq. 29)", native="damping"),
+    Parameter("modal_damping_ratio_2", "damping.ratio_2", 1.0, None, None,
+              "Rayleigh damping target ratio at [damping].frequency_2_hz (eq. 29)", native="damping"),
+    Parameter("cutoff_frequency", None, 1.0, "Hz", None,
+              "modes up to this natural frequency are integrated; the others respond "
+              "quasi-statically (residual mesh compliance)"),
+    Parameter("excitation_gain", None, 1.0, None, None,
+              "scale of the mesh excitation: 1 physical, 0 none (diagnostic)", native="gain"),
+)
+PARAMETER_BY_NAME = {p.name: p for p in PARAMETERS}
+
+_OUTPUT_TEXT = {
+    "dte": ("m", "um", "dynamic transmission error along the transverse line of action"),
+    "mesh_force": ("N", None, "dynamic contact force along the contact normal (static load included)"),
+    "output_speed": ("rad/s", "rpm", "output shaft speed"),
+    "output_torque": ("N.m", None, "output shaft torque after the mesh sliding loss"),
+    "mesh_power_loss": ("W", None, "mesh sliding friction power loss"),
+    "ste": ("m", "um", "loaded static transmission error at the current pinion angle"),
+    "pinion_angle": ("rad", "deg", "pinion rotation since the start of the simulation (not wrapped)"),
+}
+_STATUS_TEXT = {
+    "status": "FMI status of the last fmi2DoStep: 0 OK, 1 warning, 2 discard, 3 error (refused step)",
+    "refused_steps": "number of refused communication steps since initialisation",
+}
+
+
+def acceleration_names(dm) -> tuple:
+    """Names of the DynamicModel's acceleration rows (``housing.<seat>.a<x,y,z>``)."""
+    names = getattr(dm, "acceleration_names", None)
+    if names is not None:
+        return tuple(names)
+    return tuple(dynamics.OUTPUT_NAMES[:dm.phi_out.shape[0]])
+
+
+def output_names(dm) -> tuple:
+    """The FMU's Real outputs, in order: acceleration rows, then :data:`FIXED_OUTPUTS`."""
+    return acceleration_names(dm) + FIXED_OUTPUTS
+
+
+def parameter_default(p: Parameter, model) -> float | int:
+    """The start value of ``p`` for ``model`` (SI)."""
+    if p.key is not None:
+        node = model.raw
+        for part in p.key.split("."):
+            node = node[part]
+        return int(node) if p.integer else float(node) * p.scale
+    if p.name == "cutoff_frequency":
+        return float(dynamics.DEFAULT_CUTOFF_HZ)
+    return 1.0
+
+
+def _schema_key(dotted: str):
+    table = model_file.SCHEMA
+    *tables, name = dotted.split(".")
+    for t in tables:
+        table = dict(table.subtables)[t]
+    return next(k for k in table.keys if k.name == name)
+
+
+def parameter_bounds(p: Parameter) -> tuple:
+    """(min, max) in SI from the model schema (a strict bound is written as the limit)."""
+    if p.key is None:
+        return 0.0, None
+    k = _schema_key(p.key)
+    lo = k.ge if k.ge is not None else k.gt
+    hi = k.le if k.le is not None else k.lt
+    # 15 digits: 10 um is written 1e-05, not 9.999999999999999e-06
+    return tuple(None if b is None else float(f"{b * p.scale:.15g}") for b in (lo, hi))
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One FMU variable. ``vr``: value reference (registration order); ``native``: (kind, index)
+    in the C code's variable table."""
+
+    name: str
+    vr: int
+    type: str  # "Real" or "Integer"
+    causality: str
+    variability: str
+    start: float | int | None
+    meta: VariableMeta
+    native: tuple = field(default=(NATIVE_CONSTANT, 0))
+    parameter: Parameter | None = None
+
+
+def variables(model, dm, speed_axis, torque_axis, kind: str = "python") -> list[Variable]:
+    """Every variable of the FMU of ``model`` with modal model ``dm`` and table axes (SI).
+
+    ``kind``: ``"python"`` (all parameters fixed parameters) or ``"native"`` (the
+    parameters the C code cannot honour are local constants).
+    """
+    top = float(speed_axis[-1])
+    tunable = [p.name for p in PARAMETERS if kind == "python" or p.native != "constant"]
+    knowns = INPUTS + tuple(tunable)
+    out: list[Variable] = []
+
+    def add(**kw):
+        out.append(Variable(vr=len(out), **kw))
+
+    add(name="motor_speed", type="Real", causality="input", variability="continuous",
+        start=float(model.operating.speed), native=(NATIVE_INPUT, 0),
+        meta=VariableMeta(unit="rad/s", display_unit="rpm", min=0.0, max=top, nominal=float(model.operating.speed),
+                          description="input shaft (motor, pinion) speed; 0 .. the tables' top speed; below the "
+                                      "first table speed friction and STE are those of that speed"))
+    add(name="motor_torque", type="Real", causality="input", variability="continuous",
+        start=float(model.operating.torque), native=(NATIVE_INPUT, 1),
+        meta=VariableMeta(unit="N.m", min=float(torque_axis[0]), max=float(torque_axis[-1]),
+                          nominal=float(model.operating.torque),
+                          description="input shaft torque, drive flank (> 0; coast is not modelled)"))
+    n_damping = 0
+    for p in PARAMETERS:
+        lo, hi = parameter_bounds(p)
+        fixed_here = kind == "native" and p.native == "constant"
+        text = p.description + (" (fixed when the native FMU was built)" if fixed_here else "")
+        meta = (VariableMeta(description=text) if p.integer else
+                VariableMeta(unit=p.unit, display_unit=p.display_unit, min=lo, max=hi, description=text))
+        if fixed_here:
+            native = (NATIVE_CONSTANT, 0)
+        elif p.native == "damping":
+            native = (NATIVE_DAMPING, n_damping)
+            n_damping += 1
+        elif p.native == "gain":
+            native = (NATIVE_GAIN, 0)
+        else:
+            native = (NATIVE_SWITCH, 0)
+        add(name=p.name, type="Integer" if p.integer else "Real",
+            causality="local" if fixed_here else "parameter",
+            variability="constant" if fixed_here else "fixed",
+            start=parameter_default(p, model) if p.name != "cutoff_frequency" else float(dm.cutoff_hz),
+            meta=meta, native=native, parameter=p)
+    for i, name in enumerate(output_names(dm)):
+        if name.startswith("housing."):
+            _, where, axis = name.split(".")
+            unit, display, text = "m/s2", None, f"housing acceleration at {where}, global {axis[1]} axis"
+        else:
+            unit, display, text = _OUTPUT_TEXT[name]
+        # computed in do_step only: no direct feed-through at a communication point
+        add(name=name, type="Real", causality="output", variability="continuous", start=None,
+            native=(NATIVE_OUTPUT, i),
+            meta=VariableMeta(unit=unit, display_unit=display, description=text, dependencies=(),
+                              initial_dependencies=knowns))
+    for i, name in enumerate(STATUS_OUTPUTS):
+        add(name=name, type="Integer", causality="output", variability="discrete", start=None,
+            native=(NATIVE_STATUS, i),
+            meta=VariableMeta(description=_STATUS_TEXT[name], dependencies=(), initial_dependencies=knowns))
+    return out
+
+
+def interface_table(vs: list[Variable]) -> dict:
+    """``{name: VariableMeta}`` for :func:`reducer_fmu.fmi_description.annotate_model_description`."""
+    return {v.name: v.meta for v in vs}
+
+
+def plain(x) -> str:
+    """A number for a log message: the shortest repr of the float (no numpy repr)."""
+    x = float(x)
+    return repr(x) if math.isfinite(x) else str(x)

@@ -1,0 +1,104 @@
+/* Numerical core of the reducer FMU in C: the model read from its resource file and one
+ * communication step (reducer_fmu/dynamics.py ported; docs/fmu.md describes the file).
+ *
+ * Generic in the model's sizes (CONTRACTS C1): n_modes modes with per-mode omega, zeta;
+ * n_channels excitation channels, each a modal force vector and a periodic table over
+ * (pinion angle x torque x speed); n_acc acceleration output rows; the fixed scalar
+ * outputs dte, mesh_force, output_speed, output_torque, mesh_power_loss, ste,
+ * pinion_angle. Every number comes from the resource file: adding a channel or an
+ * output row changes the file, not this code.
+ *
+ * Units: SI (rad, rad/s, N.m, m, N, W, s).
+ */
+#ifndef EVR_CORE_H
+#define EVR_CORE_H
+
+#include <stddef.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#if defined(_WIN32)
+#define EVR_API __declspec(dllexport)
+#else
+#define EVR_API __attribute__((visibility("default")))
+#endif
+
+#define EVR_MAGIC "EVRCORE1"
+#define EVR_END_MAGIC "EVREND01"
+#define EVR_N_SCALARS 12
+#define EVR_VAR_FIELDS 7
+#define EVR_N_FIXED_OUT 7 /* dte, mesh_force, output_speed, output_torque, mesh_power_loss, ste, pinion_angle */
+#define EVR_MSG 1024
+#define EVR_N_PROPS 8
+
+/* kinds of variables in the resource's variable table */
+enum { EVR_INPUT = 0, EVR_OUTPUT = 1, EVR_PARAM_GAIN = 2, EVR_PARAM_DAMPING = 3, EVR_PARAM_SWITCH = 4,
+       EVR_CONSTANT = 5, EVR_STATUS = 6 };
+
+typedef struct {
+    double vr, type, kind, index, start, min, max; /* min/max NaN: none; type 0 Real, 1 Integer */
+} evr_var;
+
+typedef struct {
+    int n, nc, na, nt, ns, nang, nd, nvars;
+    char guid[65];
+    double k_n, c_n, cb, rb1, ratio, d_angle, period, gain0, cutoff_hz, max_step, max_sub, top_speed;
+    const double *omega, *zeta0, *v, *phi_acc, *damp0, *damp_sens, *torque, *speed, *ste_mean, *loss;
+    const double *gamma, *coef, *table; /* per channel: gamma (n), coef (4), table (nt*ns*nang) */
+    const evr_var *vars;
+    const char **names;
+    double *block; /* owned copy of the numbers */
+    char *name_block;
+} evr_model;
+
+typedef struct {
+    double h_in, h; /* step as received, canonical step */
+    int chunks, m;
+    double hsub;
+    double *Am; /* (n, 4): per-mode transition of one chunk */
+    double *W;  /* (n, 2, m + 1): exact first-order-hold response to unit modal force at sub-step ends */
+} evr_prop;
+
+typedef struct {
+    const evr_model *m;
+    double gain;
+    double *sw;   /* (nc) channel switches */
+    double *dp;   /* (nd) damping parameters */
+    double *zeta; /* (n) */
+    double *gg;   /* (nc, n): modal force per unit table value = gain * switch * gamma */
+    double *x;    /* (2 + 2n): pinion angle, time, eta, eta' */
+    double *y;    /* (na + 7) outputs */
+    double *u;    /* (nc, m_max + 1) workspace */
+    double *F;    /* (m_max + 1) workspace */
+    double *F_end, *u_end; /* (n), (nc): modal force and table values at the step end */
+    int m_cap;
+    evr_prop props[EVR_N_PROPS];
+    int n_props, next_prop;
+    char msg[EVR_MSG];
+} evr_core;
+
+EVR_API evr_model *evr_model_parse(const unsigned char *buf, size_t len, char *err, size_t errlen);
+EVR_API evr_model *evr_model_load(const char *path, char *err, size_t errlen);
+EVR_API void evr_model_free(evr_model *m);
+EVR_API double evr_model_default_switch(const evr_model *m, int channel);
+
+EVR_API evr_core *evr_core_new(const evr_model *m);
+EVR_API void evr_core_free(evr_core *c);
+/* gain, switches (nc) and damping parameters (nd); NULL arrays keep the model's values */
+EVR_API int evr_core_configure(evr_core *c, double gain, const double *sw, const double *dp);
+EVR_API int evr_core_init(evr_core *c, double speed, double torque, double angle, double time);
+EVR_API int evr_core_step(evr_core *c, double h, double speed, double torque);
+EVR_API int evr_core_check_inputs(evr_core *c, double speed, double torque);
+EVR_API int evr_core_state_size(const evr_core *c);
+EVR_API int evr_core_output_size(const evr_core *c);
+EVR_API double *evr_core_state(evr_core *c);
+EVR_API double *evr_core_outputs(evr_core *c);
+EVR_API const char *evr_core_message(const evr_core *c);
+EVR_API double evr_canonical_step(double h);
+
+#ifdef __cplusplus
+}
+#endif
+#endif
