@@ -5,8 +5,7 @@ pass), stages a clean FMU resources folder and lets ``pythonfmu.FmuBuilder`` zip
 
 ``resources/``
     ``evreducer_<model hash>_<code digest>.py`` (the slave, :mod:`reducer_fmu.fmu_slave`,
-    under a build-unique module name), ``reducer_fmu/`` (only the package's ``*.py``
-    files), ``model/<model file>`` (plus a file housing's matrices, same relative paths),
+    under a build-unique module name), ``reducer_fmu/`` (only the package's code files), ``model/<model file>`` (plus a file housing's matrices, same relative paths),
     ``tables.npz`` (:func:`reducer_fmu.excitation.save_tables`) and ``build_info.json``
     (model hash, package digest and version, file names, build times), and
     ``libevr_core.so``, the C step compiled here (:mod:`reducer_fmu.native_core`; the
@@ -33,7 +32,7 @@ import zipfile
 from pathlib import Path
 
 from . import dynamics, excitation, native_core
-from .fmu_bundle import BUILD_INFO, CORE_LIBRARY, copy_model_file, package_digest
+from .fmu_bundle import BUILD_INFO, CODE_SUFFIXES, CORE_LIBRARY, copy_model_file, package_digest
 from .fmu_interface import MODEL_IDENTIFIER
 from .model import ModelError, load_model
 
@@ -48,10 +47,10 @@ def module_name(model_hash: str, digest: str) -> str:
 
 
 def _copy_package(dest: Path) -> None:
-    """Copy the ``*.py`` files of ``reducer_fmu`` (sub-packages included) to ``dest``."""
-    for f in PACKAGE_DIR.rglob("*.py"):
+    """Copy the code files of ``reducer_fmu`` (``*.py``, ``*.c``, ``*.h``; sub-packages included) to ``dest``."""
+    for f in PACKAGE_DIR.rglob("*"):
         rel = f.relative_to(PACKAGE_DIR)
-        if "__pycache__" in rel.parts:
+        if "__pycache__" in rel.parts or f.suffix not in CODE_SUFFIXES:
             continue
         target = dest / rel
         target.parent.mkdir(parents=True, exist_ok=True)

@@ -25,7 +25,10 @@ import pytest
 
 from reducer_fmu import dynamics, excitation
 from reducer_fmu.fmu_build import build_fmu, read_build_info
-from reducer_fmu.fmu_slave import OUTPUTS, STATE_SCHEMA, EVReducer, package_digest
+from reducer_fmu.fmu_bundle import package_digest
+from reducer_fmu.fmu_interface import STATUS_OUTPUTS
+from reducer_fmu.fmu_slave import OUTPUTS, EVReducer
+from reducer_fmu.fmu_state import STATE_SCHEMA
 from reducer_fmu.geometry import pair_geometry
 from reducer_fmu.model import RPM, load_model, with_overrides
 
@@ -67,7 +70,8 @@ PRELUDE = textwrap.dedent('''
             self.dir = UNZIPPED[fmu]
             self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
             self.types = {v.name: v.type for v in self.md.modelVariables}
-            self.out_vr = [v.valueReference for v in self.md.modelVariables if v.causality == "output"]
+            self.out_vr = [v.valueReference for v in self.md.modelVariables
+                           if v.causality == "output" and v.type == "Real"]
             self.messages = []
             cb = fmi2CallbackFunctions()
             cb.logger = fmi2CallbackLoggerTYPE(self._log)
@@ -275,7 +279,7 @@ FMPY_RUN = textwrap.dedent('''
     sig = np.array([(0.0, 150.0, 40.0), (n * H, 500.0, 120.0)],
                    dtype=[("time", float), ("motor_speed", float), ("motor_torque", float)])
     md = read_model_description(fmu)
-    outs = [v.name for v in md.modelVariables if v.causality == "output"]
+    outs = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
     res = simulate_fmu(fmu, stop_time=n * H, output_interval=H, input=sig, output=outs)
     np.savez(out, time=res["time"], y=np.array([res[k] for k in outs]).T)
 ''')
@@ -329,18 +333,8 @@ WITH_NULL_RUN = "import reducer_fmu\n" + PRELUDE + textwrap.dedent('''
 ''')
 
 
-# pythonfmu 0.7.0 intermittently corrupts the heap while the interpreter shuts down after a
-# host has used its FMU (seen as "corrupted double-linked list", SIGABRT, after every
-# instance was terminated and freed and all output was written; from no run to every run of
-# a series here, with no change of code or inputs). The scripts leave without interpreter teardown once their work
-# is done, so that this known defect of the host-exit path does not mask what the tests
-# check; it is reported as open in the FMU notes and README.
-EXIT_WITHOUT_TEARDOWN = "\nimport os as _os, sys as _sys\n_sys.stdout.flush(); _sys.stderr.flush(); _os._exit(0)\n"
-
-
 def run_script(script: str, *args, timeout=240) -> str:
     """Run a script in a fresh interpreter; return its stdout (fail with its stderr)."""
-    script += EXIT_WITHOUT_TEARDOWN
     proc = subprocess.run([sys.executable, "-c", script, *map(str, args)], capture_output=True,
                           text=True, timeout=timeout, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-4000:]
@@ -348,7 +342,6 @@ def run_script(script: str, *args, timeout=240) -> str:
 
 
 def start_script(script: str, *args) -> subprocess.Popen:
-    script += EXIT_WITHOUT_TEARDOWN
     return subprocess.Popen([sys.executable, "-c", script, *map(str, args)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, cwd=ROOT)
 
@@ -409,14 +402,15 @@ def bad_inputs(fmu_path, tmp_path_factory):
 # ----------------------------------------------------------------- fast unit tests
 def _state(n=10):
     return {"schema": STATE_SCHEMA, "config": "m|hash|20000.0|1.0", "x": np.arange(n, dtype=float),
-            "y": np.linspace(0, 1, len(OUTPUTS)), "inputs": np.array([100.0, 50.0])}
+            "y": np.linspace(0, 1, len(OUTPUTS)), "inputs": np.array([100.0, 50.0]),
+            "counters": np.array([2.0, 5.0])}
 
 
 def test_state_bytes_round_trip_and_refusals():
     s = _state()
     back = EVReducer._fmu_state_from_bytes(EVReducer._fmu_state_to_bytes(s))
     assert set(back) == set(s)
-    for k in ("x", "y", "inputs"):
+    for k in ("x", "y", "inputs", "counters"):
         assert back[k].dtype == np.float64 and np.array_equal(back[k], s[k])
     assert back["schema"] == STATE_SCHEMA and back["config"] == s["config"]
 
@@ -429,7 +423,7 @@ def test_state_bytes_round_trip_and_refusals():
     # an object array would need pickle: refused, not unpickled
     buf = BytesIO()
     np.savez(buf, schema=np.str_(STATE_SCHEMA), config=np.str_("c"), x=np.array([{"a": 1}], dtype=object),
-             y=np.zeros(3), inputs=np.zeros(2))
+             y=np.zeros(3), inputs=np.zeros(2), counters=np.zeros(2))
     assert "pickle" in refused(buf.getvalue())
     for bad in ({"schema": np.str_("other schema v9")}, {"x": np.zeros((2, 2))}, {"extra": np.zeros(1)},
                 {"config": np.zeros(1)}):
@@ -474,10 +468,13 @@ def test_fmu_contents(built, default_model):
     assert info["module"].startswith(f"evreducer_{default_model.hash}_")
     assert f"resources/{info['module']}.py" in names
     assert "resources/model/ev_reducer.toml" in names and "binaries/linux64/EVReducer.so" in names
+    assert "resources/libevr_core.so" in names  # the compiled step the slave uses
     package = [n for n in names if n.startswith("resources/reducer_fmu/")]
     assert "resources/reducer_fmu/dynamics.py" in package
     assert "resources/reducer_fmu/structure/modal.py" in package
-    assert all(n.endswith(".py") for n in package), [n for n in package if not n.endswith(".py")]
+    code = (".py", ".c", ".h")
+    assert all(n.endswith(code) for n in package), [n for n in package if not n.endswith(code)]
+    assert "resources/reducer_fmu/native/evr_core.c" in package
     assert str(tables["model_hash"]) == default_model.hash
     assert np.array_equal(tables["ste"], built["tables"]["ste"])
 
@@ -519,7 +516,9 @@ def test_model_description_is_complete(fmu_path, default_model, built):
     for flag in ("canGetAndSetFMUstate", "canSerializeFMUstate", "canHandleVariableCommunicationStepSize"):
         assert cs.get(flag) == "true"
     de = root.find("DefaultExperiment")
-    assert float(de.get("stepSize")) == 5e-5 and float(de.get("stopTime")) == 1.0
+    # a whole number of nanoseconds (libcosim's clock): 20 us, 50 kHz
+    assert float(de.get("stepSize")) == 2e-5 and float(de.get("stopTime")) == 1.0
+    assert (float(de.get("stepSize")) * 1e9).is_integer()
     units = {u.get("name"): u for u in root.find("UnitDefinitions")}
     assert all(u.find("BaseUnit") is not None for u in units.values())
     rpm = units["rad/s"].find("DisplayUnit")
@@ -555,7 +554,9 @@ def test_model_description_is_complete(fmu_path, default_model, built):
     speed = by_name["motor_speed"][1].find("Real")
     assert float(speed.get("min")) == 0.0 and float(speed.get("max")) == built["tables"]["speed"][-1]
     outputs = [n for n, (_, sv) in by_name.items() if sv.get("causality") == "output"]
-    assert tuple(outputs) == OUTPUTS
+    assert tuple(outputs) == OUTPUTS + STATUS_OUTPUTS
+    for name in STATUS_OUTPUTS:
+        assert by_name[name][1].find("Integer") is not None and by_name[name][1].get("variability") == "discrete"
     structure = root.find("ModelStructure")
     listed = [int(u.get("index")) for u in structure.find("Outputs")]
     assert listed == [by_name[n][0] for n in outputs]
