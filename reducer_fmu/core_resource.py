@@ -41,7 +41,8 @@ char x 64     GUID of the modelDescription this file belongs to (NUL padded)
 float64 x 12  k_n, c_n, cos_beta_b, rb1, ratio z2/z1, d_angle, period, excitation_gain,
               cutoff_hz, max_step_s, max_substeps, 0
 float64       omega (n), zeta (n), v_modes (n), phi_acc (n_acc, n),
-              damping parameters at build (n_damping), d zeta / d parameter (n_damping, n),
+              damping parameters at build (n_damping),
+              d [zeta (n), c_n] / d parameter (n_damping, n + 1),
               torque axis (n_torque), speed axis (n_speed), ste_mean (n_torque*n_speed),
               loss (n_torque*n_speed, n_angle),
               per channel: gamma (n), [approach, mesh_force, ste, switch] (4),
@@ -69,7 +70,13 @@ class Channel:
 
 
 def channels(dm) -> tuple[Channel, ...]:
-    """The excitation channels of ``dm`` (today: "te", the loaded-STE fluctuation, eq. 42)."""
+    """The excitation channels of ``dm`` (today: "te", the loaded-STE fluctuation, eq. 42).
+
+    A model that carries its own ``channels`` (a tuple of :class:`Channel`) gives those.
+    """
+    own = getattr(dm, "channels", None)
+    if own is not None:
+        return tuple(own)
     n_angle = int(round(dm.period / dm.d_angle))
     return (Channel("te", dm.gamma, dm.dste_t[:, :n_angle], approach=dm.r_mesh * dm.k_n * dm.cos_beta_b,
                     mesh_force=-dm.k_n * dm.cos_beta_b, ste=1.0),)
@@ -77,11 +84,12 @@ def channels(dm) -> tuple[Channel, ...]:
 
 @dataclass(frozen=True)
 class DampingBasis:
-    """zeta(p) = zeta + sum_k sens[k] (p_k - p0[k]) for the named damping parameters."""
+    """zeta(p) = zeta + sum_k sens[k, :n] (p_k - p0[k]) for the named damping parameters, and the
+    same for the mesh damping coefficient c_n (N s/m) in column n."""
 
     names: tuple
     p0: np.ndarray
-    sens: np.ndarray  # (n_damping, n_modes)
+    sens: np.ndarray  # (n_damping, n_modes + 1)
 
 
 def damping_basis(model, dm, structure=None) -> DampingBasis:
@@ -105,6 +113,7 @@ def damping_basis(model, dm, structure=None) -> DampingBasis:
     with threadpool_limits(limits=1, user_api="blas"):
         st = structure if structure is not None else build_structure(model)
         res = modal_analysis(st)
+        c_n = st.mesh.c
         keep = res.frequencies_hz <= dm.cutoff_hz
         base = modal_damping_ratios(st, res)[keep]
         sens, p0 = [], []
@@ -114,10 +123,11 @@ def damping_basis(model, dm, structure=None) -> DampingBasis:
             _, hi = iface.parameter_bounds(p)
             step = DAMPING_STEP if hi is None or v0 + DAMPING_STEP * p.scale <= hi else -DAMPING_STEP
             other = with_overrides(model, **{p.key: v0 / p.scale + step})
-            z = modal_damping_ratios(build_structure(other), res)[keep]
-            sens.append((z - base) / (step * p.scale))
+            st_other = build_structure(other)
+            z = modal_damping_ratios(st_other, res)[keep]
+            sens.append(np.append(z - base, st_other.mesh.c - c_n) / (step * p.scale))
     return DampingBasis(tuple(p.name for p in params), np.array(p0, dtype=float),
-                        np.array(sens, dtype=float).reshape(len(params), dm.n_modes))
+                        np.array(sens, dtype=float).reshape(len(params), dm.omega.size + 1))
 
 
 def write_core_resource(dm, target=None, *, guid: str = "", variables=(), damping: DampingBasis | None = None,
@@ -129,11 +139,11 @@ def write_core_resource(dm, target=None, *, guid: str = "", variables=(), dampin
     damping parameters the C code may change (:func:`damping_basis`; None: none).
     """
     chans = channels(dm)
-    n = dm.n_modes
+    n = dm.omega.size
     nts = dm.torque.size * dm.speed.size
     n_angle = chans[0].table.shape[1]
     phi_acc = np.asarray(dm.phi_out, dtype=float)
-    basis = damping or DampingBasis((), np.zeros(0), np.zeros((0, n)))
+    basis = damping or DampingBasis((), np.zeros(0), np.zeros((0, n + 1)))
     if len(guid.encode()) > 64:
         raise ValueError("GUID longer than 64 bytes")
     parts = [MAGIC, struct.pack("<8i", n, len(chans), phi_acc.shape[0], dm.torque.size, dm.speed.size, n_angle,

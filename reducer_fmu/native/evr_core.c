@@ -53,7 +53,7 @@ evr_model *evr_model_parse(const unsigned char *buf, size_t len, char *err, size
     m->n = dims[0]; m->nc = dims[1]; m->na = dims[2]; m->nt = dims[3];
     m->ns = dims[4]; m->nang = dims[5]; m->nd = dims[6]; m->nvars = dims[7];
     size_t n = m->n, nts = (size_t)m->nt * m->ns, tab = nts * m->nang;
-    size_t count = EVR_N_SCALARS + 3 * n + (size_t)m->na * n + m->nd + (size_t)m->nd * n + m->nt + m->ns + nts
+    size_t count = EVR_N_SCALARS + 3 * n + (size_t)m->na * n + m->nd + (size_t)m->nd * (n + 1) + m->nt + m->ns + nts
                    + tab + m->nc * (n + 4 + tab) + (size_t)m->nvars * EVR_VAR_FIELDS;
     size_t head = 8 + 32 + 64;
     size_t need = head + 8 * count + 4 + 8;
@@ -77,7 +77,7 @@ evr_model *evr_model_parse(const unsigned char *buf, size_t len, char *err, size
     m->v = p; p += n;
     m->phi_acc = p; p += (size_t)m->na * n;
     m->damp0 = p; p += m->nd;
-    m->damp_sens = p; p += (size_t)m->nd * n;
+    m->damp_sens = p; p += (size_t)m->nd * (n + 1);
     m->torque = p; p += m->nt;
     m->speed = p; p += m->ns;
     m->ste_mean = p; p += nts;
@@ -218,7 +218,7 @@ int evr_core_configure(evr_core *c, double gain, const double *sw, const double 
            the build's ratios plus the exported sensitivities times the change */
         double z = m->zeta0[i];
         for (int k = 0; k < m->nd; k++) {
-            if (c->dp[k] != m->damp0[k]) z += m->damp_sens[(size_t)k * m->n + i] * (c->dp[k] - m->damp0[k]);
+            if (c->dp[k] != m->damp0[k]) z += m->damp_sens[(size_t)k * (m->n + 1) + i] * (c->dp[k] - m->damp0[k]);
         }
         if (!(z >= 0.0) || !isfinite(z)) {
             snprintf(c->msg, EVR_MSG, "the damping parameters give a negative damping ratio %.6g for mode %d "
@@ -227,6 +227,11 @@ int evr_core_configure(evr_core *c, double gain, const double *sw, const double 
         }
         c->zeta[i] = z;
     }
+    double c_n = m->c_n; /* the mesh damper enters the mesh force directly */
+    for (int k = 0; k < m->nd; k++) {
+        if (c->dp[k] != m->damp0[k]) c_n += m->damp_sens[(size_t)k * (m->n + 1) + m->n] * (c->dp[k] - m->damp0[k]);
+    }
+    c->c_n = c_n;
     c->gain = gain;
     for (int k = 0; k < m->nc; k++) {
         const double *g = channel_gamma(m, k);
@@ -487,7 +492,7 @@ static void fixed_outputs(evr_core *c, const double *x, double speed, double tor
                       + w[3] * m->ste_mean[rows[3]];
     double *f = y + m->na;
     f[0] = ste_mean + approach / m->cb;
-    f[1] = torque / (m->rb1 * m->cb) + m->k_n * approach + force_direct + m->c_n * rate;
+    f[1] = torque / (m->rb1 * m->cb) + m->k_n * approach + force_direct + c->c_n * rate;
     double out_speed = speed / m->ratio;
     double loss = speed > 0.0 ? scalar_at(m, m->loss, x[0], rows, w) : 0.0;
     f[2] = out_speed;

@@ -63,7 +63,7 @@ typedef struct {
 
 typedef struct {
     const evr_model *m;
-    double gain;
+    double gain, c_n; /* excitation gain, mesh damping coefficient (N s/m) */
     double *sw;   /* (nc) channel switches */
     double *dp;   /* (nd) damping parameters */
     double *zeta; /* (n) */
