@@ -440,7 +440,8 @@ BAD_RUN = textwrap.dedent('''
         del log[:]
         out[name] = {"status": call(f.doStep, t, step)[0], "log": list(log)}
     del log[:]
-    out["time_jump"] = {"status": call(f.doStep, t + 0.5, h)[0], "log": list(log)}
+    out["time_jump"] = {"status": call(f.doStep, t + 0.5, h)[0], "log": list(log),
+                        "status_output": f.getInteger([vr["status"]])[0]}
     # parameters: a build constant, out-of-range values; a corrupt serialised state
     for name, (params, ints) in {"Ra_constant": ({"Ra": 1.2e-6}, None), "waves_constant": (None, {"waviness_waves_per_rev": 3}),
                                  "damping_out_of_range": ({"mesh_damping_ratio": 0.5}, None),
@@ -473,7 +474,8 @@ def test_native_bad_inputs_get_fmi2error_and_a_logged_message(fmus):
         assert r[name]["status"] == 3 and any("communication step" in m or "not finite" in m
                                                for _, m in r[name]["log"]), name
     jump = r["time_jump"]
-    assert jump["status"] == 1 and any(s == 1 and "jumps to" in m for s, m in jump["log"]), jump
+    # fmi2Warning (fmpy does not raise on it): the status output and the log say it
+    assert jump["status_output"] == 1 and any(s == 1 and "jumps to" in m for s, m in jump["log"]), jump
     for name, word in {"Ra_constant": "fixed in the native FMU", "waves_constant": "fixed in the native FMU",
                        "damping_out_of_range": "outside", "gain_negative": "outside"}.items():
         case = r[name]

@@ -66,8 +66,17 @@ static void logmsg(instance_t *inst, fmi2Status status, const char *fmt, ...) {
     va_start(ap, fmt);
     vsnprintf(text, sizeof text, fmt, ap);
     va_end(ap);
+    /* the message is a printf format for hosts that format it and plain text for those that
+       do not (fmpy): pass it formatted, with any '%' doubled */
+    char escaped[4200];
+    size_t j = 0;
+    for (size_t i = 0; text[i] && j + 2 < sizeof escaped; i++) {
+        if (text[i] == '%') escaped[j++] = '%';
+        escaped[j++] = text[i];
+    }
+    escaped[j] = '\0';
     const char *cat = status == fmi2OK ? "logAll" : status == fmi2Warning ? "logStatusWarning" : "logStatusError";
-    inst->cb.logger(inst->cb.componentEnvironment, inst->name, status, cat, "%s", text);
+    inst->cb.logger(inst->cb.componentEnvironment, inst->name, status, cat, escaped);
 }
 
 /* file:///a/b%20c/resources -> /a/b c/resources */

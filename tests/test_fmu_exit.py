@@ -1,0 +1,122 @@
+"""The pythonfmu 0.7.0 exit-time fault (issue 13): hosts that exit normally after using the
+pythonfmu FMU, repeated; valgrind sees no invalid access in the FMU's library; refusals are
+visible in a plain fmpy script. The host is ``examples/lowlevel_host.py`` (logging on, bad
+input samples mid-run, terminate, free, normal exit: no ``os._exit``).
+"""
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import textwrap
+from concurrent.futures import ThreadPoolExecutor
+
+import pytest
+
+from reducer_fmu import excitation
+from reducer_fmu.fmu_build import build_fmu
+from reducer_fmu.model import load_model
+
+from conftest import DEFAULT_MODEL, ROOT
+
+HOST = ROOT / "examples" / "lowlevel_host.py"
+RUNS = 30
+
+
+@pytest.fixture(scope="module")
+def fmu(tmp_path_factory):
+    m = load_model(DEFAULT_MODEL)
+    return build_fmu(DEFAULT_MODEL, tmp_path_factory.mktemp("exit"), tables=excitation.build_tables(m))
+
+
+def _host(fmu, *extra, env=None, prefix=()):
+    return subprocess.run([*prefix, sys.executable, str(HOST), str(fmu), *extra], capture_output=True, text=True,
+                          timeout=600, cwd=ROOT, env=env)
+
+
+@pytest.mark.slow
+def test_the_reproducer_host_exits_cleanly_30_times(fmu):
+    """Two at a time (the second core is the load that made the abort frequent)."""
+    cases = ["nan_torque", "neg_speed"] * (RUNS // 2)
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        procs = list(pool.map(lambda bad: _host(fmu, "--bad", bad, "--stop-time", "0.002"), cases))
+    codes = [p.returncode for p in procs]
+    aborts = sum(c == -6 or c == 134 for c in codes)
+    assert codes == [0] * RUNS, f"{aborts} aborts of {RUNS}; exit codes {codes}; last stderr:\n" + \
+        next((p.stderr[-2000:] for p in procs if p.returncode), "")
+    for p in procs:
+        assert "freed the instance, host exiting normally" in p.stdout
+        assert "exit guard: installed" in p.stdout  # fmpy's default logger prints the FMU log
+        assert "Discard" in p.stdout  # the bad samples were refused
+        # the host moves on after a refusal: the FMU accepts the jump in time and says so
+        assert "differs from the FMU's time" in p.stdout and "jumped to" in p.stdout
+
+
+INVALID = re.compile(r"==\d+== (Invalid (?:read|write|free)[^\n]*)\n((?:==\d+==    (?:at|by) [^\n]*\n)+)")
+
+
+def invalid_accesses_in(log: str, library: str) -> list[str]:
+    """The valgrind 'Invalid read/write/free' reports whose faulting (first) frame is in ``library``."""
+    out = []
+    for head, frames in INVALID.findall(log):
+        first = frames.splitlines()[0]
+        if library in first:
+            out.append(head + "\n" + frames)
+    return out
+
+
+def test_valgrind_log_parser():
+    log = textwrap.dedent("""\
+        ==1== Invalid read of size 8
+        ==1==    at 0x4023C6C: strncmp (strcmp-sse2.S:160)
+        ==1==    by 0x4004BEE: is_dst (dl-load.c:216)
+        ==1==
+        ==1== Invalid read of size 4
+        ==1==    at 0xA360865: finalizePythonInterpreter (in /tmp/x/binaries/linux64/EVReducer.so)
+        ==1==    by 0x4001129: _dl_call_fini (dl-call_fini.c:43)
+        """)
+    found = invalid_accesses_in(log, "EVReducer.so")
+    assert len(found) == 1 and "finalizePythonInterpreter" in found[0]
+    assert invalid_accesses_in(log, "libother.so") == []
+
+
+@pytest.mark.slow
+def test_valgrind_sees_no_invalid_access_in_the_fmu_library(fmu):
+    valgrind = shutil.which("valgrind")
+    if valgrind is None:
+        pytest.skip("valgrind not installed (apt-get install valgrind; .ci/run installs it)")
+    env = dict(os.environ, PYTHONMALLOC="malloc")
+    p = _host(fmu, "--stop-time", "0.0005", env=env,
+              prefix=(valgrind, "--undef-value-errors=no", "--error-limit=no"))
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert "ERROR SUMMARY" in p.stderr
+    found = invalid_accesses_in(p.stderr, "EVReducer.so")
+    assert found == [], "\n".join(found)
+
+
+PLAIN_SCRIPT = textwrap.dedent('''
+    import math, sys, numpy as np
+    from fmpy import simulate_fmu
+    sig = np.array([(0.0, 400.0, 50.0), (0.001, 400.0, 50.0), (0.001, 400.0, float("nan")), (0.002, 400.0, float("nan"))],
+                   dtype=[("time", float), ("motor_speed", float), ("motor_torque", float)])
+    res = simulate_fmu(sys.argv[1], stop_time=0.002, output_interval=2e-5, input=sig,
+                       output=["mesh_force", "status", "refused_steps"])
+    print("rows", len(res), "last time", res["time"][-1])
+''')
+
+
+@pytest.mark.slow
+def test_a_discard_is_visible_in_a_plain_simulate_fmu_script(fmu):
+    """No logger, debug logging off: the refusal still reaches the user (standard error)."""
+    p = subprocess.run([sys.executable, "-c", PLAIN_SCRIPT, str(fmu)], capture_output=True, text=True,
+                       timeout=300, cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert "motor_torque is not finite (nan)" in p.stderr and "step discarded" in p.stderr
+    assert "np.float64" not in p.stderr  # plain numbers
+    assert "terminated after 1 refused" in p.stderr
+    # opting out of the stderr lines: nothing is printed
+    q = subprocess.run([sys.executable, "-c", PLAIN_SCRIPT, str(fmu)], capture_output=True, text=True,
+                       timeout=300, cwd=ROOT, env=dict(os.environ, REDUCER_FMU_STDERR="0"))
+    assert q.returncode == 0 and "not finite" not in q.stderr
