@@ -2,6 +2,12 @@
 
 Command: ``OMP_NUM_THREADS=1 python benchmarks/bench_fmu.py [MODEL] [--repeats N]``
 
+First (issue 13), at 50 kHz through fmpy: the native FMU against a null native FMU (the
+same FMU compiled with ``-DEVR_NULL_STEP``: interface and input checks, no step), the
+native FMU against the pythonfmu FMU, the pythonfmu FMU against its null FMU, and the
+native FMU's real-time factor in libcosim (0.5 s at 4400 rpm) at 50 kHz (20 000 ns) and
+51.2 kHz (19 531 ns). Then the pythonfmu figures below.
+
 Builds the reducer FMU (:func:`reducer_fmu.fmu_build.build_fmu`, timed) and the null FMU
 (``benchmarks/null_fmu``: the same interface, ``do_step`` does nothing) into a temporary
 folder. Then, in one fresh interpreter (pythonfmu reuses an already imported slave
@@ -115,6 +121,85 @@ print(json.dumps(out))
 '''
 
 
+_RUN_NATIVE = r'''
+import json, math, sys, time
+import numpy as np
+from fmpy import read_model_description, simulate_fmu
+fmus = json.loads(sys.argv[1]); rate, duration, repeats = float(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4])
+h = 1.0 / rate
+rpm = 2.0 * math.pi / 60.0
+sig = np.array([(0.0, 600 * rpm, 50.0), (duration, 6000 * rpm, 50.0)],
+               dtype=[("time", float), ("motor_speed", float), ("motor_torque", float)])
+outputs = [v.name for v in read_model_description(fmus["null_python"]).modelVariables if v.causality == "output"]
+def run(f, stop):
+    t0 = time.perf_counter()
+    res = simulate_fmu(f, start_time=0.0, stop_time=stop, output_interval=h, input=sig, output=outputs)
+    return time.perf_counter() - t0, len(res) - 1
+for f in fmus.values():
+    run(f, h)
+best = {k: math.inf for k in fmus}
+for _ in range(repeats):
+    for k, f in fmus.items():
+        best[k] = min(best[k], run(f, duration)[0])
+one = {k: min(run(f, h)[0] for _ in range(repeats)) for k, f in fmus.items()}
+steps = int(round(duration * rate))
+per = {k: (best[k] - one[k]) / (steps - 1) for k in fmus}
+# libcosim: native FMU alone, real-time factor (wall / simulated) at 50 kHz and 51.2 kHz
+from libcosimpy.CosimExecution import CosimExecution
+from libcosimpy.CosimSlave import CosimLocalSlave
+rtf = {}
+for step_ns in (20000, 19531):
+    ex = CosimExecution.from_step_size(step_size=step_ns)
+    idx = ex.add_local_slave(CosimLocalSlave(fmu_path=fmus["native_file"], instance_name="r"))
+    refs = {v.name.decode(): v.reference for v in ex.slave_variables(idx)}
+    ex.real_initial_value(idx, refs["motor_speed"], 4400 * rpm)
+    ex.real_initial_value(idx, refs["motor_torque"], 50.0)
+    n = int(0.5 / (step_ns * 1e-9))
+    t0 = time.perf_counter(); ex.simulate_until(n * step_ns); rtf[step_ns] = (time.perf_counter() - t0) / (n * step_ns * 1e-9)
+print(json.dumps({"per": per, "rtf": rtf}))
+'''
+
+
+def native_figures(model, tmp, repeats):
+    """Native vs null native, native vs pythonfmu, pythonfmu vs null (fmpy), libcosim real-time factor."""
+    import json
+    import zipfile
+
+    from build import build_null_fmu
+
+    from reducer_fmu.fmu_build import build_fmu
+    from reducer_fmu.fmu_native_build import build_native_fmu
+    from reducer_fmu.native_core import FMI_SOURCES, compile_library
+
+    tmp = Path(tmp)
+    native = build_native_fmu(model, tmp / "native")
+    python = build_fmu(model, tmp / "python")
+    null_python = build_null_fmu(tmp / "null")
+    null_native = tmp / "null_native"
+    with zipfile.ZipFile(native) as z:
+        z.extractall(null_native)
+    compile_library(null_native / "binaries" / "linux64" / "EVReducer.so", FMI_SOURCES, null_native / "sources",
+                    defines=("EVR_NULL_STEP",))
+    fmus = {"native": str(native), "null_native": str(null_native), "python": str(python),
+            "null_python": str(null_python)}
+    arg = json.dumps(dict(fmus, native_file=str(native)))
+    proc = subprocess.run([sys.executable, "-c", _RUN_NATIVE, arg, "50000", str(DURATION_S), str(repeats)],
+                          capture_output=True, text=True, cwd=ROOT)
+    if proc.returncode != 0:
+        sys.exit(proc.stderr)
+    r = json.loads(proc.stdout)
+    per = r["per"]
+    print(f"\nnative FMU (fmpy simulate_fmu, {DURATION_S:g} s run-up 600 -> 6000 rpm, 50 kHz, best of {repeats}):")
+    for k in ("null_native", "native", "null_python", "python"):
+        print(f"  {k:12s} per step {per[k] * 1e6:6.2f} us")
+    print(f"  native / null native      {per['native'] / per['null_native']:.2f} (target <= 1.3)")
+    print(f"  native / pythonfmu        {per['native'] / per['python']:.2f}")
+    print(f"  pythonfmu / null          {per['python'] / per['null_python']:.2f} (target <= 1.5)")
+    for ns, v in r["rtf"].items():
+        print(f"  libcosim native real-time factor at {1e9 / int(ns) / 1e3:.4g} kHz ({ns} ns): {v:.3f} "
+              f"(wall / simulated)")
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description="reducer FMU vs null FMU in fmpy")
     parser.add_argument("model", nargs="?", default=str(ROOT / "models" / "ev_reducer.toml"))
@@ -128,6 +213,8 @@ def main(argv=None) -> None:
 
     from reducer_fmu.fmu_build import build_fmu
 
+    with tempfile.TemporaryDirectory() as tmp:
+        native_figures(args.model, tmp, args.repeats)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         stages = []

@@ -159,7 +159,8 @@ def _least_damped_model(model, factors, variables):
 def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, torque: float = 50.0,
                   samples: int = DEFAULT_SAMPLES, seed: int = 0, factor_specs=(),
                   settling_time_constants: float = 5.0, settling_time: float | None = None,
-                  mesh_cycles: int = 46, sample_rate: float = 20000.0, quiet: bool = True) -> Study:
+                  mesh_cycles: int = 46, sample_rate: float = 20000.0, quiet: bool = True,
+                  fmu_kind: str = "python") -> Study:
     """Design, sampling plan and run specs of one study (builds/caches the FMU if needed).
 
     Parameters are the command's options (rpm, N.m, s, Hz). Raises OptionError or
@@ -184,9 +185,11 @@ def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, 
     build_from = None if fmu_file else model_path
     _check_operating_point(model, rpm, torque)
     if fmu_file is None:
-        fmu_file = cached_fmu(build_from, quiet=quiet)
+        fmu_file = cached_fmu(build_from, quiet=quiet, kind=fmu_kind)
     variables = _fmu_variables(fmu_file)
-    params = {n: v.type for n, v in variables.items() if v.causality == "parameter"}
+    # a native FMU's build constants (surface errors) are factors too: each run rewrites its resource file
+    params = {n: v.type for n, v in variables.items()
+              if v.causality == "parameter" or (v.causality == "local" and v.variability == "constant")}
     factors = runner.resolve_factors(factor_specs, params, FACTOR_PARAMETERS)
     warnings = []
     for f in factors:
@@ -426,7 +429,7 @@ def run(args) -> int:
     try:
         study = prepare_study(args.model, args.fmu, args.rpm, args.torque, args.samples, args.seed, args.factor,
                               args.settling_time_constants, args.settling_time, args.mesh_cycles,
-                              args.sample_rate, quiet=args.quiet)
+                              args.sample_rate, quiet=args.quiet, fmu_kind=args.fmu_kind)
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         runner.check_study_file(out / "study.json", study.identity)

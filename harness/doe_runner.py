@@ -419,10 +419,49 @@ class _Instance:
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self._callbacks = cb  # ctypes callbacks must outlive the instance
-        self.slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip_dir, instanceName=name,
-                               modelIdentifier=md.coSimulation.modelIdentifier)
-        self.slave.instantiate(callbacks=cb, loggingOn=True)
+        self._args = dict(guid=md.guid, unzipDirectory=unzip_dir, instanceName=name,
+                          modelIdentifier=md.coSimulation.modelIdentifier)
+        self.unzip_dir = unzip_dir
+        self.native = _native_build_info(unzip_dir) is not None
+        self.resource_key = None  # the build constants the native resource file holds now
+        self._instantiate()
+
+    def _instantiate(self):
+        from fmpy.fmi2 import FMU2Slave
+
+        self.slave = FMU2Slave(**self._args)
+        self.slave.instantiate(callbacks=self._callbacks, loggingOn=True)
         self.fresh = True
+
+    def _native_constants(self, spec: RunSpec) -> list:
+        """Native FMU: write the resource file for the run's build constants (surface errors)
+        and instantiate anew (the file is read at fmi2Instantiate); return the other parameters."""
+        from reducer_fmu import fmu_interface as iface
+
+        constants = [(n, v) for n, v in spec.parameters
+                     if n in iface.PARAMETER_BY_NAME and iface.PARAMETER_BY_NAME[n].native == "constant"]
+        key = tuple(sorted(constants))
+        if key != self.resource_key:
+            from reducer_fmu.fmu_bundle import BUILD_INFO
+            from reducer_fmu.fmu_native_build import rewrite_resource
+            from reducer_fmu.model import load_model, with_overrides
+
+            info = json.loads((Path(self.unzip_dir) / "resources" / BUILD_INFO).read_text(encoding="utf-8"))
+            base = load_model(Path(self.unzip_dir) / "resources" / info["model_file"])
+            overrides = {}
+            for n, v in constants:
+                p = iface.PARAMETER_BY_NAME[n]
+                if p.key is None:
+                    raise RunFailed(f"{n} is fixed in the native FMU and has no model-file key: rebuild the FMU")
+                overrides[p.key] = int(v) if p.integer else float(f"{float(v) / p.scale:.12g}")
+            try:
+                rewrite_resource(self.unzip_dir, with_overrides(base, **overrides) if overrides else base)
+            except Exception as exc:  # noqa: BLE001 - a bad parameter set fails this run only
+                raise RunFailed(f"native resource for {dict(constants)}: {exc}") from None
+            self.slave.freeInstance()
+            self._instantiate()
+            self.resource_key = key
+        return [(n, v) for n, v in spec.parameters if (n, v) not in constants]
 
     def _log(self, env, inst, status, category, message):
         self.messages.append((int(status), message.decode("utf-8", errors="replace")))
@@ -442,6 +481,8 @@ class _Instance:
         if missing:
             raise RunFailed(f"the FMU has no variable(s) {missing}")
         t0 = time.perf_counter()
+        parameters = self._native_constants(spec) if self.native else list(spec.parameters)
+        s = self.slave
         if not self.fresh:
             s.reset()
         self.fresh = False
@@ -451,8 +492,8 @@ class _Instance:
         try:
             s.setupExperiment(startTime=0.0)
             s.enterInitializationMode()
-            if spec.parameters:
-                s.setReal([self.vr[n] for n, _ in spec.parameters], [float(v) for _, v in spec.parameters])
+            if parameters:
+                s.setReal([self.vr[n] for n, _ in parameters], [float(v) for _, v in parameters])
             s.setReal([self.vr["motor_speed"], self.vr["motor_torque"]], [spec.motor_speed, spec.motor_torque])
             s.exitInitializationMode()
             # a pythonfmu slave cannot return fmi2Error here: failed initialisation is logged
@@ -479,6 +520,16 @@ class _Instance:
                 raise _InstanceLost(text) from None
             raise RunFailed(text) from None
         return y, t1 - t0, t2 - t1
+
+
+def _native_build_info(unzip_dir) -> dict | None:
+    """build_info.json of an extracted native reducer FMU, or None (another kind of FMU)."""
+    f = Path(unzip_dir) / "resources" / "build_info.json"
+    try:
+        info = json.loads(f.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return info if info.get("kind") == "native" else None
 
 
 class _InstanceLost(RunFailed):

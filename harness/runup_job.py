@@ -29,10 +29,12 @@ from .runup import CHANNELS, OptionError, check_options, default_duration, forma
     input_signal, resonance_table, sensor_band
 
 CACHE_DIR = Path("build") / "fmu-cache"
-# 2.56 x the FMU's default 20 kHz modal cut-off: at 20 kHz the response above 10 kHz
-# (modes up to the cut-off, high waviness orders) aliased into descending lines on the
-# Campbell diagram, ~20 dB below the tracked orders
-DEFAULT_SAMPLE_RATE = 51200.0
+# 2.5 x the FMU's default 20 kHz modal cut-off (Nyquist 25 kHz: no integrated mode aliases;
+# at 20 kHz the response above 10 kHz folded into descending lines on the Campbell diagram)
+# and a step of exactly 20 000 ns, so integer-nanosecond hosts (libcosim) run the same
+# steps as fmpy; 51.2 kHz would be 19 531.25 ns (docs/fmu.md)
+DEFAULT_SAMPLE_RATE = 50000.0
+FMU_KINDS = ("python", "native")
 
 
 def add_arguments(p) -> None:
@@ -44,8 +46,8 @@ def add_arguments(p) -> None:
                    help="ramp duration, s (default: shortest that passes every resonance of the mesh "
                         "order quasi-statically, see harness.runup.default_duration)")
     p.add_argument("--sample-rate", type=float, default=DEFAULT_SAMPLE_RATE,
-                   help=f"FMU communication and output rate, Hz (default {DEFAULT_SAMPLE_RATE:g}: the usual NVH "
-                        "acquisition rate, 2.56 x the FMU's 20 kHz modal cut-off, so no modal response aliases)")
+                   help=f"FMU communication and output rate, Hz (default {DEFAULT_SAMPLE_RATE:g}: 2.5 x the FMU's 20 kHz "
+                        "modal cut-off, so no modal response aliases, and a whole-nanosecond step)")
     p.add_argument("--orders", default="23,46,69",
                    help="orders to track, comma separated; the first is the report's order (default 23,46,69)")
     p.add_argument("--scaling", choices=("rms", "peak"), default="rms", help="order amplitude: RMS (default) or peak")
@@ -79,29 +81,36 @@ def model_and_fmu(model_path, fmu_path=None):
 
 
 def add_model_options(p, out_default: str) -> None:
-    """The options every FMU job shares: MODEL, ``--fmu`` and ``--out``."""
+    """The options every FMU job shares: MODEL, ``--fmu``, ``--fmu-kind`` and ``--out``."""
     p.add_argument("model", nargs="?", default=DEFAULT_MODEL, help=f"model file (default {DEFAULT_MODEL})")
     p.add_argument("--fmu", help="use this FMU instead of building one from MODEL")
+    p.add_argument("--fmu-kind", choices=FMU_KINDS, default="python",
+                   help="FMU built from MODEL: python (pythonfmu, default) or native (step in C, no Python in the "
+                        "host; a DOE rewrites its resource file per run)")
     p.add_argument("--out", default=out_default, help=f"output directory (default {out_default})")
 
 
-def cached_fmu(model_path, cache_dir: Path = CACHE_DIR, quiet: bool = False) -> Path:
-    """Build the FMU for ``model_path`` once per model content and code version.
+def cached_fmu(model_path, cache_dir: Path = CACHE_DIR, quiet: bool = False, kind: str = "python") -> Path:
+    """Build the FMU of ``kind`` (:data:`FMU_KINDS`) for ``model_path`` once per model content and code.
 
-    Cache key: the model hash and the digest of the ``reducer_fmu`` sources, so a code
-    change rebuilds instead of serving a stale FMU.
+    Cache key: the kind, the model hash and the digest of the ``reducer_fmu`` sources, so a
+    code change rebuilds instead of serving a stale FMU.
     """
     from reducer_fmu.fmu_build import PACKAGE_DIR, build_fmu
     from reducer_fmu.fmu_bundle import package_digest
+    from reducer_fmu.fmu_native_build import build_native_fmu
 
+    if kind not in FMU_KINDS:
+        raise OptionError(f"--fmu-kind must be one of {FMU_KINDS}, got {kind!r}")
     model = load_model(model_path)
-    target = Path(cache_dir) / f"{model.hash}-{package_digest(PACKAGE_DIR)}"
+    suffix = "" if kind == "python" else f"-{kind}"
+    target = Path(cache_dir) / f"{model.hash}-{package_digest(PACKAGE_DIR)}{suffix}"
     fmu = next(target.glob("*.fmu"), None) if target.exists() else None
     if fmu is not None:
         return fmu
     if not quiet:
-        print(f"building the FMU for {model_path} (model hash {model.hash}) ...", file=sys.stderr)
-    return Path(build_fmu(model_path, target))
+        print(f"building the {kind} FMU for {model_path} (model hash {model.hash}) ...", file=sys.stderr)
+    return Path((build_native_fmu if kind == "native" else build_fmu)(model_path, target))
 
 
 def _simulate_worker(fmu_path: str, signal: np.ndarray, stop_time: float, output_interval: float,
@@ -191,7 +200,7 @@ def run(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     if fmu is None:
-        fmu = cached_fmu(args.model, quiet=args.quiet)
+        fmu = cached_fmu(args.model, quiet=args.quiet, kind=args.fmu_kind)
     t_build = time.perf_counter() - t0
     signal = input_signal(args.rpm_from, args.rpm_to, duration, args.torque, args.sample_rate)
     if not args.quiet:

@@ -47,11 +47,13 @@ def compile_command(sources, output, include_dir=SOURCE_DIR) -> list[str]:
     return [compiler(), *CFLAGS, f"-I{include_dir}", "-o", str(output), *map(str, sources), "-lm"]
 
 
-def compile_library(output, sources=CORE_SOURCES, source_dir=SOURCE_DIR) -> Path:
-    """Compile ``sources`` (names in ``source_dir``) into the shared library ``output``."""
+def compile_library(output, sources=CORE_SOURCES, source_dir=SOURCE_DIR, defines=()) -> Path:
+    """Compile ``sources`` (names in ``source_dir``) into the shared library ``output``
+    (``defines``: extra ``-D`` macros, e.g. the benchmark's ``EVR_NULL_STEP``)."""
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)
     cmd = compile_command([Path(source_dir) / s for s in sources], output, source_dir)
+    cmd[1:1] = [f"-D{d}" for d in defines]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise CompileError(f"{' '.join(cmd)} failed:\n{proc.stdout}{proc.stderr}")

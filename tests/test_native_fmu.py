@@ -601,3 +601,25 @@ def test_rewritten_resource_equals_the_pythonfmu_recomputation(fmus, model, unzi
     text = target.read_bytes()
     assert b"Ra" in text and text[40:104].rstrip(b"\0").decode() == ET.parse(
         d / "modelDescription.xml").getroot().get("guid")
+
+
+@pytest.mark.slow
+def test_doe_on_the_native_kind_equals_the_python_kind(tmp_path):
+    """``reducer doe --fmu-kind native`` (resource file rewritten per run, no recompiling) gives the
+    metrics of ``--fmu-kind python`` for the same design."""
+    procs = {k: subprocess.Popen([sys.executable, "-m", "harness.cli", "doe", str(DEFAULT_MODEL), "--fmu-kind", k,
+                                  "--samples", "2", "--workers", "1", "--out", str(tmp_path / k), "--quiet"],
+                                 cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for k in ("native", "python")}
+    for k, p in procs.items():
+        out, err = p.communicate(timeout=600)
+        assert p.returncode == 0, (k, err[-3000:])
+    import csv
+
+    rows = {k: list(csv.DictReader(open(tmp_path / k / "runs.csv"))) for k in procs}
+    assert len(rows["native"]) == len(rows["python"]) == 2
+    for a, b in zip(rows["native"], rows["python"]):
+        assert a["run_id"] == b["run_id"] and a["status"] == b["status"] == "ok", (a["error"], b["error"])
+        for col, v in a.items():
+            if col.endswith("_m_s2") or col.endswith("_m"):
+                assert float(v) == pytest.approx(float(b[col]), rel=1e-9), col

@@ -533,6 +533,10 @@ int evr_core_step(evr_core *c, double h, double speed, double torque) {
         return -1;
     }
     if (evr_core_check_inputs(c, speed, torque)) return -1;
+#ifdef EVR_NULL_STEP
+    /* benchmarks/bench_fmu.py's null native FMU: the same interface and input checks, no step */
+    return 0;
+#endif
     evr_prop *p = propagator(c, h);
     if (!p) return -1;
     int rows[4];
