@@ -187,7 +187,7 @@ def native_figures(model, tmp, repeats):
                           capture_output=True, text=True, cwd=ROOT)
     if proc.returncode != 0:
         sys.exit(proc.stderr)
-    r = json.loads(proc.stdout)
+    r = json.loads(proc.stdout.strip().splitlines()[-1])  # libcosim may log on stdout first
     per = r["per"]
     print(f"\nnative FMU (fmpy simulate_fmu, {DURATION_S:g} s run-up 600 -> 6000 rpm, 50 kHz, best of {repeats}):")
     for k in ("null_native", "native", "null_python", "python"):
