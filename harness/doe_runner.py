@@ -355,6 +355,7 @@ _FILES: dict[str, tuple[str, str]] = {}  # sha256 -> (fmu file, extracted dir)
 _INSTANCES: dict[tuple[str, int], "_Instance"] = {}
 _ABANDONED: list = []  # instances after fmi2Error/Fatal: never freed (pythonfmu would crash)
 _TEMP_DIRS: list[str] = []
+_RESOURCE_LOCK = threading.Lock()  # native FMUs: rewriting the resource file and instantiating
 
 
 def _cleanup() -> None:
@@ -408,8 +409,8 @@ class _Instance:
 
     def __init__(self, fmu_file: str, unzip_dir: str, name: str):
         from fmpy import calloc, free, read_model_description
-        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                               fmi2CallbackLoggerTYPE)
 
         md = read_model_description(fmu_file)
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
@@ -454,12 +455,15 @@ class _Instance:
                 if p.key is None:
                     raise RunFailed(f"{n} is fixed in the native FMU and has no model-file key: rebuild the FMU")
                 overrides[p.key] = int(v) if p.integer else float(f"{float(v) / p.scale:.12g}")
-            try:
-                rewrite_resource(self.unzip_dir, with_overrides(base, **overrides) if overrides else base)
-            except Exception as exc:  # noqa: BLE001 - a bad parameter set fails this run only
-                raise RunFailed(f"native resource for {dict(constants)}: {exc}") from None
-            self.slave.freeInstance()
-            self._instantiate()
+            # the threads of a process share its extraction: no other instance may rewrite the
+            # file between this write and this instantiation (which reads it)
+            with _RESOURCE_LOCK:
+                try:
+                    rewrite_resource(self.unzip_dir, with_overrides(base, **overrides) if overrides else base)
+                except Exception as exc:  # noqa: BLE001 - a bad parameter set fails this run only
+                    raise RunFailed(f"native resource for {dict(constants)}: {exc}") from None
+                self.slave.freeInstance()
+                self._instantiate()
             self.resource_key = key
         return [(n, v) for n, v in spec.parameters if (n, v) not in constants]
 
@@ -476,7 +480,6 @@ class _Instance:
         """Window samples (n_window, channels), initialisation time (s), stepping time (s)."""
         from fmpy.fmi1 import FMICallException
 
-        s = self.slave
         missing = [n for n, _ in spec.parameters if n not in self.vr] + [c for c in spec.channels if c not in self.vr]
         if missing:
             raise RunFailed(f"the FMU has no variable(s) {missing}")

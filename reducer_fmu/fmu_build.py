@@ -57,6 +57,29 @@ def _copy_package(dest: Path) -> None:
         shutil.copy2(f, target)
 
 
+def build_inputs(model_path, tables: dict | None, say):
+    """``(resolved model path, model, tables, DynamicModel)`` of an FMU build (both kinds).
+
+    Computes the tables when ``tables`` is None; raises ModelError for an invalid model or
+    one that cannot make a modal model, ValueError for tables of another model.
+    """
+    model_path = Path(model_path).resolve()
+    m = load_model(model_path)
+    if tables is None:
+        t0 = time.perf_counter()
+        tables = excitation.build_tables(m)
+        say(f"excitation tables for model {m.hash}: {time.perf_counter() - t0:.2f} s")
+    elif str(tables["model_hash"]) != m.hash:
+        raise ValueError(f"tables are for model {tables['model_hash']}, {model_path} is {m.hash}")
+    t0 = time.perf_counter()
+    try:
+        dm = dynamics.build_dynamic_model(m, tables)
+    except (TypeError, AttributeError, ValueError) as exc:  # a model without the structural tables
+        raise ModelError(f"{model_path}: cannot build the FMU's modal model: {exc}") from None
+    say(f"modal model check: {dm.n_modes} modes up to {dm.cutoff_hz:g} Hz, {time.perf_counter() - t0:.2f} s")
+    return model_path, m, tables, dm
+
+
 def build_fmu(model_path, out_dir="dist", tables: dict | None = None, progress=None) -> Path:
     """Build ``<out_dir>/EVReducer.fmu`` for ``model_path`` and return its path.
 
@@ -81,21 +104,7 @@ def build_fmu(model_path, out_dir="dist", tables: dict | None = None, progress=N
     """
     say = progress or (lambda line: None)
     t_start = time.perf_counter()
-    model_path = Path(model_path).resolve()
-    m = load_model(model_path)
-    if tables is None:
-        t0 = time.perf_counter()
-        tables = excitation.build_tables(m)
-        say(f"excitation tables for model {m.hash}: {time.perf_counter() - t0:.2f} s")
-    elif str(tables["model_hash"]) != m.hash:
-        raise ValueError(f"tables are for model {tables['model_hash']}, {model_path} is {m.hash}")
-    t0 = time.perf_counter()
-    try:
-        dm = dynamics.build_dynamic_model(m, tables)
-    except (TypeError, AttributeError, ValueError) as exc:  # a model without the structural tables
-        raise ModelError(f"{model_path}: cannot build the FMU's modal model: {exc}") from None
-    say(f"modal model check: {dm.n_modes} modes up to {dm.cutoff_hz:g} Hz, {time.perf_counter() - t0:.2f} s")
-
+    model_path, m, tables, _ = build_inputs(model_path, tables, say)
     digest = package_digest(PACKAGE_DIR)
     module = module_name(m.hash, digest)
     out_dir = Path(out_dir)
@@ -112,6 +121,7 @@ def build_fmu(model_path, out_dir="dist", tables: dict | None = None, progress=N
         excitation.save_tables(stage / TABLES_FILE, tables)
         info = {"module": module, "model_identifier": MODEL_IDENTIFIER, "model_hash": m.hash,
                 "model_name": m.meta.name, "model_file": f"model/{model_name}", "tables_file": TABLES_FILE,
+                "tables_format": excitation.TABLE_FORMAT,
                 "package_digest": digest, "package_version": f"{version}+{digest}",
                 "tables_build_seconds": float(tables.get("build_seconds", float("nan"))),
                 "built_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}

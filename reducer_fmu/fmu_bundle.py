@@ -16,7 +16,8 @@ import shutil
 from collections import OrderedDict
 from pathlib import Path
 
-from . import excitation
+import numpy as np
+
 from . import model as model_file
 
 BUILD_INFO = "build_info.json"
@@ -118,11 +119,26 @@ def bundle(resources: Path):
 
 
 def bundled_tables(resources: Path):
-    """The excitation tables bundled in the FMU (read once per extraction)."""
-    entry = _BUNDLES[str(resources)] if str(resources) in _BUNDLES else None
-    if entry is None:
-        bundle(resources)
-        entry = _BUNDLES[str(resources)]
+    """The excitation tables bundled in the FMU (read once per extraction).
+
+    Read with numpy and checked against the format the build recorded (``tables_format`` in
+    ``build_info.json``), not with :func:`reducer_fmu.excitation.load_tables`: importing the
+    preprocessor (scipy.ndimage, optimize, spatial, ...) would add ~0.7 s to every
+    instantiation whose tables are bundled. FMUs built before that key existed use the
+    preprocessor's reader.
+    """
+    bundle(resources)
+    entry = _BUNDLES[str(resources)]
     if entry[2] is None:
-        entry[2] = excitation.load_tables(resources / entry[0]["tables_file"])
+        info, path = entry[0], resources / entry[0]["tables_file"]
+        if "tables_format" not in info:
+            from . import excitation
+
+            entry[2] = excitation.load_tables(path)
+        else:
+            with np.load(path, allow_pickle=False) as data:
+                tables = {k: data[k] for k in data.files}
+            if str(tables.get("format", "")) != info["tables_format"]:
+                raise ValueError(f"{path}: not the excitation table file this FMU was built with")
+            entry[2] = tables
     return entry[2]

@@ -37,8 +37,8 @@ from xml.etree.ElementTree import Element, SubElement, indent, tostring
 from . import core_resource, dynamics, excitation
 from . import fmu_interface as iface
 from .fmi_description import CoSimCapabilities, annotate_model_description, set_cosimulation_capabilities
+from .fmu_build import build_inputs
 from .fmu_bundle import BUILD_INFO, copy_model_file, package_digest
-from .model import ModelError, load_model
 from .native_core import FMI_SOURCES, HEADERS, SOURCE_DIR, compile_library
 
 PACKAGE_DIR = Path(__file__).resolve().parent
@@ -101,18 +101,7 @@ def build_native_fmu(model_path, out_dir="dist", tables: dict | None = None, pro
     """
     say = progress or (lambda line: None)
     t_start = time.perf_counter()
-    model_path = Path(model_path).resolve()
-    m = load_model(model_path)
-    if tables is None:
-        t0 = time.perf_counter()
-        tables = excitation.build_tables(m)
-        say(f"excitation tables for model {m.hash}: {time.perf_counter() - t0:.2f} s")
-    elif str(tables["model_hash"]) != m.hash:
-        raise ValueError(f"tables are for model {tables['model_hash']}, {model_path} is {m.hash}")
-    try:
-        dm = dynamics.build_dynamic_model(m, tables)
-    except (TypeError, AttributeError, ValueError) as exc:
-        raise ModelError(f"{model_path}: cannot build the FMU's modal model: {exc}") from None
+    model_path, m, tables, dm = build_inputs(model_path, tables, say)
     vs = iface.variables(m, dm, tables["speed"], tables["torque"], kind="native")
     digest = package_digest(PACKAGE_DIR)
     guid = native_guid(m.hash, digest, [v.name for v in vs])

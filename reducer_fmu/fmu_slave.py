@@ -74,7 +74,7 @@ if not __package__:
         sys.path.insert(0, _HERE)
 
 import reducer_fmu  # noqa: E402
-from reducer_fmu import core_resource, dynamics, excitation, fmu_bundle, fmu_state, pythonfmu_exit  # noqa: E402
+from reducer_fmu import core_resource, dynamics, fmu_bundle, fmu_state, pythonfmu_exit  # noqa: E402
 from reducer_fmu import fmu_interface as iface  # noqa: E402
 from reducer_fmu import model as model_file  # noqa: E402
 
@@ -255,6 +255,9 @@ class EVReducer(Fmi2Slave):
             self.log(f"excitation tables: bundled (model {base.hash})"
                      + (f"; changed parameters {', '.join(changed)} do not enter the excitation" if changed else ""))
         else:
+            # imported here: the preprocessor's imports cost ~0.7 s, needed only to recompute
+            from reducer_fmu import excitation
+
             t0 = time.perf_counter()
             tables, hit = fmu_bundle.TABLES.get_or(fmu_bundle.excitation_key(m), lambda: excitation.build_tables(m))
             self.log(f"excitation tables: {'recomputed earlier in this process' if hit else 'recomputed'} "

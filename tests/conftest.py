@@ -1,4 +1,6 @@
-"""Shared fixtures: the default model file, loaded model and its gear-pair geometry."""
+"""Shared fixtures: the default model file, loaded model and its gear-pair geometry, and, built
+once per session (per xdist worker) for the FMU test modules, the default model's excitation
+tables and its pythonfmu FMU."""
 from pathlib import Path
 
 import pytest
@@ -18,3 +20,18 @@ def model():
 @pytest.fixture(scope="session")
 def geometry(model):
     return pair_geometry(model.pair)
+
+
+@pytest.fixture(scope="session")
+def default_tables(model):
+    from reducer_fmu import excitation
+
+    return excitation.build_tables(model)
+
+
+@pytest.fixture(scope="session")
+def pythonfmu_fmu(tmp_path_factory, default_tables):
+    """The pythonfmu FMU of the default model (tests copy or extract it, never change it)."""
+    from reducer_fmu.fmu_build import build_fmu
+
+    return build_fmu(DEFAULT_MODEL, tmp_path_factory.mktemp("pythonfmu"), tables=default_tables)

@@ -15,7 +15,6 @@ import shutil
 import subprocess
 import sys
 import textwrap
-import time
 import zipfile
 import xml.etree.ElementTree as ET
 from io import BytesIO
@@ -367,12 +366,8 @@ def default_model():
 
 
 @pytest.fixture(scope="session")
-def built(tmp_path_factory, default_model):
-    tables = excitation.build_tables(default_model)
-    out = tmp_path_factory.mktemp("fmu")
-    t0 = time.perf_counter()
-    path = build_fmu(DEFAULT_MODEL, out, tables=tables)
-    return {"path": path, "tables": tables, "seconds": time.perf_counter() - t0, "dir": out}
+def built(pythonfmu_fmu, default_tables):
+    return {"path": pythonfmu_fmu, "tables": default_tables}
 
 
 @pytest.fixture(scope="session")

@@ -15,20 +15,10 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from reducer_fmu import excitation
-from reducer_fmu.fmu_build import build_fmu
-from reducer_fmu.model import load_model
-
-from conftest import DEFAULT_MODEL, ROOT
+from conftest import ROOT
 
 HOST = ROOT / "examples" / "lowlevel_host.py"
 RUNS = 30
-
-
-@pytest.fixture(scope="module")
-def fmu(tmp_path_factory):
-    m = load_model(DEFAULT_MODEL)
-    return build_fmu(DEFAULT_MODEL, tmp_path_factory.mktemp("exit"), tables=excitation.build_tables(m))
 
 
 def _host(fmu, *extra, env=None, prefix=()):
@@ -37,8 +27,9 @@ def _host(fmu, *extra, env=None, prefix=()):
 
 
 @pytest.mark.slow
-def test_the_reproducer_host_exits_cleanly_30_times(fmu):
+def test_the_reproducer_host_exits_cleanly_30_times(pythonfmu_fmu):
     """Two at a time (the second core is the load that made the abort frequent)."""
+    fmu = pythonfmu_fmu
     cases = ["nan_torque", "neg_speed"] * (RUNS // 2)
     with ThreadPoolExecutor(max_workers=2) as pool:
         procs = list(pool.map(lambda bad: _host(fmu, "--bad", bad, "--stop-time", "0.002"), cases))
@@ -83,13 +74,16 @@ def test_valgrind_log_parser():
 
 
 @pytest.mark.slow
-def test_valgrind_sees_no_invalid_access_in_the_fmu_library(fmu):
+def test_valgrind_sees_no_invalid_access_in_the_fmu_library(pythonfmu_fmu):
+    fmu = pythonfmu_fmu
     valgrind = shutil.which("valgrind")
     if valgrind is None:
         pytest.skip("valgrind not installed (apt-get install valgrind; .ci/run installs it)")
+    # PYTHONMALLOC=malloc: Python objects too are valgrind's blocks. Only the faulting stack is
+    # needed, so no allocation/free stacks are recorded (--keep-stacktraces=none: 20 % faster)
     env = dict(os.environ, PYTHONMALLOC="malloc")
     p = _host(fmu, "--stop-time", "0.0005", env=env,
-              prefix=(valgrind, "--undef-value-errors=no", "--error-limit=no"))
+              prefix=(valgrind, "--undef-value-errors=no", "--error-limit=no", "--keep-stacktraces=none"))
     assert p.returncode == 0, p.stderr[-3000:]
     assert "ERROR SUMMARY" in p.stderr
     found = invalid_accesses_in(p.stderr, "EVReducer.so")
@@ -108,8 +102,9 @@ PLAIN_SCRIPT = textwrap.dedent('''
 
 
 @pytest.mark.slow
-def test_a_discard_is_visible_in_a_plain_simulate_fmu_script(fmu):
+def test_a_discard_is_visible_in_a_plain_simulate_fmu_script(pythonfmu_fmu):
     """No logger, debug logging off: the refusal still reaches the user (standard error)."""
+    fmu = pythonfmu_fmu
     p = subprocess.run([sys.executable, "-c", PLAIN_SCRIPT, str(fmu)], capture_output=True, text=True,
                        timeout=300, cwd=ROOT)
     assert p.returncode == 0, p.stderr[-3000:]

@@ -24,9 +24,8 @@ import pytest
 
 from reducer_fmu import core_resource, dynamics, excitation, native_core
 from reducer_fmu import fmu_interface as iface
-from reducer_fmu.fmu_build import build_fmu
 from reducer_fmu.fmu_native_build import build_native_fmu, rewrite_resource
-from reducer_fmu.model import RPM, load_model, with_overrides
+from reducer_fmu.model import RPM, with_overrides
 
 from conftest import DEFAULT_MODEL, ROOT
 
@@ -61,18 +60,8 @@ def finish(p: subprocess.Popen, timeout=300) -> str:
 
 # ----------------------------------------------------------------- fixtures
 @pytest.fixture(scope="session")
-def model():
-    return load_model(DEFAULT_MODEL)
-
-
-@pytest.fixture(scope="session")
-def tables(model):
-    return excitation.build_tables(model)
-
-
-@pytest.fixture(scope="session")
-def dm(model, tables):
-    return dynamics.build_dynamic_model(model, tables)
+def dm(model, default_tables):
+    return dynamics.build_dynamic_model(model, default_tables)
 
 
 @pytest.fixture(scope="session")
@@ -81,18 +70,17 @@ def core_lib(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def fmus(tmp_path_factory, tables):
+def fmus(tmp_path_factory, default_tables, pythonfmu_fmu):
     d = tmp_path_factory.mktemp("fmus")
-    native = build_native_fmu(DEFAULT_MODEL, d / "native", tables=tables)
-    python = build_fmu(DEFAULT_MODEL, d / "python", tables=tables)
+    native = build_native_fmu(DEFAULT_MODEL, d / "native", tables=default_tables)
     # the pythonfmu FMU without its compiled core: the slave's numpy path
     numpy_fmu = d / "numpy" / "EVReducer.fmu"
     numpy_fmu.parent.mkdir()
-    with zipfile.ZipFile(python) as zin, zipfile.ZipFile(numpy_fmu, "w", zipfile.ZIP_DEFLATED) as zout:
+    with zipfile.ZipFile(pythonfmu_fmu) as zin, zipfile.ZipFile(numpy_fmu, "w", zipfile.ZIP_DEFLATED) as zout:
         for item in zin.infolist():
             if item.filename != "resources/libevr_core.so":
                 zout.writestr(item, zin.read(item.filename))
-    return {"native": native, "python": python, "numpy": numpy_fmu}
+    return {"native": native, "python": pythonfmu_fmu, "numpy": numpy_fmu}
 
 
 @pytest.fixture(scope="session")
@@ -234,20 +222,44 @@ def test_same_interface_as_the_pythonfmu_fmu(fmus):
     assert not any(n.endswith(".py") for n in names)  # no Python in the native FMU
 
 
+# the run-up job's input (harness.runup.input_signal), the FMI calls fmpy.simulate_fmu makes
+# (inputs at t_k, doStep(t_k, h), outputs) through fmpy's FMI functions on preallocated
+# arrays: a third of simulate_fmu's host time per step
 RUNUP = textwrap.dedent('''
     import sys, numpy as np
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave, fmi2Integer, fmi2Real, fmi2True, fmi2ValueReference
     from harness.runup import input_signal
-    from harness.runup_job import _simulate_worker
-    from fmpy import read_model_description
-    fmu, out = sys.argv[1], sys.argv[2]
-    rate = 50000.0
+    fmu, out, rate = sys.argv[1], sys.argv[2], 50000.0
     sig = input_signal(600.0, 6000.0, float(sys.argv[3]), 50.0, rate)
-    outs = [v.name for v in read_model_description(fmu).modelVariables if v.causality == "output" and v.type == "Real"]
-    import fmpy
-    res = fmpy.simulate_fmu(fmu, stop_time=float(sig["time"][-1]), output_interval=1.0 / rate, input=sig,
-                            output=outs + ["status", "refused_steps"])
-    np.savez(out, time=res["time"], y=np.array([res[k] for k in outs]).T, status=res["status"],
-             refused=res["refused_steps"])
+    md = read_model_description(fmu)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier="EVReducer", instanceName="runup")
+    f.instantiate(loggingOn=False)
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.setReal([vr["motor_speed"], vr["motor_torque"]], [float(sig["motor_speed"][0]), float(sig["motor_torque"][0])])
+    f.exitInitializationMode()
+    h, n = 1.0 / rate, len(sig) - 1
+    vr_in, u = (fmi2ValueReference * 2)(vr["motor_speed"], vr["motor_torque"]), (fmi2Real * 2)()
+    vr_out, y_k = (fmi2ValueReference * len(outs))(*outs), (fmi2Real * len(outs))()
+    vr_status, status = (fmi2ValueReference * 1)(vr["status"]), (fmi2Integer * 1)()
+    c, set_real, do_step, get_real, get_int = f.component, f.fmi2SetReal, f.fmi2DoStep, f.fmi2GetReal, f.fmi2GetInteger
+    y, worst = np.empty((n + 1, len(outs))), 0
+    get_real(c, vr_out, len(outs), y_k)
+    y[0] = y_k
+    for k in range(n):
+        u[0], u[1] = sig["motor_speed"][k], sig["motor_torque"][k]
+        set_real(c, vr_in, 2, u)
+        do_step(c, k * h, h, fmi2True)  # fmpy raises on a refusal
+        get_real(c, vr_out, len(outs), y_k)
+        y[k + 1] = y_k
+        get_int(c, vr_status, 1, status)
+        worst = max(worst, status[0])
+    refused = f.getInteger([vr["refused_steps"]])[0]
+    f.terminate(); f.freeInstance()
+    np.savez(out, y=y, worst_status=worst, refused=refused)
 ''')
 
 
@@ -267,7 +279,7 @@ def test_native_equals_pythonfmu_over_the_default_runup(fmus, model, tmp_path):
     n = int(round(duration * 50000.0))
     for k in r:
         assert r[k]["y"].shape[0] == n + 1, k  # ran to the end
-        assert np.all(r[k]["status"] == 0) and r[k]["refused"][-1] == 0, k
+        assert r[k]["worst_status"] == 0 and r[k]["refused"] == 0, k
     assert rel_diff(r["native"]["y"], r["python"]["y"]) <= 1e-12
     d = rel_diff(r["native"]["y"], r["numpy"]["y"])
     print(f"native vs pythonfmu (numpy path) over the default run-up: {d:.3g}")
@@ -527,22 +539,53 @@ def test_c_host_runs_the_native_fmu(c_host, unzipped_native, tmp_path):
     assert y.shape == (400, n_out + 1) and np.all(np.isfinite(y))
 
 
-def test_source_only_build_compiles_with_the_documented_command(c_host, unzipped_native, tmp_path):
-    """Delete the binary, compile sources/ with the command of docs/fmu.md, get the same outputs."""
-    root, _ = _variables_dir(unzipped_native)
-    env, _ = _host_env(unzipped_native)
+def _source_only_copy(unzipped_native, tmp_path):
     src = tmp_path / "fmu"
     shutil.copytree(unzipped_native, src)
     shutil.rmtree(src / "binaries")
+    return src
+
+
+def _c_host_outputs(c_host, fmu_dirs, tmp_path, steps=300):
+    """The C host's outputs (time and every Real output per step) for each extracted FMU in ``fmu_dirs``."""
+    root, _ = _variables_dir(fmu_dirs[0])
+    env, _ = _host_env(fmu_dirs[0])
+    out = []
+    for i, d in enumerate(fmu_dirs):
+        csv_file = tmp_path / f"host{i}.csv"
+        proc = subprocess.run([str(c_host), str(d), root.get("guid"), str(steps), "2e-5", str(csv_file)],
+                              capture_output=True, text=True, timeout=120, env=env)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        out.append(np.loadtxt(csv_file, delimiter=","))
+    return out
+
+
+def test_source_only_build_compiles_with_the_documented_command(c_host, unzipped_native, tmp_path):
+    """Delete the binary, compile sources/ with the command of docs/fmu.md, get the same outputs."""
+    src = _source_only_copy(unzipped_native, tmp_path)
     # docs/fmu.md: cc -O2 -std=c99 -fPIC -shared -o binaries/linux64/EVReducer.so sources/*.c -lm
     (src / "binaries" / "linux64").mkdir(parents=True)
     subprocess.run(["cc", "-O2", "-std=c99", "-fPIC", "-shared", "-o", "binaries/linux64/EVReducer.so",
                     "sources/evr_core.c", "sources/evr_fmi2.c", "-lm"], cwd=src, check=True)
-    for d, name in ((unzipped_native, "a.csv"), (src, "b.csv")):
-        proc = subprocess.run([str(c_host), str(d), root.get("guid"), "300", "2e-5", str(tmp_path / name)],
-                              capture_output=True, text=True, timeout=120, env=env)
-        assert proc.returncode == 0, proc.stdout + proc.stderr
-    a, b = (np.loadtxt(tmp_path / n, delimiter=",") for n in ("a.csv", "b.csv"))
+    a, b = _c_host_outputs(c_host, [unzipped_native, src], tmp_path)
+    assert a.shape == b.shape and rel_diff(b, a) <= 1e-12
+
+
+@pytest.mark.slow
+def test_source_only_build_compiles_with_fmpy(c_host, unzipped_native, tmp_path):
+    """fmpy 0.3.32 has no ``fmpy.util.compile_platform_binary``; its ``fmpy.build.build_platform_binary``
+    (CMake, from the modelDescription's <SourceFiles>) builds the source-only FMU, given libm as
+    docs/fmu.md says (fmpy's CMake project links no library: without it the binary loads only in
+    hosts that already loaded libm, and this C host fails with "undefined symbol: sinh")."""
+    from fmpy.build import build_platform_binary
+
+    if shutil.which("cmake") is None:
+        pytest.skip("cmake not on PATH (fmpy 0.3.32 depends on the cmake package)")
+    src = _source_only_copy(unzipped_native, tmp_path)
+    (tmp_path / "cmake").mkdir()  # fmpy writes its CMakeCache.txt there before configuring
+    build_platform_binary(src, build_dir=tmp_path / "cmake", cmake_options={"CMAKE_C_STANDARD_LIBRARIES:STRING": "-lm"})
+    assert (src / "binaries" / "linux64" / "EVReducer.so").is_file()
+    a, b = _c_host_outputs(c_host, [unzipped_native, src], tmp_path)
     assert a.shape == b.shape and rel_diff(b, a) <= 1e-12
 
 
@@ -606,20 +649,33 @@ def test_rewritten_resource_equals_the_pythonfmu_recomputation(fmus, model, unzi
 @pytest.mark.slow
 def test_doe_on_the_native_kind_equals_the_python_kind(tmp_path):
     """``reducer doe --fmu-kind native`` (resource file rewritten per run, no recompiling) gives the
-    metrics of ``--fmu-kind python`` for the same design."""
+    metrics of ``--fmu-kind python`` for the same design, to 1e-12. Run in ``tmp_path``: the FMU cache
+    (``build/fmu-cache`` of the working directory) is this test's own."""
+    import csv
+
     procs = {k: subprocess.Popen([sys.executable, "-m", "harness.cli", "doe", str(DEFAULT_MODEL), "--fmu-kind", k,
-                                  "--samples", "2", "--workers", "1", "--out", str(tmp_path / k), "--quiet"],
-                                 cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                  "--samples", "2", "--workers", "0", "--out", str(tmp_path / k), "--quiet"],
+                                 cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for k in ("native", "python")}
     for k, p in procs.items():
         out, err = p.communicate(timeout=600)
         assert p.returncode == 0, (k, err[-3000:])
-    import csv
-
-    rows = {k: list(csv.DictReader(open(tmp_path / k / "runs.csv"))) for k in procs}
+    assert len(list((tmp_path / "build" / "fmu-cache").glob("*-native/EVReducer.fmu"))) == 1
+    rows = {}
+    for k in procs:
+        with open(tmp_path / k / "runs.csv", newline="") as f:
+            rows[k] = list(csv.DictReader(f))
     assert len(rows["native"]) == len(rows["python"]) == 2
+    metrics = [c for c in rows["python"][0] if c.endswith("_m_s2") or c.endswith("_m")]
+    assert metrics
+    worst = 0.0
     for a, b in zip(rows["native"], rows["python"]):
         assert a["run_id"] == b["run_id"] and a["status"] == b["status"] == "ok", (a["error"], b["error"])
-        for col, v in a.items():
-            if col.endswith("_m_s2") or col.endswith("_m"):
-                assert float(v) == pytest.approx(float(b[col]), rel=1e-9), col
+        assert all(a[f] == b[f] for f in ("ra_um", "waviness_pp_um", "waviness_angle_deg")), (a, b)
+        for col in metrics:
+            worst = max(worst, abs(float(a[col]) - float(b[col])) / abs(float(b[col])))
+    print(f"DOE native vs python kind: largest relative difference of a metric {worst:.3g}")
+    assert worst <= 1e-12
+    # the runs' surface errors differ, and so do their metrics: each native run got its own resource file
+    assert rows["native"][0]["ra_um"] != rows["native"][1]["ra_um"]
+    assert rows["native"][0][metrics[0]] != rows["native"][1][metrics[0]]
