@@ -3,7 +3,7 @@
 :func:`write_core_resource` is the one exporter (DynamicModel -> resource file, CONTRACTS
 C1): the native FMU carries its output in ``resources/evreducer.core``, a native DOE run
 rewrites it per run, and the pythonfmu slave hands the same bytes to the compiled core
-in memory. The C reader is ``reducer_fmu/native/evr_core.c``; the layout is documented
+in memory. The C reader is ``reducer_fmu/native/evr_model.c``; the layout is documented
 in ``docs/fmu.md`` ("The native FMU's resource file") and :data:`LAYOUT`.
 
 Generic in the model's sizes: excitation channels (:func:`channels`; today one, "te",

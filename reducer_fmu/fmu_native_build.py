@@ -9,9 +9,10 @@ which writes ``DIR/EVReducer.fmu`` with
     the build (``causality="local" variability="constant"``), the damping ratios and the
     excitation gain are tunable parameters; ``<SourceFiles>`` lists the C sources.
 ``sources/``
-    ``evr_core.c``, ``evr_fmi2.c``, ``evr_core.h``, ``fmi2_api.h``: generic C, the same
-    for every model; an importer on another platform compiles them
-    (``cc -O2 -std=c99 -fPIC -shared -o EVReducer.so sources/evr_core.c sources/evr_fmi2.c -lm``).
+    ``evr_model.c`` (resource file), ``evr_core.c`` (step), ``evr_fmi2.c`` (FMI 2.0 API),
+    ``evr_state.c`` (FMU state) and their headers: generic C, the same for every model; an
+    importer on another platform compiles them
+    (``cc -O2 -std=c99 -fPIC -shared -o EVReducer.so sources/*.c -lm``, docs/fmu.md).
 ``binaries/linux64/EVReducer.so``
     compiled here with the system C compiler.
 ``resources/evreducer.core``

@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 
 SOURCE_DIR = Path(__file__).resolve().parent / "native"
-CORE_SOURCES = ("evr_core.c",)
-FMI_SOURCES = ("evr_core.c", "evr_fmi2.c")
-HEADERS = ("evr_core.h", "fmi2_api.h")
+CORE_SOURCES = ("evr_model.c", "evr_core.c")  # the resource file reader, the step
+FMI_SOURCES = CORE_SOURCES + ("evr_fmi2.c", "evr_state.c")  # + the FMI 2.0 API, the FMU state
+HEADERS = ("evr_core.h", "evr_fmi2.h", "fmi2_api.h")
 LIBRARY_NAME = "libevr_core.so"
 CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-fvisibility=hidden")
 

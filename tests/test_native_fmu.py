@@ -209,7 +209,8 @@ def test_same_interface_as_the_pythonfmu_fmu(fmus):
             assert (caus, var) == py[name][1:3], name
     cs = root_n.find("CoSimulation")
     assert cs.get("needsExecutionTool") == "false" and cs.get("canSerializeFMUstate") == "true"
-    assert [f.get("name") for f in cs.find("SourceFiles")] == ["evr_core.c", "evr_fmi2.c"]
+    assert [f.get("name") for f in cs.find("SourceFiles")] == ["evr_model.c", "evr_core.c", "evr_fmi2.c",
+                                                               "evr_state.c"]
     outs_n = [u.get("index") for u in root_n.find("ModelStructure/Outputs")]
     outs_p = [u.get("index") for u in root_p.find("ModelStructure/Outputs")]
     assert outs_n == outs_p
@@ -217,7 +218,8 @@ def test_same_interface_as_the_pythonfmu_fmu(fmus):
     assert step == float(root_p.find("DefaultExperiment").get("stepSize")) and (step * 1e9).is_integer()
     with zipfile.ZipFile(fmus["native"]) as z:
         names = z.namelist()
-    assert {"sources/evr_core.c", "sources/evr_fmi2.c", "sources/evr_core.h", "sources/fmi2_api.h",
+    assert {"sources/evr_model.c", "sources/evr_core.c", "sources/evr_fmi2.c", "sources/evr_state.c",
+            "sources/evr_core.h", "sources/evr_fmi2.h", "sources/fmi2_api.h",
             "binaries/linux64/EVReducer.so", "resources/evreducer.core"} <= set(names)
     assert not any(n.endswith(".py") for n in names)  # no Python in the native FMU
 
@@ -560,13 +562,15 @@ def _c_host_outputs(c_host, fmu_dirs, tmp_path, steps=300):
     return out
 
 
+DOCUMENTED_COMPILE = "cc -O2 -std=c99 -fPIC -shared -o binaries/linux64/EVReducer.so sources/*.c -lm"
+
+
 def test_source_only_build_compiles_with_the_documented_command(c_host, unzipped_native, tmp_path):
     """Delete the binary, compile sources/ with the command of docs/fmu.md, get the same outputs."""
+    assert f"`{DOCUMENTED_COMPILE}`" in (ROOT / "docs" / "fmu.md").read_text(encoding="utf-8")
     src = _source_only_copy(unzipped_native, tmp_path)
-    # docs/fmu.md: cc -O2 -std=c99 -fPIC -shared -o binaries/linux64/EVReducer.so sources/*.c -lm
     (src / "binaries" / "linux64").mkdir(parents=True)
-    subprocess.run(["cc", "-O2", "-std=c99", "-fPIC", "-shared", "-o", "binaries/linux64/EVReducer.so",
-                    "sources/evr_core.c", "sources/evr_fmi2.c", "-lm"], cwd=src, check=True)
+    subprocess.run(DOCUMENTED_COMPILE, shell=True, cwd=src, check=True)
     a, b = _c_host_outputs(c_host, [unzipped_native, src], tmp_path)
     assert a.shape == b.shape and rel_diff(b, a) <= 1e-12
 

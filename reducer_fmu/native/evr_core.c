@@ -10,12 +10,12 @@
  * ported below with the same three branches). The propagator of a step size is built at
  * its first use and cached, so any constant (or varying) step works.
  *
- * Resource file layout: docs/fmu.md, "The native FMU's resource file".
+ * The model comes from the resource file (evr_model.c; layout in docs/fmu.md, "The native
+ * FMU's resource file").
  */
 #include "evr_core.h"
 
 #include <math.h>
-#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -23,143 +23,6 @@
 #define SERIES_TERMS 26
 #define PHI2_TERMS 20
 #define TWO_PI 6.283185307179586
-
-/* ------------------------------------------------------------------ resource file */
-static int fail(char *err, size_t errlen, const char *text) {
-    if (err && errlen) snprintf(err, errlen, "%s", text);
-    return -1;
-}
-
-evr_model *evr_model_parse(const unsigned char *buf, size_t len, char *err, size_t errlen) {
-    char text[256];
-    if (len < 8 + 8 * 4 + 64 + 8 * EVR_N_SCALARS || memcmp(buf, EVR_MAGIC, 8) != 0) {
-        fail(err, errlen, "not a reducer-fmu resource file (bad magic or too short)");
-        return NULL;
-    }
-    int32_t dims[8];
-    memcpy(dims, buf + 8, sizeof dims);
-    for (int i = 0; i < 8; i++) {
-        if (dims[i] < 0 || dims[i] > 100000000) {
-            fail(err, errlen, "resource file: invalid sizes");
-            return NULL;
-        }
-    }
-    if (dims[0] < 1 || dims[1] < 1 || dims[3] < 1 || dims[4] < 1 || dims[5] < 2) {
-        fail(err, errlen, "resource file: needs at least one mode, one channel, one torque, one speed, two angles");
-        return NULL;
-    }
-    evr_model *m = calloc(1, sizeof *m);
-    if (!m) return NULL;
-    m->n = dims[0]; m->nc = dims[1]; m->na = dims[2]; m->nt = dims[3];
-    m->ns = dims[4]; m->nang = dims[5]; m->nd = dims[6]; m->nvars = dims[7];
-    size_t n = m->n, nts = (size_t)m->nt * m->ns, tab = nts * m->nang;
-    size_t count = EVR_N_SCALARS + 3 * n + (size_t)m->na * n + m->nd + (size_t)m->nd * (n + 1) + m->nt + m->ns + nts
-                   + tab + m->nc * (n + 4 + tab) + (size_t)m->nvars * EVR_VAR_FIELDS;
-    size_t head = 8 + 32 + 64;
-    size_t need = head + 8 * count + 4 + 8;
-    if (len < need) {
-        snprintf(text, sizeof text, "resource file: %zu bytes, the sizes in its header need at least %zu", len, need);
-        fail(err, errlen, text);
-        free(m);
-        return NULL;
-    }
-    memcpy(m->guid, buf + 40, 64);
-    m->guid[64] = '\0';
-    m->block = malloc(8 * count);
-    if (!m->block) { free(m); return NULL; }
-    memcpy(m->block, buf + head, 8 * count);
-    const double *p = m->block;
-    m->k_n = p[0]; m->c_n = p[1]; m->cb = p[2]; m->rb1 = p[3]; m->ratio = p[4]; m->d_angle = p[5];
-    m->period = p[6]; m->gain0 = p[7]; m->cutoff_hz = p[8]; m->max_step = p[9]; m->max_sub = p[10];
-    p += EVR_N_SCALARS;
-    m->omega = p; p += n;
-    m->zeta0 = p; p += n;
-    m->v = p; p += n;
-    m->phi_acc = p; p += (size_t)m->na * n;
-    m->damp0 = p; p += m->nd;
-    m->damp_sens = p; p += (size_t)m->nd * (n + 1);
-    m->torque = p; p += m->nt;
-    m->speed = p; p += m->ns;
-    m->ste_mean = p; p += nts;
-    m->loss = p; p += tab;
-    m->gamma = p; /* channel blocks, each gamma (n), coef (4), table */
-    p += m->nc * (n + 4 + tab);
-    m->vars = (const evr_var *)p;
-    m->top_speed = m->speed[m->ns - 1];
-    size_t off = head + 8 * count;
-    uint32_t nlen;
-    memcpy(&nlen, buf + off, 4);
-    off += 4;
-    if (len < off + nlen + 8 || memcmp(buf + off + nlen, EVR_END_MAGIC, 8) != 0) {
-        fail(err, errlen, "resource file: truncated or corrupt (no end marker)");
-        evr_model_free(m);
-        return NULL;
-    }
-    m->name_block = malloc(nlen + 1);
-    m->names = calloc(m->nvars ? m->nvars : 1, sizeof(char *));
-    if (!m->name_block || !m->names) { evr_model_free(m); return NULL; }
-    memcpy(m->name_block, buf + off, nlen);
-    m->name_block[nlen] = '\0';
-    size_t at = 0;
-    for (int i = 0; i < m->nvars; i++) {
-        m->names[i] = at < nlen ? m->name_block + at : "";
-        at += strlen(m->names[i]) + 1;
-    }
-    for (int i = 0; i < m->n; i++) {
-        if (!(m->omega[i] > 0.0) || !(m->zeta0[i] >= 0.0)) {
-            fail(err, errlen, "resource file: modes need omega > 0 and zeta >= 0");
-            evr_model_free(m);
-            return NULL;
-        }
-    }
-    if (!(m->d_angle > 0.0) || !(m->period > 0.0) || !(m->cb > 0.0) || !(m->max_sub >= 1.0)) {
-        fail(err, errlen, "resource file: invalid scalars");
-        evr_model_free(m);
-        return NULL;
-    }
-    return m;
-}
-
-evr_model *evr_model_load(const char *path, char *err, size_t errlen) {
-    char text[1200];
-    FILE *f = fopen(path, "rb");
-    if (!f) {
-        snprintf(text, sizeof text, "cannot open the resource file %s", path);
-        fail(err, errlen, text);
-        return NULL;
-    }
-    fseek(f, 0, SEEK_END);
-    long len = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    unsigned char *buf = len > 0 ? malloc((size_t)len) : NULL;
-    if (!buf || fread(buf, 1, (size_t)len, f) != (size_t)len) {
-        fclose(f);
-        free(buf);
-        snprintf(text, sizeof text, "cannot read the resource file %s", path);
-        fail(err, errlen, text);
-        return NULL;
-    }
-    fclose(f);
-    evr_model *m = evr_model_parse(buf, (size_t)len, err, errlen);
-    free(buf);
-    return m;
-}
-
-void evr_model_free(evr_model *m) {
-    if (!m) return;
-    free(m->block);
-    free(m->name_block);
-    free((void *)m->names);
-    free(m);
-}
-
-static const double *channel_gamma(const evr_model *m, int c) {
-    return m->gamma + (size_t)c * (m->n + 4 + (size_t)m->nt * m->ns * m->nang);
-}
-static const double *channel_coef(const evr_model *m, int c) { return channel_gamma(m, c) + m->n; }
-static const double *channel_table(const evr_model *m, int c) { return channel_gamma(m, c) + m->n + 4; }
-
-double evr_model_default_switch(const evr_model *m, int channel) { return channel_coef(m, channel)[3]; }
 
 /* ------------------------------------------------------------------ instance */
 evr_core *evr_core_new(const evr_model *m) {
@@ -178,7 +41,7 @@ evr_core *evr_core_new(const evr_model *m) {
         evr_core_free(c);
         return NULL;
     }
-    for (int k = 0; k < m->nc; k++) c->sw[k] = channel_coef(m, k)[3];
+    for (int k = 0; k < m->nc; k++) c->sw[k] = evr_channel_coef(m, k)[3];
     for (int k = 0; k < m->nd; k++) c->dp[k] = m->damp0[k];
     if (evr_core_configure(c, m->gain0, NULL, NULL) != 0) {
         evr_core_free(c);
@@ -234,7 +97,7 @@ int evr_core_configure(evr_core *c, double gain, const double *sw, const double 
     c->c_n = c_n;
     c->gain = gain;
     for (int k = 0; k < m->nc; k++) {
-        const double *g = channel_gamma(m, k);
+        const double *g = evr_channel_gamma(m, k);
         for (int i = 0; i < m->n; i++) c->gg[(size_t)k * m->n + i] = gain * c->sw[k] * g[i];
     }
     clear_props(c);
@@ -482,7 +345,7 @@ static void fixed_outputs(evr_core *c, const double *x, double speed, double tor
     }
     double force_direct = 0.0, ste = 0.0;
     for (int k = 0; k < m->nc; k++) {
-        const double *cf = channel_coef(m, k);
+        const double *cf = evr_channel_coef(m, k);
         double g = c->gain * c->sw[k];
         approach += g * cf[0] * u_end[k];
         force_direct += g * cf[1] * u_end[k];
@@ -513,7 +376,7 @@ int evr_core_init(evr_core *c, double speed, double torque, double angle, double
     x[0] = angle;
     x[1] = time;
     double *u = c->u_end, *F = c->F_end;
-    for (int k = 0; k < m->nc; k++) u[k] = scalar_at(m, channel_table(m, k), angle, rows, w);
+    for (int k = 0; k < m->nc; k++) u[k] = scalar_at(m, evr_channel_table(m, k), angle, rows, w);
     /* quasi-static start: eta = f / omega^2, no velocity (dynamics.initial_state) */
     for (int i = 0; i < n; i++) {
         double f = 0.0;
@@ -554,7 +417,7 @@ int evr_core_step(evr_core *c, double h, double speed, double torque) {
         long i0 = (long)a0;
         double frac = a0 - i0;
         for (int k = 0; k < nc; k++) {
-            const double *table = channel_table(m, k);
+            const double *table = evr_channel_table(m, k);
             for (int j = 0; j <= ms; j++) {
                 double angle = phi0 + dphi * (double)j;
                 double rel = (angle - phi0) / m->d_angle + frac;

@@ -1,5 +1,6 @@
-/* Numerical core of the reducer FMU in C: the model read from its resource file and one
- * communication step (reducer_fmu/dynamics.py ported; docs/fmu.md describes the file).
+/* Numerical core of the reducer FMU in C: the model read from its resource file (evr_model.c)
+ * and one communication step (evr_core.c: reducer_fmu/dynamics.py ported; docs/fmu.md
+ * describes the file).
  *
  * Generic in the model's sizes (CONTRACTS C1): n_modes modes with per-mode omega, zeta;
  * n_channels excitation channels, each a modal force vector and a periodic table over
@@ -83,6 +84,10 @@ EVR_API evr_model *evr_model_parse(const unsigned char *buf, size_t len, char *e
 EVR_API evr_model *evr_model_load(const char *path, char *err, size_t errlen);
 EVR_API void evr_model_free(evr_model *m);
 EVR_API double evr_model_default_switch(const evr_model *m, int channel);
+/* channel c's blocks in the model: gamma (n), [approach, mesh_force, ste, switch] (4), table */
+const double *evr_channel_gamma(const evr_model *m, int c);
+const double *evr_channel_coef(const evr_model *m, int c);
+const double *evr_channel_table(const evr_model *m, int c);
 
 EVR_API evr_core *evr_core_new(const evr_model *m);
 EVR_API void evr_core_free(evr_core *c);

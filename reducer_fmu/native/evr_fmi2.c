@@ -1,4 +1,4 @@
-/* FMI 2.0 co-simulation interface of the native reducer FMU, over the C core (evr_core.c).
+/* FMI 2.0 co-simulation interface of the native reducer FMU, over the C core (evr_core.h).
  *
  * Every variable is served from the resource file's variable table (value reference ->
  * kind and index), so the same code serves any number of acceleration rows, channels
@@ -14,51 +14,22 @@
  *   the step is accepted with a logged warning (fmi2Warning): the FMU's time jumps to it.
  * - Parameters are set before fmi2ExitInitializationMode; build constants only accept
  *   their own value.
- * - FMU state: complete (modal state, outputs, inputs, status) and serialisable; a
- *   state of another build or configuration is refused with fmi2Error.
+ * - FMU state (evr_state.c): complete (modal state, outputs, inputs, status) and
+ *   serialisable; a state of another build or configuration is refused with fmi2Error.
  */
-#include "fmi2_api.h"
-#include "evr_core.h"
+#include "evr_fmi2.h"
 
 #include <ctype.h>
 #include <math.h>
 #include <stdarg.h>
-#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #define RESOURCE_FILE "evreducer.core"
-#define STATE_MAGIC "EVRSTAT1"
 #define TIME_TOLERANCE 1e-3 /* of the step: larger differences are a jump in time */
 
-typedef enum { ST_INSTANTIATED, ST_INIT, ST_STEP, ST_TERMINATED } phase_t;
-
-typedef struct {
-    char *name;
-    fmi2CallbackFunctions cb;
-    int logging;
-    evr_model *model;
-    evr_core *core;
-    phase_t phase;
-    int initialised;
-    double start_time;
-    double speed, torque;
-    double gain;
-    double *sw, *dp;
-    int status, refused;
-} instance_t;
-
-typedef struct {
-    char guid[65];
-    int nx, ny, nc, nd;
-    double gain;
-    double *sw, *dp, *x, *y;
-    double speed, torque;
-    int status, refused, initialised;
-} state_t;
-
-static void logmsg(instance_t *inst, fmi2Status status, const char *fmt, ...) {
+void evr_log(instance_t *inst, fmi2Status status, const char *fmt, ...) {
     if (!inst || !inst->cb.logger) return;
     if (status == fmi2OK && !inst->logging) return;
     char text[2048];
@@ -162,11 +133,11 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     if (functions) tmp.cb = *functions;
     tmp.logging = loggingOn ? 1 : 0;
     if (fmuType != fmi2CoSimulation) {
-        logmsg(&tmp, fmi2Error, "fmi2Instantiate: this FMU is for co-simulation only");
+        evr_log(&tmp, fmi2Error, "fmi2Instantiate: this FMU is for co-simulation only");
         return NULL;
     }
     if (!fmuResourceLocation) {
-        logmsg(&tmp, fmi2Error, "fmi2Instantiate: no resource location given");
+        evr_log(&tmp, fmi2Error, "fmi2Instantiate: no resource location given");
         return NULL;
     }
     char *dir = uri_to_path(fmuResourceLocation);
@@ -180,11 +151,11 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     evr_model *m = evr_model_load(path, err, sizeof err);
     free(path);
     if (!m) {
-        logmsg(&tmp, fmi2Error, "fmi2Instantiate: %s", err);
+        evr_log(&tmp, fmi2Error, "fmi2Instantiate: %s", err);
         return NULL;
     }
     if (fmuGUID && strcmp(fmuGUID, m->guid) != 0) {
-        logmsg(&tmp, fmi2Error, "fmi2Instantiate: GUID %s does not match the resource file's %s (a resource "
+        evr_log(&tmp, fmi2Error, "fmi2Instantiate: GUID %s does not match the resource file's %s (a resource "
                "file of another build?)", fmuGUID, m->guid);
         evr_model_free(m);
         return NULL;
@@ -198,14 +169,14 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     inst->sw = calloc(m->nc, sizeof(double));
     inst->dp = calloc(m->nd ? m->nd : 1, sizeof(double));
     if (!inst->name || !inst->core || !inst->sw || !inst->dp) {
-        logmsg(&tmp, fmi2Error, "fmi2Instantiate: out of memory or invalid resource file");
+        evr_log(&tmp, fmi2Error, "fmi2Instantiate: out of memory or invalid resource file");
         free(inst->name); evr_core_free(inst->core); free(inst->sw); free(inst->dp); free(inst);
         evr_model_free(m);
         return NULL;
     }
     strcpy(inst->name, tmp.name);
     set_defaults(inst);
-    logmsg(inst, fmi2OK, "EVReducer native FMU: %d modes up to %g Hz, %d excitation channel(s), %d acceleration "
+    evr_log(inst, fmi2OK, "EVReducer native FMU: %d modes up to %g Hz, %d excitation channel(s), %d acceleration "
            "outputs", m->n, m->cutoff_hz, m->nc, m->na);
     return inst;
 }
@@ -227,7 +198,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     instance_t *inst = c;
     if (!inst) return fmi2Error;
     if (inst->phase != ST_INSTANTIATED) {
-        logmsg(inst, fmi2Error, "fmi2SetupExperiment: only allowed before fmi2EnterInitializationMode");
+        evr_log(inst, fmi2Error, "fmi2SetupExperiment: only allowed before fmi2EnterInitializationMode");
         return fmi2Error;
     }
     inst->start_time = startTime;
@@ -238,7 +209,7 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     instance_t *inst = c;
     if (!inst) return fmi2Error;
     if (inst->phase != ST_INSTANTIATED) {
-        logmsg(inst, fmi2Error, "fmi2EnterInitializationMode: the instance is not in the instantiated state");
+        evr_log(inst, fmi2Error, "fmi2EnterInitializationMode: the instance is not in the instantiated state");
         return fmi2Error;
     }
     inst->phase = ST_INIT;
@@ -249,24 +220,24 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     instance_t *inst = c;
     if (!inst) return fmi2Error;
     if (inst->phase != ST_INIT) {
-        logmsg(inst, fmi2Error, "fmi2ExitInitializationMode: call fmi2EnterInitializationMode first");
+        evr_log(inst, fmi2Error, "fmi2ExitInitializationMode: call fmi2EnterInitializationMode first");
         return fmi2Error;
     }
     if (evr_core_configure(inst->core, inst->gain, inst->sw, inst->dp) != 0) {
-        logmsg(inst, fmi2Error, "initialisation failed: %s; fmi2DoStep will return fmi2Error",
+        evr_log(inst, fmi2Error, "initialisation failed: %s; fmi2DoStep will return fmi2Error",
                evr_core_message(inst->core));
         inst->phase = ST_STEP;
         return fmi2Error;
     }
     if (evr_core_init(inst->core, inst->speed, inst->torque, 0.0, inst->start_time) != 0) {
-        logmsg(inst, fmi2Error, "initialisation failed: inputs at initialisation: %s; fmi2DoStep will return "
+        evr_log(inst, fmi2Error, "initialisation failed: inputs at initialisation: %s; fmi2DoStep will return "
                "fmi2Error", evr_core_message(inst->core));
         inst->phase = ST_STEP;
         return fmi2Error;
     }
     inst->initialised = 1;
     inst->phase = ST_STEP;
-    logmsg(inst, fmi2OK, "initialised: %d modes up to %g Hz, excitation gain %g", inst->model->n,
+    evr_log(inst, fmi2OK, "initialised: %d modes up to %g Hz, excitation gain %g", inst->model->n,
            inst->model->cutoff_hz, inst->gain);
     return fmi2OK;
 }
@@ -274,7 +245,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
 fmi2Status fmi2Terminate(fmi2Component c) {
     instance_t *inst = c;
     if (!inst) return fmi2Error;
-    if (inst->refused) logmsg(inst, fmi2Warning, "terminated after %d refused communication step(s)", inst->refused);
+    if (inst->refused) evr_log(inst, fmi2Warning, "terminated after %d refused communication step(s)", inst->refused);
     inst->phase = ST_TERMINATED;
     return fmi2OK;
 }
@@ -287,7 +258,7 @@ fmi2Status fmi2Reset(fmi2Component c) {
 }
 
 static fmi2Status unknown_vr(instance_t *inst, const char *fn, fmi2ValueReference vr) {
-    logmsg(inst, fmi2Error, "%s: no variable with value reference %u", fn, vr);
+    evr_log(inst, fmi2Error, "%s: no variable with value reference %u", fn, vr);
     return fmi2Error;
 }
 
@@ -340,22 +311,22 @@ static fmi2Status set_value(instance_t *inst, const evr_var *v, double value, co
         return fmi2OK; /* checked at fmi2DoStep / fmi2ExitInitializationMode */
     }
     if (kind == EVR_OUTPUT || kind == EVR_STATUS) {
-        logmsg(inst, fmi2Error, "%s: %s is an output and cannot be set", fn, name);
+        evr_log(inst, fmi2Error, "%s: %s is an output and cannot be set", fn, name);
         return fmi2Error;
     }
     if (kind == EVR_CONSTANT) {
         if (value == v->start) return fmi2OK;
-        logmsg(inst, fmi2Error, "%s: %s is fixed in the native FMU at %.17g (it needs the Python preprocessor); "
+        evr_log(inst, fmi2Error, "%s: %s is fixed in the native FMU at %.17g (it needs the Python preprocessor); "
                "%.17g refused: rebuild with build_fmu.py --native, or use the pythonfmu FMU", fn, name, v->start, value);
         return fmi2Error;
     }
     if (inst->phase != ST_INSTANTIATED && inst->phase != ST_INIT) {
-        logmsg(inst, fmi2Error, "%s: parameter %s is fixed: set it before fmi2ExitInitializationMode; %.17g refused",
+        evr_log(inst, fmi2Error, "%s: parameter %s is fixed: set it before fmi2ExitInitializationMode; %.17g refused",
                fn, name, value);
         return fmi2Error;
     }
     if (!isfinite(value) || (!isnan(v->min) && value < v->min) || (!isnan(v->max) && value > v->max)) {
-        logmsg(inst, fmi2Error, "%s: parameter %s = %.17g is outside [%g, %g]", fn, name, value,
+        evr_log(inst, fmi2Error, "%s: parameter %s = %.17g is outside [%g, %g]", fn, name, value,
                isnan(v->min) ? -INFINITY : v->min, isnan(v->max) ? INFINITY : v->max);
         return fmi2Error;
     }
@@ -406,7 +377,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     instance_t *inst = c;
     if (!inst) return fmi2Error;
     if (inst->phase != ST_STEP || !inst->initialised) {
-        logmsg(inst, fmi2Error, "fmi2DoStep at t = %.17g s: the instance cannot step (%s); step refused", t,
+        evr_log(inst, fmi2Error, "fmi2DoStep at t = %.17g s: the instance cannot step (%s); step refused", t,
                inst->phase == ST_STEP ? "its initialisation failed or a refused state was set" :
                "it is not initialised");
         inst->status = fmi2Error;
@@ -419,19 +390,19 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     if (!(fabs(t - own) <= TIME_TOLERANCE * fabs(h)) && isfinite(t)) {
         /* FMI: the master passes the FMU's own time unless it restored a state; after a
            refused step hosts often move on, so the jump is accepted and said */
-        logmsg(inst, fmi2Warning, "fmi2DoStep: currentCommunicationPoint %.17g s differs from the FMU's time "
+        evr_log(inst, fmi2Warning, "fmi2DoStep: currentCommunicationPoint %.17g s differs from the FMU's time "
                "%.17g s by %.6g s; accepted: the FMU's time jumps to %.17g s (the interval is not simulated)",
                t, own, t - own, t);
         result = fmi2Warning;
     }
     if (!isfinite(t)) {
-        logmsg(inst, fmi2Error, "fmi2DoStep: currentCommunicationPoint %.17g s is not finite; step refused", t);
+        evr_log(inst, fmi2Error, "fmi2DoStep: currentCommunicationPoint %.17g s is not finite; step refused", t);
         inst->status = fmi2Error;
         inst->refused++;
         return fmi2Error;
     }
     if (evr_core_step(inst->core, h, inst->speed, inst->torque) != 0) {
-        logmsg(inst, fmi2Error, "fmi2DoStep at t = %.17g s: %s; step refused, state kept at t = %.17g s", t,
+        evr_log(inst, fmi2Error, "fmi2DoStep at t = %.17g s: %s; step refused, state kept at t = %.17g s", t,
                evr_core_message(inst->core), own);
         inst->status = fmi2Error;
         inst->refused++;
@@ -443,7 +414,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c) {
-    logmsg(c, fmi2Error, "fmi2CancelStep: fmi2DoStep is synchronous here, there is nothing to cancel");
+    evr_log(c, fmi2Error, "fmi2CancelStep: fmi2DoStep is synchronous here, there is nothing to cancel");
     return fmi2Error;
 }
 
@@ -487,7 +458,7 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
 }
 
 static fmi2Status not_supported(fmi2Component c, const char *fn) {
-    logmsg(c, fmi2Error, "%s is not supported by this FMU", fn);
+    evr_log(c, fmi2Error, "%s is not supported by this FMU", fn);
     return fmi2Error;
 }
 
@@ -508,166 +479,4 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
     (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
     return not_supported(c, "fmi2GetDirectionalDerivative");
-}
-
-/* ------------------------------------------------------------------ FMU state */
-static void free_state(state_t *s) {
-    if (!s) return;
-    free(s->sw); free(s->dp); free(s->x); free(s->y);
-    free(s);
-}
-
-static state_t *new_state(const evr_model *m) {
-    state_t *s = calloc(1, sizeof *s);
-    if (!s) return NULL;
-    s->nx = 2 + 2 * m->n;
-    s->ny = m->na + EVR_N_FIXED_OUT;
-    s->nc = m->nc;
-    s->nd = m->nd;
-    memcpy(s->guid, m->guid, sizeof s->guid);
-    s->sw = calloc(s->nc, sizeof(double));
-    s->dp = calloc(s->nd ? s->nd : 1, sizeof(double));
-    s->x = calloc(s->nx, sizeof(double));
-    s->y = calloc(s->ny, sizeof(double));
-    if (!s->sw || !s->dp || !s->x || !s->y) { free_state(s); return NULL; }
-    return s;
-}
-
-static void capture(instance_t *inst, state_t *s) {
-    s->gain = inst->gain;
-    memcpy(s->sw, inst->sw, s->nc * sizeof(double));
-    memcpy(s->dp, inst->dp, s->nd * sizeof(double));
-    memcpy(s->x, evr_core_state(inst->core), s->nx * sizeof(double));
-    memcpy(s->y, evr_core_outputs(inst->core), s->ny * sizeof(double));
-    s->speed = inst->speed;
-    s->torque = inst->torque;
-    s->status = inst->status;
-    s->refused = inst->refused;
-    s->initialised = inst->initialised;
-}
-
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
-    instance_t *inst = c;
-    if (!inst || !state) return fmi2Error;
-    state_t *s = *state ? (state_t *)*state : new_state(inst->model);
-    if (!s) {
-        logmsg(inst, fmi2Error, "fmi2GetFMUstate: out of memory");
-        return fmi2Error;
-    }
-    capture(inst, s);
-    *state = s;
-    return fmi2OK;
-}
-
-static const char *state_mismatch(const instance_t *inst, const state_t *s) {
-    const evr_model *m = inst->model;
-    if (strcmp(s->guid, m->guid) != 0) return "the state is of another build of the FMU (GUID differs)";
-    if (s->nx != 2 + 2 * m->n || s->ny != m->na + EVR_N_FIXED_OUT || s->nc != m->nc || s->nd != m->nd)
-        return "the state's sizes differ from this FMU's";
-    if (!inst->initialised) return "this instance is not initialised (set the same parameters and initialise it first)";
-    if (s->gain != inst->gain || memcmp(s->sw, inst->sw, s->nc * sizeof(double)) != 0
-        || memcmp(s->dp, inst->dp, s->nd * sizeof(double)) != 0)
-        return "the state is for other parameter values (excitation gain, channel switches or damping)";
-    if (!s->initialised) return "the state was taken before a successful initialisation";
-    for (int i = 0; i < s->nx; i++) {
-        if (!isfinite(s->x[i])) return "the dynamics state is not finite";
-    }
-    return NULL;
-}
-
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
-    instance_t *inst = c;
-    if (!inst || !state) return fmi2Error;
-    const state_t *s = state;
-    const char *why = state_mismatch(inst, s);
-    if (why) {
-        logmsg(inst, fmi2Error, "fmi2SetFMUstate refused: %s; the state is unchanged", why);
-        return fmi2Error;
-    }
-    memcpy(evr_core_state(inst->core), s->x, s->nx * sizeof(double));
-    memcpy(evr_core_outputs(inst->core), s->y, s->ny * sizeof(double));
-    inst->speed = s->speed;
-    inst->torque = s->torque;
-    inst->status = s->status;
-    inst->refused = s->refused;
-    return fmi2OK;
-}
-
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
-    (void)c;
-    if (state && *state) {
-        free_state(*state);
-        *state = NULL;
-    }
-    return fmi2OK;
-}
-
-static size_t state_bytes(const state_t *s) {
-    return 8 + 64 + 4 * 7 + 8 * (size_t)(1 + s->nc + s->nd + s->nx + s->ny + 2);
-}
-
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size) {
-    (void)c;
-    if (!state || !size) return fmi2Error;
-    *size = state_bytes(state);
-    return fmi2OK;
-}
-
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte out[], size_t size) {
-    instance_t *inst = c;
-    const state_t *s = state;
-    if (!s || size < state_bytes(s)) {
-        logmsg(inst, fmi2Error, "fmi2SerializeFMUstate: buffer of %zu bytes, %zu needed", size, s ? state_bytes(s) : 0);
-        return fmi2Error;
-    }
-    char *p = out;
-    memcpy(p, STATE_MAGIC, 8); p += 8;
-    memcpy(p, s->guid, 64); p += 64;
-    int32_t ints[7] = {s->nx, s->ny, s->nc, s->nd, s->status, s->refused, s->initialised};
-    memcpy(p, ints, sizeof ints); p += sizeof ints;
-    memcpy(p, &s->gain, 8); p += 8;
-    memcpy(p, s->sw, 8 * s->nc); p += 8 * s->nc;
-    memcpy(p, s->dp, 8 * s->nd); p += 8 * s->nd;
-    memcpy(p, s->x, 8 * s->nx); p += 8 * s->nx;
-    memcpy(p, s->y, 8 * s->ny); p += 8 * s->ny;
-    memcpy(p, &s->speed, 8); p += 8;
-    memcpy(p, &s->torque, 8);
-    return fmi2OK;
-}
-
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte in[], size_t size, fmi2FMUstate *state) {
-    instance_t *inst = c;
-    if (!inst || !state) return fmi2Error;
-    const evr_model *m = inst->model;
-    state_t *s = new_state(m);
-    if (!s) return fmi2Error;
-    const char *why = NULL;
-    if (!in || size < 8 + 64 + 28 || memcmp(in, STATE_MAGIC, 8) != 0) {
-        why = "not a serialised EVReducer state";
-    } else {
-        int32_t ints[7];
-        memcpy(ints, in + 72, sizeof ints);
-        if (memcmp(in + 8, m->guid, 64) != 0) why = "the state is of another build of the FMU (GUID differs)";
-        else if (ints[0] != s->nx || ints[1] != s->ny || ints[2] != s->nc || ints[3] != s->nd)
-            why = "the state's sizes differ from this FMU's";
-        else if (size != state_bytes(s)) why = "the serialised state has the wrong length";
-        else {
-            const char *p = in + 100;
-            s->status = ints[4]; s->refused = ints[5]; s->initialised = ints[6];
-            memcpy(&s->gain, p, 8); p += 8;
-            memcpy(s->sw, p, 8 * s->nc); p += 8 * s->nc;
-            memcpy(s->dp, p, 8 * s->nd); p += 8 * s->nd;
-            memcpy(s->x, p, 8 * s->nx); p += 8 * s->nx;
-            memcpy(s->y, p, 8 * s->ny); p += 8 * s->ny;
-            memcpy(&s->speed, p, 8); p += 8;
-            memcpy(&s->torque, p, 8);
-        }
-    }
-    if (why) {
-        logmsg(inst, fmi2Error, "fmi2DeSerializeFMUstate refused: %s", why);
-        free_state(s);
-        return fmi2Error;
-    }
-    *state = s;
-    return fmi2OK;
 }
