@@ -224,23 +224,31 @@ def test_same_interface_as_the_pythonfmu_fmu(fmus):
     assert not any(n.endswith(".py") for n in names)  # no Python in the native FMU
 
 
-# the run-up job's input (harness.runup.input_signal), the FMI calls fmpy.simulate_fmu makes
-# (inputs at t_k, doStep(t_k, h), outputs) through fmpy's FMI functions on preallocated
-# arrays: a third of simulate_fmu's host time per step
-RUNUP = textwrap.dedent('''
-    import sys, numpy as np
+# the opening of the scripts below: an instance in initialisation mode, its value references
+# and its Real outputs' value references
+OPEN_FMU = textwrap.dedent('''
+    import json, sys, numpy as np
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave, fmi2Integer, fmi2Real, fmi2True, fmi2ValueReference
+    def open_fmu(fmu, name):
+        md = read_model_description(fmu)
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+        f = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier="EVReducer", instanceName=name)
+        f.instantiate(loggingOn=False)
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        return f, vr, outs
+''')
+
+# the run-up job's input (harness.runup.input_signal), the FMI calls fmpy.simulate_fmu makes
+# (inputs at t_k, doStep(t_k, h), outputs) through fmpy's FMI functions on preallocated
+# arrays: half of the host's time per step with FMU2Slave's list arguments
+RUNUP = OPEN_FMU + textwrap.dedent('''
     from harness.runup import input_signal
     fmu, out, rate = sys.argv[1], sys.argv[2], 50000.0
     sig = input_signal(600.0, 6000.0, float(sys.argv[3]), 50.0, rate)
-    md = read_model_description(fmu)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
-    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier="EVReducer", instanceName="runup")
-    f.instantiate(loggingOn=False)
-    f.setupExperiment(startTime=0.0)
-    f.enterInitializationMode()
+    f, vr, outs = open_fmu(fmu, "runup")
     f.setReal([vr["motor_speed"], vr["motor_torque"]], [float(sig["motor_speed"][0]), float(sig["motor_torque"][0])])
     f.exitInitializationMode()
     h, n = 1.0 / rate, len(sig) - 1
@@ -289,18 +297,9 @@ def test_native_equals_pythonfmu_over_the_default_runup(fmus, model, tmp_path):
     assert np.any(r["native"]["y"][:, :12] != 0.0)
 
 
-PARAMS_RUN = textwrap.dedent('''
-    import json, sys, numpy as np
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
+PARAMS_RUN = OPEN_FMU + textwrap.dedent('''
     fmu, out, params = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
-    md = read_model_description(fmu)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
-    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier="EVReducer", instanceName="p")
-    f.instantiate(loggingOn=False)
-    f.setupExperiment(startTime=0.0)
-    f.enterInitializationMode()
+    f, vr, outs = open_fmu(fmu, "p")
     f.setReal([vr[k] for k in params], list(params.values()))
     f.exitInitializationMode()
     rows, h = [f.getReal(outs)], 2e-5
