@@ -32,7 +32,7 @@ def main(argv=None) -> int:
     p.add_argument("fmu")
     p.add_argument("--bad", choices=("nan_torque", "neg_speed", "none"), default="nan_torque")
     p.add_argument("--stop-time", type=float, default=0.02, help="s (default 0.02)")
-    p.add_argument("--rate", type=float, default=51200.0, help="communication rate, Hz (default 51200)")
+    p.add_argument("--rate", type=float, default=50000.0, help="communication rate, Hz (default 50000, the FMU's)")
     p.add_argument("--bad-samples", type=int, default=5)
     args = p.parse_args(argv)
 

@@ -21,7 +21,12 @@ def _table(rows: list[dict], columns: list[tuple[str, str, str]]) -> str:
         cells = []
         for key, _, fmt in columns:
             v = r.get(key, "")
-            cells.append(f"<td>{html.escape(format(v, fmt) if fmt and isinstance(v, (int, float)) else str(v))}</td>")
+            if isinstance(v, (list, tuple)):  # one line per item
+                cells.append(f"<td class='text'>{'<br>'.join(html.escape(str(x)) for x in v)}</td>")
+            elif isinstance(v, (int, float)) and not isinstance(v, bool):
+                cells.append(f"<td>{html.escape(format(v, fmt) if fmt else str(v))}</td>")
+            else:
+                cells.append(f"<td class='text'>{html.escape(str(v))}</td>")
         body.append("<tr>" + "".join(cells) + "</tr>")
     return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
 
@@ -31,22 +36,24 @@ body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;color:#22
 h1{font-size:1.6em}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:2em}
 table{border-collapse:collapse;margin:1em 0;font-size:.9em}
 td,th{border:1px solid #ccc;padding:.25em .6em;text-align:right}th{background:#f3f3f3}
-td:first-child,th:first-child{text-align:left}
+td:first-child,th:first-child,td.text{text-align:left}
 figure{margin:1em 0}img{max-width:100%;border:1px solid #eee}figcaption{color:#555;font-size:.9em}
 .note{color:#555;font-size:.9em}
 """
 
 
 def write_report(path, title: str, sections: list[dict]) -> Path:
-    """Write ``path`` with ``sections``: each a dict with ``heading`` and any of ``text`` (str),
+    """Write ``path`` with ``sections``: each a dict with ``heading`` and any of ``text`` (str or list of
+    paragraphs),
     ``table`` ((rows, columns) for :func:`_table`), ``images`` ([(png_path, caption), ...]),
     ``json`` (an object shown pretty-printed)."""
     parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
              f"<style>{STYLE}</style></head><body><h1>{html.escape(title)}</h1>"]
     for sec in sections:
         parts.append(f"<h2>{html.escape(sec['heading'])}</h2>")
-        if sec.get("text"):
-            parts.append(f"<p class='note'>{html.escape(sec['text'])}</p>")
+        texts = sec.get("text") or []
+        for t in [texts] if isinstance(texts, str) else texts:
+            parts.append(f"<p class='note'>{html.escape(t)}</p>")
         if sec.get("table"):
             parts.append(_table(*sec["table"]))
         for png, caption in sec.get("images", []):

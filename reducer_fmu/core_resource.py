@@ -29,6 +29,7 @@ from . import fmu_interface as iface
 MAGIC = b"EVRCORE1"
 END_MAGIC = b"EVREND01"
 N_SCALARS = 12
+VARIABLE_TYPES = ("Real", "Integer", "Boolean")  # type codes of the variable table (evr_core.h)
 MAX_STEP_S = 100.0  # a longer communication step is refused (it would run for minutes)
 MAX_SUBSTEPS = 256  # sub-steps per propagator: larger steps are split into equal chunks
 RESOURCE_NAME = "evreducer.core"
@@ -47,7 +48,7 @@ float64       omega (n), zeta (n), v_modes (n), phi_acc (n_acc, n),
               loss (n_torque*n_speed, n_angle),
               per channel: gamma (n), [approach, mesh_force, ste, switch] (4),
                            table (n_torque*n_speed, n_angle),
-              variables (n_vars, 7): vr, type (0 Real 1 Integer), kind, index, start, min, max
+              variables (n_vars, 7): vr, type (0 Real 1 Integer 2 Boolean), kind, index, start, min, max
 uint32        length of the names block; names of the variables, NUL separated
 bytes         end marker "EVREND01"
 """
@@ -165,7 +166,7 @@ def write_core_resource(dm, target=None, *, guid: str = "", variables=(), dampin
         lo = v.meta.min if v.meta.min is not None else math.nan
         hi = v.meta.max if v.meta.max is not None else math.nan
         start = v.start if v.start is not None else math.nan
-        rows.append([v.vr, 0 if v.type == "Real" else 1, kind, index, start, lo, hi])
+        rows.append([v.vr, VARIABLE_TYPES.index(v.type), kind, index, float(start), lo, hi])
     arrays.append(np.array(rows, dtype=float).reshape(len(variables), 7))
     parts += [np.ascontiguousarray(a, dtype="<f8").tobytes() for a in arrays]
     names = b"".join(v.name.encode() + b"\0" for v in variables)

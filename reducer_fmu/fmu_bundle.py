@@ -6,7 +6,7 @@
   (:func:`copy_model_file`), the excitation tables, and for the pythonfmu FMU the
   compiled core ``libevr_core.so`` (:mod:`reducer_fmu.native_core`).
 * Process-wide caches of the slave: the bundle per extraction, recomputed tables and
-  modal models (small LRU), so instances with equal parameters share them.
+  assembled structures and modal models (small LRU), so instances with equal parameters share them.
 """
 from __future__ import annotations
 
@@ -96,8 +96,9 @@ class LRU(OrderedDict):
 
 
 _BUNDLES: dict = {}  # resources path -> [build_info, model, tables or None]
-TABLES = LRU()  # excitation key -> tables
-MODELS = LRU()  # (model hash, cutoff, gain) -> DynamicModel
+TABLES = LRU()  # excitation key (+ operating point) -> tables
+MODELS = LRU()  # (model hash, tables key, cutoff, gain) -> DynamicModel
+STRUCTURES = LRU()  # structure key -> assembled Structure (surface errors do not enter it)
 
 _STRUCTURE_KEYS = frozenset(name for name, _ in model_file.STRUCTURE_TABLES)
 
@@ -105,6 +106,11 @@ _STRUCTURE_KEYS = frozenset(name for name, _ in model_file.STRUCTURE_TABLES)
 def excitation_key(m) -> str:
     """Hash of the model tables the excitation preprocessor reads (all but the structural ones)."""
     return model_file.model_hash({k: v for k, v in m.raw.items() if k not in _STRUCTURE_KEYS})
+
+
+def structure_key(m) -> str:
+    """Hash of the model without its surface errors (the structure does not read them)."""
+    return model_file.model_hash({k: v for k, v in m.raw.items() if k != "surface"})
 
 
 def bundle(resources: Path):

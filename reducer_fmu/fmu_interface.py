@@ -20,10 +20,17 @@ Inputs (held over a communication step): ``motor_speed`` (rad/s, pinion), ``moto
 refused steps since initialisation, so a host that records outputs sees refusals even
 with logging off.
 
+Boolean parameter :data:`OPERATING_POINT_TABLES` (default false): the pythonfmu FMU
+builds the excitation tables only at the (torque, speed) columns that the inputs at
+initialisation interpolate from (:func:`reducer_fmu.excitation.build_tables_at`, ~10x
+faster initialisation, outputs identical there; a later input outside those columns is
+discarded with a message). For constant-speed studies (``reducer doe`` sets it).
+
 In the native FMU, parameters that need the Python preprocessor (surface errors,
-cut-off; :attr:`Parameter.native`) are constants of the build: declared
-``causality="local" variability="constant"`` with the build's value; the others (damping
-ratios, excitation gain, channel switches) stay tunable parameters.
+cut-off, :data:`OPERATING_POINT_TABLES`; :attr:`Parameter.native`) are constants of the
+build: declared ``causality="local" variability="constant"`` with the build's value
+(the tables are the whole grid's); the others (damping ratios, excitation gain, channel
+switches) stay tunable parameters.
 """
 from __future__ import annotations
 
@@ -38,6 +45,7 @@ MODEL_IDENTIFIER = "EVReducer"
 INPUTS = ("motor_speed", "motor_torque")
 FIXED_OUTPUTS = ("dte", "mesh_force", "output_speed", "output_torque", "mesh_power_loss", "ste", "pinion_angle")
 STATUS_OUTPUTS = ("status", "refused_steps")
+OPERATING_POINT_TABLES = "operating_point_tables"
 # whole nanoseconds (libcosim's clock): 20 us = 50 kHz, Nyquist 25 kHz above the 20 kHz cut-off
 DEFAULT_STEP_S = 2e-5
 DEFAULT_STOP_S = 1.0
@@ -154,7 +162,7 @@ class Variable:
 
     name: str
     vr: int
-    type: str  # "Real" or "Integer"
+    type: str  # "Real", "Integer" or "Boolean"
     causality: str
     variability: str
     start: float | int | None
@@ -208,6 +216,12 @@ def variables(model, dm, speed_axis, torque_axis, kind: str = "python") -> list[
             variability="constant" if fixed_here else "fixed",
             start=parameter_default(p, model) if p.name != "cutoff_frequency" else float(dm.cutoff_hz),
             meta=meta, native=native, parameter=p)
+    text = ("build the excitation tables only at the operating point of the inputs at initialisation "
+            "(constant-speed studies); later inputs must stay in its table columns")
+    add(name=OPERATING_POINT_TABLES, type="Boolean", causality="local" if kind == "native" else "parameter",
+        variability="constant" if kind == "native" else "fixed", start=False,
+        meta=VariableMeta(description=text + ("; fixed when the native FMU was built (whole-grid tables)"
+                                              if kind == "native" else "")))
     for i, name in enumerate(output_names(dm)):
         if name.startswith("housing."):
             _, where, axis = name.split(".")

@@ -55,6 +55,8 @@ def native_guid(model_hash: str, digest: str, names) -> str:
 def _xml_start(v: iface.Variable) -> str | None:
     if v.start is None:
         return None
+    if v.type == "Boolean":
+        return "true" if v.start else "false"
     return str(int(v.start)) if v.type == "Integer" else repr(float(v.start))
 
 

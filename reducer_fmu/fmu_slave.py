@@ -17,8 +17,12 @@ bundled model (:func:`reducer_fmu.model.with_overrides`; values within 1e-12 rel
 the file's are "unchanged" so a start value that went through XML does not count). The
 bundled tables are used when the overridden model's excitation inputs hash like the
 bundled model's; otherwise the preprocessor recomputes them (about 1 s). The log says
-which, and which numerical core steps. The modes start at the quasi-static response to
-the inputs set at that moment.
+which, and which numerical core steps. With ``operating_point_tables`` true the
+recomputed tables cover only the columns the inputs at that moment interpolate from
+(:func:`reducer_fmu.excitation.build_tables_at`), and a later step whose inputs leave them
+is refused. The structure is assembled once per structural model in the process (surface
+errors do not enter it). The modes start at the quasi-static response to the inputs set
+at that moment.
 
 Refusals and status codes in pythonfmu 0.7.0
 --------------------------------------------
@@ -37,7 +41,8 @@ A refusal therefore reaches the user by every way left:
   because with debug logging off nothing else is printed.
 
 Refused: bad inputs or step sizes (NaN/inf, negative or above-table speed, torque <= 0 =
-coast or outside the tables, step <= 0 or > 100 s); the state is not advanced, the next
+coast or outside the tables, outside the operating-point tables' columns, step <= 0 or
+> 100 s); the state is not advanced, the next
 valid step continues from it. Invalid parameters (or inputs) at initialisation: logged at
 ``fmi2ExitInitializationMode`` and every ``do_step`` is refused. A corrupt or foreign FMU
 state: ``fmi2SetFMUstate`` logs why and keeps the current state; steps are refused until
@@ -63,7 +68,7 @@ from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np
-from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
 if not __package__:
@@ -86,6 +91,7 @@ TIME_TOLERANCE = 1e-3  # of the step: a larger gap between host and FMU time is 
 STDERR_REFUSALS = 10
 STDERR_ENV = "REDUCER_FMU_STDERR"
 PARAMETERS = iface.PARAMETERS
+OPERATING_POINT_TABLES = iface.OPERATING_POINT_TABLES
 OUTPUTS = tuple(dynamics.OUTPUT_NAMES) + ("pinion_angle",)
 STATUS_OK, STATUS_WARNING, STATUS_DISCARD = 0, 1, 2
 
@@ -116,6 +122,13 @@ def _load_core(resources: Path):
         return None, f"the compiled core does not load here ({exc})"
 
 
+def _structure(m):
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):  # as dynamics.build_dynamic_model: bit-stable
+        return dynamics.build_structure(m)
+
+
 class EVReducer(Fmi2Slave):
 
     author = "reducer-fmu"
@@ -141,6 +154,8 @@ class EVReducer(Fmi2Slave):
         self._initialized = self._refused_state = False
         self.status = STATUS_OK
         self.refused_steps = 0
+        self.operating_point_tables = False
+        self._bracket = None  # (torque lo, hi, speed lo, hi) served by operating-point tables
         self._stderr_left = STDERR_REFUSALS if os.environ.get(STDERR_ENV, "1") != "0" else 0
         self.motor_speed = float(base.operating.speed)
         self.motor_torque = float(base.operating.torque)
@@ -160,6 +175,10 @@ class EVReducer(Fmi2Slave):
         if v.causality == "input":
             self.register_variable(Real(v.name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
                                         setter=lambda x, name=v.name: setattr(self, name, float(x))))
+        elif v.type == "Boolean":
+            self.register_variable(Boolean(v.name, causality=Fmi2Causality.parameter,
+                                           variability=Fmi2Variability.fixed,
+                                           setter=lambda x: self._set_flag(bool(x))))
         elif v.causality == "parameter":
             cls = Integer if v.type == "Integer" else Real
             self.register_variable(cls(v.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
@@ -194,6 +213,13 @@ class EVReducer(Fmi2Slave):
         return iface.interface_table(self._vars)
 
     # ---------------------------------------------------------------- setters
+    def _set_flag(self, value: bool):
+        if self._initialized:
+            self.log(f"parameter {OPERATING_POINT_TABLES} is fixed: set it before initialisation; ignored",
+                     Fmi2Status.warning)
+            return
+        self.operating_point_tables = value
+
     def _set_parameter(self, p: iface.Parameter, value):
         if self._initialized:
             self.log(f"parameter {p.name} is fixed: set it before initialisation; {iface.plain(value)} ignored",
@@ -250,8 +276,10 @@ class EVReducer(Fmi2Slave):
         bundled = fmu_bundle.bundled_tables(self._res)
         reuse = (fmu_bundle.excitation_key(m) == fmu_bundle.excitation_key(base)
                  and str(bundled["model_hash"]) == base.hash)
+        speed0, torque0 = float(self.motor_speed), float(self.motor_torque)
+        self._bracket = None
         if reuse:
-            tables = bundled
+            tables, tables_key = bundled, "bundled"
             self.log(f"excitation tables: bundled (model {base.hash})"
                      + (f"; changed parameters {', '.join(changed)} do not enter the excitation" if changed else ""))
         else:
@@ -259,12 +287,27 @@ class EVReducer(Fmi2Slave):
             from reducer_fmu import excitation
 
             t0 = time.perf_counter()
-            tables, hit = fmu_bundle.TABLES.get_or(fmu_bundle.excitation_key(m), lambda: excitation.build_tables(m))
-            self.log(f"excitation tables: {'recomputed earlier in this process' if hit else 'recomputed'} "
+            if self.operating_point_tables:
+                if not (math.isfinite(speed0) and math.isfinite(torque0)):
+                    raise ValueError(f"{OPERATING_POINT_TABLES}: the inputs at initialisation are not finite")
+                tables_key = f"{fmu_bundle.excitation_key(m)}@{torque0!r},{speed0!r}"
+                tables, hit = fmu_bundle.TABLES.get_or(tables_key,
+                                                       lambda: excitation.build_tables_at(m, torque0, speed0))
+                c = tables["computed"]
+                tq, sp = np.asarray(tables["torque"])[c.any(axis=1)], np.asarray(tables["speed"])[c.any(axis=0)]
+                self._bracket = (float(tq.min()), float(tq.max()), float(sp.min()), float(sp.max()))
+                scope = (f"at the operating point {iface.plain(torque0)} N.m, {iface.plain(speed0)} rad/s "
+                         f"({int(c.sum())} column(s))")
+            else:
+                tables_key = fmu_bundle.excitation_key(m)
+                tables, hit = fmu_bundle.TABLES.get_or(tables_key, lambda: excitation.build_tables(m))
+                scope = "on the whole grid"
+            self.log(f"excitation tables: {'recomputed earlier in this process' if hit else 'recomputed'} {scope} "
                      f"for {', '.join(changed) or 'the model'} (model {m.hash}, bundled tables are for "
                      f"{bundled['model_hash']}) in {time.perf_counter() - t0:.2f} s")
-        dm, _ = fmu_bundle.MODELS.get_or((m.hash, repr(cutoff), repr(gain)),
-                                         lambda: dynamics.build_dynamic_model(m, tables, cutoff, gain))
+        structure, _ = fmu_bundle.STRUCTURES.get_or(fmu_bundle.structure_key(m), lambda: _structure(m))
+        dm, _ = fmu_bundle.MODELS.get_or((m.hash, tables_key, repr(cutoff), repr(gain)),
+                                         lambda: dynamics.build_dynamic_model(m, tables, cutoff, gain, structure))
         speed, torque = float(self.motor_speed), float(self.motor_torque)
         try:
             x = dynamics.initial_state(dm, speed, torque, 0.0, self._start_time)
@@ -353,6 +396,13 @@ class EVReducer(Fmi2Slave):
         own = float(self._x[1])
         jumped = not abs(t - own) <= TIME_TOLERANCE * h
         speed, torque = float(self.motor_speed), float(self.motor_torque)
+        if self._bracket is not None:
+            t_lo, t_hi, s_lo, s_hi = self._bracket
+            if not (t_lo <= torque <= t_hi and s_lo <= speed <= s_hi):
+                return self._refuse(f"do_step at t = {iface.plain(t)} s: inputs {iface.plain(torque)} N.m, "
+                                    f"{iface.plain(speed)} rad/s leave the excitation tables built for the operating "
+                                    f"point ({OPERATING_POINT_TABLES} = true: {t_lo:g}-{t_hi:g} N.m, "
+                                    f"{s_lo:.6g}-{s_hi:.6g} rad/s); step discarded")
         try:
             if self._core is not None:
                 self._core.step(h, speed, torque)

@@ -24,6 +24,7 @@ def geometry(model):
 
 @pytest.fixture(scope="session")
 def default_tables(model):
+    """The excitation tables of the default model (as the FMU bundles them)."""
     from reducer_fmu import excitation
 
     return excitation.build_tables(model)
@@ -35,3 +36,11 @@ def pythonfmu_fmu(tmp_path_factory, default_tables):
     from reducer_fmu.fmu_build import build_fmu
 
     return build_fmu(DEFAULT_MODEL, tmp_path_factory.mktemp("pythonfmu"), tables=default_tables)
+
+
+@pytest.fixture(scope="session")
+def default_dm(model, default_tables):
+    """The FMU's modal model of the default model (default cut-off and gain)."""
+    from reducer_fmu import dynamics
+
+    return dynamics.build_dynamic_model(model, default_tables)

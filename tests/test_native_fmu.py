@@ -187,7 +187,7 @@ def _variables(fmu):
         root = ET.fromstring(z.read("modelDescription.xml"))
     out = {}
     for sv in root.find("ModelVariables"):
-        t = next(c for c in sv if c.tag in ("Real", "Integer"))
+        t = next(c for c in sv if c.tag in ("Real", "Integer", "Boolean"))
         out[sv.get("name")] = (sv.get("valueReference"), sv.get("causality"), sv.get("variability"), t.tag,
                                t.get("unit"), t.get("displayUnit"), t.get("min"), t.get("max"))
     return root, out
@@ -201,7 +201,7 @@ def test_same_interface_as_the_pythonfmu_fmu(fmus):
         vr, caus, var, *rest = nat[name]
         assert (vr, *rest) == (py[name][0], *py[name][3:]), name
         p = iface.PARAMETER_BY_NAME.get(name)
-        if p is not None and p.native == "constant":
+        if (p is not None and p.native == "constant") or name == iface.OPERATING_POINT_TABLES:
             assert (caus, var) == ("local", "constant"), name
             assert "fixed when the native FMU was built" in root_n.find(
                 f"ModelVariables/ScalarVariable[@name='{name}']").get("description")
@@ -424,13 +424,14 @@ BAD_RUN = textwrap.dedent('''
             return 0, r
         except FMICallException as e:
             return int(e.status), None
-    def new(name, params=None, ints=None):
+    def new(name, params=None, ints=None, bools=None):
         f = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier="EVReducer", instanceName=name)
         f.instantiate(callbacks=cb, loggingOn=False)  # debug logging off: errors must still be logged
         f.setupExperiment(startTime=0.0)
         f.enterInitializationMode()
         res = {k: call(f.setReal, [vr[k]], [v])[0] for k, v in (params or {}).items()}
         res.update({k: call(f.setInteger, [vr[k]], [v])[0] for k, v in (ints or {}).items()})
+        res.update({k: call(f.setBoolean, [vr[k]], [v])[0] for k, v in (bools or {}).items()})
         res["init"] = call(f.exitInitializationMode)[0]
         return f, res
     rpm = 2 * math.pi / 60
@@ -456,15 +457,22 @@ BAD_RUN = textwrap.dedent('''
     out["time_jump"] = {"status": call(f.doStep, t + 0.5, h)[0], "log": list(log),
                         "status_output": f.getInteger([vr["status"]])[0]}
     # parameters: a build constant, out-of-range values; a corrupt serialised state
-    for name, (params, ints) in {"Ra_constant": ({"Ra": 1.2e-6}, None), "waves_constant": (None, {"waviness_waves_per_rev": 3}),
-                                 "damping_out_of_range": ({"mesh_damping_ratio": 0.5}, None),
-                                 "gain_negative": ({"excitation_gain": -1.0}, None)}.items():
+    for name, (params, ints, bools) in {"Ra_constant": ({"Ra": 1.2e-6}, None, None),
+                                        "waves_constant": (None, {"waviness_waves_per_rev": 3}, None),
+                                        "op_tables_constant": (None, None, {"operating_point_tables": True}),
+                                        "damping_out_of_range": ({"mesh_damping_ratio": 0.5}, None, None),
+                                        "gain_negative": ({"excitation_gain": -1.0}, None, None)}.items():
         del log[:]
-        g, res = new(name, params, ints)
+        g, res = new(name, params, ints, bools)
         res["step"] = call(g.doStep, 0.0, h)[0]
         res["log"] = list(log)
         g.terminate(); g.freeInstance()
         out[name] = res
+    # the build constant at its build value is accepted and reads back
+    g, res = new("op_tables_false", bools={"operating_point_tables": False})
+    res["value"] = g.getBoolean([vr["operating_point_tables"]])[0]
+    g.terminate(); g.freeInstance()
+    out["op_tables_false"] = res
     del log[:]
     out["garbage_state"] = {"status": call(f.deSerializeFMUstate, b"garbage" * 20)[0], "log": list(log)}
     f.terminate(); f.freeInstance()
@@ -490,10 +498,12 @@ def test_native_bad_inputs_get_fmi2error_and_a_logged_message(fmus):
     # fmi2Warning (fmpy does not raise on it): the status output and the log say it
     assert jump["status_output"] == 1 and any(s == 1 and "jumps to" in m for s, m in jump["log"]), jump
     for name, word in {"Ra_constant": "fixed in the native FMU", "waves_constant": "fixed in the native FMU",
+                       "op_tables_constant": "fixed in the native FMU",
                        "damping_out_of_range": "outside", "gain_negative": "outside"}.items():
         case = r[name]
         assert 3 in [v for k, v in case.items() if k not in ("init", "step", "log")], (name, case)
         assert any(word in m for _, m in case["log"]), (name, case["log"])
+    assert r["op_tables_false"] == {"operating_point_tables": 0, "init": 0, "value": False}
     assert r["garbage_state"]["status"] == 3
     assert any("not a serialised EVReducer state" in m for _, m in r["garbage_state"]["log"])
     text = json.dumps(r)
@@ -522,7 +532,7 @@ def _variables_dir(fmu_dir):
     root = ET.parse(fmu_dir / "modelDescription.xml").getroot()
     out = {}
     for sv in root.find("ModelVariables"):
-        t = next(c for c in sv if c.tag in ("Real", "Integer"))
+        t = next(c for c in sv if c.tag in ("Real", "Integer", "Boolean"))
         out[sv.get("name")] = (sv.get("valueReference"), sv.get("causality"), sv.get("variability"), t.tag)
     return root, out
 
@@ -657,7 +667,7 @@ def test_doe_on_the_native_kind_equals_the_python_kind(tmp_path):
     import csv
 
     procs = {k: subprocess.Popen([sys.executable, "-m", "harness.cli", "doe", str(DEFAULT_MODEL), "--fmu-kind", k,
-                                  "--samples", "2", "--workers", "0", "--out", str(tmp_path / k), "--quiet"],
+                                  "--samples", "11", "--max-runs", "2", "--no-analysis", "--workers", "0", "--out", str(tmp_path / k), "--quiet"],
                                  cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for k in ("native", "python")}
     for k, p in procs.items():
@@ -682,3 +692,26 @@ def test_doe_on_the_native_kind_equals_the_python_kind(tmp_path):
     # the runs' surface errors differ, and so do their metrics: each native run got its own resource file
     assert rows["native"][0]["ra_um"] != rows["native"][1]["ra_um"]
     assert rows["native"][0][metrics[0]] != rows["native"][1][metrics[0]]
+
+
+@pytest.mark.slow
+def test_runup_job_on_the_native_kind(tmp_path, model, default_tables):
+    """``reducer runup --fmu-kind native`` builds the native FMU (its own cache entry), runs it through
+    fmpy and writes the run-up: its accelerations are the in-process model's (runup.npz keeps float32)."""
+    from harness import runup
+
+    out = tmp_path / "runup"
+    cmd = [sys.executable, "-m", "harness.cli", "runup", str(DEFAULT_MODEL), "--fmu-kind", "native", "--out", str(out),
+           "--rpm-from", "2400", "--rpm-to", "2600", "--duration", "0.25", "--no-uff", "--quiet"]
+    p = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert [f.name for f in (tmp_path / "build" / "fmu-cache").glob("*-native/*.fmu")] == ["EVReducer.fmu"]
+    npz = np.load(out / "runup.npz")
+    ref = runup.simulate_in_process(dynamics.build_dynamic_model(model, default_tables),
+                                    runup.input_signal(2400.0, 2600.0, 0.25, 50.0, 50000.0))
+    n = ref.size
+    assert npz["time"].size == n
+    for c in runup.CHANNELS:
+        scale = np.abs(ref[c]).max()
+        assert scale > 0 and np.abs(npz[c] - ref[c]).max() <= 1e-6 * scale, c
+    assert json.loads((out / "resonances.json").read_text())["sample_rate_hz"] == 50000.0

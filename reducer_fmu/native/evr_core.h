@@ -39,7 +39,7 @@ enum { EVR_INPUT = 0, EVR_OUTPUT = 1, EVR_PARAM_GAIN = 2, EVR_PARAM_DAMPING = 3,
        EVR_CONSTANT = 5, EVR_STATUS = 6 };
 
 typedef struct {
-    double vr, type, kind, index, start, min, max; /* min/max NaN: none; type 0 Real, 1 Integer */
+    double vr, type, kind, index, start, min, max; /* min/max NaN: none; type 0 Real, 1 Integer, 2 Boolean */
 } evr_var;
 
 typedef struct {

@@ -293,9 +293,16 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     return fmi2OK;
 }
 
+/* the Booleans are build constants (operating_point_tables) */
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
-    (void)value;
-    return nvr ? unknown_vr(c, "fmi2GetBoolean", vr[0]) : fmi2OK;
+    instance_t *inst = c;
+    if (!inst) return fmi2Error;
+    for (size_t i = 0; i < nvr; i++) {
+        const evr_var *v = var_of(inst, vr[i]);
+        if (!v || v->type != 2) return unknown_vr(inst, "fmi2GetBoolean", vr[i]);
+        value[i] = v->start != 0.0 ? fmi2True : fmi2False;
+    }
+    return fmi2OK;
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]) {
@@ -363,8 +370,16 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]) {
-    (void)value;
-    return nvr ? unknown_vr(c, "fmi2SetBoolean", vr[0]) : fmi2OK;
+    instance_t *inst = c;
+    if (!inst) return fmi2Error;
+    fmi2Status worst = fmi2OK;
+    for (size_t i = 0; i < nvr; i++) {
+        const evr_var *v = var_of(inst, vr[i]);
+        if (!v || v->type != 2) return unknown_vr(inst, "fmi2SetBoolean", vr[i]);
+        fmi2Status s = set_value(inst, v, value[i] ? 1.0 : 0.0, "fmi2SetBoolean");
+        if (s > worst) worst = s;
+    }
+    return worst;
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]) {
