@@ -151,7 +151,7 @@ def add_model_options(p, out_default: str) -> None:
     p.add_argument("--fmu", help="use this FMU instead of building one from MODEL")
     p.add_argument("--fmu-kind", choices=FMU_KINDS, default="python",
                    help="FMU built from MODEL: python (pythonfmu, default) or native (step in C, no Python in the "
-                        "host; a DOE rewrites its resource file per run)")
+                        "host; a DOE rewrites its resource file per run; reducer orders runs no FMU)")
     p.add_argument("--out", default=out_default, help=f"output directory (default {out_default})")
 
 

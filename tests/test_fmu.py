@@ -514,6 +514,10 @@ def test_model_description_is_complete(fmu_path, default_model, built):
     # a whole number of nanoseconds (libcosim's clock): 20 us, 50 kHz
     assert float(de.get("stepSize")) == 2e-5 and float(de.get("stopTime")) == 1.0
     assert (float(de.get("stepSize")) * 1e9).is_integer()
+    # the run-up and the DOE sample at the FMU's default step (one constant, harness.runup_job)
+    from harness.runup_job import DEFAULT_SAMPLE_RATE
+
+    assert 1.0 / DEFAULT_SAMPLE_RATE == float(de.get("stepSize"))
     units = {u.get("name"): u for u in root.find("UnitDefinitions")}
     assert all(u.find("BaseUnit") is not None for u in units.values())
     rpm = units["rad/s"].find("DisplayUnit")

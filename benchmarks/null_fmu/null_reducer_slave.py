@@ -62,6 +62,14 @@ class NullReducerSlave(Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        try:
+            # the product FMU's guard of pythonfmu 0.7's exit-time fault (docs/fmu.md): with two
+            # pythonfmu FMUs in one host, each library needs its own, or the host aborts at exit
+            from reducer_fmu.pythonfmu_exit import guard_exit
+
+            guard_exit(self.resources, type(self).__name__)
+        except ImportError:
+            pass
         self.motor_speed = 0.0
         self.motor_torque = 0.0
         self._out = np.zeros(len(OUTPUTS))
