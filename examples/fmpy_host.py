@@ -50,7 +50,8 @@ def main(argv=None) -> int:
 
     md = read_model_description(a.fmu)
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    outputs = [v.name for v in md.modelVariables if v.causality == "output"]
+    # the Real outputs (the Integer ones, status and refused_steps, say what the status checks say)
+    outputs = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
     unzipped = extract(a.fmu)
 
     def log(env, instance, status, category, message):

@@ -54,7 +54,8 @@ def main(argv=None) -> int:
     ex = CosimExecution.from_step_size(step_size=step_ns)
     idx = ex.add_local_slave(CosimLocalSlave(fmu_path=os.path.abspath(a.fmu), instance_name="reducer"))
     refs = {v.name.decode(): v.reference for v in ex.slave_variables(idx)}
-    outputs = [v.name.decode() for v in ex.slave_variables(idx) if v.causality == 2]  # 2: output
+    # 2: output, 0: Real (the Integer ones, status and refused_steps, say what the step status says)
+    outputs = [v.name.decode() for v in ex.slave_variables(idx) if v.causality == 2 and v.type == 0]
     manip = CosimManipulator.create_override()
     obs = CosimObserver.create_last_value()
     ex.add_manipulator(manip)

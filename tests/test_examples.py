@@ -31,7 +31,7 @@ def test_host_example_completes_and_stops_on_a_discard(fmu, tmp_path, script):
     assert ok.returncode == 0, ok.stderr[-2000:]
     assert "completed" in ok.stdout
     data = np.loadtxt(tmp_path / "ok.csv", delimiter=",", skiprows=1)
-    assert data.shape[0] == 512 and data[-1, 0] == pytest.approx(0.01, abs=1e-6)
+    assert data.shape[0] == 500 and data[-1, 0] == pytest.approx(0.01, abs=1e-6)  # a row after each 20-us step
     assert np.isfinite(data).all() and np.abs(data[:, 2:14]).max() > 0  # the 12 accelerations move
     bad = _run(script, fmu, tmp_path / "bad.csv", "--bad-speed-at", "0.005",
                *(["--fmu-log"] if script.startswith("libcosim") else []))
