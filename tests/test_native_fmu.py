@@ -381,13 +381,13 @@ def test_fmpy_libcosim_and_ecospy_agree_on_the_native_fmu(fmus, tmp_path):
     _, nat = _variables(fmus["native"])
     outs = [k for k, v in nat.items() if v[1] == "output" and v[3] == "Real"]
     n = 400
-    hosts = ["fmpy"]
+    hosts, missing = ["fmpy"], []
     for module, host in (("libcosimpy", "libcosim"), ("ecospy", "ecospy")):
         try:
             __import__(module)
             hosts.append(host)
-        except ImportError:
-            pass
+        except (ImportError, OSError) as exc:  # ecospy's library needs Debian's libtbb12 (.ci/run installs it)
+            missing.append(f"{host}: {exc}")
     procs = {h: start(HOSTS_RUN, h, fmus["native"], tmp_path / f"{h}.npy", n, ",".join(outs)) for h in hosts}
     for p in procs.values():
         finish(p)
@@ -397,8 +397,8 @@ def test_fmpy_libcosim_and_ecospy_agree_on_the_native_fmu(fmus, tmp_path):
         d = rel_diff(np.load(tmp_path / f"{h}.npy"), ref)
         print(f"fmpy vs {h} (native FMU): {d:.3g}")
         assert d <= 1e-12, h
-    if len(hosts) < 3:
-        pytest.skip(f"only {hosts} installed")
+    if missing:
+        pytest.skip(f"only {hosts} ran; {'; '.join(missing)}")
 
 
 BAD_RUN = textwrap.dedent('''
