@@ -22,6 +22,7 @@ def _commands() -> dict[str, tuple[str, str]]:
         "orders": ("harness.orders_job", "steady-state order response of the model at every speed (no time "
                                          "simulation): the run-up's reference"),
         "doe": ("harness.doe_job", "sensitivity study (Latin hypercube through the FMU, contributions, Pareto charts)"),
+        "flanks": ("harness.flanks_job", "measured flank traces: whole-gear waviness map, fitted components"),
     }
 
 

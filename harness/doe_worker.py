@@ -200,6 +200,7 @@ class _Instance:
         self.unzip_dir = unzip_dir
         self.native = _native_build_info(unzip_dir) is not None
         self.resource_key = None  # the build constants the native resource file holds now
+        self._base = None  # the native FMU's bundled model, read when first needed
         self._instantiate()
 
     def _instantiate(self):
@@ -218,22 +219,20 @@ class _Instance:
         """
         from reducer_fmu import fmu_interface as iface
 
-        constants = [(n, v) for n, v in spec.parameters
-                     if n in iface.PARAMETER_BY_NAME and iface.PARAMETER_BY_NAME[n].native == "constant"]
+        base = self._native_base()
+        params = {p.name: p for p in iface.parameters_for(base)}
+        constants = [(n, v) for n, v in spec.parameters if n in params and params[n].native == "constant"]
         key = tuple(sorted(constants))
         if key != self.resource_key:
-            from reducer_fmu.fmu_bundle import BUILD_INFO
             from reducer_fmu.fmu_native_build import rewrite_resource
-            from reducer_fmu.model import load_model, with_overrides
+            from reducer_fmu.model import with_overrides
 
-            info = json.loads((Path(self.unzip_dir) / "resources" / BUILD_INFO).read_text(encoding="utf-8"))
-            base = load_model(Path(self.unzip_dir) / "resources" / info["model_file"])
             overrides = {}
             for n, v in constants:
-                p = iface.PARAMETER_BY_NAME[n]
+                p = params[n]
                 if p.key is None:
                     raise RunFailed(f"{n} is fixed in the native FMU and has no model-file key: rebuild the FMU")
-                overrides[p.key] = int(v) if p.integer else float(f"{float(v) / p.scale:.12g}")
+                overrides[p.key] = iface.file_value(p, v)
             # the threads of a process share its extraction: no other instance may rewrite the
             # file between this write and this instantiation (which reads it)
             with _RESOURCE_LOCK:
@@ -245,6 +244,16 @@ class _Instance:
                 self._instantiate()
             self.resource_key = key
         return [(n, v) for n, v in spec.parameters if (n, v) not in constants]
+
+    def _native_base(self):
+        """The native FMU's bundled model (read once per worker)."""
+        if self._base is None:
+            from reducer_fmu.fmu_bundle import BUILD_INFO
+            from reducer_fmu.model import load_model
+
+            info = json.loads((Path(self.unzip_dir) / "resources" / BUILD_INFO).read_text(encoding="utf-8"))
+            self._base = load_model(Path(self.unzip_dir) / "resources" / info["model_file"])
+        return self._base
 
     def _log(self, env, inst, status, category, message):
         self.messages.append((int(status), message.decode("utf-8", errors="replace")))

@@ -16,7 +16,7 @@ cycles per revolution of the input shaft (the run-up's reference shaft, eq. 43).
   ``q + g`` and ``|q - g|`` of a pinion and a gear component and their mesh sidebands.
   They appear where the load sharing is not linear in the surface errors (slices that
   lose contact); the excitation then repeats only after the hunting period of the pair
-  (:func:`reducer_fmu.surface.excitation_period`), whose fundamental order they are
+  (:func:`reducer_fmu.waviness.excitation_period`), whose fundamental order they are
   multiples of.
 
 Only derived orders ``0 < O <= max_order`` are kept, and sidebands only of the mesh
@@ -51,15 +51,19 @@ def _fmt(x: float) -> str:
 
 
 def waviness_components(member) -> list[tuple[int, float]]:
-    """``[(q, pp), ...]`` of a member's waviness: one table (``waves_per_rev``, ``pp``) or a list of them.
+    """``[(q, pp), ...]`` of a member's waviness: a model member table, one component or a list of them.
 
-    Components with ``q = 0`` or ``pp = 0`` carry no waviness and are left out.
+    A model member table (``[surface.pinion]``) holds its first component in its own
+    ``waviness_*`` keys and the further ones in ``components`` (docs/excitation.md section 5):
+    both are listed. Components with ``q = 0`` or ``pp = 0`` carry no waviness and are left
+    out. Measured flanks are not read here: :func:`tracked_orders` takes them from the model.
     """
     if member is None:
         return []
-    items = getattr(member, "components", None)
-    if items is None:
-        items = member if isinstance(member, (list, tuple)) else [member]
+    if isinstance(member, (list, tuple)):
+        items = list(member)
+    else:
+        items = [member] + list(getattr(member, "components", ()) or ())
     return [(int(c.waves_per_rev), float(c.pp)) for c in items if c.pp > 0 and c.waves_per_rev > 0]
 
 
@@ -131,7 +135,11 @@ def tracked_orders(model, max_order: float | None = None, extra=()) -> list[Trac
 
     ``max_order`` defaults to :func:`default_max_order`; ``extra`` adds user orders.
     """
-    s = model.surface
-    pw = [q for q, _ in waviness_components(s.pinion)]
-    gw = [q for q, _ in waviness_components(s.gear)]
-    return derive_orders(model.pair.z1, model.pair.z2, pw, gw, max_order, extra)
+    from reducer_fmu.geometry import pair_geometry
+    from reducer_fmu.waviness import components
+
+    # every component of each member's spectrum: the listed ones and those fitted to measured flanks
+    g = pair_geometry(model.pair)
+    pw = [q for q, _ in waviness_components(components(g, model.surface, 1))]
+    gw = [q for q, _ in waviness_components(components(g, model.surface, 2))]
+    return derive_orders(model.pair.z1, model.pair.z2, sorted(set(pw)), sorted(set(gw)), max_order, extra)

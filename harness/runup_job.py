@@ -14,6 +14,13 @@ the modal model (:mod:`reducer_fmu.steady_state`) and writes:
 * an order-cut PNG per tracked order, the order map, the Campbell diagram and
   ``report.html`` (:mod:`harness.runup_report`).
 
+Excitation channels (:mod:`harness.channel_shares`, docs/excitation.md): the report shows
+each channel's share of the seat response (transmission error, + load centre, + friction;
+``channel_cuts.npz``, ``channel_cuts_<O>.png``, ``excitation_channels`` in
+``resonances.json``), from the steady-state response of each channel by default, or with
+``--channel-shares time`` from the run-up's own inputs through the FMU's dynamic model in
+a second process alongside the FMU run; speeds outside the linear model's validity are shaded.
+
 Processing settings (docs/method.md section 8): order cuts from Hann blocks of
 :data:`CUT_REVS` revolutions every :data:`CUT_HOP_REVS` revolution, the order map from
 blocks of :data:`MAP_REVS` revolutions (finer order resolution), the Campbell diagram and
@@ -95,6 +102,10 @@ def add_arguments(p) -> None:
     p.add_argument("--csv", action="store_true", help="also write runup.csv (fmpy's CSV format; large)")
     p.add_argument("--mdf", action="store_true", help="also write runup.mf4 (ASAM MDF4 of the time channels)")
     p.add_argument("--no-uff", action="store_true", help="do not write the UFF 58 files")
+    p.add_argument("--channel-shares", choices=("steady", "time"), default="steady",
+                   help="each excitation channel's share: from the steady-state response of each channel (default, "
+                        "seconds) or from the run-up's inputs channel by channel (exact for the run, a second core "
+                        "for the length of the run)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -227,16 +238,23 @@ def _simulate_worker(fmu_path: str, signal: np.ndarray, stop_time: float, output
     return res
 
 
-def simulate(fmu_path, signal: np.ndarray, output_interval: float, show_progress: bool = True) -> np.ndarray:
-    """fmpy.simulate_fmu of ``fmu_path`` with ``signal`` in a worker process; checks it ran to the end."""
+def simulate(fmu_path, signal: np.ndarray, output_interval: float, show_progress: bool = True,
+             alongside=None):
+    """fmpy.simulate_fmu of ``fmu_path`` with ``signal`` in a worker process; checks it ran to the end.
+
+    ``alongside``: ``(function, args)`` run in a second worker process at the same time;
+    then ``(result, its result)`` is returned.
+    """
     stop = float(signal["time"][-1])
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
+    with ProcessPoolExecutor(max_workers=2 if alongside else 1, mp_context=ctx) as pool:
+        other = pool.submit(alongside[0], *alongside[1]) if alongside else None
         res = pool.submit(_simulate_worker, str(fmu_path), signal, stop, output_interval, show_progress).result()
+        extra = other.result() if other else None
     if res["time"][-1] < stop - 0.5 * output_interval:
         raise RuntimeError(f"the FMU stopped at t = {res['time'][-1]:.6g} s of {stop:.6g} s "
                            f"(fmi2Discard: see the FMU log; an input left the model's range?)")
-    return res
+    return (res, extra) if alongside else res
 
 
 # ----------------------------------------------------------------------- analysis
@@ -443,7 +461,17 @@ def run(args) -> int:
               f"{args.sample_rate:g} Hz, {len(tracked)} orders ({', '.join(f'{t.order:g}' for t in tracked)}), "
               f"FMU {fmu}", file=sys.stderr)
     t1 = time.perf_counter()
-    res = simulate(fmu, signal, 1.0 / args.sample_rate, show_progress=not args.quiet)
+    from . import channel_shares
+
+    if args.channel_shares == "time":
+        cut_settings = {"revs_per_block": CUT_REVS, "hop_revs": CUT_HOP_REVS,
+                        "max_order": 1.1 * max(t.order for t in tracked)}  # as analyse(): the same blocks
+        res, chan = simulate(fmu, signal, 1.0 / args.sample_rate, show_progress=not args.quiet,
+                             alongside=(channel_shares.analyse_channels,
+                                        (str(fmu), signal, [t.order for t in tracked], args.scaling,
+                                         args.sensor_band, args.sample_rate, cut_settings)))
+    else:
+        res, chan = simulate(fmu, signal, 1.0 / args.sample_rate, show_progress=not args.quiet), None
     t_sim = time.perf_counter() - t1
 
     t2 = time.perf_counter()
@@ -455,6 +483,10 @@ def run(args) -> int:
     desc_int = [m["description"] for m in integrated]
     sections = order_sections(ana, nat_int, desc_int)
     mesh = next((s for s in sections if s["order"] == model.pair.z1), sections[0])
+    k_mesh = [t.order for t in tracked].index(mesh["order"])
+    if chan is None:  # steady-state channel shares on the run-up's steady-state grid
+        chan = channel_shares.steady_channels(dm, [t.order for t in tracked], ana.steady.rpm, args.torque,
+                                              args.scaling, 1.0 / args.sample_rate)
     t_ana = time.perf_counter() - t2
     written = write_result_files(out, res, args, model, nvh_files)
     summary = {
@@ -473,9 +505,16 @@ def run(args) -> int:
                          "rpm_step": STEADY_RPM_STEP, "step_size_s": 1.0 / args.sample_rate},
         "modes": modes, "natural_frequencies_hz": [m["frequency_hz"] for m in integrated],
         "validity": runup_report.validity_flags(tables, args.torque, args.rpm_from, args.rpm_to),
+        "excitation_channels": channel_shares.summary(chan, mesh["channels"], k_mesh, res,
+                                                      None if ana.steady is None else ana.steady.amplitude),
         "fmu_build_seconds": t_build, "simulation_seconds": t_sim, "analysis_seconds": t_ana,
     }
     files = runup_report.write_plots(out, ana, summary, db_range, shared_y=args.cut_scale == "shared")
+    files.append((channel_shares.plot_cumulative_cuts(out / f"channel_cuts_{mesh['order']:g}.png", chan, mesh["order"],
+                                                      k_mesh, [runup_report.channel_label(c) for c in CHANNELS],
+                                                      args.scaling),
+                  f"order {mesh['order']:g} by excitation channel"))
+    written.append(channel_shares.save(out / "channel_cuts.npz", chan, [t.order for t in tracked]))
     if not args.no_uff:
         written += runup_report.write_uff(out, ana, model, nvh_files)
     summary["files"] = {p.name: p.stat().st_size for p in [*written, *(f for f, _ in files)]}
@@ -484,6 +523,9 @@ def run(args) -> int:
     (out / "resonances.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(format_resonance_table(mesh["channels"], mesh["order"], args.scaling, mesh["label"]))
     print(runup_report.steady_state_line(sections, model.pair.z1))
+    if chan["flagged"].any():
+        print(f"  WARNING: {int(chan['flagged'].sum())} of {len(chan['flagged'])} order-tracking blocks are outside "
+              f"the linear model's validity (shaded in the channel plot): {chan['flag_messages'][0]}")
     for p in [*written, out / "resonances.json", *(f for f, _ in files), report]:
         print(f"  wrote {p} ({p.stat().st_size / 1e6:.2f} MB)")
     print(f"  FMU build {t_build:.1f} s, simulation {t_sim:.1f} s, analysis {t_ana:.1f} s, "

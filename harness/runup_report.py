@@ -54,13 +54,22 @@ def validity_flags(tables: dict, torque: float, rpm_from: float, rpm_to: float):
     """
     from reducer_fmu import excitation
 
-    fn = getattr(excitation, "validity", None)
-    if fn is None:
+    v = excitation.validity(tables)
+    if v is None:
         return None
-    try:
-        return fn(tables, torque=torque, rpm_range=(rpm_from, rpm_to))
-    except (KeyError, TypeError, ValueError):
-        return None
+    # the table columns the run reads: the torque bracket around the run's torque, every speed
+    # column from the one below rpm_from to the one above rpm_to
+    rpm = v.speed * 60.0 / (2.0 * np.pi)
+    ti = [i for i in range(len(v.torque)) if (i + 1 < len(v.torque) and v.torque[i] <= torque < v.torque[i + 1])
+          or (i > 0 and v.torque[i - 1] < torque <= v.torque[i]) or v.torque[i] == torque]
+    sj = [j for j in range(len(rpm)) if (j + 1 == len(rpm) or rpm[j + 1] > rpm_from)
+          and (j == 0 or rpm[j - 1] < rpm_to)]
+    outside = [{"torque_Nm": float(v.torque[i]), "speed_rpm": float(rpm[j]), "reasons": v.reasons(i, j)}
+               for i in ti for j in sj if not v.valid[i, j]]
+    return {"definition": "a table column is outside the linear model with any contact loss or a loaded mean mesh "
+                          f"stiffness more than {100 * v.limit:.0f} % from the modal model's ({v.km_modal:.4g} N/m); "
+                          "listed: the columns this run's torque and speeds are interpolated from",
+            "outside": outside}
 
 
 def assumptions(text: str) -> list[dict]:
@@ -281,6 +290,11 @@ def write_report(out: Path, model, summary: dict, figures: list[tuple[Path, str]
                                            ("max", f"largest {sc} (m/s2)", ".4g"), ("where", "channel", ""),
                                            ("rpm", "at (rpm)", ".0f"), ("ss", "run-up vs steady peaks", "")]),
     }]
+    if summary.get("excitation_channels"):  # issue 10: each channel's share of the mesh order
+        from .channel_shares import section as channel_section
+
+        sections.append(channel_section(summary, summary["order"],
+                                        fig_by_name.get(f"channel_cuts_{summary['order']:g}.png")))
     for sec in _ordered_sections(summary, p.z1):
         fig = fig_by_name.get(f"order_cut_{sec['order']:g}.png")
         cmp_ = sec.get("steady_state_comparison")
@@ -338,8 +352,10 @@ def write_report(out: Path, model, summary: dict, figures: list[tuple[Path, str]
     sections.append({"heading": "Validity of the linear model",
                      "text": "The excitation tables of this FMU carry no validity flags (contact loss, loaded "
                              "mesh stiffness against the modal model's); nothing is marked." if val is None else
-                             "Operating points of the excitation tables where the linear model is not valid "
-                             "(CONTRACTS.md C3).",
+                             ("Operating points of the excitation tables where the linear model is not valid "
+                              "(CONTRACTS.md C3; docs/excitation.md section 7)." if val["outside"] else
+                              "Every table column this run reads is inside the linear model's validity (no contact "
+                              "loss, loaded mean mesh stiffness within 10 % of the modal model's)."),
                      "json": val})
     rows = assumptions(text)
     sections.append({"heading": f"Model assumptions ({len(rows)} values the study does not give)",

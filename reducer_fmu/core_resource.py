@@ -6,10 +6,13 @@ rewrites it per run, and the pythonfmu slave hands the same bytes to the compile
 in memory. The C reader is ``reducer_fmu/native/evr_model.c``; the layout is documented
 in ``docs/fmu.md`` ("The native FMU's resource file") and :data:`LAYOUT`.
 
-Generic in the model's sizes: excitation channels (:func:`channels`; today one, "te",
-the loaded-STE fluctuation) and acceleration rows (:func:`reducer_fmu.fmu_interface.
-acceleration_names`). Issues that add channels (10) or sensor rows (14) extend
-:func:`channels` / the DynamicModel, not the C code.
+Generic in the model's sizes: excitation columns (:func:`channels`: every column of
+:attr:`reducer_fmu.dynamics.DynamicModel.channel_columns`, the "te" STE fluctuation
+first, then the load-centre and friction columns, several per channel) and acceleration
+rows (:func:`reducer_fmu.fmu_interface.acceleration_names`). A column carries the index of
+its channel's switch (its channel's place in :data:`reducer_fmu.mesh_forces.CHANNELS`):
+the native FMU's Boolean ``channel_<name>`` sets every column of the channel. A new channel
+or sensor row changes the numbers written here, not the C code.
 
 All numbers little-endian: int32 sizes, float64 values, tables row-major by (torque,
 speed) column with the angle along the row, *not* padded (the C code wraps the angle
@@ -25,10 +28,12 @@ from pathlib import Path
 import numpy as np
 
 from . import fmu_interface as iface
+from .mesh_forces import CHANNELS
 
-MAGIC = b"EVRCORE1"
+MAGIC = b"EVRCORE2"  # 2: a fifth per-column coefficient (the switch group)
 END_MAGIC = b"EVREND01"
 N_SCALARS = 12
+N_COEF = 5  # per column: approach, mesh_force, ste, switch, switch group
 VARIABLE_TYPES = ("Real", "Integer", "Boolean")  # type codes of the variable table (evr_core.h)
 MAX_STEP_S = 100.0  # a longer communication step is refused (it would run for minutes)
 MAX_SUBSTEPS = 256  # sub-steps per propagator: larger steps are split into equal chunks
@@ -36,7 +41,7 @@ RESOURCE_NAME = "evreducer.core"
 DAMPING_STEP = 0.01  # change of a damping ratio for its (exact, affine) slope; inside every bound
 
 LAYOUT = """\
-bytes 0-7     magic "EVRCORE1"
+bytes 0-7     magic "EVRCORE2"
 int32 x 8     n_modes, n_channels, n_acc, n_torque, n_speed, n_angle, n_damping, n_vars
 char x 64     GUID of the modelDescription this file belongs to (NUL padded)
 float64 x 12  k_n, c_n, cos_beta_b, rb1, ratio z2/z1, d_angle, period, excitation_gain,
@@ -46,20 +51,24 @@ float64       omega (n), zeta (n), v_modes (n), phi_acc (n_acc, n),
               d [zeta (n), c_n] / d parameter (n_damping, n + 1),
               torque axis (n_torque), speed axis (n_speed), ste_mean (n_torque*n_speed),
               loss (n_torque*n_speed, n_angle),
-              per channel: gamma (n), [approach, mesh_force, ste, switch] (4),
+              per column (n_channels of them): gamma (n),
+                           [approach, mesh_force, ste, switch, switch group] (5),
                            table (n_torque*n_speed, n_angle),
               variables (n_vars, 7): vr, type (0 Real 1 Integer 2 Boolean), kind, index, start, min, max
 uint32        length of the names block; names of the variables, NUL separated
+uint32        length of the validity block; per (torque, speed) column (n_torque*n_speed)
+              why it is outside the linear model, "" when valid, NUL separated
 bytes         end marker "EVREND01"
 """
 
 
 @dataclass(frozen=True)
 class Channel:
-    """An excitation channel: modal force per unit table value ``gamma`` (n_modes,), its
+    """An excitation column: modal force per unit table value ``gamma`` (n_modes,), its
     periodic ``table`` (n_columns, n_angle) and per unit value its residual (truncated-mode)
     normal mesh approach (m), its direct mesh-force term (N) and its share of the ``ste``
-    output; ``switch``: 1 on, 0 off."""
+    output; ``switch``: 1 on, 0 off; ``group``: the switch parameter that sets it (its
+    channel's index in :data:`reducer_fmu.mesh_forces.CHANNELS`)."""
 
     name: str
     gamma: np.ndarray
@@ -68,19 +77,19 @@ class Channel:
     mesh_force: float
     ste: float
     switch: float = 1.0
+    group: int = 0
 
 
 def channels(dm) -> tuple[Channel, ...]:
-    """The excitation channels of ``dm`` (today: "te", the loaded-STE fluctuation, eq. 42).
+    """The excitation columns of ``dm`` in input-vector order (:attr:`DynamicModel.channel_columns`).
 
     A model that carries its own ``channels`` (a tuple of :class:`Channel`) gives those.
     """
     own = getattr(dm, "channels", None)
     if own is not None:
         return tuple(own)
-    n_angle = int(round(dm.period / dm.d_angle))
-    return (Channel("te", dm.gamma, dm.dste_t[:, :n_angle], approach=dm.r_mesh * dm.k_n * dm.cos_beta_b,
-                    mesh_force=-dm.k_n * dm.cos_beta_b, ste=1.0),)
+    return tuple(Channel(c.name, c.gamma, c.table, approach=c.approach, mesh_force=c.mesh_force, ste=c.ste,
+                         switch=c.switch, group=CHANNELS.index(c.channel)) for c in dm.channel_columns)
 
 
 @dataclass(frozen=True)
@@ -131,6 +140,17 @@ def damping_basis(model, dm, structure=None) -> DampingBasis:
                         np.array(sens, dtype=float).reshape(len(params), dm.omega.size + 1))
 
 
+def validity_reasons(dm) -> list[str]:
+    """Per (torque, speed) table column, why the linear model does not hold there ("" when it does;
+    :func:`reducer_fmu.dynamics.validity_message` words it the same way)."""
+    nts = dm.torque.size * dm.speed.size
+    flagged = getattr(dm, "invalid_columns", None)
+    if flagged is None:
+        return [""] * nts
+    ns = dm.speed.size
+    return ["; ".join(dm.validity.reasons(*divmod(r, ns))) if flagged[r] else "" for r in range(nts)]
+
+
 def write_core_resource(dm, target=None, *, guid: str = "", variables=(), damping: DampingBasis | None = None,
                         max_step_s: float = MAX_STEP_S) -> bytes:
     """The resource file of ``dm`` (bytes); also written to ``target`` when given.
@@ -159,7 +179,7 @@ def write_core_resource(dm, target=None, *, guid: str = "", variables=(), dampin
         if ch.table.shape != (nts, n_angle) or ch.gamma.shape != (n,):
             raise ValueError(f"channel {ch.name}: table {ch.table.shape} / gamma {ch.gamma.shape} do not fit "
                              f"({nts}, {n_angle}) / ({n},)")
-        arrays += [ch.gamma, np.array([ch.approach, ch.mesh_force, ch.ste, ch.switch]), ch.table]
+        arrays += [ch.gamma, np.array([ch.approach, ch.mesh_force, ch.ste, ch.switch, ch.group]), ch.table]
     rows = []
     for v in variables:
         kind, index = v.native
@@ -170,7 +190,8 @@ def write_core_resource(dm, target=None, *, guid: str = "", variables=(), dampin
     arrays.append(np.array(rows, dtype=float).reshape(len(variables), 7))
     parts += [np.ascontiguousarray(a, dtype="<f8").tobytes() for a in arrays]
     names = b"".join(v.name.encode() + b"\0" for v in variables)
-    parts += [struct.pack("<I", len(names)), names, END_MAGIC]
+    reasons = b"".join(text.encode() + b"\0" for text in validity_reasons(dm))
+    parts += [struct.pack("<I", len(names)), names, struct.pack("<I", len(reasons)), reasons, END_MAGIC]
     data = b"".join(parts)
     if target is not None:
         target = Path(target)

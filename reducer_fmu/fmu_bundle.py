@@ -64,20 +64,28 @@ def package_report(package_file, resources: Path, build_info: dict) -> tuple[str
     return _PACKAGE_REPORTS[key]
 
 
+def _copy_data_file(model_path: Path, name: str, key: str, dest: Path) -> None:
+    """Copy a data file the model names (relative to it) to the same relative place under ``dest``."""
+    rel = Path(name)
+    if rel.is_absolute() or ".." in rel.parts:
+        raise model_file.ModelError(f"{model_path}: {key} {name!r} must be relative and inside the model's "
+                                    f"folder to be bundled in the FMU")
+    (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+    shutil.copy2(model_path.parent / rel, dest / rel)
+
+
 def copy_model_file(m, model_path: Path, dest: Path) -> str:
-    """Copy the model file (and a file housing's matrices) to ``dest``; return its name."""
+    """Copy the model file (and the data files it reads) to ``dest``; return its name."""
     dest.mkdir(parents=True)
     shutil.copy2(model_path, dest / model_path.name)
     if m.housing is not None and m.housing.source == "file":
         for name in (m.housing.stiffness_file, m.housing.mass_file):
-            if not name:
-                continue
-            rel = Path(name)
-            if rel.is_absolute() or ".." in rel.parts:
-                raise model_file.ModelError(f"{model_path}: [housing] file {name!r} must be relative and inside "
-                                            f"the model's folder to be bundled in the FMU")
-            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(model_path.parent / rel, dest / rel)
+            if name:
+                _copy_data_file(model_path, name, "[housing] file", dest)
+    for member in ("pinion", "gear"):  # measured flank traces (the fit runs inside the FMU)
+        name = m.raw["surface"][member].get("measured", {}).get("file")
+        if name:
+            _copy_data_file(model_path, name, f"[surface.{member}.measured].file", dest)
     return model_path.name
 
 
@@ -97,7 +105,7 @@ class LRU(OrderedDict):
 
 _BUNDLES: dict = {}  # resources path -> [build_info, model, tables or None]
 TABLES = LRU()  # excitation key (+ operating point) -> tables
-MODELS = LRU()  # (model hash, tables key, cutoff, gain) -> DynamicModel
+MODELS = LRU()  # (model hash, tables key, cutoff, gain, channels) -> DynamicModel
 STRUCTURES = LRU()  # structure key -> assembled Structure (surface errors do not enter it)
 
 _STRUCTURE_KEYS = frozenset(name for name, _ in model_file.STRUCTURE_TABLES)

@@ -10,8 +10,16 @@ where the C code finds, per value reference, what the variable is.
 Interface (SI on the wire; rpm, um, deg are display units only)
 ---------------------------------------------------------------
 Inputs (held over a communication step): ``motor_speed`` (rad/s, pinion), ``motor_torque``
-(N.m). Parameters (:data:`PARAMETERS`, variability fixed: set before
-``fmi2ExitInitializationMode``; start values are the model file's). Real outputs
+(N.m). Parameters (:func:`parameters_for` the model: :data:`PARAMETERS`, the excitation
+channel switches :data:`CHANNEL_PARAMETERS` and one parameter per field of every
+waviness component; variability fixed: set before ``fmi2ExitInitializationMode``; start
+values are the model file's): ``Ra``, ``waviness_pp``, ``waviness_angle``,
+``waviness_waves_per_rev`` (the first component of the pinion's waviness spectrum),
+``mesh_damping_ratio``, ``modal_damping_ratio_1``/``_2``, ``cutoff_frequency`` (Hz),
+``excitation_gain``; Boolean ``channel_te``, ``channel_load_centre``,
+``channel_friction``; ``waviness_phase``, ``waviness_<k>_{pp,angle,waves_per_rev,phase}``
+for the pinion's components k = 2, 3, ..., and ``gear_waviness_...`` likewise for the
+gear (k = 1 without the number). Real outputs
 (:func:`output_names`): the acceleration rows of the DynamicModel
 (``housing.<seat>.a<x,y,z>``, m/s2), ``dte`` (m), ``mesh_force`` (N), ``output_speed``
 (rad/s), ``output_torque`` (N.m), ``mesh_power_loss`` (W), ``ste`` (m), ``pinion_angle``
@@ -71,6 +79,7 @@ class Parameter:
     description: str
     integer: bool = False
     native: str = "constant"
+    boolean: bool = False
 
 
 PARAMETERS = (
@@ -95,6 +104,59 @@ PARAMETERS = (
               "scale of the mesh excitation: 1 physical, 0 none (diagnostic)", native="gain"),
 )
 PARAMETER_BY_NAME = {p.name: p for p in PARAMETERS}
+
+# one switch per excitation channel, in dynamics.mesh_forces.CHANNELS order: the native
+# FMU's switch index is the channel's position there (core_resource writes it per column)
+CHANNEL_PARAMETERS = tuple(
+    Parameter(f"channel_{c}", None, 1.0, None, None, text, native="switch", boolean=True) for c, text in (
+        ("te", "excitation channel: transmission error (loaded STE fluctuation along the mesh normal)"),
+        ("load_centre", "excitation channel: moment of the mesh force moving along the face width and the path"),
+        ("friction", "excitation channel: sliding-friction forces and their moments")))
+assert tuple(p.name.removeprefix("channel_") for p in CHANNEL_PARAMETERS) == dynamics.mesh_forces.CHANNELS
+
+_WAVINESS_FIELDS = (  # (parameter suffix, legacy key, component key, scale, unit, display unit, integer, text)
+    ("pp", "waviness_pp_um", "pp_um", model_file.UM, "m", "um", False, "peak-to-valley amplitude PP"),
+    ("angle", "waviness_angle_deg", "angle_deg", model_file.DEG, "rad", "deg", False,
+     "inclination of the crests to the tooth trace"),
+    ("waves_per_rev", "waviness_waves_per_rev", "waves_per_rev", 1.0, None, None, True, "waves around the whole gear"),
+    ("phase", "waviness_phase_deg", "phase_deg", model_file.DEG, "rad", "deg", False, "phase at the reference point"),
+)
+
+
+def parameters_for(m) -> tuple:
+    """Every FMU parameter for model ``m``: :data:`PARAMETERS`, the channel switches and one
+    parameter per field of every waviness component of the model (module docstring)."""
+    out = list(PARAMETERS) + list(CHANNEL_PARAMETERS)
+    have = {p.name for p in out}
+    for member in ("pinion", "gear"):
+        prefix = "waviness" if member == "pinion" else "gear_waviness"
+        n_extra = len(getattr(m.surface, member).components)
+        for k in range(1, 2 + n_extra):
+            for suffix, legacy, comp, scale, unit, disp, integer, text in _WAVINESS_FIELDS:
+                name = f"{prefix}_{suffix}" if k == 1 else f"{prefix}_{k}_{suffix}"
+                if name in have:
+                    continue
+                key = (f"surface.{member}.{legacy}" if k == 1 else f"surface.{member}.components.{k - 2}.{comp}")
+                out.append(Parameter(name, key, scale, unit, disp, f"{text} of waviness component {k} of the "
+                                     f"{member} (eq. 7)", integer=integer))
+    return tuple(out)
+
+
+def raw_get(raw: dict, dotted: str):
+    """The model-file value at ``dotted`` (a numeric part indexes an array of tables)."""
+    node = raw
+    for part in dotted.split("."):
+        node = node[int(part)] if isinstance(node, list) else node[part]
+    return node
+
+
+def file_value(p: Parameter, value):
+    """SI parameter value -> model-file value (12 significant digits, so overrides hash stably)."""
+    if p.integer:
+        return int(value)
+    if p.boolean:
+        return bool(value)
+    return float(f"{value / p.scale:.12g}")
 
 _OUTPUT_TEXT = {
     "dte": ("m", "um", "dynamic transmission error along the transverse line of action"),
@@ -124,15 +186,15 @@ def output_names(dm) -> tuple:
     return acceleration_names(dm) + FIXED_OUTPUTS
 
 
-def parameter_default(p: Parameter, model) -> float | int:
-    """The start value of ``p`` for ``model`` (SI)."""
+def parameter_default(p: Parameter, model) -> float | int | bool:
+    """The start value of ``p`` for ``model`` (SI; a channel switch: the model's ``[channels]``)."""
     if p.key is not None:
-        node = model.raw
-        for part in p.key.split("."):
-            node = node[part]
+        node = raw_get(model.raw, p.key)
         return int(node) if p.integer else float(node) * p.scale
     if p.name == "cutoff_frequency":
         return float(dynamics.DEFAULT_CUTOFF_HZ)
+    if p.boolean:
+        return p.name.removeprefix("channel_") in dynamics.enabled_channels(model)
     return 1.0
 
 
@@ -140,13 +202,15 @@ def _schema_key(dotted: str):
     table = model_file.SCHEMA
     *tables, name = dotted.split(".")
     for t in tables:
-        table = dict(table.subtables)[t]
+        if t.isdigit():  # an item of an array of tables
+            continue
+        table = (dict(table.subtables) | dict(table.arrays))[t]
     return next(k for k in table.keys if k.name == name)
 
 
 def parameter_bounds(p: Parameter) -> tuple:
     """(min, max) in SI from the model schema (a strict bound is written as the limit)."""
-    if p.key is None:
+    if p.key is None:  # cutoff_frequency, excitation_gain (booleans have no bounds)
         return 0.0, None
     k = _schema_key(p.key)
     lo = k.ge if k.ge is not None else k.gt
@@ -178,7 +242,8 @@ def variables(model, dm, speed_axis, torque_axis, kind: str = "python") -> list[
     parameters the C code cannot honour are local constants).
     """
     top = float(speed_axis[-1])
-    tunable = [p.name for p in PARAMETERS if kind == "python" or p.native != "constant"]
+    params = parameters_for(model)
+    tunable = [p.name for p in params if kind == "python" or p.native != "constant"]
     knowns = INPUTS + tuple(tunable)
     out: list[Variable] = []
 
@@ -196,22 +261,22 @@ def variables(model, dm, speed_axis, torque_axis, kind: str = "python") -> list[
                           nominal=float(model.operating.torque),
                           description="input shaft torque, drive flank (> 0; coast is not modelled)"))
     n_damping = 0
-    for p in PARAMETERS:
+    for p in params:
         lo, hi = parameter_bounds(p)
         fixed_here = kind == "native" and p.native == "constant"
         text = p.description + (" (fixed when the native FMU was built)" if fixed_here else "")
-        meta = (VariableMeta(description=text) if p.integer else
+        meta = (VariableMeta(description=text) if p.integer or p.boolean else
                 VariableMeta(unit=p.unit, display_unit=p.display_unit, min=lo, max=hi, description=text))
-        if fixed_here:
-            native = (NATIVE_CONSTANT, 0)
-        elif p.native == "damping":
+        if p.native == "damping" and not fixed_here:
             native = (NATIVE_DAMPING, n_damping)
             n_damping += 1
-        elif p.native == "gain":
+        elif p.native == "gain" and not fixed_here:
             native = (NATIVE_GAIN, 0)
+        elif p.native == "switch" and not fixed_here:
+            native = (NATIVE_SWITCH, dynamics.mesh_forces.CHANNELS.index(p.name.removeprefix("channel_")))
         else:
-            native = (NATIVE_SWITCH, 0)
-        add(name=p.name, type="Integer" if p.integer else "Real",
+            native = (NATIVE_CONSTANT, 0)
+        add(name=p.name, type="Boolean" if p.boolean else "Integer" if p.integer else "Real",
             causality="local" if fixed_here else "parameter",
             variability="constant" if fixed_here else "fixed",
             start=parameter_default(p, model) if p.name != "cutoff_frequency" else float(dm.cutoff_hz),

@@ -6,8 +6,9 @@ which writes ``DIR/EVReducer.fmu`` with
 ``modelDescription.xml``
     the same variables, units, display units and outputs as the pythonfmu FMU
     (:mod:`reducer_fmu.fmu_interface`); surface errors and the cut-off are constants of
-    the build (``causality="local" variability="constant"``), the damping ratios and the
-    excitation gain are tunable parameters; ``<SourceFiles>`` lists the C sources.
+    the build (``causality="local" variability="constant"``), the damping ratios, the
+    excitation gain and the channel switches are tunable parameters; ``<SourceFiles>``
+    lists the C sources.
 ``sources/``
     ``evr_model.c`` (resource file), ``evr_core.c`` (step), ``evr_fmi2.c`` (FMI 2.0 API),
     ``evr_state.c`` (FMU state) and their headers: generic C, the same for every model; an
@@ -17,7 +18,9 @@ which writes ``DIR/EVReducer.fmu`` with
     compiled here with the system C compiler.
 ``resources/evreducer.core``
     the model's numbers (:func:`reducer_fmu.core_resource.write_core_resource`), read at
-    ``fmi2Instantiate``; ``resources/model/`` the model file, ``resources/build_info.json``.
+    ``fmi2Instantiate``: the modal model with every excitation channel's columns (so each
+    ``channel_<name>`` switch can turn its channel on or off; the start values are the
+    model file's ``[channels]``); ``resources/model/`` the model file, ``resources/build_info.json``.
 
 :func:`rewrite_resource` writes the resource file of another parameter set into an
 extracted native FMU (a DOE run changes surface errors that way, without recompiling).
@@ -35,7 +38,7 @@ import zipfile
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement, indent, tostring
 
-from . import core_resource, dynamics, excitation
+from . import core_resource, dynamics, excitation, mesh_forces
 from . import fmu_interface as iface
 from .fmi_description import CoSimCapabilities, annotate_model_description, set_cosimulation_capabilities
 from .fmu_build import build_inputs
@@ -104,7 +107,7 @@ def build_native_fmu(model_path, out_dir="dist", tables: dict | None = None, pro
     """
     say = progress or (lambda line: None)
     t_start = time.perf_counter()
-    model_path, m, tables, dm = build_inputs(model_path, tables, say)
+    model_path, m, tables, dm = build_inputs(model_path, tables, say, channels=mesh_forces.CHANNELS)
     vs = iface.variables(m, dm, tables["speed"], tables["torque"], kind="native")
     digest = package_digest(PACKAGE_DIR)
     guid = native_guid(m.hash, digest, [v.name for v in vs])
@@ -156,7 +159,7 @@ def rewrite_resource(unzip_dir, model, tables: dict | None = None) -> Path:
         raise ValueError(f"{unzip_dir} is not an extracted native reducer FMU")
     if tables is None:
         tables = excitation.build_tables(model)
-    dm = dynamics.build_dynamic_model(model, tables)
+    dm = dynamics.build_dynamic_model(model, tables, channels=mesh_forces.CHANNELS)
     vs = iface.variables(model, dm, tables["speed"], tables["torque"], kind="native")
     target = unzip_dir / "resources" / info["resource_file"]
     core_resource.write_core_resource(dm, target, guid=info["guid"], variables=vs,

@@ -10,6 +10,13 @@ the physics is :mod:`reducer_fmu.dynamics` (method.md eqs. 38-42), stepped by th
 compiled C core (:mod:`reducer_fmu.native_core`, the native FMU's numerics) when it
 loads, else by numpy; this module only maps FMI onto it. Docs: ``docs/fmu.md``.
 
+Parameters (:func:`reducer_fmu.fmu_interface.parameters_for` the bundled model): the
+surface errors (every waviness component), damping, cut-off, excitation gain and the
+excitation channel switches ``channel_te``/``channel_load_centre``/``channel_friction``
+(Boolean; a channel off has no columns in the modal model, :mod:`reducer_fmu.dynamics`).
+When the inputs reach a (torque, speed) column of the tables flagged outside the linear
+model (:func:`reducer_fmu.dynamics.validity_message`), one warning is logged per instance.
+
 Initialisation
 --------------
 At ``exit_initialization_mode`` the changed parameters become file-unit overrides of the
@@ -96,13 +103,6 @@ OUTPUTS = tuple(dynamics.OUTPUT_NAMES) + ("pinion_angle",)
 STATUS_OK, STATUS_WARNING, STATUS_DISCARD = 0, 1, 2
 
 
-def _file_value(p: iface.Parameter, value):
-    """SI parameter value -> model-file value (12 significant digits, so overrides hash stably)."""
-    if p.integer:
-        return int(value)
-    return float(f"{value / p.scale:.12g}")
-
-
 def _canonical_step(h: float) -> float:
     # fmpy's steps jitter in the last bits ((n+1)h - nh); 12 digits make the propagator
     # (and so a replay after a state restore) independent of that history
@@ -160,7 +160,9 @@ class EVReducer(Fmi2Slave):
         self.motor_speed = float(base.operating.speed)
         self.motor_torque = float(base.operating.torque)
         self._defaults = {}
-        for p in PARAMETERS:
+        self._parameters = iface.parameters_for(base)
+        self._validity_warned = False
+        for p in self._parameters:
             self._defaults[p.name] = iface.parameter_default(p, base)
             setattr(self, p.name, self._defaults[p.name])
         tables = fmu_bundle.bundled_tables(self._res)
@@ -175,6 +177,10 @@ class EVReducer(Fmi2Slave):
         if v.causality == "input":
             self.register_variable(Real(v.name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous,
                                         setter=lambda x, name=v.name: setattr(self, name, float(x))))
+        elif v.type == "Boolean" and v.parameter is not None:  # a channel switch
+            self.register_variable(Boolean(v.name, causality=Fmi2Causality.parameter,
+                                           variability=Fmi2Variability.fixed,
+                                           setter=lambda x, p=v.parameter: self._set_parameter(p, x)))
         elif v.type == "Boolean":
             self.register_variable(Boolean(v.name, causality=Fmi2Causality.parameter,
                                            variability=Fmi2Variability.fixed,
@@ -225,7 +231,7 @@ class EVReducer(Fmi2Slave):
             self.log(f"parameter {p.name} is fixed: set it before initialisation; {iface.plain(value)} ignored",
                      Fmi2Status.warning)
             return
-        setattr(self, p.name, int(value) if p.integer else float(value))
+        setattr(self, p.name, bool(value) if p.boolean else int(value) if p.integer else float(value))
 
     # ---------------------------------------------------------------- lifecycle
     def setup_experiment(self, start_time=0.0, stop_time=None, tolerance=None):
@@ -243,10 +249,10 @@ class EVReducer(Fmi2Slave):
 
     def _overrides(self) -> tuple[dict, list]:
         overrides, changed = {}, []
-        for p in PARAMETERS:
+        for p in self._parameters:
             value = getattr(self, p.name)
-            if p.integer:
-                value = int(value)
+            if p.integer or p.boolean:
+                value = type(self._defaults[p.name])(value)
             elif not math.isfinite(value):
                 raise ValueError(f"parameter {p.name} is not finite ({value})")
             if p.key is None:
@@ -254,7 +260,7 @@ class EVReducer(Fmi2Slave):
             default = self._defaults[p.name]
             same = value == default if p.integer else abs(value - default) <= UNCHANGED_RTOL * abs(default)
             if not same:
-                overrides[p.key] = _file_value(p, value)
+                overrides[p.key] = iface.file_value(p, value)
                 changed.append(f"{p.name}={iface.plain(value) if not p.integer else value}")
         return overrides, changed
 
@@ -305,9 +311,11 @@ class EVReducer(Fmi2Slave):
             self.log(f"excitation tables: {'recomputed earlier in this process' if hit else 'recomputed'} {scope} "
                      f"for {', '.join(changed) or 'the model'} (model {m.hash}, bundled tables are for "
                      f"{bundled['model_hash']}) in {time.perf_counter() - t0:.2f} s")
+        channels = tuple(c for c in dynamics.mesh_forces.CHANNELS if getattr(self, f"channel_{c}"))
         structure, _ = fmu_bundle.STRUCTURES.get_or(fmu_bundle.structure_key(m), lambda: _structure(m))
-        dm, _ = fmu_bundle.MODELS.get_or((m.hash, tables_key, repr(cutoff), repr(gain)),
-                                         lambda: dynamics.build_dynamic_model(m, tables, cutoff, gain, structure))
+        dm, _ = fmu_bundle.MODELS.get_or((m.hash, tables_key, repr(cutoff), repr(gain), channels),
+                                         lambda: dynamics.build_dynamic_model(m, tables, cutoff, gain, structure,
+                                                                              channels=channels))
         speed, torque = float(self.motor_speed), float(self.motor_torque)
         try:
             x = dynamics.initial_state(dm, speed, torque, 0.0, self._start_time)
@@ -316,7 +324,7 @@ class EVReducer(Fmi2Slave):
         self._dm = dm
         self._props.clear()
         self._by_step.clear()
-        self._config = f"{self._info.get('module', '?')}|{m.hash}|{cutoff!r}|{gain!r}"
+        self._config = f"{self._info.get('module', '?')}|{m.hash}|{cutoff!r}|{gain!r}|{'+'.join(channels)}"
         core_text = self._start_core(dm, speed, torque)
         if self._core is None:
             self._x = x
@@ -324,8 +332,18 @@ class EVReducer(Fmi2Slave):
             self._y[-1] = x[0]
         self._initialized, self._failure = True, None
         self.status, self.refused_steps = STATUS_OK, 0
+        self._validity_warned = False
         self.log(f"initialised: {dm.n_modes} modes up to {cutoff:g} Hz, excitation gain {gain:g}, "
-                 f"model {m.hash}; {core_text}")
+                 f"channels {', '.join(channels) or 'none'}, model {m.hash}; {core_text}")
+        self._check_validity(torque, speed)
+
+    def _check_validity(self, torque, speed):
+        """Log once per instance when the inputs reach a point outside the linear model (tables' flags)."""
+        msg = dynamics.validity_message(self._dm, torque, speed)
+        if msg is not None:
+            self._validity_warned = True
+            self.log(f"{msg}; results there are outside what the linearised model can predict "
+                     f"(this warning is given once per instance)", Fmi2Status.warning)
 
     def _start_core(self, dm, speed, torque) -> str:
         """Step in the compiled core when it loads (same numbers as numpy to 1e-12); say which."""
@@ -427,6 +445,8 @@ class EVReducer(Fmi2Slave):
             self.status = STATUS_WARNING
         else:
             self.status = STATUS_OK
+        if not self._validity_warned:
+            self._check_validity(torque, speed)
         return True
 
     def terminate(self):

@@ -33,7 +33,7 @@ def check_state(state, config, x_shape, y_shape) -> str | None:
         return "this instance is not initialised (set the same parameters and initialise it first)"
     if state["config"] != config:
         return (f"the state is for configuration {state['config']!r}, this instance is "
-                f"{config!r} (module|model hash|cut-off|gain)")
+                f"{config!r} (module|model hash|cut-off|gain|channels)")
     for k, shape in {"x": x_shape, "y": y_shape, "inputs": (2,), "counters": (2,)}.items():
         a = state[k]
         if not isinstance(a, np.ndarray) or a.dtype != np.float64 or a.shape != shape:

@@ -128,12 +128,16 @@ def test_c_core_long_steps_are_chunked_like_the_slave(dm, core_lib):
     assert np.allclose(core.outputs[12:-1], y[12:], rtol=1e-12, atol=0.0)
 
 
-def test_generic_channels_and_output_rows(dm, core_lib):
-    """Two channels that split the TE table 0.3/0.7 give today's outputs; a 13th row that is the sum
-    of rows 0 and 5 gives their sum; switching the 0.7 channel off scales the accelerations by 0.3."""
-    te = core_resource.channels(dm)[0]
+def test_generic_channels_and_output_rows(dm, core_lib, model, default_tables):
+    """Two columns that split the TE table 0.3/0.7 give today's outputs; a 13th row that is the sum
+    of rows 0 and 5 gives their sum; switching the 0.7 column off scales the TE-only accelerations by
+    0.3; the load-centre and friction columns switched off give the TE-only model's outputs."""
+    cols = core_resource.channels(dm)
+    assert [c.group for c in cols] == [0] + [dynamics.mesh_forces.CHANNELS.index(c) for c in dm.x_channel]
+    assert len(cols) == 1 + dm.n_x and {c.group for c in cols} == {0, 1, 2}  # every channel, several columns
+    te, rest = cols[0], cols[1:]
     split = (dataclasses.replace(te, name="te_a", table=0.3 * te.table),
-             dataclasses.replace(te, name="te_b", table=0.7 * te.table))
+             dataclasses.replace(te, name="te_b", table=0.7 * te.table), *rest)
     rows = np.vstack([dm.phi_out, dm.phi_out[0] + dm.phi_out[5]])
     synthetic = types.SimpleNamespace(**{f.name: getattr(dm, f.name) for f in dataclasses.fields(dm)})
     synthetic.channels, synthetic.phi_out = split, rows
@@ -146,9 +150,18 @@ def test_generic_channels_and_output_rows(dm, core_lib):
     assert y2.shape[1] == y1.shape[1] + 1
     assert rel_diff(np.delete(y2, 12, axis=1), y1) <= 1e-12
     assert rel_diff(y2[:, 12], y1[:, 0] + y1[:, 5]) <= 1e-12
-    two.configure(1.0, switches=[1.0, 0.0])
+    off = [0.0] * len(rest)
+    two.configure(1.0, switches=[1.0, 0.0, *off])
     _, y3, _ = native_core.simulate(two, speed[:n], torque[:n], h)
-    assert rel_diff(y3[:, :12], 0.3 * y1[:, :12]) <= 1e-12
+    te_only = native_core.Core(core_lib, core_resource.write_core_resource(dm))
+    te_only.configure(1.0, switches=[1.0, *off])
+    _, y_te, _ = native_core.simulate(te_only, speed[:n], torque[:n], h)
+    assert rel_diff(y3[:, :12], 0.3 * y_te[:, :12]) <= 1e-12
+    # the extra columns switched off = the model built with the TE channel alone (numpy)
+    dm_te = dynamics.build_dynamic_model(model, default_tables, channels=("te",))
+    _, y_np, _ = dynamics.simulate(dm_te, speed[:n], torque[:n], h)
+    assert rel_diff(y_te[:, :-1], y_np) <= 1e-12
+    assert rel_diff(y1[:, :12], y_te[:, :12]) > 1e-3  # the extra channels do matter
 
 
 def test_resource_file_refusals(dm, core_lib):
@@ -193,14 +206,17 @@ def _variables(fmu):
     return root, out
 
 
-def test_same_interface_as_the_pythonfmu_fmu(fmus):
+def test_same_interface_as_the_pythonfmu_fmu(fmus, model):
     root_n, nat = _variables(fmus["native"])
     root_p, py = _variables(fmus["python"])
     assert list(nat) == list(py)
+    params = {p.name: p for p in iface.parameters_for(model)}
+    for c in dynamics.mesh_forces.CHANNELS:  # the channel switches stay tunable in the native FMU
+        assert nat[f"channel_{c}"][1:3] == ("parameter", "fixed") and nat[f"channel_{c}"][3] == "Boolean"
     for name in nat:
         vr, caus, var, *rest = nat[name]
         assert (vr, *rest) == (py[name][0], *py[name][3:]), name
-        p = iface.PARAMETER_BY_NAME.get(name)
+        p = params.get(name)
         if (p is not None and p.native == "constant") or name == iface.OPERATING_POINT_TABLES:
             assert (caus, var) == ("local", "constant"), name
             assert "fixed when the native FMU was built" in root_n.find(
@@ -275,10 +291,15 @@ RUNUP = OPEN_FMU + textwrap.dedent('''
 
 @pytest.mark.slow
 def test_native_equals_pythonfmu_over_the_default_runup(fmus, model, tmp_path):
-    """The run-up job's default (600 -> 6000 rpm at 50 N.m, default duration, 50 kHz): the native FMU,
-    the pythonfmu FMU (compiled core) and the pythonfmu FMU without its core (numpy) agree to 1e-12."""
+    """The run-up job's default (600 -> 6000 rpm at 50 N.m, default duration, 50 kHz) with every
+    excitation channel on (the default model's): the native FMU, the pythonfmu FMU (compiled core)
+    and the pythonfmu FMU without its core (numpy) agree to 1e-12."""
     from harness.runup import default_duration
     from harness.runup_job import modal_table
+
+    _, nat = _variables(fmus["native"])
+    assert all(nat[f"channel_{c}"][1] == "parameter" for c in dynamics.mesh_forces.CHANNELS)
+    assert dynamics.enabled_channels(model) == dynamics.mesh_forces.CHANNELS
 
     nat_hz, _, zeta = modal_table(model)
     duration = default_duration(nat_hz, zeta, 23.0, 600.0, 6000.0)
@@ -325,6 +346,45 @@ def test_tunable_parameters_equal_the_pythonfmu_fmu(fmus, tmp_path):
     a, b, c = (np.load(tmp_path / f"{k}.npy") for k in ("native", "python", "default"))
     assert rel_diff(a, b) <= 1e-12
     assert rel_diff(a[:, :12], c[:, :12]) > 1e-3  # the parameters did change the response
+
+
+@pytest.mark.slow
+def test_channel_switches_and_validity_warning_equal_the_pythonfmu_fmu(fmus, model, default_tables, tmp_path):
+    """The channel switches are tunable in the native FMU: every channel on (the default), the
+    load-centre and friction channels off, friction off; native equals pythonfmu to 1e-12, and
+    with the extra channels off both equal the model built with the TE channel alone. A torque
+    ramp into the flagged 10 N.m column gives the same single validity warning in both FMUs."""
+    from test_fmu import PARAMETER_RUN, run_script
+
+    H = 5e-5
+    speed = list(np.linspace(2000 * RPM, 4000 * RPM, 250))
+    ramp = {"speed": speed, "torque": list(np.linspace(40.0, 90.0, 250))}
+    spec = {"all": {"params": {}} | ramp,
+            "te_only": {"params": {"channel_load_centre": False, "channel_friction": False}} | ramp,
+            "no_friction": {"params": {"channel_friction": False}} | ramp,
+            "flagged": {"params": {}, "speed": [3000 * RPM] * 250, "torque": list(np.linspace(50.0, 10.0, 250))}}
+    assert dynamics.build_dynamic_model(model, default_tables).channel_names == dynamics.mesh_forces.CHANNELS
+    (tmp_path / "spec.json").write_text(json.dumps(spec))
+    got, info = {}, {}
+    for k in ("native", "python"):
+        info[k] = json.loads(run_script(PARAMETER_RUN, fmus[k], tmp_path / f"{k}.npz", tmp_path / "spec.json"))
+        got[k] = dict(np.load(tmp_path / f"{k}.npz"))
+    for case in spec:
+        assert rel_diff(got["native"][case], got["python"][case]) <= 1e-12, case
+    for case, channels in (("all", None), ("te_only", ("te",)), ("no_friction", ("te", "load_centre"))):
+        d = dynamics.build_dynamic_model(model, default_tables, channels=channels)
+        _, y, _ = dynamics.simulate(d, ramp["speed"], ramp["torque"], H)
+        assert rel_diff(got["native"][case][:, :-1], y) <= 1e-12, case
+    assert rel_diff(got["native"]["te_only"][:, :12], got["native"]["all"][:, :12]) > 1e-3
+    assert rel_diff(got["native"]["no_friction"][:, :12], got["native"]["all"][:, :12]) > 1e-6
+    warned = {k: [m for s_, m in info[k]["flagged"]["messages"] if s_ == 1 and "outside the linear model" in m]
+              for k in info}
+    assert len(warned["native"]) == 1 and "contact loss" in warned["native"][0], info["native"]["flagged"]
+    # the same words (the native logger doubles '%': its message is also a printf format, evr_fmi2.c)
+    assert [m.replace("%%", "%") for m in warned["native"]] == warned["python"]
+    for k in info:
+        assert not any("outside the linear model" in m for case in ("all", "te_only", "no_friction")
+                       for _, m in info[k][case]["messages"]), k
 
 
 HOSTS_RUN = textwrap.dedent('''

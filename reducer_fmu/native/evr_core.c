@@ -278,6 +278,15 @@ static void columns(const evr_model *m, double torque, double speed, int rows[4]
     w[0] = (1 - wt) * (1 - ws); w[1] = (1 - wt) * ws; w[2] = wt * (1 - ws); w[3] = wt * ws;
 }
 
+int evr_core_flagged_column(const evr_core *c, double speed, double torque) {
+    int rows[4];
+    double w[4];
+    columns(c->m, torque, speed, rows, w);
+    for (int k = 0; k < 4; k++)
+        if (w[k] > 0.0 && c->m->reasons[rows[k]][0] != '\0') return rows[k];
+    return -1;
+}
+
 static double blend(const evr_model *m, const double *table, const int rows[4], const double w[4], long k) {
     long j = k % m->nang;
     size_t na = m->nang;

@@ -3,8 +3,9 @@
  * describes the file).
  *
  * Generic in the model's sizes (CONTRACTS C1): n_modes modes with per-mode omega, zeta;
- * n_channels excitation channels, each a modal force vector and a periodic table over
- * (pinion angle x torque x speed); n_acc acceleration output rows; the fixed scalar
+ * n_channels excitation columns (a named channel may have several), each a modal force
+ * vector and a periodic table over (pinion angle x torque x speed), and the index of the
+ * switch parameter (its channel) that turns it on or off; n_acc acceleration output rows; the fixed scalar
  * outputs dte, mesh_force, output_speed, output_torque, mesh_power_loss, ste,
  * pinion_angle. Every number comes from the resource file: adding a channel or an
  * output row changes the file, not this code.
@@ -26,9 +27,10 @@ extern "C" {
 #define EVR_API __attribute__((visibility("default")))
 #endif
 
-#define EVR_MAGIC "EVRCORE1"
+#define EVR_MAGIC "EVRCORE2"
 #define EVR_END_MAGIC "EVREND01"
 #define EVR_N_SCALARS 12
+#define EVR_N_COEF 5 /* per channel column: approach, mesh_force, ste, switch, switch group */
 #define EVR_VAR_FIELDS 7
 #define EVR_N_FIXED_OUT 7 /* dte, mesh_force, output_speed, output_torque, mesh_power_loss, ste, pinion_angle */
 #define EVR_MSG 1024
@@ -47,11 +49,12 @@ typedef struct {
     char guid[65];
     double k_n, c_n, cb, rb1, ratio, d_angle, period, gain0, cutoff_hz, max_step, max_sub, top_speed;
     const double *omega, *zeta0, *v, *phi_acc, *damp0, *damp_sens, *torque, *speed, *ste_mean, *loss;
-    const double *gamma, *coef, *table; /* per channel: gamma (n), coef (4), table (nt*ns*nang) */
+    const double *gamma, *coef, *table; /* per column: gamma (n), coef (EVR_N_COEF), table (nt*ns*nang) */
     const evr_var *vars;
     const char **names;
+    const char **reasons; /* (nt*ns): why a table column is outside the linear model, "" when valid */
     double *block; /* owned copy of the numbers */
-    char *name_block;
+    char *name_block, *reason_block;
 } evr_model;
 
 typedef struct {
@@ -65,7 +68,7 @@ typedef struct {
 typedef struct {
     const evr_model *m;
     double gain, c_n; /* excitation gain, mesh damping coefficient (N s/m) */
-    double *sw;   /* (nc) channel switches */
+    double *sw;   /* (nc) column switches (a switch parameter sets every column of its group) */
     double *dp;   /* (nd) damping parameters */
     double *zeta; /* (n) */
     double *gg;   /* (nc, n): modal force per unit table value = gain * switch * gamma */
@@ -84,7 +87,9 @@ EVR_API evr_model *evr_model_parse(const unsigned char *buf, size_t len, char *e
 EVR_API evr_model *evr_model_load(const char *path, char *err, size_t errlen);
 EVR_API void evr_model_free(evr_model *m);
 EVR_API double evr_model_default_switch(const evr_model *m, int channel);
-/* channel c's blocks in the model: gamma (n), [approach, mesh_force, ste, switch] (4), table */
+/* the switch group (switch parameter index) of column c */
+EVR_API int evr_model_switch_group(const evr_model *m, int c);
+/* column c's blocks in the model: gamma (n), [approach, mesh_force, ste, switch, group] (5), table */
 const double *evr_channel_gamma(const evr_model *m, int c);
 const double *evr_channel_coef(const evr_model *m, int c);
 const double *evr_channel_table(const evr_model *m, int c);
@@ -102,6 +107,9 @@ EVR_API double *evr_core_state(evr_core *c);
 EVR_API double *evr_core_outputs(evr_core *c);
 EVR_API const char *evr_core_message(const evr_core *c);
 EVR_API double evr_canonical_step(double h);
+/* the first table column, read with a non-zero weight at (speed, torque), that is flagged outside
+ * the linear model (m->reasons), or -1 */
+EVR_API int evr_core_flagged_column(const evr_core *c, double speed, double torque);
 
 #ifdef __cplusplus
 }

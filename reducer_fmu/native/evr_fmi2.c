@@ -87,6 +87,33 @@ static const char *var_name(const instance_t *inst, const evr_var *v) {
     return inst->model->names[v - inst->model->vars];
 }
 
+/* a switch parameter sets every column of its group (a channel may have several columns) */
+static void set_switch(instance_t *inst, int group, double value) {
+    for (int k = 0; k < inst->model->nc; k++)
+        if (evr_model_switch_group(inst->model, k) == group) inst->sw[k] = value;
+}
+
+static double get_switch(const instance_t *inst, int group) {
+    for (int k = 0; k < inst->model->nc; k++)
+        if (evr_model_switch_group(inst->model, k) == group) return inst->sw[k];
+    return 0.0; /* a channel without columns in this build contributes nothing */
+}
+
+/* the once-per-instance warning when the inputs read a table column outside the linear model
+   (reducer_fmu.dynamics.validity_message) */
+static void check_validity(instance_t *inst) {
+    if (inst->validity_warned) return;
+    int r = evr_core_flagged_column(inst->core, inst->speed, inst->torque);
+    if (r < 0) return;
+    const evr_model *m = inst->model;
+    const double rpm = 60.0 / (2.0 * 3.14159265358979323846);
+    inst->validity_warned = 1;
+    evr_log(inst, fmi2Warning, "operating point %.4g N.m, %.0f rpm is outside the linear model's validity (table "
+           "column %g N.m, %.0f rpm: %s); results there are outside what the linearised model can predict (this "
+           "warning is given once per instance)", inst->torque, inst->speed * rpm, m->torque[r / m->ns],
+           m->speed[r % m->ns] * rpm, m->reasons[r]);
+}
+
 static void set_defaults(instance_t *inst) {
     const evr_model *m = inst->model;
     inst->gain = m->gain0;
@@ -99,8 +126,8 @@ static void set_defaults(instance_t *inst) {
             if (idx == 0) inst->speed = v->start; else inst->torque = v->start;
         } else if (kind == EVR_PARAM_GAIN) {
             inst->gain = v->start;
-        } else if (kind == EVR_PARAM_SWITCH && idx < m->nc) {
-            inst->sw[idx] = v->start;
+        } else if (kind == EVR_PARAM_SWITCH) {
+            set_switch(inst, idx, v->start);
         } else if (kind == EVR_PARAM_DAMPING && idx < m->nd) {
             inst->dp[idx] = v->start;
         }
@@ -176,7 +203,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     }
     strcpy(inst->name, tmp.name);
     set_defaults(inst);
-    evr_log(inst, fmi2OK, "EVReducer native FMU: %d modes up to %g Hz, %d excitation channel(s), %d acceleration "
+    evr_log(inst, fmi2OK, "EVReducer native FMU: %d modes up to %g Hz, %d excitation column(s), %d acceleration "
            "outputs", m->n, m->cutoff_hz, m->nc, m->na);
     return inst;
 }
@@ -237,8 +264,10 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     }
     inst->initialised = 1;
     inst->phase = ST_STEP;
+    inst->validity_warned = 0;
     evr_log(inst, fmi2OK, "initialised: %d modes up to %g Hz, excitation gain %g", inst->model->n,
            inst->model->cutoff_hz, inst->gain);
+    check_validity(inst);
     return fmi2OK;
 }
 
@@ -273,7 +302,7 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
         case EVR_INPUT: value[i] = v->index == 0 ? inst->speed : inst->torque; break;
         case EVR_OUTPUT: value[i] = y[(int)v->index]; break;
         case EVR_PARAM_GAIN: value[i] = inst->gain; break;
-        case EVR_PARAM_SWITCH: value[i] = inst->sw[(int)v->index]; break;
+        case EVR_PARAM_SWITCH: value[i] = get_switch(inst, (int)v->index); break;
         case EVR_PARAM_DAMPING: value[i] = inst->dp[(int)v->index]; break;
         default: value[i] = v->start;
         }
@@ -293,14 +322,15 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     return fmi2OK;
 }
 
-/* the Booleans are build constants (operating_point_tables) */
+/* the Booleans: channel switches, and build constants (operating_point_tables) */
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]) {
     instance_t *inst = c;
     if (!inst) return fmi2Error;
     for (size_t i = 0; i < nvr; i++) {
         const evr_var *v = var_of(inst, vr[i]);
         if (!v || v->type != 2) return unknown_vr(inst, "fmi2GetBoolean", vr[i]);
-        value[i] = v->start != 0.0 ? fmi2True : fmi2False;
+        double x = (int)v->kind == EVR_PARAM_SWITCH ? get_switch(inst, (int)v->index) : v->start;
+        value[i] = x != 0.0 ? fmi2True : fmi2False;
     }
     return fmi2OK;
 }
@@ -338,7 +368,7 @@ static fmi2Status set_value(instance_t *inst, const evr_var *v, double value, co
         return fmi2Error;
     }
     if (kind == EVR_PARAM_GAIN) inst->gain = value;
-    else if (kind == EVR_PARAM_SWITCH) inst->sw[(int)v->index] = value;
+    else if (kind == EVR_PARAM_SWITCH) set_switch(inst, (int)v->index, value);
     else if (kind == EVR_PARAM_DAMPING) inst->dp[(int)v->index] = value;
     return fmi2OK;
 }
@@ -425,6 +455,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     }
     x[1] = t + h; /* the host's clock: no drift between its sum of steps and ours */
     inst->status = result;
+    check_validity(inst);
     return result;
 }
 

@@ -22,6 +22,7 @@ typedef struct {
     double gain;
     double *sw, *dp;
     int status, refused;
+    int validity_warned; /* the once-per-instance warning for a point outside the linear model */
 } instance_t;
 
 /* A message to the host's logger: errors and warnings always, fmi2OK messages with loggingOn */

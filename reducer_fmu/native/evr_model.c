@@ -42,7 +42,7 @@ evr_model *evr_model_parse(const unsigned char *buf, size_t len, char *err, size
     m->ns = dims[4]; m->nang = dims[5]; m->nd = dims[6]; m->nvars = dims[7];
     size_t n = m->n, nts = (size_t)m->nt * m->ns, tab = nts * m->nang;
     size_t count = EVR_N_SCALARS + 3 * n + (size_t)m->na * n + m->nd + (size_t)m->nd * (n + 1) + m->nt + m->ns + nts
-                   + tab + m->nc * (n + 4 + tab) + (size_t)m->nvars * EVR_VAR_FIELDS;
+                   + tab + m->nc * (n + EVR_N_COEF + tab) + (size_t)m->nvars * EVR_VAR_FIELDS;
     size_t head = 8 + 32 + 64;
     size_t need = head + 8 * count + 4 + 8;
     if (len < need) {
@@ -70,15 +70,15 @@ evr_model *evr_model_parse(const unsigned char *buf, size_t len, char *err, size
     m->speed = p; p += m->ns;
     m->ste_mean = p; p += nts;
     m->loss = p; p += tab;
-    m->gamma = p; /* channel blocks, each gamma (n), coef (4), table */
-    p += m->nc * (n + 4 + tab);
+    m->gamma = p; /* column blocks, each gamma (n), coef (EVR_N_COEF), table */
+    p += m->nc * (n + EVR_N_COEF + tab);
     m->vars = (const evr_var *)p;
     m->top_speed = m->speed[m->ns - 1];
     size_t off = head + 8 * count;
     uint32_t nlen;
     memcpy(&nlen, buf + off, 4);
     off += 4;
-    if (len < off + nlen + 8 || memcmp(buf + off + nlen, EVR_END_MAGIC, 8) != 0) {
+    if (len < off + nlen + 4 + 8) {
         fail(err, errlen, "resource file: truncated or corrupt (no end marker)");
         evr_model_free(m);
         return NULL;
@@ -93,9 +93,38 @@ evr_model *evr_model_parse(const unsigned char *buf, size_t len, char *err, size
         m->names[i] = at < nlen ? m->name_block + at : "";
         at += strlen(m->names[i]) + 1;
     }
+    /* then the validity reasons of the nt*ns table columns, NUL separated */
+    off += nlen;
+    uint32_t rlen;
+    if (len < off + 4 + 8) { fail(err, errlen, "resource file: truncated (no validity block)"); evr_model_free(m); return NULL; }
+    memcpy(&rlen, buf + off, 4);
+    off += 4;
+    if (len < off + rlen + 8 || memcmp(buf + off + rlen, EVR_END_MAGIC, 8) != 0) {
+        fail(err, errlen, "resource file: truncated or corrupt (no end marker)");
+        evr_model_free(m);
+        return NULL;
+    }
+    m->reason_block = malloc(rlen + 1);
+    m->reasons = calloc(nts, sizeof(char *));
+    if (!m->reason_block || !m->reasons) { evr_model_free(m); return NULL; }
+    memcpy(m->reason_block, buf + off, rlen);
+    m->reason_block[rlen] = '\0';
+    at = 0;
+    for (size_t i = 0; i < nts; i++) {
+        m->reasons[i] = at < rlen ? m->reason_block + at : "";
+        at += strlen(m->reasons[i]) + 1;
+    }
     for (int i = 0; i < m->n; i++) {
         if (!(m->omega[i] > 0.0) || !(m->zeta0[i] >= 0.0)) {
             fail(err, errlen, "resource file: modes need omega > 0 and zeta >= 0");
+            evr_model_free(m);
+            return NULL;
+        }
+    }
+    for (int k = 0; k < m->nc; k++) {
+        double g = evr_channel_coef(m, k)[4];
+        if (!(g >= 0.0 && g < 1e6 && g == (double)(int)g)) {
+            fail(err, errlen, "resource file: a channel column's switch group is not a small non-negative integer");
             evr_model_free(m);
             return NULL;
         }
@@ -138,13 +167,16 @@ void evr_model_free(evr_model *m) {
     free(m->block);
     free(m->name_block);
     free((void *)m->names);
+    free(m->reason_block);
+    free((void *)m->reasons);
     free(m);
 }
 
 const double *evr_channel_gamma(const evr_model *m, int c) {
-    return m->gamma + (size_t)c * (m->n + 4 + (size_t)m->nt * m->ns * m->nang);
+    return m->gamma + (size_t)c * (m->n + EVR_N_COEF + (size_t)m->nt * m->ns * m->nang);
 }
 const double *evr_channel_coef(const evr_model *m, int c) { return evr_channel_gamma(m, c) + m->n; }
-const double *evr_channel_table(const evr_model *m, int c) { return evr_channel_gamma(m, c) + m->n + 4; }
+const double *evr_channel_table(const evr_model *m, int c) { return evr_channel_gamma(m, c) + m->n + EVR_N_COEF; }
 
 double evr_model_default_switch(const evr_model *m, int channel) { return evr_channel_coef(m, channel)[3]; }
+int evr_model_switch_group(const evr_model *m, int c) { return (int)evr_channel_coef(m, c)[4]; }
