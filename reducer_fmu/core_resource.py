@@ -12,7 +12,10 @@ first, then the load-centre and friction columns, several per channel) and accel
 rows (:func:`reducer_fmu.fmu_interface.acceleration_names`). A column carries the index of
 its channel's switch (its channel's place in :data:`reducer_fmu.mesh_forces.CHANNELS`):
 the native FMU's Boolean ``channel_<name>`` sets every column of the channel. A new channel
-or sensor row changes the numbers written here, not the C code.
+or sensor row changes the numbers written here, not the C code. A column's residual seat
+displacement (``ChannelColumn.seat_residual``) is not written: it is quasi-static, so it
+enters no acceleration output (only :func:`reducer_fmu.dynamics.seat_response`'s
+displacement).
 
 All numbers little-endian: int32 sizes, float64 values, tables row-major by (torque,
 speed) column with the angle along the row, *not* padded (the C code wraps the angle

@@ -108,11 +108,11 @@ TABLES = LRU()  # excitation key (+ operating point) -> tables
 MODELS = LRU()  # (model hash, tables key, cutoff, gain, channels) -> DynamicModel
 STRUCTURES = LRU()  # structure key -> assembled Structure (surface errors do not enter it)
 
-_STRUCTURE_KEYS = frozenset(name for name, _ in model_file.STRUCTURE_TABLES)
+_STRUCTURE_KEYS = frozenset(name for name, _ in model_file.STRUCTURE_TABLES + model_file.DYNAMICS_TABLES)
 
 
 def excitation_key(m) -> str:
-    """Hash of the model tables the excitation preprocessor reads (all but the structural ones)."""
+    """Hash of the model tables the excitation preprocessor reads (all but the structural and dynamics ones)."""
     return model_file.model_hash({k: v for k, v in m.raw.items() if k not in _STRUCTURE_KEYS})
 
 
