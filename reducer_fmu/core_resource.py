@@ -182,7 +182,9 @@ def write_core_resource(dm, target=None, *, guid: str = "", variables=(), dampin
         if ch.table.shape != (nts, n_angle) or ch.gamma.shape != (n,):
             raise ValueError(f"channel {ch.name}: table {ch.table.shape} / gamma {ch.gamma.shape} do not fit "
                              f"({nts}, {n_angle}) / ({n},)")
-        arrays += [ch.gamma, np.array([ch.approach, ch.mesh_force, ch.ste, ch.switch, ch.group]), ch.table]
+        coef = np.array([ch.approach, ch.mesh_force, ch.ste, ch.switch, ch.group])
+        assert coef.size == N_COEF
+        arrays += [ch.gamma, coef, ch.table]
     rows = []
     for v in variables:
         kind, index = v.native
