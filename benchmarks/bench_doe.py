@@ -4,7 +4,7 @@ Command: ``python benchmarks/bench_doe.py [MODEL] [--samples 64] [--rpm 4400] [-
 
 Builds the reducer FMU into a temporary folder and prepares the study as ``reducer doe``
 does (default factors, settling from the model's slowest mode, 2-revolution window at
->= 51.2 kHz, tracked orders). Then, in one process:
+>= 50 kHz, tracked orders). Then, in one process:
 
 1. **Per-run cost, before and after.** ``--before`` runs of the same design points, one
    worker process, each measured on the worker (``wall_time_s``; the first run of each

@@ -4,7 +4,7 @@ how close the run-up's order-23 peaks come to the steady state at several sweep 
     OMP_NUM_THREADS=1 python benchmarks/bench_runup_analysis.py [--sweeps]
 
 Speed (ratios measured in this run; the FMU's physics in-process, no FMI):
-* one second of run-up simulated at 51.2 kHz, 600 -> 6000 rpm at the default sweep rate;
+* one second of run-up simulated at the run-up's rate (50 kHz), 600 -> 6000 rpm at the default sweep rate;
 * the steady state of the 10 tracked orders at 5401 speeds (`reducer orders`' core);
 * the order tracking of that second (10 orders x 12 channels, 2-revolution blocks every half
   revolution), the order map and the Campbell diagram;
@@ -34,7 +34,7 @@ from harness.campbell import campbell  # noqa: E402
 from reducer_fmu import dynamics, excitation, steady_state  # noqa: E402
 from reducer_fmu.model import RPM, load_model  # noqa: E402
 
-FS = 51200.0
+FS = runup_job.DEFAULT_SAMPLE_RATE
 
 
 def main(sweeps: bool) -> None:
@@ -68,7 +68,7 @@ def main(sweeps: bool) -> None:
                                                                 runup.CHANNELS, {"model": "bench"}), 1)
         chans = {c: (res[c], "m/s^2", c) for c in runup.CHANNELS}
         t_mdf, _ = best_of(lambda: nvh_files.write_mdf(Path(d) / "r.mf4", res["time"], chans), 1)
-    print(f"1 s of run-up simulated in-process (51200 steps): {t_sim:.2f} s")
+    print(f"1 s of run-up simulated in-process ({FS:.0f} steps): {t_sim:.2f} s")
     print(f"steady state, {orders.size} orders x {grid.size} speeds: {t_ss * 1e3:.0f} ms "
           f"({t_sim * full / t_ss:.0f}x faster than simulating the {full:.2f} s default run-up in-process)")
     print(f"order tracking of 1 s ({orders.size} orders x 12 channels, {cut.rpm.size} blocks): {t_cut:.2f} s "

@@ -39,7 +39,8 @@ def main(argv=None) -> int:
     p.add_argument("--rpm-to", type=float, default=3000.0)
     p.add_argument("--torque", type=float, default=50.0, help="N.m")
     p.add_argument("--duration", type=float, default=0.5, help="s")
-    p.add_argument("--step", type=float, default=1 / 51200, help="communication step, s")
+    p.add_argument("--step", type=float, default=2e-5,
+                   help="communication step, s (default 2e-5, the FMU's DefaultExperiment: 50 kHz, 20 000 ns)")
     p.add_argument("--out", default="results/host.csv", help="CSV of time, speed and the outputs")
     p.add_argument("--bad-speed-at", type=float, default=None, help="from this time on, a speed above the tables")
     a = p.parse_args(argv)
@@ -49,7 +50,8 @@ def main(argv=None) -> int:
 
     md = read_model_description(a.fmu)
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    outputs = [v.name for v in md.modelVariables if v.causality == "output"]
+    # the Real outputs (the Integer ones, status and refused_steps, say what the status checks say)
+    outputs = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
     unzipped = extract(a.fmu)
 
     def log(env, instance, status, category, message):

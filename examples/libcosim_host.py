@@ -4,7 +4,8 @@
         --out results/libcosim.csv
 
 libcosim counts time in integer nanoseconds: the communication step is rounded to whole ns
-(1/51200 s -> 19531 ns) and the run's stop time to whole steps. The inputs go in through an
+(the default 2e-5 s is exactly 20 000 ns; 1/51200 s would become 19531 ns and shift the
+results ~2 %) and the run's stop time to whole steps. The inputs go in through an
 override manipulator before each step, the outputs come out of a last-value observer after
 it; a failed step (the FMU discarded it, e.g. an input out of range; libcosim shows the
 FMU's message in its debug log, ``--fmu-log``) stops the run, and the last simulated time
@@ -36,7 +37,8 @@ def main(argv=None) -> int:
     p.add_argument("--rpm-to", type=float, default=3000.0)
     p.add_argument("--torque", type=float, default=50.0, help="N.m")
     p.add_argument("--duration", type=float, default=0.5, help="s")
-    p.add_argument("--step", type=float, default=1 / 51200, help="communication step, s")
+    p.add_argument("--step", type=float, default=2e-5,
+                   help="communication step, s (default 2e-5, the FMU's DefaultExperiment: 50 kHz, 20 000 ns)")
     p.add_argument("--out", default="results/libcosim.csv")
     p.add_argument("--bad-speed-at", type=float, default=None, help="from this time on, a speed above the tables")
     p.add_argument("--fmu-log", action="store_true", help="show the FMU's messages (libcosim's debug log)")
@@ -52,7 +54,8 @@ def main(argv=None) -> int:
     ex = CosimExecution.from_step_size(step_size=step_ns)
     idx = ex.add_local_slave(CosimLocalSlave(fmu_path=os.path.abspath(a.fmu), instance_name="reducer"))
     refs = {v.name.decode(): v.reference for v in ex.slave_variables(idx)}
-    outputs = [v.name.decode() for v in ex.slave_variables(idx) if v.causality == 2]  # 2: output
+    # 2: output, 0: Real (the Integer ones, status and refused_steps, say what the step status says)
+    outputs = [v.name.decode() for v in ex.slave_variables(idx) if v.causality == 2 and v.type == 0]
     manip = CosimManipulator.create_override()
     obs = CosimObserver.create_last_value()
     ex.add_manipulator(manip)

@@ -12,7 +12,7 @@ in display units (``waviness_2_pp_um``, ``gear_waviness_angle_deg``, ...:
 
 Each run holds the speed and torque constant, waits for the steady state (5 time
 constants ``1/(zeta w)`` of the slowest-decaying mode of the model) and takes, over whole
-excitation periods sampled at >= 51.2 kHz (the run-up's rate), the peak-to-peak, the RMS
+excitation periods sampled at >= 50 kHz (the run-up's rate), the peak-to-peak, the RMS
 and the RMS amplitude of every tracked order (the run-up's orders,
 :func:`harness.model_orders.tracked_orders`: mesh order 23 and harmonics, waviness orders
 and their sidebands) of the 12 housing accelerations, the dynamic TE and the mesh force
@@ -137,7 +137,8 @@ def run(args) -> int:
         study = prepare_study(args.model, args.fmu, args.rpm, args.torque, args.samples, args.seed, args.factor,
                               args.settling_time_constants, args.settling_time, args.mesh_cycles,
                               args.sample_rate, quiet=args.quiet, max_samples=args.max_samples,
-                              design_size=_earlier_design_size(out / "study.json"), max_order=args.max_order)
+                              design_size=_earlier_design_size(out / "study.json"), max_order=args.max_order,
+                              fmu_kind=args.fmu_kind)
         check_sample_count(args.samples, len(study.factors))
         out.mkdir(parents=True, exist_ok=True)
         records.check_study_file(out / "study.json", study.identity)

@@ -105,8 +105,7 @@ class SamplingPlan:
 
 
 def sampling_plan(speed: float, mesh_angle: float, period: float, settling_s: float,
-                  min_mesh_cycles: int = 46, min_sample_rate: float = 51_200.0,
-                  coarse_settling: bool = True) -> SamplingPlan:
+                  min_mesh_cycles: int, min_sample_rate: float, coarse_settling: bool = True) -> SamplingPlan:
     """Sampling of a constant-speed run: settle, then a window of whole excitation periods.
 
     Parameters
@@ -117,7 +116,8 @@ def sampling_plan(speed: float, mesh_angle: float, period: float, settling_s: fl
     settling_s : time to wait before the window (s), see :func:`settling_time`.
     min_mesh_cycles : the window holds at least this many mesh cycles (and whole periods).
     min_sample_rate : the sample rate is the lowest one >= this (Hz) with an integer
-        number of samples per mesh cycle (at least 2). Default: the run-up's 51.2 kHz.
+        number of samples per mesh cycle (at least 2); ``reducer doe`` passes the run-up's
+        (:data:`harness.runup_job.DEFAULT_SAMPLE_RATE`, the one place it is set).
     coarse_settling : settle with steps of one mesh cycle (module docstring); False:
         at the window step.
 

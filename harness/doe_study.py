@@ -42,7 +42,7 @@ DAMPING_PARAMETERS = ("mesh_damping_ratio", "modal_damping_ratio", "modal_dampin
 #: one and two revolutions, whatever the settling), so such an amplitude is >10 % numerical
 #: floor. It is analysed and reported, flagged, and does not hold the adaptive study back.
 NEGLIGIBLE_ORDER_RATIO = 1e-3
-OPERATING_POINT_TABLES = "operating_point_tables"  # the FMU's Boolean (reducer_fmu.fmu_slave)
+OPERATING_POINT_TABLES = "operating_point_tables"  # the FMU's Boolean (reducer_fmu.fmu_interface)
 
 
 
@@ -102,7 +102,7 @@ def _num(text):
 
 def _least_damped_model(model, factors, variables):
     """The model with each damping factor at its least damped admissible end (settling bound)."""
-    from reducer_fmu.fmu_slave import PARAMETERS
+    from reducer_fmu.fmu_interface import PARAMETERS
 
     keys = {p.name: p for p in PARAMETERS}
     overrides = {}
@@ -118,10 +118,10 @@ def _least_damped_model(model, factors, variables):
 
 def factor_aliases(model) -> dict[str, tuple[str, float]]:
     """:data:`FACTOR_PARAMETERS` and, for every waviness component of ``model`` (the FMU's
-    ``waviness_<k>_pp``, ``gear_waviness_angle``, ...: :func:`reducer_fmu.fmu_slave.parameters_for`),
+    ``waviness_<k>_pp``, ``gear_waviness_angle``, ...: :func:`reducer_fmu.fmu_interface.parameters_for`),
     its Real fields in display units: ``waviness_2_pp_um``, ``gear_waviness_angle_deg``,
     ``waviness_3_phase_deg``, ... (a raw parameter name is a factor in SI all the same)."""
-    from reducer_fmu.fmu_slave import parameters_for
+    from reducer_fmu.fmu_interface import parameters_for
 
     out = dict(FACTOR_PARAMETERS)
     for p in parameters_for(model):
@@ -134,7 +134,7 @@ def wavy_model(model, factors):
     """The model as the study's wavy runs see it: each waviness amplitude that a factor varies
     (any component of either member) at the top of the factor's range, so a model without that
     waviness of its own gets the period and the orders its runs will have; else the model itself."""
-    from reducer_fmu.fmu_slave import parameters_for
+    from reducer_fmu.fmu_interface import parameters_for
 
     amplitudes = {p.name: p for p in parameters_for(model) if "waviness" in p.name and p.name.endswith("_pp")}
     overrides = {amplitudes[f.parameter].key: f.high * f.scale / amplitudes[f.parameter].scale
@@ -187,12 +187,13 @@ def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, 
                   settling_time_constants: float = 5.0, settling_time: float | None = None,
                   mesh_cycles: int = 46, sample_rate: float = DEFAULT_SAMPLE_RATE, quiet: bool = True,
                   max_samples: int | None = None, design_size: int | None = None,
-                  max_order: float | None = None) -> Study:
+                  max_order: float | None = None, fmu_kind: str = "python") -> Study:
     """Design, sampling plan and run specs of one study (builds/caches the FMU if needed).
 
     Parameters are the command's options (rpm, N.m, s, Hz). ``design_size``: runs of the
     nested design to generate (default ``max_samples``; more when runs.csv holds an
-    earlier, larger budget's runs). Raises OptionError or
+    earlier, larger budget's runs). ``fmu_kind``: the FMU built from the model when no
+    ``fmu_path`` is given (:data:`harness.runup_job.FMU_KINDS`). Raises OptionError or
     :class:`harness.doe_design.StudyError` for options that cannot work.
     """
     from reducer_fmu.fmu_build import read_build_info
@@ -216,9 +217,13 @@ def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, 
     build_from = None if fmu_file else model_path
     _check_operating_point(model, rpm, torque)
     if fmu_file is None:
-        fmu_file = cached_fmu(build_from, quiet=quiet)
+        fmu_file = cached_fmu(build_from, quiet=quiet, kind=fmu_kind)
     variables = _fmu_variables(fmu_file)
-    params = {n: v.type for n, v in variables.items() if v.causality == "parameter"}
+    # a native FMU's build constants (surface errors) are factors too: each run rewrites its
+    # resource file (harness.doe_worker)
+    tunable = {n: v.type for n, v in variables.items() if v.causality == "parameter"}
+    params = {**tunable, **{n: v.type for n, v in variables.items()
+                            if v.causality == "local" and v.variability == "constant"}}
     factors = resolve_factors(factor_specs, params, factor_aliases(model))
     warnings = []
     for f in factors:
@@ -254,7 +259,8 @@ def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, 
     speed = rpm * RPM
     plan = sampling_plan(speed, g.mesh_angle, period, t_settle, mesh_cycles, sample_rate)
     orders = study_orders(model, factors, max_order)
-    fixed = ((OPERATING_POINT_TABLES, True),) if OPERATING_POINT_TABLES in params else ()
+    # a native FMU has whole-grid tables (the flag is one of its build constants)
+    fixed = ((OPERATING_POINT_TABLES, True),) if OPERATING_POINT_TABLES in tunable else ()
 
     build = read_build_info(fmu_file)
     model_info = {

@@ -15,8 +15,14 @@ fmi2Discard (bad parameter or input, see the FMU log), a non-finite output or an
 error gives a result with ``status = "failed"`` and the error text, taken from the FMU's
 log.
 
-This module imports nothing of :mod:`reducer_fmu` (a pythonfmu slave imports the FMU's
-own bundled copy of the package only if the host has not imported one already). A
+A native FMU (``build_fmu.py --native``) holds the surface errors as build constants:
+for each run whose constants differ from the last, the worker writes the extraction's
+resource file for them (:func:`reducer_fmu.fmu_native_build.rewrite_resource`, whole-grid
+tables, no recompiling) and instantiates anew, since the C code reads it at
+``fmi2Instantiate``.
+
+For a pythonfmu FMU this module imports nothing of :mod:`reducer_fmu` (a pythonfmu slave
+imports the FMU's own bundled copy of the package only if the host has not imported one already). A
 spawned worker still imports the parent's main module, and ``harness.cli`` imports
 :mod:`reducer_fmu.model`: the FMU then runs the repository's copy; its log says which
 copy and whether its digest matches the bundled one, and the study returns those
@@ -24,6 +30,7 @@ reports (study.json, and a warning from ``reducer doe`` on a mismatch).
 """
 from __future__ import annotations
 
+import json
 import math
 import os
 import shutil
@@ -124,6 +131,7 @@ _PROVIDED: dict[str, bytes] = {}  # sha256 -> the FMU's bytes given by provide_f
 _INSTANCES: dict[tuple[str, int], "_Instance"] = {}
 _ABANDONED: list = []  # instances after fmi2Error/Fatal: never freed (pythonfmu would crash)
 _TEMP_DIRS: list[str] = []
+_RESOURCE_LOCK = threading.Lock()  # native FMUs: rewriting the resource file and instantiating
 
 
 def _cleanup() -> None:
@@ -203,8 +211,8 @@ class _Instance:
 
     def __init__(self, fmu_file: str, unzip_dir: str, name: str):
         from fmpy import calloc, free, read_model_description
-        from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                               fmi2CallbackLoggerTYPE)
 
         md = read_model_description(fmu_file)
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
@@ -215,10 +223,65 @@ class _Instance:
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self._callbacks = cb  # ctypes callbacks must outlive the instance
-        self.slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip_dir, instanceName=name,
-                               modelIdentifier=md.coSimulation.modelIdentifier)
-        self.slave.instantiate(callbacks=cb, loggingOn=True)
+        self._args = dict(guid=md.guid, unzipDirectory=unzip_dir, instanceName=name,
+                          modelIdentifier=md.coSimulation.modelIdentifier)
+        self.unzip_dir = unzip_dir
+        self.native = _native_build_info(unzip_dir) is not None
+        self.resource_key = None  # the build constants the native resource file holds now
+        self._base = None  # the native FMU's bundled model, read when first needed
+        self._instantiate()
+
+    def _instantiate(self):
+        from fmpy.fmi2 import FMU2Slave
+
+        self.slave = FMU2Slave(**self._args)
+        self.slave.instantiate(callbacks=self._callbacks, loggingOn=True)
         self.fresh = True
+
+    def _native_constants(self, spec: RunSpec) -> list:
+        """Native FMU: write the resource file for the run's build constants (surface errors)
+        and instantiate anew (the file is read at fmi2Instantiate); return the other parameters.
+
+        Imports :mod:`reducer_fmu` (the preprocessor runs here, in the host): only for a
+        native FMU, which has no Python of its own to conflict with.
+        """
+        from reducer_fmu import fmu_interface as iface
+
+        base = self._native_base()
+        params = {p.name: p for p in iface.parameters_for(base)}
+        constants = [(n, v) for n, v in spec.parameters if n in params and params[n].native == "constant"]
+        key = tuple(sorted(constants))
+        if key != self.resource_key:
+            from reducer_fmu.fmu_native_build import rewrite_resource
+            from reducer_fmu.model import with_overrides
+
+            overrides = {}
+            for n, v in constants:
+                p = params[n]
+                if p.key is None:
+                    raise RunFailed(f"{n} is fixed in the native FMU and has no model-file key: rebuild the FMU")
+                overrides[p.key] = iface.file_value(p, v)
+            # the threads of a process share its extraction: no other instance may rewrite the
+            # file between this write and this instantiation (which reads it)
+            with _RESOURCE_LOCK:
+                try:
+                    rewrite_resource(self.unzip_dir, with_overrides(base, **overrides) if overrides else base)
+                except Exception as exc:  # noqa: BLE001 - a bad parameter set fails this run only
+                    raise RunFailed(f"native resource for {dict(constants)}: {exc}") from None
+                self.slave.freeInstance()
+                self._instantiate()
+            self.resource_key = key
+        return [(n, v) for n, v in spec.parameters if (n, v) not in constants]
+
+    def _native_base(self):
+        """The native FMU's bundled model (read once per worker)."""
+        if self._base is None:
+            from reducer_fmu.fmu_bundle import BUILD_INFO
+            from reducer_fmu.model import load_model
+
+            info = json.loads((Path(self.unzip_dir) / "resources" / BUILD_INFO).read_text(encoding="utf-8"))
+            self._base = load_model(Path(self.unzip_dir) / "resources" / info["model_file"])
+        return self._base
 
     def _log(self, env, inst, status, category, message):
         self.messages.append((int(status), message.decode("utf-8", errors="replace")))
@@ -249,11 +312,12 @@ class _Instance:
         """Window samples (n_window, channels), initialisation time (s), stepping time (s)."""
         from fmpy.fmi1 import FMICallException
 
-        s = self.slave
         missing = [n for n, _ in spec.parameters if n not in self.vr] + [c for c in spec.channels if c not in self.vr]
         if missing:
             raise RunFailed(f"the FMU has no variable(s) {missing}")
         t0 = time.perf_counter()
+        parameters = self._native_constants(spec) if self.native else list(spec.parameters)
+        s = self.slave
         if not self.fresh:
             s.reset()
         self.fresh = False
@@ -264,8 +328,8 @@ class _Instance:
         try:
             s.setupExperiment(startTime=0.0)
             s.enterInitializationMode()
-            if spec.parameters:
-                self._set_parameters(spec.parameters)
+            if parameters:
+                self._set_parameters(parameters)
             s.setReal([self.vr["motor_speed"], self.vr["motor_torque"]], [spec.motor_speed, spec.motor_torque])
             s.exitInitializationMode()
             # a pythonfmu slave cannot return fmi2Error here: failed initialisation is logged
@@ -293,6 +357,16 @@ class _Instance:
                 raise _InstanceLost(text) from None
             raise RunFailed(text) from None
         return y, t1 - t0, t2 - t1
+
+
+def _native_build_info(unzip_dir) -> dict | None:
+    """build_info.json of an extracted native reducer FMU, or None (another kind of FMU)."""
+    f = Path(unzip_dir) / "resources" / "build_info.json"
+    try:
+        info = json.loads(f.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return info if info.get("kind") == "native" else None
 
 
 class _InstanceLost(RunFailed):

@@ -5,10 +5,12 @@ pass), stages a clean FMU resources folder and lets ``pythonfmu.FmuBuilder`` zip
 
 ``resources/``
     ``evreducer_<model hash>_<code digest>.py`` (the slave, :mod:`reducer_fmu.fmu_slave`,
-    under a build-unique module name), ``reducer_fmu/`` (only the package's ``*.py``
-    files), ``model/<model file>`` (plus a file housing's matrices, same relative paths),
+    under a build-unique module name), ``reducer_fmu/`` (only the package's code files), ``model/<model file>`` (plus a file housing's matrices, same relative paths),
     ``tables.npz`` (:func:`reducer_fmu.excitation.save_tables`) and ``build_info.json``
-    (model hash, package digest and version, file names, build times).
+    (model hash, package digest and version, file names, build times), and
+    ``libevr_core.so``, the C step compiled here (:mod:`reducer_fmu.native_core`; the
+    slave falls back to numpy when it is missing or does not load, e.g. when no C
+    compiler was found at build time).
 
 The FMU is ``<out_dir>/EVReducer.fmu`` (the class name is the modelIdentifier), written
 atomically (temporary file, then rename), so a reader never sees half an FMU.
@@ -29,8 +31,9 @@ import time
 import zipfile
 from pathlib import Path
 
-from . import dynamics, excitation
-from .fmu_slave import BUILD_INFO, MODEL_IDENTIFIER, package_digest
+from . import dynamics, excitation, native_core
+from .fmu_bundle import BUILD_INFO, CODE_SUFFIXES, CORE_LIBRARY, copy_model_file, package_digest
+from .fmu_interface import MODEL_IDENTIFIER
 from .model import ModelError, load_model
 
 PACKAGE_DIR = Path(__file__).resolve().parent
@@ -44,65 +47,38 @@ def module_name(model_hash: str, digest: str) -> str:
 
 
 def _copy_package(dest: Path) -> None:
-    """Copy the ``*.py`` files of ``reducer_fmu`` (sub-packages included) to ``dest``."""
-    for f in PACKAGE_DIR.rglob("*.py"):
+    """Copy the code files of ``reducer_fmu`` (``*.py``, ``*.c``, ``*.h``; sub-packages included) to ``dest``."""
+    for f in PACKAGE_DIR.rglob("*"):
         rel = f.relative_to(PACKAGE_DIR)
-        if "__pycache__" in rel.parts:
+        if "__pycache__" in rel.parts or f.suffix not in CODE_SUFFIXES:
             continue
         target = dest / rel
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(f, target)
 
 
-def _copy_data_file(model_path: Path, name: str, key: str, dest: Path, source: Path | None = None) -> None:
-    """Copy a data file the model names (relative to it) to the same relative place under ``dest``
-    (from ``source`` when given, e.g. the housing cache, else from next to the model)."""
-    rel = Path(name)
-    if rel.is_absolute() or ".." in rel.parts:
-        raise ModelError(f"{model_path}: {key} {name!r} must be relative and inside the model's folder to be "
-                         f"bundled in the FMU")
-    (dest / rel).parent.mkdir(parents=True, exist_ok=True)
-    shutil.copy2(source if source is not None else model_path.parent / rel, dest / rel)
+def build_inputs(model_path, tables: dict | None, say, channels=None):
+    """``(resolved model path, model, tables, DynamicModel)`` of an FMU build (both kinds).
 
-
-def _copy_model(m, model_path: Path, dest: Path) -> str:
-    """Copy the model file and the data files it needs to ``dest``; return its name.
-
-    A file housing's matrices (and, in the reducer form, the interface map of a .mtx/.op4
-    superelement) keep their relative paths; a built-in solid housing's superelement is
-    copied (from the shipped file or the cache, whichever matched) to
-    ``[housing].superelement_file``, so the FMU never needs the FE mesher; measured flank
-    traces are copied too (the fit runs inside the FMU).
+    Computes the tables when ``tables`` is None; ``channels``: the excitation channels of the
+    modal model (default: the model file's switches). Raises ModelError for an invalid model
+    or one that cannot make a modal model, ValueError for tables of another model.
     """
-    dest.mkdir(parents=True)
-    shutil.copy2(model_path, dest / model_path.name)
-    for member in ("pinion", "gear"):
-        name = m.raw["surface"][member].get("measured", {}).get("file")
-        if name:
-            _copy_data_file(model_path, name, f"[surface.{member}.measured].file", dest)
-    h = m.housing
-    if h is None:
-        return model_path.name
-    if h.source == "file":
-        for name in (h.stiffness_file, h.mass_file):
-            if name:
-                _copy_data_file(model_path, name, "[housing] file", dest)
-        if m.structure is not None and m.structure.form == "reducer":
-            from .structure.superelement_io import interface_path
-
-            ip = interface_path(Path(h.stiffness_file))
-            if (model_path.parent / ip).exists():
-                _copy_data_file(model_path, str(ip), "[housing] interface map", dest)
-    elif h.source == "solid":
-        from .structure.superelement import superelement_path
-
-        if not h.superelement_file:
-            raise ModelError(f"{model_path}: [housing].superelement_file: required to bundle the housing in the FMU")
-        found = superelement_path(m)
-        if found is None:
-            raise ModelError(f"{model_path}: the housing superelement was not built (run reducer housing MODEL)")
-        _copy_data_file(model_path, h.superelement_file, "[housing].superelement_file", dest, source=found)
-    return model_path.name
+    model_path = Path(model_path).resolve()
+    m = load_model(model_path)
+    if tables is None:
+        t0 = time.perf_counter()
+        tables = excitation.build_tables(m)
+        say(f"excitation tables for model {m.hash}: {time.perf_counter() - t0:.2f} s")
+    elif str(tables["model_hash"]) != m.hash:
+        raise ValueError(f"tables are for model {tables['model_hash']}, {model_path} is {m.hash}")
+    t0 = time.perf_counter()
+    try:
+        dm = dynamics.build_dynamic_model(m, tables, channels=channels)
+    except (TypeError, AttributeError, ValueError) as exc:  # a model without the structural tables
+        raise ModelError(f"{model_path}: cannot build the FMU's modal model: {exc}") from None
+    say(f"modal model check: {dm.n_modes} modes up to {dm.cutoff_hz:g} Hz, {time.perf_counter() - t0:.2f} s")
+    return model_path, m, tables, dm
 
 
 def build_fmu(model_path, out_dir="dist", tables: dict | None = None, progress=None) -> Path:
@@ -129,21 +105,7 @@ def build_fmu(model_path, out_dir="dist", tables: dict | None = None, progress=N
     """
     say = progress or (lambda line: None)
     t_start = time.perf_counter()
-    model_path = Path(model_path).resolve()
-    m = load_model(model_path)
-    if tables is None:
-        t0 = time.perf_counter()
-        tables = excitation.build_tables(m)
-        say(f"excitation tables for model {m.hash}: {time.perf_counter() - t0:.2f} s")
-    elif str(tables["model_hash"]) != m.hash:
-        raise ValueError(f"tables are for model {tables['model_hash']}, {model_path} is {m.hash}")
-    t0 = time.perf_counter()
-    try:
-        dm = dynamics.build_dynamic_model(m, tables)
-    except (TypeError, AttributeError, ValueError) as exc:  # a model without the structural tables
-        raise ModelError(f"{model_path}: cannot build the FMU's modal model: {exc}") from None
-    say(f"modal model check: {dm.n_modes} modes up to {dm.cutoff_hz:g} Hz, {time.perf_counter() - t0:.2f} s")
-
+    model_path, m, tables, _ = build_inputs(model_path, tables, say)
     digest = package_digest(PACKAGE_DIR)
     module = module_name(m.hash, digest)
     out_dir = Path(out_dir)
@@ -156,10 +118,11 @@ def build_fmu(model_path, out_dir="dist", tables: dict | None = None, progress=N
         stage = Path(tmp) / "stage"
         stage.mkdir()
         _copy_package(stage / "reducer_fmu")
-        model_name = _copy_model(m, model_path, stage / "model")
+        model_name = copy_model_file(m, model_path, stage / "model")
         excitation.save_tables(stage / TABLES_FILE, tables)
         info = {"module": module, "model_identifier": MODEL_IDENTIFIER, "model_hash": m.hash,
                 "model_name": m.meta.name, "model_file": f"model/{model_name}", "tables_file": TABLES_FILE,
+                "tables_format": excitation.TABLE_FORMAT,
                 "package_digest": digest, "package_version": f"{version}+{digest}",
                 "tables_build_seconds": float(tables.get("build_seconds", float("nan"))),
                 "built_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
@@ -167,6 +130,12 @@ def build_fmu(model_path, out_dir="dist", tables: dict | None = None, progress=N
         script = stage / f"{module}.py"
         shutil.copy2(SLAVE_SOURCE, script)
         project = [stage / "reducer_fmu", stage / "model", stage / TABLES_FILE, stage / BUILD_INFO]
+        try:
+            t0 = time.perf_counter()
+            project.append(native_core.compile_library(stage / CORE_LIBRARY))
+            say(f"compiled the C core {CORE_LIBRARY}: {time.perf_counter() - t0:.2f} s")
+        except native_core.CompileError as exc:
+            say(f"no compiled core (the FMU steps with numpy): {exc}")
 
         from pythonfmu import FmuBuilder
 

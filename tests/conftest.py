@@ -1,5 +1,6 @@
 """Shared fixtures: the default model file, loaded model and its gear-pair geometry; the study-form
-model; a coarse-mesh reducer-form model for the housing tests.
+model; a coarse-mesh reducer-form model for the housing tests; and, built once per session (per
+xdist worker) for the FMU test modules, the default model's excitation tables and its pythonfmu FMU.
 
 Built housings go to a per-session cache folder (REDUCER_FMU_CACHE), never to the user's.
 """
@@ -50,6 +51,14 @@ def default_tables(model):
     from reducer_fmu import excitation
 
     return excitation.build_tables(model)
+
+
+@pytest.fixture(scope="session")
+def pythonfmu_fmu(tmp_path_factory, default_tables):
+    """The pythonfmu FMU of the default model (tests copy or extract it, never change it)."""
+    from reducer_fmu.fmu_build import build_fmu
+
+    return build_fmu(DEFAULT_MODEL, tmp_path_factory.mktemp("pythonfmu"), tables=default_tables)
 
 
 @pytest.fixture(scope="session")

@@ -30,6 +30,7 @@ from harness.doe_worker import RunSpec
 from harness.doe_adaptive import adaptive_study
 from harness.doe_study import FACTOR_PARAMETERS, HEADLINE_SEAT, assemble_study
 from harness.doe_report import write_outputs
+from harness.runup_job import DEFAULT_SAMPLE_RATE
 from reducer_fmu.model import DEG, RPM, UM
 
 from conftest import DEFAULT_MODEL, ROOT
@@ -92,7 +93,7 @@ def test_sampling_plan_covers_whole_periods(rpm, period_cycles, n_periods, m):
     assert 0.0558 <= plan.settle_s < 0.0558 + plan.settle_step_s
     assert plan.samples_per_rev == Z1 * m and plan.window_revolutions == n_periods * period_cycles / Z1
     with pytest.raises(ValueError, match="whole number of mesh"):
-        metrics.sampling_plan(speed, MESH_ANGLE, 1.5 * MESH_ANGLE, 0.01)
+        metrics.sampling_plan(speed, MESH_ANGLE, 1.5 * MESH_ANGLE, 0.01, 46, DEFAULT_SAMPLE_RATE)
 
 
 # ------------------------------------------------------------------ factors
@@ -377,7 +378,7 @@ def test_every_waviness_component_and_ra_are_factors_and_the_orders_follow_them(
     period are those of the model with each varied amplitude at the top of its range."""
     from harness.doe_study import factor_aliases, study_orders, wavy_model
     from harness.model_orders import tracked_orders
-    from reducer_fmu.fmu_slave import parameters_for
+    from reducer_fmu.fmu_interface import parameters_for
     from reducer_fmu.model import load_model, with_overrides
     from reducer_fmu.surface import excitation_period
     from reducer_fmu.geometry import pair_geometry
@@ -419,7 +420,7 @@ def test_every_waviness_component_and_ra_are_factors_and_the_orders_follow_them(
 # ------------------------------------------------------------------ analysis wiring
 def _synthetic_study(n=14, seed=3, max_samples=None, orders=()):
     factors = resolve_factors([], FMU_PARAMS, FACTOR_PARAMETERS)
-    plan = metrics.sampling_plan(4400 * RPM, MESH_ANGLE, 2 * math.pi, 0.05)
+    plan = metrics.sampling_plan(4400 * RPM, MESH_ANGLE, 2 * math.pi, 0.05, 46, DEFAULT_SAMPLE_RATE)
     channels = (f"housing.{HEADLINE_SEAT}.ax", "dte", "housing.input_left.ax")
     units = {channels[0]: "m/s2", "dte": "m", channels[2]: "m/s2"}
     info = {"fmu_file": "none.fmu", "model_name": "synthetic",

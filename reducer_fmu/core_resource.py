@@ -1,0 +1,206 @@
+"""The native core's resource file: a DynamicModel as the numbers the C step reads.
+
+:func:`write_core_resource` is the one exporter (DynamicModel -> resource file, CONTRACTS
+C1): the native FMU carries its output in ``resources/evreducer.core``, a native DOE run
+rewrites it per run, and the pythonfmu slave hands the same bytes to the compiled core
+in memory. The C reader is ``reducer_fmu/native/evr_model.c``; the layout is documented
+in ``docs/fmu.md`` ("The native FMU's resource file") and :data:`LAYOUT`.
+
+Generic in the model's sizes: excitation columns (:func:`channels`: every column of
+:attr:`reducer_fmu.dynamics.DynamicModel.channel_columns`, the "te" STE fluctuation
+first, then the load-centre and friction columns, several per channel) and acceleration
+rows (:func:`reducer_fmu.fmu_interface.acceleration_names`). A column carries the index of
+its channel's switch (its channel's place in :data:`reducer_fmu.mesh_forces.CHANNELS`):
+the native FMU's Boolean ``channel_<name>`` sets every column of the channel. A new channel
+or sensor row changes the numbers written here, not the C code. A column's residual seat
+displacement (``ChannelColumn.seat_residual``) is not written: it is quasi-static, so it
+enters no acceleration output (only :func:`reducer_fmu.dynamics.seat_response`'s
+displacement).
+
+All numbers little-endian: int32 sizes, float64 values, tables row-major by (torque,
+speed) column with the angle along the row, *not* padded (the C code wraps the angle
+index modulo the period).
+"""
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import fmu_interface as iface
+from .mesh_forces import CHANNELS
+
+MAGIC = b"EVRCORE2"  # 2: a fifth per-column coefficient (the switch group)
+END_MAGIC = b"EVREND01"
+N_SCALARS = 12
+N_COEF = 5  # per column: approach, mesh_force, ste, switch, switch group
+VARIABLE_TYPES = ("Real", "Integer", "Boolean")  # type codes of the variable table (evr_core.h)
+MAX_STEP_S = 100.0  # a longer communication step is refused (it would run for minutes)
+MAX_SUBSTEPS = 256  # sub-steps per propagator: larger steps are split into equal chunks
+RESOURCE_NAME = "evreducer.core"
+DAMPING_STEP = 0.01  # change of a damping ratio for its (exact, affine) slope; inside every bound
+
+LAYOUT = """\
+bytes 0-7     magic "EVRCORE2"
+int32 x 8     n_modes, n_channels, n_acc, n_torque, n_speed, n_angle, n_damping, n_vars
+char x 64     GUID of the modelDescription this file belongs to (NUL padded)
+float64 x 12  k_n, c_n, cos_beta_b, rb1, ratio z2/z1, d_angle, period, excitation_gain,
+              cutoff_hz, max_step_s, max_substeps, 0
+float64       omega (n), zeta (n), v_modes (n), phi_acc (n_acc, n),
+              damping parameters at build (n_damping),
+              d [zeta (n), c_n] / d parameter (n_damping, n + 1),
+              torque axis (n_torque), speed axis (n_speed), ste_mean (n_torque*n_speed),
+              loss (n_torque*n_speed, n_angle),
+              per column (n_channels of them): gamma (n),
+                           [approach, mesh_force, ste, switch, switch group] (5),
+                           table (n_torque*n_speed, n_angle),
+              variables (n_vars, 7): vr, type (0 Real 1 Integer 2 Boolean), kind, index, start, min, max
+uint32        length of the names block; names of the variables, NUL separated
+uint32        length of the validity block; per (torque, speed) column (n_torque*n_speed)
+              why it is outside the linear model, "" when valid, NUL separated
+bytes         end marker "EVREND01"
+"""
+
+
+@dataclass(frozen=True)
+class Channel:
+    """An excitation column: modal force per unit table value ``gamma`` (n_modes,), its
+    periodic ``table`` (n_columns, n_angle) and per unit value its residual (truncated-mode)
+    normal mesh approach (m), its direct mesh-force term (N) and its share of the ``ste``
+    output; ``switch``: 1 on, 0 off; ``group``: the switch parameter that sets it (its
+    channel's index in :data:`reducer_fmu.mesh_forces.CHANNELS`)."""
+
+    name: str
+    gamma: np.ndarray
+    table: np.ndarray
+    approach: float
+    mesh_force: float
+    ste: float
+    switch: float = 1.0
+    group: int = 0
+
+
+def channels(dm) -> tuple[Channel, ...]:
+    """The excitation columns of ``dm`` in input-vector order (:attr:`DynamicModel.channel_columns`).
+
+    A model that carries its own ``channels`` (a tuple of :class:`Channel`) gives those.
+    """
+    own = getattr(dm, "channels", None)
+    if own is not None:
+        return tuple(own)
+    return tuple(Channel(c.name, c.gamma, c.table, approach=c.approach, mesh_force=c.mesh_force, ste=c.ste,
+                         switch=c.switch, group=CHANNELS.index(c.channel)) for c in dm.channel_columns)
+
+
+@dataclass(frozen=True)
+class DampingBasis:
+    """zeta(p) = zeta + sum_k sens[k, :n] (p_k - p0[k]) for the named damping parameters, and the
+    same for the mesh damping coefficient c_n (N s/m) in column n."""
+
+    names: tuple
+    p0: np.ndarray
+    sens: np.ndarray  # (n_damping, n_modes + 1)
+
+
+def damping_basis(model, dm, structure=None) -> DampingBasis:
+    """Sensitivities of the modal damping ratios to the FMU's damping parameters.
+
+    The damping matrix ``C = alpha M + beta K_s + C_el + c_n V V^T`` is linear in
+    ``alpha, beta`` (a fixed 2x2 solve from the two Rayleigh target ratios) and in
+    ``c_n`` (proportional to the mesh damping ratio), and the modes do not depend on C:
+    so each modal ratio is affine in the three parameters, and one unit change of each
+    gives the exact slope. With ``rayleigh_from = "coefficients"`` the target ratios have
+    no effect (slope 0).
+    """
+    from threadpoolctl import threadpool_limits
+
+    from .dynamics import modal_damping_ratios
+    from .model import with_overrides
+    from .structure.assembly import build_structure
+    from .structure.modal import modal_analysis
+
+    params = [p for p in iface.parameters_for(model) if p.native == "damping"]  # variables()' order
+    with threadpool_limits(limits=1, user_api="blas"):
+        st = structure if structure is not None else build_structure(model)
+        res = modal_analysis(st)
+        c_n = st.mesh.c
+        keep = res.frequencies_hz <= dm.cutoff_hz
+        base = modal_damping_ratios(st, res)[keep]
+        sens, p0 = [], []
+        for p in params:
+            v0 = iface.parameter_default(p, model)
+            p0.append(v0)
+            _, hi = iface.parameter_bounds(p)
+            step = DAMPING_STEP if hi is None or v0 + DAMPING_STEP * p.scale <= hi else -DAMPING_STEP
+            other = with_overrides(model, **{p.key: v0 / p.scale + step})
+            st_other = build_structure(other)
+            z = modal_damping_ratios(st_other, res)[keep]
+            sens.append(np.append(z - base, st_other.mesh.c - c_n) / (step * p.scale))
+    return DampingBasis(tuple(p.name for p in params), np.array(p0, dtype=float),
+                        np.array(sens, dtype=float).reshape(len(params), dm.omega.size + 1))
+
+
+def validity_reasons(dm) -> list[str]:
+    """Per (torque, speed) table column, why the linear model does not hold there ("" when it does;
+    :func:`reducer_fmu.dynamics.validity_message` words it the same way)."""
+    nts = dm.torque.size * dm.speed.size
+    flagged = getattr(dm, "invalid_columns", None)
+    if flagged is None:
+        return [""] * nts
+    ns = dm.speed.size
+    return ["; ".join(dm.validity.reasons(*divmod(r, ns))) if flagged[r] else "" for r in range(nts)]
+
+
+def write_core_resource(dm, target=None, *, guid: str = "", variables=(), damping: DampingBasis | None = None,
+                        max_step_s: float = MAX_STEP_S) -> bytes:
+    """The resource file of ``dm`` (bytes); also written to ``target`` when given.
+
+    ``variables``: :func:`reducer_fmu.fmu_interface.variables` (the value references the C
+    FMI layer serves; empty for the pythonfmu slave's in-memory core). ``damping``: the
+    damping parameters the C code may change (:func:`damping_basis`; None: none).
+    """
+    chans = channels(dm)
+    n = dm.omega.size
+    nts = dm.torque.size * dm.speed.size
+    n_angle = chans[0].table.shape[1]
+    phi_acc = np.asarray(dm.phi_out, dtype=float)
+    basis = damping or DampingBasis((), np.zeros(0), np.zeros((0, n + 1)))
+    if len(guid.encode()) > 64:
+        raise ValueError("GUID longer than 64 bytes")
+    parts = [MAGIC, struct.pack("<8i", n, len(chans), phi_acc.shape[0], dm.torque.size, dm.speed.size, n_angle,
+                                len(basis.names), len(variables)),
+             guid.encode().ljust(64, b"\0")]
+    scalars = [dm.k_n, dm.c_n, dm.cos_beta_b, dm.rb1, dm.ratio, dm.d_angle, dm.period, dm.excitation_gain,
+               dm.cutoff_hz, max_step_s, MAX_SUBSTEPS, 0.0]
+    assert len(scalars) == N_SCALARS
+    arrays = [np.array(scalars), dm.omega, dm.zeta, dm.v_modes, phi_acc, basis.p0, basis.sens, dm.torque, dm.speed,
+              dm.ste_mean, dm.loss_t[:, :n_angle]]
+    for ch in chans:
+        if ch.table.shape != (nts, n_angle) or ch.gamma.shape != (n,):
+            raise ValueError(f"channel {ch.name}: table {ch.table.shape} / gamma {ch.gamma.shape} do not fit "
+                             f"({nts}, {n_angle}) / ({n},)")
+        coef = np.array([ch.approach, ch.mesh_force, ch.ste, ch.switch, ch.group])
+        assert coef.size == N_COEF
+        arrays += [ch.gamma, coef, ch.table]
+    rows = []
+    for v in variables:
+        kind, index = v.native
+        lo = v.meta.min if v.meta.min is not None else math.nan
+        hi = v.meta.max if v.meta.max is not None else math.nan
+        start = v.start if v.start is not None else math.nan
+        rows.append([v.vr, VARIABLE_TYPES.index(v.type), kind, index, float(start), lo, hi])
+    arrays.append(np.array(rows, dtype=float).reshape(len(variables), 7))
+    parts += [np.ascontiguousarray(a, dtype="<f8").tobytes() for a in arrays]
+    names = b"".join(v.name.encode() + b"\0" for v in variables)
+    reasons = b"".join(text.encode() + b"\0" for text in validity_reasons(dm))
+    parts += [struct.pack("<I", len(names)), names, struct.pack("<I", len(reasons)), reasons, END_MAGIC]
+    data = b"".join(parts)
+    if target is not None:
+        target = Path(target)
+        partial = target.with_name(f".{target.name}.tmp")
+        partial.write_bytes(data)
+        partial.replace(target)  # a reader never sees half a file
+    return data
