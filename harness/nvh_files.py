@@ -78,13 +78,32 @@ def _uff_set(x, y, id1, name, node, direction, meta, even, abscissa_type, abscis
         z_axis_axis_units_lab=z_unit, data=np.asarray(y, dtype=float), x=np.asarray(x, dtype=float), **_COMMON)
 
 
+WRITE_CHUNK = 64  # data sets per pyuff call (see _write)
+
+
 def _write(path: Path, sets: list[dict]) -> Path:
+    """Write ``sets`` to ``path`` (replaced), ``WRITE_CHUNK`` at a time through a scratch file.
+
+    pyuff re-reads the whole file after every data set it writes (``UFF.refresh``), so one
+    ``write_sets`` of n sets costs O(n^2): ~20 min for a run-up's ~7000 spectra. A UFF file is
+    a plain sequence of data sets, so chunks written to a small scratch file and appended
+    give the same file in O(n).
+    """
     import pyuff
 
     path = Path(path)
-    if path.exists():
-        path.unlink()
-    pyuff.UFF(str(path)).write_sets(sets, mode="add")
+    partial = path.with_name(f".{path.name}.partial")
+    scratch = path.with_name(f".{path.name}.chunk")
+    try:
+        with open(partial, "wb") as out:
+            for i in range(0, len(sets), WRITE_CHUNK):
+                scratch.unlink(missing_ok=True)
+                pyuff.UFF(str(scratch)).write_sets(sets[i:i + WRITE_CHUNK], mode="add")
+                out.write(scratch.read_bytes())
+        partial.replace(path)
+    finally:
+        scratch.unlink(missing_ok=True)
+        partial.unlink(missing_ok=True)
     return path
 
 

@@ -108,12 +108,14 @@ class DampingBasis:
 def damping_basis(model, dm, structure=None) -> DampingBasis:
     """Sensitivities of the modal damping ratios to the FMU's damping parameters.
 
-    The damping matrix ``C = alpha M + beta K_s + C_el + c_n V V^T`` is linear in
-    ``alpha, beta`` (a fixed 2x2 solve from the two Rayleigh target ratios) and in
-    ``c_n`` (proportional to the mesh damping ratio), and the modes do not depend on C:
-    so each modal ratio is affine in the three parameters, and one unit change of each
-    gives the exact slope. With ``rayleigh_from = "coefficients"`` the target ratios have
-    no effect (slope 0).
+    The damping matrix ``C = C_s + C_el + c_n V V^T`` is linear in the structural
+    parameters: Rayleigh ``C_s = alpha M + beta K_s`` in ``alpha, beta`` (a fixed 2x2 solve
+    from the two target ratios), modal damping ``C_s = M Phi diag(2 zeta w) Phi^T M`` in the
+    one ratio ``modal_ratio`` (:mod:`reducer_fmu.structure.damping`), and in ``c_n``
+    (proportional to the mesh damping ratio); the modes do not depend on C: so each modal
+    ratio is affine in the parameters the model has (:func:`reducer_fmu.fmu_interface.parameters_for`),
+    and one unit change of each gives the exact slope. With ``rayleigh_from = "coefficients"``
+    the target ratios have no effect (slope 0).
     """
     from threadpoolctl import threadpool_limits
 

@@ -54,6 +54,25 @@ def test_spectra_uff_round_trip(tmp_path):
         nf.write_spectra_uff(tmp_path / "bad.uff", f**1.1, rpm, amp, CHANNELS, {})
 
 
+def test_uff_written_in_chunks_equals_pyuffs_own_file(tmp_path):
+    """Chunked writing (3 chunks, the last one partial) gives byte for byte the file of one
+    pyuff call over every set (the quadratic path it replaces), and nothing else is left behind."""
+    import pyuff
+
+    rng = np.random.default_rng(3)
+    f = np.arange(64) * 10.0
+    n = 2 * nf.WRITE_CHUNK + 5
+    sets = [nf._uff_set(f, rng.uniform(0, 1, f.size), f"spectrum {k}", CHANNELS[k % 12], 1, 1 + k % 3,
+                        {"model": "m", "date": "2026-12-15T08:00:00"}, True, nf.FREQUENCY, "Hz")
+            for k in range(n)]
+    (tmp_path / "mine").mkdir()
+    mine = nf._write(tmp_path / "mine" / "a.uff", sets)
+    pyuff.UFF(str(tmp_path / "one.uff")).write_sets(sets, mode="add")
+    assert mine.read_bytes() == (tmp_path / "one.uff").read_bytes()
+    assert [p.name for p in (tmp_path / "mine").iterdir()] == ["a.uff"]
+    assert len(nf.read_uff(mine)) == n
+
+
 def test_mdf4_round_trip(tmp_path):
     t = np.arange(20000) / 51200.0
     chans = {"motor_speed": (100 + 50 * t, "rad/s", "pinion speed"),

@@ -120,7 +120,7 @@ def test_runup_records_and_analyses_the_sensors(model, default_dm):
     from harness import runup_job
     from harness.model_orders import TrackedOrder
     from reducer_fmu import dynamics
-    from reducer_fmu.fmu_slave import model_outputs
+    from reducer_fmu.fmu_interface import model_outputs
 
     channels = runup.model_channels(model)
     sensors = tuple(f"housing.{s.name}.{ax}" for s in model.sensors for ax in runup.AXES)
