@@ -22,11 +22,14 @@ class OptionError(ValueError):
 
 
 def check_options(rpm_from: float, rpm_to: float, torque: float, duration: float, sample_rate: float,
-                  orders, z1: int, table_rpm_max: float | None = None, table_torque=None) -> None:
+                  orders, z1: int, table_rpm_max: float | None = None, table_torque=None,
+                  min_revolutions: float = 0.0) -> None:
     """Refuse options that cannot give a valid run-up, before anything is simulated.
 
     The sample rate must resolve the highest tracked order at the top speed:
-    ``sample_rate > 2 * max(orders) * rpm_to / 60`` (Nyquist).
+    ``sample_rate > 2 * max(orders) * rpm_to / 60`` (Nyquist). The linear ramp turns the pinion
+    ``duration * (rpm_from + rpm_to) / 120`` revolutions, which must reach ``min_revolutions``
+    (the analysis's longest block and one hop).
     """
     if not (math.isfinite(rpm_from) and math.isfinite(rpm_to)) or rpm_from < 0:
         raise OptionError(f"--rpm-from must be >= 0 and finite, got {rpm_from}")
@@ -41,6 +44,11 @@ def check_options(rpm_from: float, rpm_to: float, torque: float, duration: float
         raise OptionError(f"--rpm-to {rpm_to:g} rpm is above the excitation tables' top speed {table_rpm_max:g} rpm")
     if not duration > 0:
         raise OptionError(f"--duration must be > 0 s, got {duration:g}")
+    revolutions = duration * (rpm_from + rpm_to) / 120.0
+    if revolutions < min_revolutions:
+        raise OptionError(f"--duration {duration:g} s turns the pinion {revolutions:.1f} revolutions from "
+                          f"{rpm_from:g} to {rpm_to:g} rpm; the analysis needs at least {min_revolutions:g}: "
+                          f"use --duration >= {min_revolutions * 120.0 / (rpm_from + rpm_to):.3g} s")
     orders = list(orders)
     if not orders or min(orders) <= 0:
         raise OptionError(f"orders must be positive, got {orders}")

@@ -444,7 +444,8 @@ def run(args) -> int:
                                         revs_per_block=CUT_REVS)
         check_options(args.rpm_from, args.rpm_to, args.torque, duration, args.sample_rate,
                       [t.order for t in tracked], model.pair.z1, table_rpm_max=model.tables.speed[-1] / RPM,
-                      table_torque=(model.tables.torque[0], model.tables.torque[-1]))
+                      table_torque=(model.tables.torque[0], model.tables.torque[-1]),
+                      min_revolutions=MAP_REVS + MAP_HOP_REVS)
     except OptionError as exc:
         print(f"reducer runup: error: {exc}", file=sys.stderr)
         return 2

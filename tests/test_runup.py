@@ -17,6 +17,8 @@ from reducer_fmu.model import RPM
     (dict(duration=0), "--duration must be > 0"),
     (dict(sample_rate=10000), r"Nyquist limit needs more than 13800 Hz"),
     (dict(orders=[]), "orders must be positive"),
+    # 600 -> 6000 rpm in 0.1 s turns the pinion 0.1 * 6600 / 120 = 5.5 revolutions
+    (dict(duration=0.1, min_revolutions=9), r"turns the pinion 5\.5 revolutions.*--duration >= 0\.164 s"),
 ])
 def test_bad_options_are_refused_with_a_reason(kwargs, msg):
     opts = dict(rpm_from=600, rpm_to=6000, torque=50, duration=4, sample_rate=20000, orders=[23, 46, 69], z1=23,

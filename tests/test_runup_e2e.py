@@ -21,6 +21,9 @@ def test_bad_options_are_refused_before_any_simulation(tmp_path, capsys):
     assert "Nyquist" in capsys.readouterr().err
     assert main(["runup", str(DEFAULT_MODEL), "--out", str(out), "--map-channel", "gearbox.q"]) == 2
     assert "not a channel" in capsys.readouterr().err
+    # 5.5 revolutions: shorter than one order-map block; the message gives the shortest duration
+    assert main(["runup", str(DEFAULT_MODEL), "--out", str(out), "--duration", "0.1"]) == 2
+    assert "use --duration >= 0.164 s" in capsys.readouterr().err
     assert not out.exists()  # nothing was built or simulated
 
 
