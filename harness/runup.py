@@ -191,6 +191,13 @@ def format_resonance_table(rows, order: float, scaling: str, label: str = "") ->
         best = largest_peak(r)
         mode = (f"{best['natural_frequency_hz']:.0f} Hz (mode {best['mode']}, {best['mode_description']})"
                 if best else "-")
+        # the cut's maximum can lie at an end of the record, still rising into a resonance above it:
+        # then the mode beside it belongs to another speed, so say which
+        if best and best["amplitude_m_per_s2"] < r["max_amplitude_m_per_s2"]:
+            mode = (f"maximum not a peak; largest peak {best['amplitude_m_per_s2']:.4g} at {best['rpm']:.0f} rpm: "
+                    + mode)
+        elif not best:
+            mode = "maximum not a peak; no peak"
         lines.append(f"{r['seat']:<14}{r['direction']:>4}{r['rpm_at_max']:>13.0f}"
                      f"{r['max_amplitude_m_per_s2']:>18.4g}  {mode}")
     return "\n".join(lines)

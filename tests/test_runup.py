@@ -113,3 +113,17 @@ def test_sensor_band_passes_the_band_and_removes_dc_and_above():
     assert spec[np.argmin(abs(f - 1000))] == pytest.approx(1.0, rel=0.02)
     assert spec[np.argmin(abs(f - 19000))] < 0.05
     assert abs(y[core].mean()) < 1e-3
+
+
+def test_resonance_table_says_when_the_maximum_is_not_a_peak():
+    """A cut still rising at the end of the ramp has its maximum there: the mode column must not
+    pin that maximum on the largest peak's mode at another speed."""
+    peak = {"rpm": 3310.0, "amplitude_m_per_s2": 1.525, "natural_frequency_hz": 1269.0, "mode": 4,
+            "mode_description": "housing"}
+    rows = [dict(seat="input_left", direction="Y", rpm_at_max=5992.0, max_amplitude_m_per_s2=2.95, peaks=[peak]),
+            dict(seat="input_left", direction="Z", rpm_at_max=3310.0, max_amplitude_m_per_s2=1.525, peaks=[peak]),
+            dict(seat="input_left", direction="X", rpm_at_max=600.0, max_amplitude_m_per_s2=0.1, peaks=[])]
+    ends, peak_row, none = runup.format_resonance_table(rows, 23, "rms").splitlines()[2:]
+    assert "5992" in ends and "maximum not a peak; largest peak 1.525 at 3310 rpm: 1269 Hz (mode 4" in ends
+    assert "not a peak" not in peak_row and peak_row.endswith("1269 Hz (mode 4, housing)")
+    assert none.endswith("maximum not a peak; no peak")
