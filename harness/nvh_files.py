@@ -79,12 +79,26 @@ def _uff_set(x, y, id1, name, node, direction, meta, even, abscissa_type, abscis
 
 
 def _write(path: Path, sets: list[dict]) -> Path:
+    """Write the sets one by one into a scratch file and append its bytes to ``path``.
+
+    pyuff 2.x re-scans the whole file after every set it writes (``UFF._write_set`` ends in
+    ``refresh()``), so writing n sets into one growing file costs O(n^2): 3600 spectra took
+    165 s against 9.7 s for 900. A scratch file of one set keeps it linear; the bytes are
+    pyuff's own.
+    """
     import pyuff
 
     path = Path(path)
-    if path.exists():
-        path.unlink()
-    pyuff.UFF(str(path)).write_sets(sets, mode="add")
+    scratch = path.with_name(path.name + ".set")
+    try:
+        with open(path, "wb") as out:
+            for dset in sets:
+                # "add" to an empty file: pyuff's "overwrite" truncates a binary set after its header
+                scratch.unlink(missing_ok=True)
+                pyuff.UFF(str(scratch)).write_sets(dset, mode="add")
+                out.write(scratch.read_bytes())
+    finally:
+        scratch.unlink(missing_ok=True)
     return path
 
 

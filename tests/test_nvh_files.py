@@ -69,3 +69,22 @@ def test_mdf4_round_trip(tmp_path):
     p32 = nf.write_mdf(tmp_path / "runup32.mf4", t, chans)
     ts, samples, _ = nf.read_mdf(p32, [CHANNELS[3]])[CHANNELS[3]]
     np.testing.assert_allclose(samples, chans[CHANNELS[3]][0], rtol=0, atol=1e-7)  # float32 samples
+
+
+def test_set_by_set_writing_gives_pyuffs_own_file(tmp_path):
+    """The writer appends one scratch-file set at a time (linear time, where pyuff's own writing
+    into one file re-scans it after every set): the bytes must be those pyuff writes itself,
+    binary (spectra) and ASCII (cuts) sets mixed."""
+    import pyuff
+
+    rng = np.random.default_rng(3)
+    meta = {"model": "m", "date": "2026-12-15T00:00:00"}
+    sets = [nf._uff_set(np.arange(64) * 10.0, rng.uniform(0, 1, 64), "spectrum", CHANNELS[c], 1 + c // 3, 1 + c % 3,
+                        meta, True, nf.FREQUENCY, "Hz", z=1000.0 + c, z_type=nf.RPM_TYPE, z_unit="rpm")
+            for c in range(5)]
+    sets += [nf._uff_set(np.sort(rng.uniform(600, 6000, 40)), rng.uniform(0, 1, 40), "cut", CHANNELS[c],
+                         1 + c // 3, 1 + c % 3, meta, False, nf.RPM_TYPE, "rpm") for c in range(3)]
+    pyuff.UFF(str(tmp_path / "own.uff")).write_sets([dict(s) for s in sets], mode="add")
+    ours = nf._write(tmp_path / "ours.uff", [dict(s) for s in sets])
+    assert ours.read_bytes() == (tmp_path / "own.uff").read_bytes()
+    assert not (tmp_path / "ours.uff.set").exists()
