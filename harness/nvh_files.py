@@ -78,32 +78,27 @@ def _uff_set(x, y, id1, name, node, direction, meta, even, abscissa_type, abscis
         z_axis_axis_units_lab=z_unit, data=np.asarray(y, dtype=float), x=np.asarray(x, dtype=float), **_COMMON)
 
 
-WRITE_CHUNK = 64  # data sets per pyuff call (see _write)
-
-
 def _write(path: Path, sets: list[dict]) -> Path:
-    """Write ``sets`` to ``path`` (replaced), ``WRITE_CHUNK`` at a time through a scratch file.
+    """Write the sets one by one into a scratch file and append its bytes to ``path``.
 
-    pyuff re-reads the whole file after every data set it writes (``UFF.refresh``), so one
-    ``write_sets`` of n sets costs O(n^2): ~20 min for a run-up's ~7000 spectra. A UFF file is
-    a plain sequence of data sets, so chunks written to a small scratch file and appended
-    give the same file in O(n).
+    pyuff 2.x re-scans the whole file after every set it writes (``UFF._write_set`` ends in
+    ``refresh()``), so writing n sets into one growing file costs O(n^2): 3600 spectra took
+    165 s against 9.7 s for 900. A scratch file of one set keeps it linear; the bytes are
+    pyuff's own.
     """
     import pyuff
 
     path = Path(path)
-    partial = path.with_name(f".{path.name}.partial")
-    scratch = path.with_name(f".{path.name}.chunk")
+    scratch = path.with_name(path.name + ".set")
     try:
-        with open(partial, "wb") as out:
-            for i in range(0, len(sets), WRITE_CHUNK):
+        with open(path, "wb") as out:
+            for dset in sets:
+                # "add" to an empty file: pyuff's "overwrite" truncates a binary set after its header
                 scratch.unlink(missing_ok=True)
-                pyuff.UFF(str(scratch)).write_sets(sets[i:i + WRITE_CHUNK], mode="add")
+                pyuff.UFF(str(scratch)).write_sets(dset, mode="add")
                 out.write(scratch.read_bytes())
-        partial.replace(path)
     finally:
         scratch.unlink(missing_ok=True)
-        partial.unlink(missing_ok=True)
     return path
 
 

@@ -54,25 +54,6 @@ def test_spectra_uff_round_trip(tmp_path):
         nf.write_spectra_uff(tmp_path / "bad.uff", f**1.1, rpm, amp, CHANNELS, {})
 
 
-def test_uff_written_in_chunks_equals_pyuffs_own_file(tmp_path):
-    """Chunked writing (3 chunks, the last one partial) gives byte for byte the file of one
-    pyuff call over every set (the quadratic path it replaces), and nothing else is left behind."""
-    import pyuff
-
-    rng = np.random.default_rng(3)
-    f = np.arange(64) * 10.0
-    n = 2 * nf.WRITE_CHUNK + 5
-    sets = [nf._uff_set(f, rng.uniform(0, 1, f.size), f"spectrum {k}", CHANNELS[k % 12], 1, 1 + k % 3,
-                        {"model": "m", "date": "2026-12-15T08:00:00"}, True, nf.FREQUENCY, "Hz")
-            for k in range(n)]
-    (tmp_path / "mine").mkdir()
-    mine = nf._write(tmp_path / "mine" / "a.uff", sets)
-    pyuff.UFF(str(tmp_path / "one.uff")).write_sets(sets, mode="add")
-    assert mine.read_bytes() == (tmp_path / "one.uff").read_bytes()
-    assert [p.name for p in (tmp_path / "mine").iterdir()] == ["a.uff"]
-    assert len(nf.read_uff(mine)) == n
-
-
 def test_mdf4_round_trip(tmp_path):
     t = np.arange(20000) / 51200.0
     chans = {"motor_speed": (100 + 50 * t, "rad/s", "pinion speed"),
@@ -88,3 +69,22 @@ def test_mdf4_round_trip(tmp_path):
     p32 = nf.write_mdf(tmp_path / "runup32.mf4", t, chans)
     ts, samples, _ = nf.read_mdf(p32, [CHANNELS[3]])[CHANNELS[3]]
     np.testing.assert_allclose(samples, chans[CHANNELS[3]][0], rtol=0, atol=1e-7)  # float32 samples
+
+
+def test_set_by_set_writing_gives_pyuffs_own_file(tmp_path):
+    """The writer appends one scratch-file set at a time (linear time, where pyuff's own writing
+    into one file re-scans it after every set): the bytes must be those pyuff writes itself,
+    binary (spectra) and ASCII (cuts) sets mixed."""
+    import pyuff
+
+    rng = np.random.default_rng(3)
+    meta = {"model": "m", "date": "2026-12-15T00:00:00"}
+    sets = [nf._uff_set(np.arange(64) * 10.0, rng.uniform(0, 1, 64), "spectrum", CHANNELS[c], 1 + c // 3, 1 + c % 3,
+                        meta, True, nf.FREQUENCY, "Hz", z=1000.0 + c, z_type=nf.RPM_TYPE, z_unit="rpm")
+            for c in range(5)]
+    sets += [nf._uff_set(np.sort(rng.uniform(600, 6000, 40)), rng.uniform(0, 1, 40), "cut", CHANNELS[c],
+                         1 + c // 3, 1 + c % 3, meta, False, nf.RPM_TYPE, "rpm") for c in range(3)]
+    pyuff.UFF(str(tmp_path / "own.uff")).write_sets([dict(s) for s in sets], mode="add")
+    ours = nf._write(tmp_path / "ours.uff", [dict(s) for s in sets])
+    assert ours.read_bytes() == (tmp_path / "own.uff").read_bytes()
+    assert not (tmp_path / "ours.uff.set").exists()

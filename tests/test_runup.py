@@ -17,6 +17,8 @@ from reducer_fmu.model import RPM
     (dict(duration=0), "--duration must be > 0"),
     (dict(sample_rate=10000), r"Nyquist limit needs more than 13800 Hz"),
     (dict(orders=[]), "orders must be positive"),
+    # 600 -> 6000 rpm in 0.1 s turns the pinion 0.1 * 6600 / 120 = 5.5 revolutions
+    (dict(duration=0.1, min_revolutions=9), r"turns the pinion 5\.5 revolutions.*--duration >= 0\.164 s"),
 ])
 def test_bad_options_are_refused_with_a_reason(kwargs, msg):
     opts = dict(rpm_from=600, rpm_to=6000, torque=50, duration=4, sample_rate=20000, orders=[23, 46, 69], z1=23,
@@ -144,3 +146,17 @@ def test_runup_records_and_analyses_the_sensors(model, default_dm):
     assert ana.channels == channels and ana.cut.amplitude.shape[2] == len(channels)
     assert ana.steady.outputs == channels and ana.steady.amplitude.shape[2] == len(channels)
     assert runup_job.parse_channel(f"{model.sensors[0].name}.z", channels) == f"housing.{model.sensors[0].name}.az"
+
+
+def test_resonance_table_says_when_the_maximum_is_not_a_peak():
+    """A cut still rising at the end of the ramp has its maximum there: the mode column must not
+    pin that maximum on the largest peak's mode at another speed."""
+    peak = {"rpm": 3310.0, "amplitude_m_per_s2": 1.525, "natural_frequency_hz": 1269.0, "mode": 4,
+            "mode_description": "housing"}
+    rows = [dict(seat="input_left", direction="Y", rpm_at_max=5992.0, max_amplitude_m_per_s2=2.95, peaks=[peak]),
+            dict(seat="input_left", direction="Z", rpm_at_max=3310.0, max_amplitude_m_per_s2=1.525, peaks=[peak]),
+            dict(seat="input_left", direction="X", rpm_at_max=600.0, max_amplitude_m_per_s2=0.1, peaks=[])]
+    ends, peak_row, none = runup.format_resonance_table(rows, 23, "rms").splitlines()[2:]
+    assert "5992" in ends and "maximum not a peak; largest peak 1.525 at 3310 rpm: 1269 Hz (mode 4" in ends
+    assert "not a peak" not in peak_row and peak_row.endswith("1269 Hz (mode 4, housing)")
+    assert none.endswith("maximum not a peak; no peak")
