@@ -100,9 +100,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    code = main()
-    # pythonfmu 0.7.0 can corrupt the heap while the interpreter shuts down after using the FMU
-    # (README, "The FMU"): leave without teardown once everything is written
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+    sys.exit(main())  # a normal exit: the FMU guards pythonfmu's exit path itself (docs/fmu.md)

@@ -90,7 +90,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    code = main()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)  # pythonfmu 0.7.0 exit-time heap corruption (README, "The FMU")
+    sys.exit(main())  # a normal exit: the FMU guards pythonfmu's exit path itself (docs/fmu.md)

@@ -326,10 +326,12 @@ def test_the_study_form_runs_through_the_fmu(tmp_path):
     from reducer_fmu.fmu_build import build_fmu
 
     fmu = build_fmu(ROOT / "models" / "ev_reducer_study.toml", tmp_path)
-    code = ("import fmpy, numpy as np, os, sys; "
+    code = ("import fmpy, numpy as np; "
             f"r = fmpy.simulate_fmu({str(fmu)!r}, stop_time=0.01, output_interval=5e-5, "
             "start_values={'motor_speed': 300.0, 'motor_torque': 50.0}); "
             "print(len([n for n in r.dtype.names if n.startswith('housing.')]), r['time'][-1], "
-            "float(np.abs(r['housing.output_right.ay']).max())); sys.stdout.flush(); os._exit(0)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600).stdout.split()
+            "float(np.abs(r['housing.output_right.ay']).max()))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]  # a normal interpreter exit, no abort
+    out = proc.stdout.split()
     assert int(out[0]) == 12 and float(out[1]) == pytest.approx(0.01) and float(out[2]) > 0.0
