@@ -23,15 +23,27 @@ class OptionError(ValueError):
     """A run-up option that cannot work; the message says why and what to change."""
 
 
-def check_options(rpm_from: float, rpm_to: float, torque: float, duration: float, sample_rate: float,
+def check_duration(duration: float, rpm_from: float, rpm_to: float, min_revolutions: float = 0.0) -> None:
+    """Refuse a ramp duration the analysis cannot use: the linear ramp turns the pinion
+    ``duration * (rpm_from + rpm_to) / 120`` revolutions, which must reach ``min_revolutions``
+    (the analysis's longest block and one hop)."""
+    if not duration > 0:
+        raise OptionError(f"--duration must be > 0 s, got {duration:g}")
+    revolutions = duration * (rpm_from + rpm_to) / 120.0
+    if revolutions < min_revolutions:
+        raise OptionError(f"--duration {duration:g} s turns the pinion {revolutions:.1f} revolutions from "
+                          f"{rpm_from:g} to {rpm_to:g} rpm; the analysis needs at least {min_revolutions:g}: "
+                          f"use --duration >= {min_revolutions * 120.0 / (rpm_from + rpm_to):.3g} s")
+
+
+def check_options(rpm_from: float, rpm_to: float, torque: float, duration: float | None, sample_rate: float,
                   orders, z1: int, table_rpm_max: float | None = None, table_torque=None,
                   min_revolutions: float = 0.0) -> None:
     """Refuse options that cannot give a valid run-up, before anything is simulated.
 
     The sample rate must resolve the highest tracked order at the top speed:
-    ``sample_rate > 2 * max(orders) * rpm_to / 60`` (Nyquist). The linear ramp turns the pinion
-    ``duration * (rpm_from + rpm_to) / 120`` revolutions, which must reach ``min_revolutions``
-    (the analysis's longest block and one hop).
+    ``sample_rate > 2 * max(orders) * rpm_to / 60`` (Nyquist). ``duration`` None (the default
+    duration, which needs the modes) is left to :func:`check_duration` once it is known.
     """
     if not (math.isfinite(rpm_from) and math.isfinite(rpm_to)) or rpm_from < 0:
         raise OptionError(f"--rpm-from must be >= 0 and finite, got {rpm_from}")
@@ -44,13 +56,8 @@ def check_options(rpm_from: float, rpm_to: float, torque: float, duration: float
                           f"({table_torque[0]:g} - {table_torque[1]:g} N.m); widen [tables].torque_nm")
     if table_rpm_max is not None and rpm_to > table_rpm_max * (1 + 1e-9):
         raise OptionError(f"--rpm-to {rpm_to:g} rpm is above the excitation tables' top speed {table_rpm_max:g} rpm")
-    if not duration > 0:
-        raise OptionError(f"--duration must be > 0 s, got {duration:g}")
-    revolutions = duration * (rpm_from + rpm_to) / 120.0
-    if revolutions < min_revolutions:
-        raise OptionError(f"--duration {duration:g} s turns the pinion {revolutions:.1f} revolutions from "
-                          f"{rpm_from:g} to {rpm_to:g} rpm; the analysis needs at least {min_revolutions:g}: "
-                          f"use --duration >= {min_revolutions * 120.0 / (rpm_from + rpm_to):.3g} s")
+    if duration is not None:
+        check_duration(duration, rpm_from, rpm_to, min_revolutions)
     orders = list(orders)
     if not orders or min(orders) <= 0:
         raise OptionError(f"orders must be positive, got {orders}")

@@ -47,7 +47,7 @@ from . import model_orders, order_peaks, order_spectra
 from .campbell import campbell
 from .cli import DEFAULT_MODEL
 from .progress import Progress
-from .runup import CHANNELS, OptionError, check_options, default_duration, format_resonance_table, \
+from .runup import CHANNELS, OptionError, check_duration, check_options, default_duration, format_resonance_table, \
     input_signal, model_channels, resonance_table, sensor_band
 
 CACHE_DIR = Path("build") / "fmu-cache"
@@ -476,19 +476,16 @@ def run(args) -> int:
         if not tracked:
             raise OptionError(f"no order to track below --max-order {args.max_order:g}")
         # the options first (cheap), then the modes the default duration needs
-        check_options(args.rpm_from, args.rpm_to, args.torque, 1.0 if args.duration is None else args.duration,
-                      args.sample_rate, [t.order for t in tracked], model.pair.z1,
-                      table_rpm_max=model.tables.speed[-1] / RPM,
-                      table_torque=(model.tables.torque[0], model.tables.torque[-1]))
+        check_options(args.rpm_from, args.rpm_to, args.torque, args.duration, args.sample_rate,
+                      [t.order for t in tracked], model.pair.z1, table_rpm_max=model.tables.speed[-1] / RPM,
+                      table_torque=(model.tables.torque[0], model.tables.torque[-1]),
+                      min_revolutions=MAP_REVS + MAP_HOP_REVS)
         duration = args.duration
         if duration is None:
             nat_hz, _, zeta = modal_table(model)
             duration = default_duration(nat_hz, zeta, model.pair.z1, args.rpm_from, args.rpm_to,
                                         revs_per_block=CUT_REVS)
-        check_options(args.rpm_from, args.rpm_to, args.torque, duration, args.sample_rate,
-                      [t.order for t in tracked], model.pair.z1, table_rpm_max=model.tables.speed[-1] / RPM,
-                      table_torque=(model.tables.torque[0], model.tables.torque[-1]),
-                      min_revolutions=MAP_REVS + MAP_HOP_REVS)
+            check_duration(duration, args.rpm_from, args.rpm_to, MAP_REVS + MAP_HOP_REVS)
     except OptionError as exc:
         print(f"reducer runup: error: {exc}", file=sys.stderr)
         return 2
