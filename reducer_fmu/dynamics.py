@@ -141,6 +141,11 @@ class DynamicModel:
     invalid_columns: np.ndarray = None  # (n_torque * n_speed,) bool: outside the linear model
     invalid_torques: tuple = ()  # per torque of the axis: some speed column of it is outside
     validity: object = None  # reducer_fmu.excitation.Validity against k_t, or None
+    # both flanks and the nonlinear mesh (reducer_fmu.nonlinear_mesh, reducer_fmu.mesh_step)
+    mesh_model: str = "linear"  # "linear" | "nonlinear"
+    mesh_input: object = None  # nonlinear_mesh.MeshInput (None: no coast flank, no nonlinear mesh)
+    coast: object = None  # mesh_step.CoastTables: the coast flank's tables and columns, or None
+    backlash_t: float = 0.0  # transverse backlash j_t, m
 
     @property
     def n_modes(self) -> int:
@@ -227,7 +232,8 @@ def enabled_channels(model, channels=None) -> tuple:
 
 
 def build_dynamic_model(model, tables: dict, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
-                        excitation_gain: float = 1.0, structure=None, channels=None) -> DynamicModel:
+                        excitation_gain: float = 1.0, structure=None, channels=None,
+                        mesh_model: str | None = None) -> DynamicModel:
     """Modal model of ``model`` driven by the excitation ``tables`` (:func:`excitation.build_tables`).
 
     ``cutoff_hz``: keep the modes up to this frequency (default 20 kHz: twice the
@@ -235,18 +241,29 @@ def build_dynamic_model(model, tables: dict, cutoff_hz: float = DEFAULT_CUTOFF_H
     third mesh harmonic at 6000 rpm, 13.8 kHz). ``excitation_gain`` scales the mesh
     excitation (1 = physical, 0 = none: a diagnostic). ``channels``: which excitation
     channels are on (:func:`enabled_channels`; default: the model file's switches).
-    Raises ValueError if a channel is on and the tables lack its arrays.
+    ``mesh_model``: "linear" or "nonlinear" (default: the model file's ``[mesh] model``;
+    :mod:`reducer_fmu.mesh_step`). Raises ValueError if a channel is on and the tables lack
+    its arrays, or if the nonlinear mesh is asked for and the model or tables cannot carry it.
 
     BLAS runs single-threaded here: the eigensolver's rounding depends on the thread
     count (1e-12 relative in the modes between 1 and 2 OpenBLAS threads), and the FMU
     must give bit-identical outputs whatever thread settings its host process has.
     """
     on = enabled_channels(model, channels)
+    mesh = getattr(model, "mesh", None)
+    mesh_model = (mesh.model if mesh is not None else "linear") if mesh_model is None else mesh_model
+    if mesh_model not in ("linear", "nonlinear"):
+        raise ValueError(f"mesh model must be 'linear' or 'nonlinear', got {mesh_model!r}")
     with threadpool_limits(limits=1, user_api="blas"):
-        return _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, on)
+        st = structure if structure is not None else build_structure(model)
+        dm, res, keep, Q = _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, st, on)
+        from . import mesh_step  # the both-flanks layer is built on this module's model
+
+        return mesh_step.with_flanks(dm, model, tables, st, res, keep, Q, mesh_model)
 
 
-def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, on) -> DynamicModel:
+def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, on):
+    """``(DynamicModel, full modal result, kept-mode mask, the further columns' generalised forces (n_dof, n_x))``."""
     if not (cutoff_hz > 0.0 and math.isfinite(cutoff_hz)):
         raise ValueError(f"cut-off frequency must be finite and > 0 Hz, got {cutoff_hz}")
     st = structure if structure is not None else build_structure(model)
@@ -290,16 +307,14 @@ def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, o
     pad = MAX_WINDOW + 2  # one step's window of table increments must fit in the padding
 
     def transposed(a):
-        a = np.asarray(a, dtype=float).reshape(n_angle, nts).T
-        reps = int(math.ceil((n_angle + pad) / n_angle))
-        return np.ascontiguousarray(np.tile(a, (1, reps))[:, :n_angle + pad])
+        return padded_rows(a, n_angle, nts)
 
     ste = np.asarray(tables["ste"], dtype=float).reshape(n_angle, nts)
     ste_mean = ste.mean(axis=0)
     dste_t = transposed(ste - ste_mean)
     # the further columns' residuals as the TE column's: the discarded modes' static modal sum
     Phi_drop, w2_drop = res.Phi[:, drop], res.omega2[drop]
-    extra = _extra_columns(model, st, tables, on, Phi, residual_of=lambda Q: Phi_drop @ ((Phi_drop.T @ Q) / w2_drop[:, None]),
+    extra, Q = _extra_columns(model, st, tables, on, Phi, residual_of=lambda Q: Phi_drop @ ((Phi_drop.T @ Q) / w2_drop[:, None]),
                            rows=rows, transposed=transposed, n_angle=n_angle, nts=nts, dste_t=dste_t)
     val = excitation.validity(tables, km_modal=k_t)
     # operating-point tables (excitation.build_tables_at): only the computed columns are flagged;
@@ -307,7 +322,7 @@ def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, o
     flagged = None if val is None else ~val.valid & np.asarray(tables.get("computed", True), dtype=bool)
     invalid = None if val is None else flagged.reshape(nts)
     invalid_torques = () if val is None else tuple(bool(v) for v in flagged.any(axis=1))
-    return DynamicModel(
+    dm = DynamicModel(
         omega=omega, zeta=zeta, gamma=gamma, v_modes=v_modes, phi_out=Phi[rows], r_mesh=r_mesh, r_out=r_out,
         k_t=k_t, k_n=mesh.k, c_n=mesh.c, cos_beta_b=cb, rb1=st.geometry.rb1,
         ratio=st.geometry.z2 / st.geometry.z1, cutoff_hz=float(cutoff_hz),
@@ -319,6 +334,16 @@ def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, o
         sub_steps=np.arange(pad, dtype=float), window_x=np.arange(pad + 2, dtype=float), acc_names=acc_names,
         channel_names=on, te_gain=1.0 if "te" in on else 0.0, invalid_columns=invalid, invalid_torques=invalid_torques,
         validity=val, **extra)
+    return dm, res, keep, Q
+
+
+def padded_rows(a, n_angle: int, nts: int) -> np.ndarray:
+    """A table (n_angle, n_torque, n_speed) as rows per (torque, speed) column, padded with its first
+    angles repeated (:class:`DynamicModel`): (n_torque * n_speed, n_angle + MAX_WINDOW + 2)."""
+    pad = MAX_WINDOW + 2
+    a = np.asarray(a, dtype=float).reshape(n_angle, nts).T
+    reps = int(math.ceil((n_angle + pad) / n_angle))
+    return np.ascontiguousarray(np.tile(a, (1, reps))[:, :n_angle + pad])
 
 
 def _extra_columns(model, st, tables, on, Phi, residual_of, rows, transposed, n_angle, nts, dste_t) -> dict:
@@ -335,7 +360,7 @@ def _extra_columns(model, st, tables, on, Phi, residual_of, rows, transposed, n_
                              f"arrays for them (built with channels=False?): rebuild the tables")
     n_x = len(cols)
     if not n_x:
-        return {}
+        return {}, None
     Q = np.zeros((st.n_dof, n_x))
     for c, col in enumerate(cols):
         Q[st.mesh.dof_map(), c] = col.vector
@@ -348,7 +373,7 @@ def _extra_columns(model, st, tables, on, Phi, residual_of, rows, transposed, n_
     x_t = np.ascontiguousarray(np.stack([dste_t] + [transposed(u[c] - mean[c]) for c in range(n_x)], axis=1))
     return dict(x_names=tuple(c.name for c in cols), x_channel=tuple(c.channel for c in cols),
                 x_units=tuple(c.unit for c in cols), x_gamma=np.ascontiguousarray(gamma), x_t=x_t, x_mean=mean,
-                x_r_mesh=V @ resid, x_r_out=resid[rows].T.copy())
+                x_r_mesh=V @ resid, x_r_out=resid[rows].T.copy()), Q
 
 
 def modal_damping_ratios(structure, modal) -> np.ndarray:
@@ -380,6 +405,7 @@ class Propagator:
     G: np.ndarray  # (2 n, 2 n + (m + 1) (1 + n_x))
     O: np.ndarray  # (n_acc + 2, 2 n + 1 + n_x)
     H: np.ndarray  # (2 n + n_acc + 2, 2 n + (m + 1) (1 + n_x)): [G; O acting through G], one product per step
+    sub: object = None  # nonlinear_mesh.SubStep of the mesh-input steps (coast, nonlinear mesh), or None
 
 
 def propagator(dm: DynamicModel, h: float) -> Propagator:
@@ -436,7 +462,12 @@ def propagator(dm: DynamicModel, h: float) -> Propagator:
     H_out = O[:, :2 * n] @ G
     for col in range(1 + n_x):
         H_out[:, 2 * n + (m + 1) * col + m] += O[:, 2 * n + col]
-    return Propagator(h=float(h), m=m, G=G, O=O, H=np.ascontiguousarray(np.vstack([G, H_out])))
+    sub = None
+    if dm.mesh_input is not None:
+        from .nonlinear_mesh import sub_step
+
+        sub = sub_step(dm.omega, dm.zeta, dm.mesh_input, float(h), m)
+    return Propagator(h=float(h), m=m, G=G, O=O, H=np.ascontiguousarray(np.vstack([G, H_out])), sub=sub)
 
 
 def initial_state(dm: DynamicModel, speed: float, torque: float, angle: float = 0.0,
@@ -446,6 +477,10 @@ def initial_state(dm: DynamicModel, speed: float, torque: float, angle: float = 
     The modes start at their static response to the excitation at ``angle`` (no
     velocity), which avoids the start-up transient of a structure at rest.
     """
+    if dm.mesh_model == "nonlinear" or torque < 0.0:
+        from . import mesh_step
+
+        return mesh_step.initial_state(dm, speed, torque, angle, time)
     check_inputs(dm, speed, torque)
     cols, w = _columns(dm, torque, speed)
     du = _scalar_at(dm, dm.dste_t, angle, cols, w)
@@ -463,7 +498,8 @@ def check_inputs(dm: DynamicModel, speed: float, torque: float) -> None:
 
     Accepted: pinion speed 0 .. the tables' top speed (rad/s; below the first table
     speed the friction and STE of that speed are used); input torque within the
-    tables' range (N.m, > 0: drive flank; coast, torque <= 0, is not modelled).
+    tables' range (N.m; negative: the coast flank, :func:`reducer_fmu.mesh_step.check_torque`;
+    through zero only with the nonlinear mesh).
     """
     if not math.isfinite(speed):
         raise InputError(f"motor_speed is not finite ({speed})")
@@ -474,9 +510,13 @@ def check_inputs(dm: DynamicModel, speed: float, torque: float) -> None:
     if speed > dm.speed[-1] * (1 + 1e-12):
         raise InputError(f"motor_speed {speed:.6g} rad/s ({speed * 60 / (2 * math.pi):.1f} rpm) is above the "
                          f"excitation tables' top speed {dm.speed[-1] * 60 / (2 * math.pi):.1f} rpm")
-    if torque <= 0.0:
-        raise InputError(f"motor_torque {torque:.6g} N.m <= 0: coast (the other flank) and rattle are not "
-                         f"modelled; the tables are for the drive flank")
+    if dm.mesh_model == "nonlinear" or torque <= 0.0:
+        if dm.mesh_input is None and torque <= 0.0:
+            raise InputError(f"motor_torque {torque:.6g} N.m <= 0: the excitation tables have no coast flank "
+                             f"(rebuild them) and the linear mesh does not go through zero torque")
+        from . import mesh_step
+
+        return mesh_step.check_torque(dm, torque)
     lo, hi = dm.torque[0], dm.torque[-1]
     if torque < lo * (1 - 1e-12) or torque > hi * (1 + 1e-12):
         raise InputError(f"motor_torque {torque:.6g} N.m is outside the excitation tables ({lo:g} - {hi:g} N.m); "
@@ -546,7 +586,8 @@ def _scalar_at(dm: DynamicModel, table_t: np.ndarray, angle: float, cols, weight
     return float(v0 + (a0 - i0) * (v1 - v0))
 
 
-SCALAR_OUTPUTS = ("dte", "mesh_force", "output_speed", "output_torque", "mesh_power_loss", "ste")
+SCALAR_OUTPUTS = ("dte", "mesh_force", "output_speed", "output_torque", "mesh_power_loss", "ste", "mesh_contact",
+                  "contact_loss_time", "impact_count")
 # the outputs of a model without sensors (the study form); a model's own list is
 # DynamicModel.output_names (seat rows first, its sensors appended, then SCALAR_OUTPUTS)
 OUTPUT_NAMES = tuple(f"housing.{seat}.{ax}" for seat in SEAT_ORDER for ax in OUTPUT_AXES) + SCALAR_OUTPUTS
@@ -569,6 +610,10 @@ def step(dm: DynamicModel, prop: Propagator, state: np.ndarray, speed: float, to
     (m). The state is not modified. Raises :class:`InputError` for inputs outside
     :func:`check_inputs`.
     """
+    if dm.mesh_model == "nonlinear" or torque < 0.0:
+        from . import mesh_step
+
+        return mesh_step.step(dm, prop, state, speed, torque)
     check_inputs(dm, speed, torque)
     rows, w = _columns(dm, torque, speed)
     angles = state[0] + (speed * prop.h / prop.m) * dm.sub_steps[:prop.m + 1]
@@ -603,6 +648,7 @@ def _outputs(dm, lin, angle, speed, torque, du, rows, w) -> np.ndarray:
     y[na + 3] = (torque * speed - loss) / out_speed if speed > 0.0 else torque * dm.ratio
     y[na + 4] = loss
     y[na + 5] = ste_mean + du
+    y[na + 6:] = 1.0, 0.0, 0.0  # the drive flank in contact, nothing counted (mesh_step counts)
     return y
 
 
@@ -617,6 +663,10 @@ def mean_ste(dm: DynamicModel, torque: float, speed: float) -> float:
 
 def outputs(dm: DynamicModel, prop: Propagator, state: np.ndarray, speed: float, torque: float) -> np.ndarray:
     """Outputs (``dm.output_names``) at ``state`` for the held inputs, without stepping."""
+    if dm.mesh_model == "nonlinear" or torque < 0.0:
+        from . import mesh_step
+
+        return mesh_step.outputs(dm, prop, state, speed, torque)
     rows, w = _columns(dm, torque, speed)
     du = _scalar_at(dm, dm.dste_t, float(state[0]), rows, w)
     z = np.append(state[STATE_SIZE_FIXED:], du)

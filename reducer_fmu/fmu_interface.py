@@ -55,7 +55,8 @@ from .fmi_description import VariableMeta
 
 MODEL_IDENTIFIER = "EVReducer"
 INPUTS = ("motor_speed", "motor_torque")
-FIXED_OUTPUTS = ("dte", "mesh_force", "output_speed", "output_torque", "mesh_power_loss", "ste", "pinion_angle")
+FIXED_OUTPUTS = ("dte", "mesh_force", "output_speed", "output_torque", "mesh_power_loss", "ste", "mesh_contact",
+                 "contact_loss_time", "impact_count", "pinion_angle")
 STATUS_OUTPUTS = ("status", "refused_steps")
 OPERATING_POINT_TABLES = "operating_point_tables"
 # whole nanoseconds (libcosim's clock): 20 us = 50 kHz, Nyquist 25 kHz above the 20 kHz cut-off
@@ -111,6 +112,12 @@ PARAMETERS = (
 )
 PARAMETER_BY_NAME = {p.name: p for p in PARAMETERS}
 
+# the mesh model (reducer_fmu.mesh_step): false = linear (the model file's [mesh] model by default)
+NONLINEAR_MESH = Parameter("nonlinear_mesh", None, 1.0, None, None,
+                           "mesh model: false = linear (mean mesh spring, tabulated STE; the default where the "
+                           "tables' validity flags allow), true = per-slice contact law of both flanks with "
+                           "backlash, contact loss and impact, through zero torque", boolean=True)
+
 # one switch per excitation channel, in dynamics.mesh_forces.CHANNELS order: the native
 # FMU's switch index is the channel's position there (core_resource writes it per column)
 CHANNEL_PARAMETERS = tuple(
@@ -146,7 +153,7 @@ def model_parameters(m) -> tuple:
 def parameters_for(m) -> tuple:
     """Every FMU parameter for model ``m``: its :func:`model_parameters`, the channel switches and
     one parameter per field of every waviness component of the model (module docstring)."""
-    out = list(model_parameters(m)) + list(CHANNEL_PARAMETERS)
+    out = list(model_parameters(m)) + list(CHANNEL_PARAMETERS) + [NONLINEAR_MESH]
     have = {p.name for p in PARAMETERS} | {p.name for p in out}
     for member in ("pinion", "gear"):
         prefix = "waviness" if member == "pinion" else "gear_waviness"
@@ -180,11 +187,16 @@ def file_value(p: Parameter, value):
 
 _OUTPUT_TEXT = {
     "dte": ("m", "um", "dynamic transmission error along the transverse line of action"),
-    "mesh_force": ("N", None, "dynamic contact force along the contact normal (static load included)"),
+    "mesh_force": ("N", None, "dynamic contact force along the contact normal (static load included): "
+                              "+ drive flank, - coast flank"),
     "output_speed": ("rad/s", "rpm", "output shaft speed"),
     "output_torque": ("N.m", None, "output shaft torque after the mesh sliding loss"),
     "mesh_power_loss": ("W", None, "mesh sliding friction power loss"),
     "ste": ("m", "um", "loaded static transmission error at the current pinion angle"),
+    "mesh_contact": (None, None, "flank in contact at the step end: +1 drive, -1 coast, 0 neither (contact lost)"),
+    "contact_loss_time": ("s", None, "time since initialisation with neither flank loaded (nonlinear mesh)"),
+    "impact_count": (None, None, "re-engagements of a flank after a contact loss since initialisation "
+                                 "(nonlinear mesh)"),
     "pinion_angle": ("rad", "deg", "pinion rotation since the start of the simulation (not wrapped)"),
 }
 _STATUS_TEXT = {
@@ -219,6 +231,9 @@ def parameter_default(p: Parameter, model) -> float | int | bool:
         return int(node) if p.integer else float(node) * p.scale
     if p.name == "cutoff_frequency":
         return float(dynamics.DEFAULT_CUTOFF_HZ)
+    if p is NONLINEAR_MESH:
+        mesh = getattr(model, "mesh", None)
+        return mesh is not None and mesh.model == "nonlinear"
     if p.boolean:
         return p.name.removeprefix("channel_") in dynamics.enabled_channels(model)
     return 1.0
@@ -283,9 +298,11 @@ def variables(model, dm, speed_axis, torque_axis, kind: str = "python") -> list[
                                       "first table speed friction and STE are those of that speed"))
     add(name="motor_torque", type="Real", causality="input", variability="continuous",
         start=float(model.operating.torque), native=(NATIVE_INPUT, 1),
-        meta=VariableMeta(unit="N.m", min=float(torque_axis[0]), max=float(torque_axis[-1]),
+        meta=VariableMeta(unit="N.m", min=-float(torque_axis[-1]), max=float(torque_axis[-1]),
                           nominal=float(model.operating.torque),
-                          description="input shaft torque, drive flank (> 0; coast is not modelled)"))
+                          description="input shaft torque: > 0 drive flank, < 0 coast flank (regeneration); "
+                                      f"the linear mesh needs |T| >= {float(torque_axis[0]):g} N.m, the "
+                                      "nonlinear mesh goes through zero"))
     n_damping = 0
     for p in params:
         lo, hi = parameter_bounds(p)

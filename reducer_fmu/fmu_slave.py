@@ -315,10 +315,12 @@ class EVReducer(Fmi2Slave):
                      f"for {', '.join(changed) or 'the model'} (model {m.hash}, bundled tables are for "
                      f"{bundled['model_hash']}) in {time.perf_counter() - t0:.2f} s")
         channels = tuple(c for c in dynamics.mesh_forces.CHANNELS if getattr(self, f"channel_{c}"))
+        mesh_model = "nonlinear" if self.nonlinear_mesh else "linear"
         structure, _ = fmu_bundle.STRUCTURES.get_or(fmu_bundle.structure_key(m), lambda: _structure(m))
-        dm, _ = fmu_bundle.MODELS.get_or((m.hash, tables_key, repr(cutoff), repr(gain), channels),
+        dm, _ = fmu_bundle.MODELS.get_or((m.hash, tables_key, repr(cutoff), repr(gain), channels, mesh_model),
                                          lambda: dynamics.build_dynamic_model(m, tables, cutoff, gain, structure,
-                                                                              channels=channels))
+                                                                              channels=channels,
+                                                                              mesh_model=mesh_model))
         speed, torque = float(self.motor_speed), float(self.motor_torque)
         try:
             x = dynamics.initial_state(dm, speed, torque, 0.0, self._start_time)
@@ -327,7 +329,8 @@ class EVReducer(Fmi2Slave):
         self._dm = dm
         self._props.clear()
         self._by_step.clear()
-        self._config = f"{self._info.get('module', '?')}|{m.hash}|{cutoff!r}|{gain!r}|{'+'.join(channels)}"
+        self._config = (f"{self._info.get('module', '?')}|{m.hash}|{cutoff!r}|{gain!r}|{'+'.join(channels)}"
+                        f"|{mesh_model}")
         core_text = self._start_core(dm, speed, torque)
         if self._core is None:
             self._x = x
@@ -337,7 +340,7 @@ class EVReducer(Fmi2Slave):
         self.status, self.refused_steps = STATUS_OK, 0
         self._validity_warned = False
         self.log(f"initialised: {dm.n_modes} modes up to {cutoff:g} Hz, excitation gain {gain:g}, "
-                 f"channels {', '.join(channels) or 'none'}, model {m.hash}; {core_text}")
+                 f"channels {', '.join(channels) or 'none'}, {mesh_model} mesh, model {m.hash}; {core_text}")
         self._check_validity(torque, speed)
 
     def _check_validity(self, torque, speed):
@@ -351,6 +354,8 @@ class EVReducer(Fmi2Slave):
     def _start_core(self, dm, speed, torque) -> str:
         """Step in the compiled core when it loads (same numbers as numpy to 1e-12); say which."""
         self._core = None
+        if dm.mesh_model != "linear":
+            return "numerical core: numpy (the compiled core has no nonlinear mesh)"
         lib, why = _load_core(self._res)
         if lib is None:
             return f"numerical core: numpy ({why})"
@@ -425,14 +430,15 @@ class EVReducer(Fmi2Slave):
                                     f"point ({OPERATING_POINT_TABLES} = true: {t_lo:g}-{t_hi:g} N.m, "
                                     f"{s_lo:.6g}-{s_hi:.6g} rad/s); step discarded")
         try:
-            if self._core is not None:
+            if self._core is not None and torque > 0.0:
                 self._core.step(h, speed, torque)
             else:
                 prop, chunks = self._propagators(h)
                 x = self._x
                 for _ in range(chunks):
                     x, y = dynamics.step(self._dm, prop, x, speed, torque)
-                self._x = x
+                # in place: with the compiled core loaded these are its arrays (a coast step in numpy)
+                self._x[:] = x
                 self._y[:-1] = y
                 self._y[-1] = x[0]
         except ValueError as exc:  # dynamics.InputError, native_core.CoreError

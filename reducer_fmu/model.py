@@ -121,6 +121,13 @@ DYNAMICS_TABLES = (
             doc="load-centre channel: moment of the mesh force moving along the face width and the path"),
         Key("friction", "friction", "bool", doc="sliding-friction channel: friction forces and their moments"),
     ), optional=True)),
+    ("mesh", Table("Mesh", (
+        Key("model", "model", "choice", choices=("linear", "nonlinear"), default="linear",
+            doc="linear: the mean mesh spring and the tabulated STE (default where valid); nonlinear: the "
+                "per-slice contact law of both flanks with backlash, contact loss and impact"),
+        Key("normal_backlash_um", "normal_backlash", "float", UM, ge=0.0, le=1000.0, default=60.0,
+            doc="normal backlash j_bn between the flanks (the nonlinear mesh's free play)"),
+    ), optional=True)),
 )
 
 
@@ -400,6 +407,7 @@ class Model:
     sensors: tuple = ()
     # dynamic model (DYNAMICS_TABLES); None when absent
     channels: Any = None
+    mesh: Any = None
     source: str = ""
     raw: dict = field(default_factory=dict, repr=False, compare=False)
 

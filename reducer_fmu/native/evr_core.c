@@ -371,7 +371,10 @@ static void fixed_outputs(evr_core *c, const double *x, double speed, double tor
     f[3] = speed > 0.0 ? (torque * speed - loss) / out_speed : torque * m->ratio;
     f[4] = loss;
     f[5] = ste_mean + ste;
-    f[6] = x[0];
+    f[6] = 1.0; /* the linear drive-flank model: the drive flank in contact, no contact loss counted */
+    f[7] = 0.0;
+    f[8] = 0.0;
+    f[9] = x[0];
 }
 
 int evr_core_init(evr_core *c, double speed, double torque, double angle, double time) {

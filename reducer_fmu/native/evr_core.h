@@ -32,7 +32,8 @@ extern "C" {
 #define EVR_N_SCALARS 12
 #define EVR_N_COEF 5 /* per channel column: approach, mesh_force, ste, switch, switch group */
 #define EVR_VAR_FIELDS 7
-#define EVR_N_FIXED_OUT 7 /* dte, mesh_force, output_speed, output_torque, mesh_power_loss, ste, pinion_angle */
+#define EVR_N_FIXED_OUT 10 /* dte, mesh_force, output_speed, output_torque, mesh_power_loss, ste, mesh_contact,
+                             contact_loss_time, impact_count, pinion_angle */
 #define EVR_MSG 1024
 #define EVR_N_PROPS 8
 

@@ -77,6 +77,28 @@ def contact_normal(alpha_wt: float, beta_b: float, mounting_angle: float, hand: 
     return math.cos(beta_b) * n_t + helix_sign(hand) * math.sin(beta_b) * e_z
 
 
+def coast_closing_direction(alpha_wt: float, beta_b: float, mounting_angle: float, hand: str = "right") -> np.ndarray:
+    """Unit direction m_c (3,) along which the pinion's material point closes the coast flank.
+
+    ``m_c = cos(beta_b) (-cos(alpha_wt) e_t + sin(alpha_wt) e_c) - h sin(beta_b) e_z``: the
+    coast flank faces the other way in the tangential and axial senses (the two flanks of a
+    helical tooth are opposite helicoids), while a radial approach of the centres closes
+    both flanks. ``coast_mesh_vector`` of it gives ``delta_c = V_c q`` (> 0 closes); a rigid
+    rotation gives ``V_c q = -V q``. The force on the gear during coast is ``-F_c m_c``.
+    """
+    e_c = np.array([math.cos(mounting_angle), math.sin(mounting_angle), 0.0])
+    e_z = np.array([0.0, 0.0, 1.0])
+    e_t = np.cross(e_z, e_c)
+    m_t = -math.cos(alpha_wt) * e_t + math.sin(alpha_wt) * e_c
+    return math.cos(beta_b) * m_t - helix_sign(hand) * math.sin(beta_b) * e_z
+
+
+def coast_mesh_vector(g, mounting_angle: float, hand: str = "right", pinion_centre=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """V_c (12,) of the coast flank at the same mesh point as the drive flank's V (eq. 30's form)."""
+    lay = mesh_layout(g, mounting_angle, hand, pinion_centre)
+    return mesh_vector(coast_closing_direction(g.alpha_wt, g.beta_b, mounting_angle, hand), lay.r1, lay.r2)
+
+
 def mesh_vector(n, r1, r2) -> np.ndarray:
     """V = [n, r1 x n, -n, -(r2 x n)] (12,) of eqs. 30-31; delta = V q (m)."""
     n, r1, r2 = (np.asarray(v, dtype=float) for v in (n, r1, r2))
