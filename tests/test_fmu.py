@@ -707,7 +707,7 @@ def test_parameters_select_tables_and_model(fmu_path, tmp_path, default_model, b
     logs = {k: "\n".join(m for _, m in v["messages"]) for k, v in info.items()}
     assert "excitation tables: recomputed" in logs["ideal"]
     assert "excitation tables: bundled" in logs["damping"] and "mesh_damping_ratio" in logs["damping"]
-    assert "excitation tables: bundled" in logs["te_only"] and "channels te, model" in logs["te_only"]
+    assert "excitation tables: bundled" in logs["te_only"] and "channels te, linear mesh, model" in logs["te_only"]
 
     # channels off: the single-channel model (to 1e-12: the FMU steps in the compiled core), and
     # in process bit for bit the one of tables without channel arrays
