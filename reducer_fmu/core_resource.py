@@ -33,7 +33,7 @@ import numpy as np
 from . import fmu_interface as iface
 from .mesh_forces import CHANNELS
 
-MAGIC = b"EVRCORE2"  # 2: a fifth per-column coefficient (the switch group)
+MAGIC = b"EVRCORE3"  # 3: the mesh-input block (coast flank, nonlinear mesh); 2: the switch group
 END_MAGIC = b"EVREND01"
 N_SCALARS = 12
 N_COEF = 5  # per column: approach, mesh_force, ste, switch, switch group
@@ -44,7 +44,7 @@ RESOURCE_NAME = "evreducer.core"
 DAMPING_STEP = 0.01  # change of a damping ratio for its (exact, affine) slope; inside every bound
 
 LAYOUT = """\
-bytes 0-7     magic "EVRCORE2"
+bytes 0-7     magic "EVRCORE3"
 int32 x 8     n_modes, n_channels, n_acc, n_torque, n_speed, n_angle, n_damping, n_vars
 char x 64     GUID of the modelDescription this file belongs to (NUL padded)
 float64 x 12  k_n, c_n, cos_beta_b, rb1, ratio z2/z1, d_angle, period, excitation_gain,
@@ -61,6 +61,18 @@ float64       omega (n), zeta (n), v_modes (n), phi_acc (n_acc, n),
 uint32        length of the names block; names of the variables, NUL separated
 uint32        length of the validity block; per (torque, speed) column (n_torque*n_speed)
               why it is outside the linear model, "" when valid, NUL separated
+uint32        length of the mesh block (bytes; 0: no mesh input, the linear drive flank only)
+mesh block    int32 x 8: mesh model at build (0 linear, 1 nonlinear), has_law, has_coast, n_x, n_cx,
+                         n_max drive, n_max coast, 0
+              float64 x 8: backlash_t, law d_angle, law period, torque lower bound T_min, 0, 0, 0, 0
+              float64: gamma (3, n), v (2, n), r (2, 3), r_x (2, n_x)   (nonlinear_mesh.MeshInput;
+                       the drive flank's further columns are the channel columns 1 .. n_channels-1)
+              has_law: per flank (drive, coast): eps (n_angle, n_max), cum_k (n_angle, n_max + 1),
+                       cum_ke (n_angle, n_max + 1)                        (contact_law.FlankLaw)
+              has_coast: ste_mean (n_torque*n_speed), loss (n_torque*n_speed, n_angle),
+                       STE fluctuation (n_torque*n_speed, n_angle), r_cx (2, n_cx),
+                       per coast column (n_cx): gamma (n), switch group (1), table (n_torque*n_speed, n_angle)
+                                                                          (mesh_step.CoastTables)
 bytes         end marker "EVREND01"
 """
 
@@ -145,6 +157,57 @@ def damping_basis(model, dm, structure=None) -> DampingBasis:
                         np.array(sens, dtype=float).reshape(len(params), dm.omega.size + 1))
 
 
+def _f8(*arrays) -> bytes:
+    return b"".join(np.ascontiguousarray(a, dtype="<f8").tobytes() for a in arrays)
+
+
+def mesh_block(dm, n_angle: int, nts: int, mesh_model: str | None = None) -> bytes:
+    """The mesh-input block of the resource (:data:`LAYOUT`): b"" for a model without one.
+
+    The C core steps the coast flank and the nonlinear mesh from it exactly as
+    :func:`reducer_fmu.mesh_step.step` does. The drive flank's further columns must be the
+    channel columns after the TE column (:attr:`DynamicModel.channel_columns`).
+    """
+    mesh_model = dm.mesh_model if mesh_model is None else mesh_model
+    if mesh_model not in ("linear", "nonlinear"):
+        raise ValueError(f"mesh model must be 'linear' or 'nonlinear', got {mesh_model!r}")
+    mi = getattr(dm, "mesh_input", None)
+    if mi is None:
+        if mesh_model == "nonlinear":
+            raise ValueError("the dynamic model has no mesh input: it cannot step the nonlinear mesh")
+        return b""
+    if getattr(dm, "channels", None) is not None or len(channels(dm)) != 1 + dm.n_x:
+        raise ValueError("the mesh input needs the model's own channel columns (TE first, then its further "
+                         "columns)")
+    law, coast = mi.law, dm.coast
+    if mesh_model == "nonlinear" and law is None:
+        raise ValueError("the dynamic model has no contact law: it cannot step the nonlinear mesh")
+    n = dm.n_modes
+    n_x = dm.n_x
+    n_cx = 0 if coast is None else coast.x_gamma.shape[0]
+    if mi.r_x.shape != (2, n_x) or mi.r_cx.shape != (2, n_cx):
+        raise ValueError(f"mesh input residuals {mi.r_x.shape} / {mi.r_cx.shape} do not fit {n_x} / {n_cx} columns")
+    nmax = (0, 0) if law is None else (law.drive.eps.shape[1], law.coast.eps.shape[1])
+    head = struct.pack("<8i", int(mesh_model == "nonlinear"), int(law is not None), int(coast is not None), n_x,
+                       n_cx, nmax[0], nmax[1], 0)
+    scal = [dm.backlash_t, dm.d_angle if law is None else law.d_angle, dm.period if law is None else law.period,
+            float(dm.torque[0]), 0.0, 0.0, 0.0, 0.0]
+    parts = [head, _f8(scal, mi.gamma, mi.v, mi.r, mi.r_x)]
+    if law is not None:
+        for fl in (law.drive, law.coast):
+            if fl.n_pos != n_angle:
+                raise ValueError(f"contact law at {fl.n_pos} angles, the tables have {n_angle}")
+            parts.append(_f8(fl.eps, fl.cum_k, fl.cum_ke))
+    if coast is not None:
+        groups = getattr(coast, "x_channel", None) or ()
+        if len(groups) != n_cx:
+            raise ValueError("the coast flank's further columns need their channels (CoastTables.x_channel)")
+        parts.append(_f8(coast.ste_mean, coast.loss_t[:, :n_angle], coast.x_t[:, 0, :n_angle], mi.r_cx))
+        for c in range(n_cx):
+            parts.append(_f8(coast.x_gamma[c], [CHANNELS.index(groups[c])], coast.x_t[:, 1 + c, :n_angle]))
+    return b"".join(parts)
+
+
 def validity_reasons(dm) -> list[str]:
     """Per (torque, speed) table column, why the linear model does not hold there ("" when it does;
     :func:`reducer_fmu.dynamics.validity_message` words it the same way)."""
@@ -157,12 +220,15 @@ def validity_reasons(dm) -> list[str]:
 
 
 def write_core_resource(dm, target=None, *, guid: str = "", variables=(), damping: DampingBasis | None = None,
-                        max_step_s: float = MAX_STEP_S) -> bytes:
+                        max_step_s: float = MAX_STEP_S, mesh_model: str | None = None) -> bytes:
     """The resource file of ``dm`` (bytes); also written to ``target`` when given.
 
     ``variables``: :func:`reducer_fmu.fmu_interface.variables` (the value references the C
     FMI layer serves; empty for the pythonfmu slave's in-memory core). ``damping``: the
     damping parameters the C code may change (:func:`damping_basis`; None: none).
+    ``mesh_model``: the mesh model the C core starts in ("linear" | "nonlinear"; default
+    ``dm.mesh_model``); the native FMU writes a nonlinear ``dm`` (it carries the contact
+    law) with the model file's mesh model as the start.
     """
     chans = channels(dm)
     n = dm.omega.size
@@ -198,7 +264,9 @@ def write_core_resource(dm, target=None, *, guid: str = "", variables=(), dampin
     parts += [np.ascontiguousarray(a, dtype="<f8").tobytes() for a in arrays]
     names = b"".join(v.name.encode() + b"\0" for v in variables)
     reasons = b"".join(text.encode() + b"\0" for text in validity_reasons(dm))
-    parts += [struct.pack("<I", len(names)), names, struct.pack("<I", len(reasons)), reasons, END_MAGIC]
+    block = mesh_block(dm, n_angle, nts, mesh_model)
+    parts += [struct.pack("<I", len(names)), names, struct.pack("<I", len(reasons)), reasons,
+              struct.pack("<I", len(block)), block, END_MAGIC]
     data = b"".join(parts)
     if target is not None:
         target = Path(target)

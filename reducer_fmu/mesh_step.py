@@ -44,7 +44,7 @@ class CoastTables:
     ``x_t`` (n_torque * n_speed, 1 + n_cx, n_angle + pad): the coast STE fluctuation (m,
     transverse, its own approach), then its further columns; ``ste_mean`` per column (m);
     ``loss_t`` sliding loss (W); ``x_gamma`` (n_cx, n_modes) modal forces of the further
-    columns per unit; ``x_names``.
+    columns per unit; ``x_names``; ``x_channel`` the channel of each further column.
     """
 
     x_t: np.ndarray
@@ -52,6 +52,7 @@ class CoastTables:
     loss_t: np.ndarray
     x_gamma: np.ndarray
     x_names: tuple
+    x_channel: tuple = ()
 
 
 def _law_tables(model, tables: dict) -> dict:
@@ -98,7 +99,7 @@ def _coast_tables(dm, model, tables, st, modal, keep, Vc):
     ste = np.asarray(tables["coast_ste"], dtype=float).reshape(n_angle, nts)
     mean = ste.mean(axis=0)
     rows = [dyn.padded_rows(ste - mean, n_angle, nts)]
-    names, Q = (), None
+    names, chans, Q = (), (), None
     wanted = [c for c in dm.channel_names if c != "te"]
     if wanted:
         fr = mesh_forces.frame(st.geometry, model.structure.mounting_angle, model.structure.pinion_hand,
@@ -110,10 +111,11 @@ def _coast_tables(dm, model, tables, st, modal, keep, Vc):
             u = np.asarray(col.u, dtype=float).reshape(n_angle, nts)
             rows.append(dyn.padded_rows(u - u.mean(axis=0), n_angle, nts))
         names = tuple(c.name for c in cols)
+        chans = tuple(c.channel for c in cols)
     gamma = (modal.Phi[:, keep].T @ Q).T if Q is not None else np.zeros((0, dm.n_modes))
     x_t = np.ascontiguousarray(np.stack(rows, axis=1))
     return CoastTables(x_t=x_t, ste_mean=mean, loss_t=dyn.padded_rows(tables["coast_power_loss"], n_angle, nts),
-                       x_gamma=np.ascontiguousarray(gamma), x_names=names), Q
+                       x_gamma=np.ascontiguousarray(gamma), x_names=names, x_channel=chans), Q
 
 
 def uses_mesh_input(dm, torque: float) -> bool:

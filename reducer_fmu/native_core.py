@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 SOURCE_DIR = Path(__file__).resolve().parent / "native"
-CORE_SOURCES = ("evr_model.c", "evr_core.c")  # the resource file reader, the step
+CORE_SOURCES = ("evr_model.c", "evr_core.c", "evr_mesh.c")  # the resource file reader, the step, the mesh-input step
 FMI_SOURCES = CORE_SOURCES + ("evr_fmi2.c", "evr_state.c")  # + the FMI 2.0 API, the FMU state
 HEADERS = ("evr_core.h", "evr_fmi2.h", "fmi2_api.h")
 LIBRARY_NAME = "libevr_core.so"
@@ -85,6 +85,8 @@ def load_library(path):
         "evr_core_outputs": (dp, [vp]),
         "evr_core_message": (ctypes.c_char_p, [vp]),
         "evr_canonical_step": (c, [c]),
+        "evr_core_set_mesh_model": (ip, [vp, ip]),
+        "evr_core_mesh_model": (ip, [vp]),
     }
     for name, (res, args) in sigs.items():
         f = getattr(lib, name)
@@ -111,10 +113,25 @@ class Core:
         if not self._core:
             self._lib.evr_model_free(self._model)
             raise CoreError("the core could not be created (out of memory or invalid damping)")
+        self._views()
+        self._step = self._lib.evr_core_step
+
+    def _views(self) -> None:
         n_x, n_y = self._lib.evr_core_state_size(self._core), self._lib.evr_core_output_size(self._core)
         self.state = np.ctypeslib.as_array(self._lib.evr_core_state(self._core), shape=(n_x,))
         self.outputs = np.ctypeslib.as_array(self._lib.evr_core_outputs(self._core), shape=(n_y,))
-        self._step = self._lib.evr_core_step
+
+    @property
+    def mesh_model(self) -> str:
+        return "nonlinear" if self._lib.evr_core_mesh_model(self._core) else "linear"
+
+    def set_mesh_model(self, mesh_model: str) -> None:
+        """"linear" or "nonlinear" (before :meth:`init`); the state grows by the contact state
+        (:data:`reducer_fmu.nonlinear_mesh.STATE_EXTRA`) in the nonlinear mesh: take ``state`` anew."""
+        if mesh_model not in ("linear", "nonlinear"):
+            raise ValueError(f"mesh model must be 'linear' or 'nonlinear', got {mesh_model!r}")
+        self._check(self._lib.evr_core_set_mesh_model(self._core, int(mesh_model == "nonlinear")))
+        self._views()
 
     def _check(self, rc: int) -> None:
         if rc != 0:

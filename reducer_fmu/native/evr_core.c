@@ -33,11 +33,15 @@ evr_core *evr_core_new(const evr_model *m) {
     c->dp = calloc(m->nd ? m->nd : 1, sizeof(double));
     c->zeta = calloc(m->n, sizeof(double));
     c->gg = calloc((size_t)m->nc * m->n, sizeof(double));
-    c->x = calloc(2 + 2 * (size_t)m->n, sizeof(double));
+    c->x = calloc(2 + 2 * (size_t)m->n + EVR_N_EXTRA, sizeof(double));
+    c->x_keep = calloc(2 + 2 * (size_t)m->n + EVR_N_EXTRA, sizeof(double));
+    c->nonlinear = m->mesh_model0;
+    /* mesh workspace of the start of a step: (1 + columns) + 1 + 4 n, grown with the propagators */
+    c->mws = calloc(2 + (size_t)(m->nc > m->n_cx ? m->nc : m->n_cx) + 4 * (size_t)m->n, sizeof(double));
     c->y = calloc((size_t)m->na + EVR_N_FIXED_OUT, sizeof(double));
     c->F_end = calloc(m->n, sizeof(double));
     c->u_end = calloc(m->nc, sizeof(double));
-    if (!c->sw || !c->dp || !c->zeta || !c->gg || !c->x || !c->y || !c->F_end || !c->u_end) {
+    if (!c->sw || !c->dp || !c->zeta || !c->gg || !c->x || !c->y || !c->F_end || !c->u_end || !c->x_keep || !c->mws) {
         evr_core_free(c);
         return NULL;
     }
@@ -54,6 +58,8 @@ static void clear_props(evr_core *c) {
     for (int i = 0; i < c->n_props; i++) {
         free(c->props[i].Am);
         free(c->props[i].W);
+        free(c->props[i].sub);
+        free(c->props[i].vb1e);
     }
     memset(c->props, 0, sizeof c->props);
     c->n_props = c->next_prop = 0;
@@ -63,7 +69,7 @@ void evr_core_free(evr_core *c) {
     if (!c) return;
     clear_props(c);
     free(c->sw); free(c->dp); free(c->zeta); free(c->gg); free(c->x); free(c->y); free(c->u); free(c->F);
-    free(c->F_end); free(c->u_end);
+    free(c->F_end); free(c->u_end); free(c->mws); free(c->x_keep);
     free(c);
 }
 
@@ -197,8 +203,10 @@ static evr_prop *propagator(evr_core *c, double h_in) {
     double *Am = malloc(n * 4 * sizeof(double));
     double *W = calloc(n * 2 * (size_t)(ms + 1), sizeof(double));
     double *P = malloc((size_t)(ms + 1) * 4 * sizeof(double));
-    if (!Am || !W || !P) {
-        free(Am); free(W); free(P);
+    double *sub = m->has_mesh ? malloc(n * 8 * sizeof(double)) : NULL;
+    double *vb1e = m->has_mesh ? malloc(n * 2 * sizeof(double)) : NULL;
+    if (!Am || !W || !P || (m->has_mesh && (!sub || !vb1e))) {
+        free(Am); free(W); free(P); free(sub); free(vb1e);
         snprintf(c->msg, EVR_MSG, "out of memory for the propagator of a %.6g s step", h);
         return NULL;
     }
@@ -209,6 +217,10 @@ static evr_prop *propagator(evr_core *c, double h_in) {
         double y = f[0], g = f[1], gd = f[2], s = f[3], r = f[4], w2 = m->omega[i] * m->omega[i];
         double A[4] = {y, g, -w2 * g, gd};
         double b0[2] = {s - r / hs, g - s / hs}, b1[2] = {r / hs, s / hs};
+        if (sub) { /* one sub-step's first-order hold for the mesh-input step: a00 a01 a10 a11 b0e b1e b0v b1v */
+            double q[8] = {A[0], A[1], A[2], A[3], b0[0], b1[0], b0[1], b1[1]};
+            memcpy(sub + 8 * i, q, sizeof q);
+        }
         /* powers P_k = A^k */
         P[0] = 1.0; P[1] = 0.0; P[2] = 0.0; P[3] = 1.0;
         for (int k = 0; k < ms; k++) {
@@ -235,8 +247,11 @@ static evr_prop *propagator(evr_core *c, double h_in) {
         if (u) c->u = u;
         double *F = realloc(c->F, (size_t)(ms + 1) * sizeof(double));
         if (F) c->F = F;
-        if (!u || !F) {
-            free(Am); free(W);
+        int ncol = m->nc > m->n_cx + 1 ? m->nc : m->n_cx + 1;
+        double *ws = realloc(c->mws, ((size_t)(ncol + 1) * (ms + 1) + 4 * n) * sizeof(double));
+        if (ws) c->mws = ws;
+        if (!u || !F || !ws) {
+            free(Am); free(W); free(sub); free(vb1e);
             snprintf(c->msg, EVR_MSG, "out of memory for a %.6g s step", h);
             return NULL;
         }
@@ -250,8 +265,12 @@ static evr_prop *propagator(evr_core *c, double h_in) {
         c->next_prop = (c->next_prop + 1) % EVR_N_PROPS;
         free(p->Am);
         free(p->W);
+        free(p->sub);
+        free(p->vb1e);
     }
     p->h_in = h_in; p->h = h; p->chunks = chunks; p->m = ms; p->hsub = hsub; p->Am = Am; p->W = W;
+    p->sub = sub; p->vb1e = vb1e;
+    if (sub) evr_mesh_substep(m, p);
     return p;
 }
 
@@ -268,7 +287,7 @@ static void axis_weights(const double *axis, int n, double value, int *i, double
     *w = (value - axis[lo]) / (axis[lo + 1] - axis[lo]);
 }
 
-static void columns(const evr_model *m, double torque, double speed, int rows[4], double w[4]) {
+void evr_columns(const evr_model *m, double torque, double speed, int rows[4], double w[4]) {
     int it, isp;
     double wt, ws;
     axis_weights(m->torque, m->nt, torque, &it, &wt);
@@ -281,23 +300,23 @@ static void columns(const evr_model *m, double torque, double speed, int rows[4]
 int evr_core_flagged_column(const evr_core *c, double speed, double torque) {
     int rows[4];
     double w[4];
-    columns(c->m, torque, speed, rows, w);
+    evr_columns(c->m, torque, speed, rows, w);
     for (int k = 0; k < 4; k++)
         if (w[k] > 0.0 && c->m->reasons[rows[k]][0] != '\0') return rows[k];
     return -1;
 }
 
-static double blend(const evr_model *m, const double *table, const int rows[4], const double w[4], long k) {
+double evr_blend(const evr_model *m, const double *table, const int rows[4], const double w[4], long k) {
     long j = k % m->nang;
     size_t na = m->nang;
     return w[0] * table[rows[0] * na + j] + w[1] * table[rows[1] * na + j] + w[2] * table[rows[2] * na + j]
            + w[3] * table[rows[3] * na + j];
 }
 
-static double scalar_at(const evr_model *m, const double *table, double angle, const int rows[4], const double w[4]) {
+double evr_scalar_at(const evr_model *m, const double *table, double angle, const int rows[4], const double w[4]) {
     double a0 = fmod(angle, m->period) / m->d_angle;
     long i0 = (long)a0;
-    double v0 = blend(m, table, rows, w, i0), v1 = blend(m, table, rows, w, i0 + 1);
+    double v0 = evr_blend(m, table, rows, w, i0), v1 = evr_blend(m, table, rows, w, i0 + 1);
     return v0 + (a0 - i0) * (v1 - v0);
 }
 
@@ -323,11 +342,7 @@ int evr_core_check_inputs(evr_core *c, double speed, double torque) {
                  speed, speed * rpm, m->top_speed * rpm);
         return -1;
     }
-    if (torque <= 0.0) {
-        snprintf(c->msg, EVR_MSG, "motor_torque %.6g N.m <= 0: coast (the other flank) and rattle are not modelled; "
-                 "the tables are for the drive flank", torque);
-        return -1;
-    }
+    if (c->nonlinear || torque <= 0.0) return evr_mesh_check_torque(c, torque); /* mesh_step.check_torque */
     double lo = m->torque[0], hi = m->torque[m->nt - 1];
     if (torque < lo * (1 - 1e-12) || torque > hi * (1 + 1e-12)) {
         snprintf(c->msg, EVR_MSG, "motor_torque %.6g N.m is outside the excitation tables (%g - %g N.m); "
@@ -366,7 +381,7 @@ static void fixed_outputs(evr_core *c, const double *x, double speed, double tor
     f[0] = ste_mean + approach / m->cb;
     f[1] = torque / (m->rb1 * m->cb) + m->k_n * approach + force_direct + c->c_n * rate;
     double out_speed = speed / m->ratio;
-    double loss = speed > 0.0 ? scalar_at(m, m->loss, x[0], rows, w) : 0.0;
+    double loss = speed > 0.0 ? evr_scalar_at(m, m->loss, x[0], rows, w) : 0.0;
     f[2] = out_speed;
     f[3] = speed > 0.0 ? (torque * speed - loss) / out_speed : torque * m->ratio;
     f[4] = loss;
@@ -380,15 +395,16 @@ static void fixed_outputs(evr_core *c, const double *x, double speed, double tor
 int evr_core_init(evr_core *c, double speed, double torque, double angle, double time) {
     const evr_model *m = c->m;
     if (evr_core_check_inputs(c, speed, torque)) return -1;
+    if (c->nonlinear || torque < 0.0) return evr_mesh_init(c, speed, torque, angle, time);
     int rows[4];
     double w[4];
-    columns(m, torque, speed, rows, w);
+    evr_columns(m, torque, speed, rows, w);
     int n = m->n;
     double *x = c->x;
     x[0] = angle;
     x[1] = time;
     double *u = c->u_end, *F = c->F_end;
-    for (int k = 0; k < m->nc; k++) u[k] = scalar_at(m, evr_channel_table(m, k), angle, rows, w);
+    for (int k = 0; k < m->nc; k++) u[k] = evr_scalar_at(m, evr_channel_table(m, k), angle, rows, w);
     /* quasi-static start: eta = f / omega^2, no velocity (dynamics.initial_state) */
     for (int i = 0; i < n; i++) {
         double f = 0.0;
@@ -414,9 +430,10 @@ int evr_core_step(evr_core *c, double h, double speed, double torque) {
 #endif
     evr_prop *p = propagator(c, h);
     if (!p) return -1;
+    if (c->nonlinear || torque < 0.0) return evr_mesh_step(c, p, speed, torque); /* as dynamics.step */
     int rows[4];
     double w[4];
-    columns(m, torque, speed, rows, w);
+    evr_columns(m, torque, speed, rows, w);
     int n = m->n, ms = p->m, nc = m->nc;
     double *x = c->x;
     double *eta = x + 2, *etad = x + 2 + n;
@@ -434,7 +451,7 @@ int evr_core_step(evr_core *c, double h, double speed, double torque) {
                 double angle = phi0 + dphi * (double)j;
                 double rel = (angle - phi0) / m->d_angle + frac;
                 long q = (long)floor(rel);
-                double f0 = blend(m, table, rows, w, i0 + q), f1 = blend(m, table, rows, w, i0 + q + 1);
+                double f0 = evr_blend(m, table, rows, w, i0 + q), f1 = evr_blend(m, table, rows, w, i0 + q + 1);
                 u[(size_t)k * (ms + 1) + j] = (f1 - f0) * (rel - (double)q) + f0;
             }
             u_end[k] = u[(size_t)k * (ms + 1) + ms];
@@ -463,7 +480,19 @@ int evr_core_step(evr_core *c, double h, double speed, double torque) {
     return 0;
 }
 
-int evr_core_state_size(const evr_core *c) { return 2 + 2 * c->m->n; }
+int evr_core_state_size(const evr_core *c) { return 2 + 2 * c->m->n + (c->nonlinear ? EVR_N_EXTRA : 0); }
+
+int evr_core_set_mesh_model(evr_core *c, int nonlinear) {
+    if (nonlinear && !c->m->has_law) {
+        snprintf(c->msg, EVR_MSG, "the nonlinear mesh needs the contact law, which this model's resource file does "
+                 "not carry (a model without the reducer form's driveline, or tables without the contact arrays)");
+        return -1;
+    }
+    c->nonlinear = nonlinear ? 1 : 0;
+    return 0;
+}
+
+int evr_core_mesh_model(const evr_core *c) { return c->nonlinear; }
 int evr_core_output_size(const evr_core *c) { return c->m->na + EVR_N_FIXED_OUT; }
 double *evr_core_state(evr_core *c) { return c->x; }
 double *evr_core_outputs(evr_core *c) { return c->y; }

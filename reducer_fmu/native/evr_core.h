@@ -27,7 +27,8 @@ extern "C" {
 #define EVR_API __attribute__((visibility("default")))
 #endif
 
-#define EVR_MAGIC "EVRCORE2"
+#define EVR_MAGIC "EVRCORE3"
+#define EVR_MAGIC_FAMILY "EVRCORE" /* older versions are named in the refusal */
 #define EVR_END_MAGIC "EVREND01"
 #define EVR_N_SCALARS 12
 #define EVR_N_COEF 5 /* per channel column: approach, mesh_force, ste, switch, switch group */
@@ -36,10 +37,12 @@ extern "C" {
                              contact_loss_time, impact_count, pinion_angle */
 #define EVR_MSG 1024
 #define EVR_N_PROPS 8
+#define EVR_N_EXTRA 3 /* nonlinear mesh state after eta': contact (+1, 0, -1), contact-loss time (s), impacts */
+#define EVR_NEWTON_MAX 60
 
 /* kinds of variables in the resource's variable table */
 enum { EVR_INPUT = 0, EVR_OUTPUT = 1, EVR_PARAM_GAIN = 2, EVR_PARAM_DAMPING = 3, EVR_PARAM_SWITCH = 4,
-       EVR_CONSTANT = 5, EVR_STATUS = 6 };
+       EVR_CONSTANT = 5, EVR_STATUS = 6, EVR_PARAM_MESH = 7 /* Boolean nonlinear_mesh */ };
 
 typedef struct {
     double vr, type, kind, index, start, min, max; /* min/max NaN: none; type 0 Real, 1 Integer, 2 Boolean */
@@ -56,6 +59,14 @@ typedef struct {
     const char **reasons; /* (nt*ns): why a table column is outside the linear model, "" when valid */
     double *block; /* owned copy of the numbers */
     char *name_block, *reason_block;
+    /* the mesh-input block (reducer_fmu/nonlinear_mesh.py; has_mesh 0: the linear drive flank only) */
+    int has_mesh, has_law, has_coast, mesh_model0, n_x, n_cx, nmax_d, nmax_c;
+    double backlash_t, law_dangle, law_period, torque_lo;
+    const double *mgamma, *mv, *mr, *r_x;              /* (3, n), (2, n), (2, 3), (2, n_x) */
+    const double *eps_d, *ck_d, *cke_d, *eps_c, *ck_c, *cke_c; /* contact laws (nang, nmax [+ 1]) */
+    const double *c_ste_mean, *c_loss, *c_ste, *r_cx, *c_cols; /* coast tables; per coast column:
+                                                                  gamma (n), group (1), table (nt*ns*nang) */
+    double *mesh_block;
 } evr_model;
 
 typedef struct {
@@ -64,6 +75,9 @@ typedef struct {
     double hsub;
     double *Am; /* (n, 4): per-mode transition of one chunk */
     double *W;  /* (n, 2, m + 1): exact first-order-hold response to unit modal force at sub-step ends */
+    double *sub; /* mesh input (n, 8): a00 a01 a10 a11 b0e b1e b0v b1v of one sub-step; NULL without */
+    double *vb1e; /* (2, n): v * b1e */
+    double S[4]; /* the sub-step's 2 x 2 compliance: approaches per unit [a, b] at its end */
 } evr_prop;
 
 typedef struct {
@@ -73,8 +87,11 @@ typedef struct {
     double *dp;   /* (nd) damping parameters */
     double *zeta; /* (n) */
     double *gg;   /* (nc, n): modal force per unit table value = gain * switch * gamma */
-    double *x;    /* (2 + 2n): pinion angle, time, eta, eta' */
-    double *y;    /* (na + 7) outputs */
+    double *x;    /* (2 + 2n [+ EVR_N_EXTRA]): pinion angle, time, eta, eta' [, contact, loss time, impacts] */
+    int nonlinear; /* mesh model: 0 linear (coast through the mesh input), 1 nonlinear */
+    double *mws;  /* mesh-step workspace */
+    double *x_keep; /* the state before a mesh step (restored when its contact solve fails) */
+    double *y;    /* (na + EVR_N_FIXED_OUT) outputs */
     double *u;    /* (nc, m_max + 1) workspace */
     double *F;    /* (m_max + 1) workspace */
     double *F_end, *u_end; /* (n), (nc): modal force and table values at the step end */
@@ -94,6 +111,19 @@ EVR_API int evr_model_switch_group(const evr_model *m, int c);
 const double *evr_channel_gamma(const evr_model *m, int c);
 const double *evr_channel_coef(const evr_model *m, int c);
 const double *evr_channel_table(const evr_model *m, int c);
+/* coast column c's blocks: gamma (n), group (1), table */
+const double *evr_coast_gamma(const evr_model *m, int c);
+int evr_coast_group(const evr_model *m, int c);
+const double *evr_coast_table(const evr_model *m, int c);
+
+/* evr_mesh.c: the mesh-input steps (coast flank, nonlinear mesh), reducer_fmu/mesh_step.py */
+void evr_mesh_substep(const evr_model *m, evr_prop *p);
+int evr_mesh_init(evr_core *c, double speed, double torque, double angle, double time);
+int evr_mesh_step(evr_core *c, const evr_prop *p, double speed, double torque);
+int evr_mesh_check_torque(evr_core *c, double torque);
+void evr_columns(const evr_model *m, double torque, double speed, int rows[4], double w[4]);
+double evr_scalar_at(const evr_model *m, const double *table, double angle, const int rows[4], const double w[4]);
+double evr_blend(const evr_model *m, const double *table, const int rows[4], const double w[4], long k);
 
 EVR_API evr_core *evr_core_new(const evr_model *m);
 EVR_API void evr_core_free(evr_core *c);
@@ -108,6 +138,9 @@ EVR_API double *evr_core_state(evr_core *c);
 EVR_API double *evr_core_outputs(evr_core *c);
 EVR_API const char *evr_core_message(const evr_core *c);
 EVR_API double evr_canonical_step(double h);
+/* mesh model: 0 linear, 1 nonlinear (needs the contact law); changes the state size; call before init */
+EVR_API int evr_core_set_mesh_model(evr_core *c, int nonlinear);
+EVR_API int evr_core_mesh_model(const evr_core *c);
 /* the first table column, read with a non-zero weight at (speed, torque), that is flagged outside
  * the linear model (m->reasons), or -1 */
 EVR_API int evr_core_flagged_column(const evr_core *c, double speed, double torque);

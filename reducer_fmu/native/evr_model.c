@@ -18,8 +18,68 @@ static int fail(char *err, size_t errlen, const char *text) {
     return -1;
 }
 
+/* the mesh-input block (core_resource.mesh_block): sizes, then float64 arrays copied into m->mesh_block */
+static int parse_mesh(evr_model *m, const unsigned char *buf, size_t len, char *err, size_t errlen) {
+    int32_t h[8];
+    if (len < sizeof h) return fail(err, errlen, "resource file: mesh block too short");
+    memcpy(h, buf, sizeof h);
+    for (int i = 0; i < 8; i++)
+        if (h[i] < 0 || h[i] > 10000000) return fail(err, errlen, "resource file: invalid mesh block sizes");
+    m->mesh_model0 = h[0]; m->has_law = h[1]; m->has_coast = h[2]; m->n_x = h[3]; m->n_cx = h[4];
+    m->nmax_d = h[5]; m->nmax_c = h[6];
+    if (m->n_x != m->nc - 1) return fail(err, errlen, "resource file: the mesh block's drive columns do not match the channels");
+    if (m->mesh_model0 && !m->has_law) return fail(err, errlen, "resource file: nonlinear mesh without a contact law");
+    size_t n = m->n, nts = (size_t)m->nt * m->ns, tab = nts * m->nang, na = m->nang;
+    size_t count = 8 + 3 * n + 2 * n + 6 + 2 * (size_t)m->n_x;
+    if (m->has_law) count += na * (3 * (size_t)m->nmax_d + 2) + na * (3 * (size_t)m->nmax_c + 2);
+    if (m->has_coast) count += nts + 2 * tab + 2 * (size_t)m->n_cx + (size_t)m->n_cx * (n + 1 + tab);
+    if (len != sizeof h + 8 * count) return fail(err, errlen, "resource file: the mesh block's length does not match its sizes");
+    m->mesh_block = malloc(8 * count);
+    if (!m->mesh_block) return fail(err, errlen, "out of memory");
+    memcpy(m->mesh_block, buf + sizeof h, 8 * count);
+    const double *p = m->mesh_block;
+    m->backlash_t = p[0]; m->law_dangle = p[1]; m->law_period = p[2]; m->torque_lo = p[3];
+    p += 8;
+    m->mgamma = p; p += 3 * n;
+    m->mv = p; p += 2 * n;
+    m->mr = p; p += 6;
+    m->r_x = p; p += 2 * (size_t)m->n_x;
+    if (m->has_law) {
+        m->eps_d = p; p += na * m->nmax_d;
+        m->ck_d = p; p += na * (m->nmax_d + 1);
+        m->cke_d = p; p += na * (m->nmax_d + 1);
+        m->eps_c = p; p += na * m->nmax_c;
+        m->ck_c = p; p += na * (m->nmax_c + 1);
+        m->cke_c = p; p += na * (m->nmax_c + 1);
+        if (m->nmax_d < 1 || m->nmax_c < 1 || !(m->law_dangle > 0.0) || !(m->law_period > 0.0))
+            return fail(err, errlen, "resource file: invalid contact law");
+    }
+    if (m->has_coast) {
+        m->c_ste_mean = p; p += nts;
+        m->c_loss = p; p += tab;
+        m->c_ste = p; p += tab;
+        m->r_cx = p; p += 2 * (size_t)m->n_cx;
+        m->c_cols = p;
+        for (int k = 0; k < m->n_cx; k++) {
+            double g = evr_coast_gamma(m, k)[n];
+            if (!(g >= 0.0 && g < 1e6 && g == (double)(int)g))
+                return fail(err, errlen, "resource file: a coast column's switch group is not a small non-negative integer");
+        }
+    }
+    if (!(m->torque_lo > 0.0) || !(m->backlash_t >= 0.0)) return fail(err, errlen, "resource file: invalid mesh scalars");
+    m->has_mesh = 1;
+    return 0;
+}
+
 evr_model *evr_model_parse(const unsigned char *buf, size_t len, char *err, size_t errlen) {
     char text[256];
+    if (len >= 8 && memcmp(buf, EVR_MAGIC_FAMILY, 7) == 0 && memcmp(buf, EVR_MAGIC, 8) != 0) {
+        snprintf(text, sizeof text, "resource file of another format (%.8s, this FMU reads %s): it was written by "
+                 "another version of reducer-fmu; rebuild the FMU (build_fmu.py --native)", (const char *)buf,
+                 EVR_MAGIC);
+        fail(err, errlen, text);
+        return NULL;
+    }
     if (len < 8 + 8 * 4 + 64 + 8 * EVR_N_SCALARS || memcmp(buf, EVR_MAGIC, 8) != 0) {
         fail(err, errlen, "not a reducer-fmu resource file (bad magic or too short)");
         return NULL;
@@ -99,8 +159,15 @@ evr_model *evr_model_parse(const unsigned char *buf, size_t len, char *err, size
     if (len < off + 4 + 8) { fail(err, errlen, "resource file: truncated (no validity block)"); evr_model_free(m); return NULL; }
     memcpy(&rlen, buf + off, 4);
     off += 4;
-    if (len < off + rlen + 8 || memcmp(buf + off + rlen, EVR_END_MAGIC, 8) != 0) {
+    uint32_t mlen = 0;
+    if (len >= off + rlen + 4) memcpy(&mlen, buf + off + rlen, 4);
+    size_t moff = off + rlen + 4;
+    if (len < off + rlen + 4 + 8 || len < moff + (size_t)mlen + 8 || memcmp(buf + moff + mlen, EVR_END_MAGIC, 8) != 0) {
         fail(err, errlen, "resource file: truncated or corrupt (no end marker)");
+        evr_model_free(m);
+        return NULL;
+    }
+    if (mlen && parse_mesh(m, buf + moff, mlen, err, errlen) != 0) {
         evr_model_free(m);
         return NULL;
     }
@@ -169,6 +236,7 @@ void evr_model_free(evr_model *m) {
     free((void *)m->names);
     free(m->reason_block);
     free((void *)m->reasons);
+    free(m->mesh_block);
     free(m);
 }
 
@@ -177,6 +245,12 @@ const double *evr_channel_gamma(const evr_model *m, int c) {
 }
 const double *evr_channel_coef(const evr_model *m, int c) { return evr_channel_gamma(m, c) + m->n; }
 const double *evr_channel_table(const evr_model *m, int c) { return evr_channel_gamma(m, c) + m->n + EVR_N_COEF; }
+
+const double *evr_coast_gamma(const evr_model *m, int c) {
+    return m->c_cols + (size_t)c * (m->n + 1 + (size_t)m->nt * m->ns * m->nang);
+}
+int evr_coast_group(const evr_model *m, int c) { return (int)evr_coast_gamma(m, c)[m->n]; }
+const double *evr_coast_table(const evr_model *m, int c) { return evr_coast_gamma(m, c) + m->n + 1; }
 
 double evr_model_default_switch(const evr_model *m, int channel) { return evr_channel_coef(m, channel)[3]; }
 int evr_model_switch_group(const evr_model *m, int c) { return (int)evr_channel_coef(m, c)[4]; }
