@@ -57,11 +57,12 @@ def _copy_package(dest: Path) -> None:
         shutil.copy2(f, target)
 
 
-def build_inputs(model_path, tables: dict | None, say, channels=None):
+def build_inputs(model_path, tables: dict | None, say, channels=None, mesh_model=None):
     """``(resolved model path, model, tables, DynamicModel)`` of an FMU build (both kinds).
 
     Computes the tables when ``tables`` is None; ``channels``: the excitation channels of the
-    modal model (default: the model file's switches). Raises ModelError for an invalid model
+    modal model (default: the model file's switches); ``mesh_model``: the DynamicModel's (default
+    the model file's; the native build asks for "nonlinear", which carries the linear model too). Raises ModelError for an invalid model
     or one that cannot make a modal model, ValueError for tables of another model.
     """
     model_path = Path(model_path).resolve()
@@ -74,7 +75,7 @@ def build_inputs(model_path, tables: dict | None, say, channels=None):
         raise ValueError(f"tables are for model {tables['model_hash']}, {model_path} is {m.hash}")
     t0 = time.perf_counter()
     try:
-        dm = dynamics.build_dynamic_model(m, tables, channels=channels)
+        dm = dynamics.build_dynamic_model(m, tables, channels=channels, mesh_model=mesh_model)
     except (TypeError, AttributeError, ValueError) as exc:  # a model without the structural tables
         raise ModelError(f"{model_path}: cannot build the FMU's modal model: {exc}") from None
     say(f"modal model check: {dm.n_modes} modes up to {dm.cutoff_hz:g} Hz, {time.perf_counter() - t0:.2f} s")

@@ -64,7 +64,7 @@ DEFAULT_STEP_S = 2e-5
 DEFAULT_STOP_S = 1.0
 
 # native kinds (the C code's variable table; reducer_fmu/native/evr_core.h)
-NATIVE_INPUT, NATIVE_OUTPUT, NATIVE_GAIN, NATIVE_DAMPING, NATIVE_SWITCH, NATIVE_CONSTANT, NATIVE_STATUS = range(7)
+NATIVE_INPUT, NATIVE_OUTPUT, NATIVE_GAIN, NATIVE_DAMPING, NATIVE_SWITCH, NATIVE_CONSTANT, NATIVE_STATUS, NATIVE_MESH = range(8)
 
 
 @dataclass(frozen=True)
@@ -72,8 +72,8 @@ class Parameter:
     """An FMU parameter: SI value = ``scale`` x model-file value of ``key`` (None: not a model key).
 
     ``native``: how the native FMU honours it: ``"constant"`` (fixed at build),
-    ``"gain"``, ``"damping"`` (zeta is affine in it: :func:`reducer_fmu.core_resource.damping_basis`)
-    or ``"switch"``.
+    ``"gain"``, ``"damping"`` (zeta is affine in it: :func:`reducer_fmu.core_resource.damping_basis`),
+    ``"switch"`` or ``"mesh"`` (the mesh model; constant when the build carries no contact law).
     """
 
     name: str
@@ -116,7 +116,7 @@ PARAMETER_BY_NAME = {p.name: p for p in PARAMETERS}
 NONLINEAR_MESH = Parameter("nonlinear_mesh", None, 1.0, None, None,
                            "mesh model: false = linear (mean mesh spring, tabulated STE; the default where the "
                            "tables' validity flags allow), true = per-slice contact law of both flanks with "
-                           "backlash, contact loss and impact, through zero torque", boolean=True)
+                           "backlash, contact loss and impact, through zero torque", boolean=True, native="mesh")
 
 # one switch per excitation channel, in dynamics.mesh_forces.CHANNELS order: the native
 # FMU's switch index is the channel's position there (core_resource writes it per column)
@@ -284,7 +284,10 @@ def variables(model, dm, speed_axis, torque_axis, kind: str = "python") -> list[
     """
     top = float(speed_axis[-1])
     params = parameters_for(model)
-    tunable = [p.name for p in params if kind == "python" or p.native != "constant"]
+    # the native FMU steps the nonlinear mesh only when its resource carries the contact law
+    has_law = getattr(getattr(dm, "mesh_input", None), "law", None) is not None
+    tunable = [p.name for p in params
+               if kind == "python" or (p.native != "constant" and (p.native != "mesh" or has_law))]
     knowns = INPUTS + tuple(tunable)
     out: list[Variable] = []
 
@@ -306,7 +309,7 @@ def variables(model, dm, speed_axis, torque_axis, kind: str = "python") -> list[
     n_damping = 0
     for p in params:
         lo, hi = parameter_bounds(p)
-        fixed_here = kind == "native" and p.native == "constant"
+        fixed_here = kind == "native" and (p.native == "constant" or (p.native == "mesh" and not has_law))
         text = p.description + (" (fixed when the native FMU was built)" if fixed_here else "")
         meta = (VariableMeta(description=text) if p.integer or p.boolean else
                 VariableMeta(unit=p.unit, display_unit=p.display_unit, min=lo, max=hi, description=text))
@@ -317,6 +320,8 @@ def variables(model, dm, speed_axis, torque_axis, kind: str = "python") -> list[
             native = (NATIVE_GAIN, 0)
         elif p.native == "switch" and not fixed_here:
             native = (NATIVE_SWITCH, dynamics.mesh_forces.CHANNELS.index(p.name.removeprefix("channel_")))
+        elif p.native == "mesh" and not fixed_here:
+            native = (NATIVE_MESH, 0)
         else:
             native = (NATIVE_CONSTANT, 0)
         add(name=p.name, type="Boolean" if p.boolean else "Integer" if p.integer else "Real",

@@ -43,6 +43,7 @@ from . import fmu_interface as iface
 from .fmi_description import CoSimCapabilities, annotate_model_description, set_cosimulation_capabilities
 from .fmu_build import build_inputs
 from .fmu_bundle import BUILD_INFO, copy_model_file, package_digest
+from .model import ModelError
 from .native_core import FMI_SOURCES, HEADERS, SOURCE_DIR, compile_library
 
 PACKAGE_DIR = Path(__file__).resolve().parent
@@ -99,15 +100,41 @@ def model_description(vs, guid: str, version: str, model_name: str) -> bytes:
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="utf-8") + b"\n"
 
 
-def build_native_fmu(model_path, out_dir="dist", tables: dict | None = None, progress=None) -> Path:
+def native_model(m, tables: dict, channels=mesh_forces.CHANNELS):
+    """The DynamicModel the native FMU carries: with the contact law (the nonlinear mesh's data)
+    when the model can have it, so ``nonlinear_mesh`` is tunable; else the linear one.
+
+    The linear numbers are the same in both (the mesh-input data are added to the linear
+    model); the resource's start mesh model is the model file's (:func:`mesh_model_of`).
+    """
+    try:
+        return dynamics.build_dynamic_model(m, tables, channels=channels, mesh_model="nonlinear")
+    except ValueError:  # e.g. the study form: no driveline for the motor torque
+        return dynamics.build_dynamic_model(m, tables, channels=channels)
+
+
+def mesh_model_of(m) -> str:
+    """The model file's ``[mesh] model`` ("linear" without the table)."""
+    mesh = getattr(m, "mesh", None)
+    return mesh.model if mesh is not None else "linear"
+
+
+def build_native_fmu(model_path, out_dir="dist", tables: dict | None = None, progress=None,
+                     channels=mesh_forces.CHANNELS) -> Path:
     """Build ``<out_dir>/EVReducer.fmu`` (native) for ``model_path`` and return its path.
+
+    ``channels``: the excitation channels the resource carries (default all, each with its
+    switch parameter).
 
     Raises :class:`reducer_fmu.model.ModelError` for an invalid model,
     :class:`reducer_fmu.native_core.CompileError` when no C compiler works.
     """
     say = progress or (lambda line: None)
     t_start = time.perf_counter()
-    model_path, m, tables, dm = build_inputs(model_path, tables, say, channels=mesh_forces.CHANNELS)
+    try:  # with the contact law, so that nonlinear_mesh is tunable (native_model)
+        model_path, m, tables, dm = build_inputs(model_path, tables, say, channels=channels, mesh_model="nonlinear")
+    except ModelError:
+        model_path, m, tables, dm = build_inputs(model_path, tables, say, channels=channels)
     vs = iface.variables(m, dm, tables["speed"], tables["torque"], kind="native")
     digest = package_digest(PACKAGE_DIR)
     guid = native_guid(m.hash, digest, [v.name for v in vs])
@@ -128,7 +155,8 @@ def build_native_fmu(model_path, out_dir="dist", tables: dict | None = None, pro
                         stage / "sources")
         say(f"compiled binaries/linux64/{iface.MODEL_IDENTIFIER}.so: {time.perf_counter() - t0:.2f} s")
         core_resource.write_core_resource(dm, stage / "resources" / core_resource.RESOURCE_NAME, guid=guid,
-                                          variables=vs, damping=core_resource.damping_basis(m, dm))
+                                          variables=vs, damping=core_resource.damping_basis(m, dm),
+                                          mesh_model=mesh_model_of(m))
         model_name = copy_model_file(m, model_path, stage / "resources" / "model")
         info = {"kind": "native", "model_identifier": iface.MODEL_IDENTIFIER, "guid": guid, "model_hash": m.hash,
                 "model_name": m.meta.name, "model_file": f"model/{model_name}", "package_digest": digest,
@@ -159,9 +187,9 @@ def rewrite_resource(unzip_dir, model, tables: dict | None = None) -> Path:
         raise ValueError(f"{unzip_dir} is not an extracted native reducer FMU")
     if tables is None:
         tables = excitation.build_tables(model)
-    dm = dynamics.build_dynamic_model(model, tables, channels=mesh_forces.CHANNELS)
+    dm = native_model(model, tables)
     vs = iface.variables(model, dm, tables["speed"], tables["torque"], kind="native")
     target = unzip_dir / "resources" / info["resource_file"]
     core_resource.write_core_resource(dm, target, guid=info["guid"], variables=vs,
-                                      damping=core_resource.damping_basis(model, dm))
+                                      damping=core_resource.damping_basis(model, dm), mesh_model=mesh_model_of(model))
     return target

@@ -354,8 +354,6 @@ class EVReducer(Fmi2Slave):
     def _start_core(self, dm, speed, torque) -> str:
         """Step in the compiled core when it loads (same numbers as numpy to 1e-12); say which."""
         self._core = None
-        if dm.mesh_model != "linear":
-            return "numerical core: numpy (the compiled core has no nonlinear mesh)"
         lib, why = _load_core(self._res)
         if lib is None:
             return f"numerical core: numpy ({why})"
@@ -430,14 +428,13 @@ class EVReducer(Fmi2Slave):
                                     f"point ({OPERATING_POINT_TABLES} = true: {t_lo:g}-{t_hi:g} N.m, "
                                     f"{s_lo:.6g}-{s_hi:.6g} rad/s); step discarded")
         try:
-            if self._core is not None and torque > 0.0:
+            if self._core is not None:  # either mesh model, either flank (evr_core.c dispatches)
                 self._core.step(h, speed, torque)
             else:
                 prop, chunks = self._propagators(h)
                 x = self._x
                 for _ in range(chunks):
                     x, y = dynamics.step(self._dm, prop, x, speed, torque)
-                # in place: with the compiled core loaded these are its arrays (a coast step in numpy)
                 self._x[:] = x
                 self._y[:-1] = y
                 self._y[-1] = x[0]

@@ -164,7 +164,9 @@ def solve_contact(law_a, law_b, D, S):
         step1 = (j00 * r1 - j10 * r0) / det
         d0 -= step0
         d1 -= step1
-        if abs(step0) + abs(step1) <= 1e-13 * scale:
+        # relative to the solution too: with D = 0 (the linear coast's static state) the steps
+        # stall at its last bits, far above 1e-13 of D's floor
+        if abs(step0) + abs(step1) <= 1e-13 * max(scale, abs(d0), abs(d1)):
             a, _ = law_a(d0)
             b, _ = law_b(d1)
             return (d0, d1), a, b, it

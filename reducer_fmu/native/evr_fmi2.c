@@ -117,6 +117,7 @@ static void check_validity(instance_t *inst) {
 static void set_defaults(instance_t *inst) {
     const evr_model *m = inst->model;
     inst->gain = m->gain0;
+    inst->nonlinear = m->mesh_model0;
     /* channels without a switch variable keep the resource file's setting */
     for (int k = 0; k < m->nc; k++) inst->sw[k] = evr_model_default_switch(m, k);
     for (int i = 0; i < m->nvars; i++) {
@@ -130,6 +131,8 @@ static void set_defaults(instance_t *inst) {
             set_switch(inst, idx, v->start);
         } else if (kind == EVR_PARAM_DAMPING && idx < m->nd) {
             inst->dp[idx] = v->start;
+        } else if (kind == EVR_PARAM_MESH) {
+            inst->nonlinear = v->start != 0.0;
         }
     }
     inst->phase = ST_INSTANTIATED;
@@ -256,6 +259,12 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
         inst->phase = ST_STEP;
         return fmi2Error;
     }
+    if (evr_core_set_mesh_model(inst->core, inst->nonlinear) != 0) {
+        evr_log(inst, fmi2Error, "initialisation failed: nonlinear_mesh: %s; fmi2DoStep will return fmi2Error",
+               evr_core_message(inst->core));
+        inst->phase = ST_STEP;
+        return fmi2Error;
+    }
     if (evr_core_init(inst->core, inst->speed, inst->torque, 0.0, inst->start_time) != 0) {
         evr_log(inst, fmi2Error, "initialisation failed: inputs at initialisation: %s; fmi2DoStep will return "
                "fmi2Error", evr_core_message(inst->core));
@@ -265,8 +274,8 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     inst->initialised = 1;
     inst->phase = ST_STEP;
     inst->validity_warned = 0;
-    evr_log(inst, fmi2OK, "initialised: %d modes up to %g Hz, excitation gain %g", inst->model->n,
-           inst->model->cutoff_hz, inst->gain);
+    evr_log(inst, fmi2OK, "initialised: %d modes up to %g Hz, excitation gain %g, %s mesh", inst->model->n,
+           inst->model->cutoff_hz, inst->gain, inst->nonlinear ? "nonlinear" : "linear");
     check_validity(inst);
     return fmi2OK;
 }
@@ -329,7 +338,8 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     for (size_t i = 0; i < nvr; i++) {
         const evr_var *v = var_of(inst, vr[i]);
         if (!v || v->type != 2) return unknown_vr(inst, "fmi2GetBoolean", vr[i]);
-        double x = (int)v->kind == EVR_PARAM_SWITCH ? get_switch(inst, (int)v->index) : v->start;
+        double x = (int)v->kind == EVR_PARAM_SWITCH ? get_switch(inst, (int)v->index)
+                   : (int)v->kind == EVR_PARAM_MESH ? (double)inst->nonlinear : v->start;
         value[i] = x != 0.0 ? fmi2True : fmi2False;
     }
     return fmi2OK;
@@ -370,6 +380,7 @@ static fmi2Status set_value(instance_t *inst, const evr_var *v, double value, co
     if (kind == EVR_PARAM_GAIN) inst->gain = value;
     else if (kind == EVR_PARAM_SWITCH) set_switch(inst, (int)v->index, value);
     else if (kind == EVR_PARAM_DAMPING) inst->dp[(int)v->index] = value;
+    else if (kind == EVR_PARAM_MESH) inst->nonlinear = value != 0.0;
     return fmi2OK;
 }
 

@@ -21,6 +21,7 @@ typedef struct {
     double speed, torque;
     double gain;
     double *sw, *dp;
+    int nonlinear; /* the Boolean parameter nonlinear_mesh (mesh model at initialisation) */
     int status, refused;
     int validity_warned; /* the once-per-instance warning for a point outside the linear model */
 } instance_t;

@@ -117,7 +117,7 @@ static int solve_contact(evr_core *c, const laws_t *L, const double D[2], const 
         double step1 = (j00 * r1 - j10 * r0) / det;
         d0 -= step0;
         d1 -= step1;
-        if (fabs(step0) + fabs(step1) <= 1e-13 * scale) {
+        if (fabs(step0) + fabs(step1) <= 1e-13 * fmax(scale, fmax(fabs(d0), fabs(d1)))) {
             law_a(L, d0, a_out, &da);
             law_b(L, d1, b_out, &db);
             delta[0] = d0;
@@ -148,7 +148,8 @@ void evr_mesh_substep(const evr_model *m, evr_prop *p) {
 int evr_mesh_check_torque(evr_core *c, double torque) {
     const evr_model *m = c->m;
     double lo = m->torque[0], hi = m->torque[m->nt - 1], mag = fabs(torque);
-    if (!m->has_mesh && torque <= 0.0) {
+    /* numpy's linear model has a mesh input only with the coast flank's tables */
+    if (torque <= 0.0 && !c->nonlinear && !m->has_coast) {
         snprintf(c->msg, EVR_MSG, "motor_torque %.6g N.m <= 0: the excitation tables have no coast flank (rebuild "
                  "them) and the linear mesh does not go through zero torque", torque);
         return -1;

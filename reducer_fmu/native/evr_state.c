@@ -1,7 +1,8 @@
 /* FMU state of the native reducer FMU: fmi2Get/Set/FreeFMUstate and their serialisation.
  *
  * A state is complete: the core's dynamics state and outputs, the inputs, the parameters
- * the C code honours (gain, channel switches, damping), the status counters and the build's
+ * the C code honours (gain, channel switches, damping; the mesh model through the state's
+ * size: the nonlinear mesh adds the contact state), the status counters and the build's
  * GUID. Restoring is bit-identical. A state of another build (GUID), of other sizes or of
  * other parameter values, or one taken before a successful initialisation, is refused with
  * fmi2Error and a logged reason; the instance's state is then unchanged.
@@ -33,10 +34,11 @@ static void free_state(state_t *s) {
     free(s);
 }
 
-static state_t *new_state(const evr_model *m) {
+static state_t *new_state(const instance_t *inst) {
+    const evr_model *m = inst->model;
     state_t *s = calloc(1, sizeof *s);
     if (!s) return NULL;
-    s->nx = 2 + 2 * m->n;
+    s->nx = evr_core_state_size(inst->core);
     s->ny = m->na + EVR_N_FIXED_OUT;
     s->nc = m->nc;
     s->nd = m->nd;
@@ -65,7 +67,11 @@ static void capture(instance_t *inst, state_t *s) {
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
     instance_t *inst = c;
     if (!inst || !state) return fmi2Error;
-    state_t *s = *state ? (state_t *)*state : new_state(inst->model);
+    if (*state && ((state_t *)*state)->nx != evr_core_state_size(inst->core)) { /* the mesh model changed */
+        free_state(*state);
+        *state = NULL;
+    }
+    state_t *s = *state ? (state_t *)*state : new_state(inst);
     if (!s) {
         evr_log(inst, fmi2Error, "fmi2GetFMUstate: out of memory");
         return fmi2Error;
@@ -78,7 +84,11 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
 static const char *state_mismatch(const instance_t *inst, const state_t *s) {
     const evr_model *m = inst->model;
     if (strcmp(s->guid, m->guid) != 0) return "the state is of another build of the FMU (GUID differs)";
-    if (s->nx != 2 + 2 * m->n || s->ny != m->na + EVR_N_FIXED_OUT || s->nc != m->nc || s->nd != m->nd)
+    int nx = evr_core_state_size(inst->core);
+    if (s->ny == m->na + EVR_N_FIXED_OUT && s->nc == m->nc && s->nd == m->nd
+        && (s->nx == 2 + 2 * m->n || s->nx == 2 + 2 * m->n + EVR_N_EXTRA) && s->nx != nx)
+        return "the state is of the other mesh model (nonlinear_mesh differs)";
+    if (s->nx != nx || s->ny != m->na + EVR_N_FIXED_OUT || s->nc != m->nc || s->nd != m->nd)
         return "the state's sizes differ from this FMU's";
     if (!inst->initialised) return "this instance is not initialised (set the same parameters and initialise it first)";
     if (s->gain != inst->gain || memcmp(s->sw, inst->sw, s->nc * sizeof(double)) != 0
@@ -155,7 +165,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte in[], size_t 
     instance_t *inst = c;
     if (!inst || !state) return fmi2Error;
     const evr_model *m = inst->model;
-    state_t *s = new_state(m);
+    state_t *s = new_state(inst);
     if (!s) return fmi2Error;
     const char *why = NULL;
     if (!in || size < 8 + 64 + 28 || memcmp(in, STATE_MAGIC, 8) != 0) {
@@ -164,6 +174,9 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte in[], size_t 
         int32_t ints[7];
         memcpy(ints, in + 72, sizeof ints);
         if (memcmp(in + 8, m->guid, 64) != 0) why = "the state is of another build of the FMU (GUID differs)";
+        else if (ints[0] != s->nx && (ints[0] == 2 + 2 * m->n || ints[0] == 2 + 2 * m->n + EVR_N_EXTRA)
+                 && ints[1] == s->ny)
+            why = "the state is of the other mesh model (nonlinear_mesh differs)";
         else if (ints[0] != s->nx || ints[1] != s->ny || ints[2] != s->nc || ints[3] != s->nd)
             why = "the state's sizes differ from this FMU's";
         else if (size != state_bytes(s)) why = "the serialised state has the wrong length";
