@@ -199,6 +199,7 @@ FMU_RUN = textwrap.dedent('''
             again.append(f.getReal(outs))
         replays.append(again)
     res["ints"] = f.getInteger([vr["status"], vr["refused_steps"]])
+    res["log"] = list(log)
     # the state of one mesh model refused by an instance of the other
     if sys.argv[9] == "1":
         g = new("b", not nonlinear)
@@ -212,7 +213,6 @@ FMU_RUN = textwrap.dedent('''
         g.terminate(); g.freeInstance()
     f.freeFMUstate(saved)
     f.terminate(); f.freeInstance()
-    res["log"] = log
     np.savez(out, y=np.array(rows), replay=np.array(replays))
     print(json.dumps(res))
 ''')
