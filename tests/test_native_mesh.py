@@ -29,18 +29,10 @@ from reducer_fmu.fmu_native_build import build_native_fmu
 from reducer_fmu.model import RPM
 
 from conftest import DEFAULT_MODEL, ROOT
+from test_native_fmu import rel_diff
 
 H = 2e-5  # the FMUs' default communication step (50 kHz)
 SPEED = 3000.0 * RPM
-
-
-def rel_diff(a, b) -> float:
-    """Largest difference per column relative to the column's largest magnitude in ``b``."""
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    a, b = a.reshape(len(a), -1), b.reshape(len(b), -1)
-    scale = np.max(np.abs(b), axis=0)
-    scale[scale == 0.0] = 1.0
-    return float(np.max(np.max(np.abs(a - b), axis=0) / scale))
 
 
 def reversal(n_hold=200, n_ramp=2000, n_after=1000):
