@@ -519,8 +519,10 @@ def check_inputs(dm: DynamicModel, speed: float, torque: float) -> None:
         return mesh_step.check_torque(dm, torque)
     lo, hi = dm.torque[0], dm.torque[-1]
     if torque < lo * (1 - 1e-12) or torque > hi * (1 + 1e-12):
+        hint = (f"; below {lo:g} N.m the flanks may part, which the linear mesh does not model: the nonlinear "
+                f"mesh (nonlinear_mesh = true) goes through zero torque" if torque < lo else "")
         raise InputError(f"motor_torque {torque:.6g} N.m is outside the excitation tables ({lo:g} - {hi:g} N.m); "
-                         f"widen [tables].torque_nm and rebuild")
+                         f"widen [tables].torque_nm and rebuild{hint}")
 
 
 def _axis_weights(axis: tuple, value: float) -> tuple[int, float]:

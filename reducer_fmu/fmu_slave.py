@@ -345,10 +345,13 @@ class EVReducer(Fmi2Slave):
 
     def _check_validity(self, torque, speed):
         """Log once per instance when the inputs reach a point outside the linear model (tables' flags)."""
+        if self._dm.mesh_model != "linear":  # the nonlinear mesh models the contact loss the flags are about
+            return
         msg = dynamics.validity_message(self._dm, torque, speed)
         if msg is not None:
             self._validity_warned = True
-            self.log(f"{msg}; results there are outside what the linearised model can predict "
+            self.log(f"{msg}; results there are outside what the linearised model can predict: the nonlinear "
+                     f"mesh (parameter nonlinear_mesh = true) models contact loss "
                      f"(this warning is given once per instance)", Fmi2Status.warning)
 
     def _start_core(self, dm, speed, torque) -> str:

@@ -73,7 +73,9 @@ def _law_tables(model, tables: dict) -> dict:
 def with_flanks(dm, model, tables: dict, st, modal, keep, Q, mesh_model: str):
     """``dm`` with the coast flank and the nonlinear mesh's data (module docstring)."""
     mesh_cfg = getattr(model, "mesh", None)
-    backlash_n = mesh_cfg.normal_backlash if mesh_cfg is not None else 60e-6
+    if mesh_model == "nonlinear" and mesh_cfg is None:
+        raise ValueError(f"{model.source}: the nonlinear mesh needs [mesh] normal_backlash_um in the model file")
+    backlash_n = mesh_cfg.normal_backlash if mesh_cfg is not None else 0.0
     cb = dm.cos_beta_b
     rotor = st.dof_groups.get("rotor") if st.dof_groups else None
     if mesh_model == "nonlinear" and rotor is None:
@@ -133,8 +135,8 @@ def check_torque(dm, torque: float) -> None:
                              f"coast flank: rebuild them")
     if dm.mesh_model == "linear" and mag < lo * (1 - 1e-12):
         raise dyn.InputError(f"motor_torque {torque:.6g} N.m: |T| is below the excitation tables' {lo:g} N.m, where "
-                             f"the linear mesh does not hold (the flanks part); set mesh_model = \"nonlinear\" "
-                             f"to go through zero torque")
+                             f"the flanks may part, which the linear mesh does not model: the nonlinear mesh "
+                             f"(nonlinear_mesh = true) goes through zero torque")
 
 
 def _flank(dm, torque: float):
@@ -243,14 +245,15 @@ def initial_state(dm, speed: float, torque: float, angle: float = 0.0, time: flo
     x[0], x[1] = angle, time
     x[dyn.STATE_SIZE_FIXED:dyn.STATE_SIZE_FIXED + n] = eta
     if mode == NONLINEAR:
-        x[-STATE_EXTRA:] = _contact_of(dm, eta, delta), 0.0, 0.0
+        x[-STATE_EXTRA:] = _contact_of(dm, delta, float(angle)), 0.0, 0.0
     return x
 
 
-def _contact_of(dm, eta, delta) -> float:
+def _contact_of(dm, delta, angle: float) -> float:
+    """+1 / -1 / 0: the flank that carries load at the approaches ``delta`` (m, normal)."""
     law = dm.mesh_input.law
     cb = dm.cos_beta_b
-    fd, _, fc, _ = law.forces(delta[0] / cb, delta[1] / cb - law.backlash_t, 0.0)
+    fd, _, fc, _ = law.forces(delta[0] / cb, delta[1] / cb - law.backlash_t, angle)
     return 1.0 if fd > 0.0 else (-1.0 if fc > 0.0 else 0.0)
 
 

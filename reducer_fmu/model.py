@@ -125,7 +125,7 @@ DYNAMICS_TABLES = (
         Key("model", "model", "choice", choices=("linear", "nonlinear"), default="linear",
             doc="linear: the mean mesh spring and the tabulated STE (default where valid); nonlinear: the "
                 "per-slice contact law of both flanks with backlash, contact loss and impact"),
-        Key("normal_backlash_um", "normal_backlash", "float", UM, ge=0.0, le=1000.0, default=60.0,
+        Key("normal_backlash_um", "normal_backlash", "float", UM, ge=0.0, le=1000.0,
             doc="normal backlash j_bn between the flanks (the nonlinear mesh's free play)"),
     ), optional=True)),
 )
