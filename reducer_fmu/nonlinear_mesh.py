@@ -47,7 +47,7 @@ linear drive model, and the torque column is not used.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -119,7 +119,11 @@ def mesh_input(structure, modal, keep, V_c, rotor_dof, x_columns, cx_columns, la
 
 @dataclass(frozen=True, eq=False)
 class SubStep:
-    """Per-mode first-order-hold coefficients of one sub-step and its 2 x 2 compliance ``S``."""
+    """Per-mode first-order-hold coefficients of one sub-step and its 2 x 2 compliance ``S``.
+
+    ``cache`` holds the communication step's collapsed matrices per set of further columns
+    (:func:`step_matrices`).
+    """
 
     tau: float
     m: int
@@ -131,8 +135,9 @@ class SubStep:
     b1e: np.ndarray
     b0v: np.ndarray
     b1v: np.ndarray
-    S: np.ndarray  # (2, 2): approaches per unit [a, b] at the sub-step end
+    S: np.ndarray  # (2, 2): approaches per unit [a, b] at a sub-step end
     v_b1e: np.ndarray  # (2, n): v * b1e, the approaches' share of the end force
+    cache: dict = field(default_factory=dict, repr=False)
 
 
 def sub_step(omega, zeta, mi: MeshInput, h: float, m: int) -> SubStep:
@@ -143,13 +148,71 @@ def sub_step(omega, zeta, mi: MeshInput, h: float, m: int) -> SubStep:
                    b0v=c[1, 2], b1v=c[1, 3], S=S, v_b1e=v_b1e)
 
 
-def solve_contact(law_a, law_b, D, S):
+@dataclass(frozen=True, eq=False)
+class StepMatrices:
+    """One communication step of ``m`` sub-steps collapsed into matrices (as the linear propagator).
+
+    The inputs at the sub-step ends ``j = 0..m`` are ``w_j = [a_j, b_j, T, u_1..u_nx]``
+    (``n_in`` each) and ``W`` their concatenation. ``Z`` (2 n, 2 n + (m + 1) n_in): the state
+    at the step end, ``z_m = Z [z_0, W]``; ``P`` (m + 1, 2, 2 n) and ``Q`` (m + 1, 2, m + 1,
+    n_in): the approaches at sub-step end j, ``delta_j = P_j z_0 + sum_i Q_ji w_i`` (``Q_ji = 0``
+    for i > j; the residual compliance is in ``Q_jj``); ``gamma_in`` (n_in, n) the modal
+    force per unit input.
+    """
+
+    Z: np.ndarray
+    P: np.ndarray
+    Q: np.ndarray
+    gamma_in: np.ndarray
+
+
+def step_matrices(ss: SubStep, mi: MeshInput, gx: np.ndarray, rx: np.ndarray) -> StepMatrices:
+    """:class:`StepMatrices` of a step with the further columns ``gx`` (n_x, n), ``rx`` (2, n_x); cached."""
+    key = (ss.m, gx.__array_interface__["data"][0], gx.shape, rx.__array_interface__["data"][0], rx.shape)
+    hit = ss.cache.get(key)
+    if hit is not None:
+        return hit
+    n, m = mi.v.shape[1], ss.m
+    gam = np.vstack([mi.gamma, gx])
+    R = np.hstack([mi.r, rx])
+    n_in = gam.shape[0]
+    cols = 2 * n + (m + 1) * n_in
+    Z = np.zeros((2 * n, cols))
+    Z[:, :2 * n] = np.eye(2 * n)
+    P = np.zeros((m + 1, 2, 2 * n))
+    Q = np.zeros((m + 1, 2, m + 1, n_in))
+    P[0, :, :n] = mi.v
+    Q[0, :, 0] = R
+    for j in range(m):
+        eta, etad = Z[:n], Z[n:]
+        new_eta = ss.a00[:, None] * eta + ss.a01[:, None] * etad
+        new_etad = ss.a10[:, None] * eta + ss.a11[:, None] * etad
+        c0 = slice(2 * n + j * n_in, 2 * n + (j + 1) * n_in)
+        c1 = slice(2 * n + (j + 1) * n_in, 2 * n + (j + 2) * n_in)
+        new_eta[:, c0] += ss.b0e[:, None] * gam.T
+        new_etad[:, c0] += ss.b0v[:, None] * gam.T
+        new_eta[:, c1] += ss.b1e[:, None] * gam.T
+        new_etad[:, c1] += ss.b1v[:, None] * gam.T
+        Z = np.vstack([new_eta, new_etad])
+        vz = mi.v @ new_eta
+        P[j + 1] = vz[:, :2 * n]
+        Q[j + 1] = vz[:, 2 * n:].reshape(2, m + 1, n_in)
+        Q[j + 1, :, j + 1] += R
+    out = StepMatrices(Z=np.ascontiguousarray(Z), P=P, Q=Q, gamma_in=gam)
+    if len(ss.cache) >= 8:
+        ss.cache.clear()
+    ss.cache[key] = out
+    return out
+
+
+def solve_contact(law_a, law_b, D, S, guess=None):
     """Solve ``delta = D + S [a(delta_0), b(delta_1)]`` for ``delta`` (2,) by Newton's method.
 
-    ``law_a(d) -> (a, da/dd)`` and ``law_b`` likewise. Returns ``(delta, a, b, iterations)``.
-    Raises :class:`ContactSolveError` if Newton does not settle in :data:`NEWTON_MAX` steps.
+    ``law_a(d) -> (a, da/dd)`` and ``law_b`` likewise; ``guess`` a start (default ``D``).
+    Returns ``(delta, a, b, iterations)``. Raises :class:`ContactSolveError` if Newton does
+    not settle in :data:`NEWTON_MAX` steps.
     """
-    d0, d1 = float(D[0]), float(D[1])
+    d0, d1 = (float(D[0]), float(D[1])) if guess is None else (float(guess[0]), float(guess[1]))
     s00, s01, s10, s11 = float(S[0, 0]), float(S[0, 1]), float(S[1, 0]), float(S[1, 1])
     scale = max(abs(d0), abs(d1), 1e-9)
     for it in range(1, NEWTON_MAX + 1):
@@ -207,14 +270,6 @@ class StepResult:
     forces: tuple
 
 
-def _start_inputs(mi: MeshInput, mode: str, eta, angle, fk0, rk0, e_c0):
-    """``(delta, a, b)`` at the step start: the laws at the state's approaches (the residual modes respond at once)."""
-    la, lb = _laws(mi, mode, angle, e_c0)
-    D = mi.v @ eta + rk0
-    delta, a, b, _ = solve_contact(la, lb, D, mi.r[:, :2])
-    return delta, a, b
-
-
 def advance(mi: MeshInput, ss: SubStep, z: np.ndarray, extra: np.ndarray, angles: np.ndarray, torque: float,
             ux: np.ndarray, gx: np.ndarray, rx: np.ndarray, mode: str, e_c=None):
     """Advance the modal state ``z = [eta, eta']`` over one communication step of ``ss.m`` sub-steps.
@@ -225,40 +280,45 @@ def advance(mi: MeshInput, ss: SubStep, z: np.ndarray, extra: np.ndarray, angles
     further columns at the sub-step ends with ``gx`` (n_x, n) their modal forces and ``rx``
     (2, n_x) their residual approaches; ``e_c`` (m + 1,) the coast STE fluctuation along the
     normal (linear coast only). Returns ``(z_new, extra_new, StepResult)``; the inputs are
-    not modified. The inputs ``a``, ``b`` at the step start follow from the state (the
-    truncated modes' residual compliance is instantaneous), so the state carries no forces.
+    not modified. Sub-step end 0 is the step start: there the inputs ``a``, ``b`` follow from
+    the state alone (the truncated modes' residual compliance is instantaneous), so the state
+    carries no forces. The step runs on :func:`step_matrices`: the state enters the
+    approaches once, the contact solves run on scalars, the new state is one product.
     """
-    n = mi.v.shape[1]
-    eta, etad = z[:n], z[n:]
+    sm = step_matrices(ss, mi, gx, rx)
+    m = ss.m
+    n_in = sm.gamma_in.shape[0]
     contact, loss_time, impacts = (float(v) for v in extra)
-    T = torque if mode == NONLINEAR else 0.0
-    g0, g1 = mi.gamma[0], mi.gamma[1]
-    fk = np.broadcast_to(mi.gamma[2] * T + (ux.T @ gx if ux.size else 0.0), (ss.m + 1, n))
-    rk = np.broadcast_to(mi.r[:, 2:3] * T + (rx @ ux if ux.size else 0.0), (2, ss.m + 1))
-    ec = np.zeros(ss.m + 1) if e_c is None else e_c
-    delta, a, b = _start_inputs(mi, mode, eta, float(angles[0]), fk[0], rk[:, 0], float(ec[0]))
-    f = fk[0] + a * g0 + b * g1
-    f_c = -b
-    f_d = mi.k_n * delta[0] - a if mode == NONLINEAR else 0.0
-    for j in range(1, ss.m + 1):
-        pe = ss.a00 * eta + ss.a01 * etad + ss.b0e * f
-        pv = ss.a10 * eta + ss.a11 * etad + ss.b0v * f
-        D = mi.v @ pe + ss.v_b1e @ fk[j] + rk[:, j]
+    W = np.zeros((m + 1, n_in))
+    W[:, 2] = torque if mode == NONLINEAR else 0.0
+    if ux.size:
+        W[:, 3:] = ux.T
+    base = (sm.P.reshape(2 * (m + 1), -1) @ z + sm.Q.reshape(2 * (m + 1), -1) @ W.ravel()).reshape(m + 1, 2)
+    Qab = sm.Q[:, :, :, :2]  # (m + 1, 2, m + 1, 2): the approaches' response to the unknowns
+    ec = np.zeros(m + 1) if e_c is None else e_c
+    ab = np.zeros((m + 1, 2))
+    guess = None
+    f_d = f_c = 0.0
+    for j in range(m + 1):
+        D = base[j] + Qab[j, :, :j].reshape(2, -1) @ ab[:j].ravel() if j else base[0]
         la, lb = _laws(mi, mode, float(angles[j]), float(ec[j]))
-        delta, a, b, _ = solve_contact(la, lb, D, ss.S)
-        f = fk[j] + a * g0 + b * g1
-        eta = pe + ss.b1e * f
-        etad = pv + ss.b1v * f
+        S = Qab[j, :, j]
+        delta, a, b, _ = solve_contact(la, lb, D, S, guess)
+        guess = delta
+        ab[j] = a, b
         f_c = -b
         if mode == NONLINEAR:
             f_d = mi.k_n * delta[0] - a
-            new = 1.0 if f_d > 0.0 else (-1.0 if f_c > 0.0 else 0.0)
-            if new == 0.0:
-                loss_time += ss.tau
-            elif contact == 0.0:
-                impacts += 1.0
-            contact = new
-    z_new = np.concatenate((eta, etad))
+            if j:  # the step start is the previous step's end, counted there
+                new = 1.0 if f_d > 0.0 else (-1.0 if f_c > 0.0 else 0.0)
+                if new == 0.0:
+                    loss_time += ss.tau
+                elif contact == 0.0:
+                    impacts += 1.0
+                contact = new
+    W[:, :2] = ab
+    z_new = sm.Z @ np.concatenate((z, W.ravel()))
+    f = W[m] @ sm.gamma_in
     return z_new, np.array([contact, loss_time, impacts]), StepResult(f=f, delta=delta, forces=(f_d, f_c))
 
 
