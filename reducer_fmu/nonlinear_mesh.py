@@ -324,10 +324,14 @@ def advance(mi: MeshInput, ss: SubStep, z: np.ndarray, extra: np.ndarray, angles
 
 def static_state(mi: MeshInput, omega: np.ndarray, torque: float, angle: float, u0: np.ndarray, gx: np.ndarray,
                  rx: np.ndarray, mode: str, e_c: float = 0.0):
-    """Quasi-static modal displacement ``eta`` (n,) and ``[a, b]`` under the held torque at ``angle``.
+    """Quasi-static modal displacement ``eta`` (n,), ``[a, b]`` and the approaches under the held torque at ``angle``.
 
     The static modal sum ``eta = phi^T g / w^2`` with the same laws as :func:`advance`
-    (``u0`` (n_x,) the further columns at ``angle``).
+    (``u0`` (n_x,) the further columns at ``angle``). With the nonlinear mesh the open mesh
+    leaves the rotor free to turn (the static compliance along V is then exactly ``1 / k_n``),
+    so the static problem is solved from the loaded flank's side (Newton walks down the
+    convex law from there, as in the load-sharing solve); at zero torque the drive flanks
+    just touch, unloaded.
     """
     T = torque if mode == NONLINEAR else 0.0
     inv_w2 = 1.0 / omega**2
@@ -335,6 +339,27 @@ def static_state(mi: MeshInput, omega: np.ndarray, torque: float, angle: float, 
     D = mi.v @ (fk * inv_w2) + mi.r[:, 2] * T + (rx @ u0 if u0.size else 0.0)
     S = (mi.v * inv_w2) @ mi.gamma[:2].T + mi.r[:, :2]
     la, lb = _laws(mi, mode, angle, e_c)
-    delta, a, b, _ = solve_contact(la, lb, D, S)
+    guess = None
+    if mode == NONLINEAR:
+        law, cb = mi.law, mi.cos_beta_b
+        p, _ = law.position(angle)
+        rows = [p, (p + 1) % law.drive.n_pos]
+        flank = law.drive if T >= 0.0 else law.coast
+        if T == 0.0:  # the drive flanks touch: any approach up to the first touch carries nothing
+            d = cb * float(min(flank.eps[r, 0] for r in rows))
+            a = mi.k_n * d
+            f = fk + a * mi.gamma[0]
+            delta = (d, float(mi.v[1] @ (f * inv_w2) + mi.r[1, 0] * a + D[1]))
+            return f * inv_w2, np.array([a, 0.0]), delta
+        # right of the root: with every contact loaded P(x) >= k_sum (x - eps_max); the transverse load is
+        # cos(beta_b) k_n D_d, the linear spring's force under the same torque (the torque balance)
+        k_min = float(min(flank.cum_k[r, -1] for r in rows))
+        load = cb * mi.k_n * abs(float(D[0]))
+        x0 = float(max(flank.eps[r, -1] for r in rows)) + 1.5 * load / k_min
+        if T > 0.0:
+            guess = (cb * x0, -cb * x0)
+        else:
+            guess = (-cb * (x0 + law.backlash_t), cb * (x0 + law.backlash_t))
+    delta, a, b, _ = solve_contact(la, lb, D, S, guess)
     f = fk + a * mi.gamma[0] + b * mi.gamma[1]
     return f * inv_w2, np.array([a, b]), delta

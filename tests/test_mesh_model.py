@@ -131,3 +131,16 @@ def test_mesh_table_keys_are_checked(model):
     raw["mesh"] = {"model": "quadratic", "normal_backlash_um": 100.0}
     with pytest.raises(ModelError, match="model"):
         parse_model(raw, "x.toml")
+
+
+@pytest.mark.parametrize("torque", [-50.0, -0.5, 0.0, 1e-3, 0.5, 50.0])
+def test_static_start_balances_the_torque_on_the_loaded_flank(nonlinear_dm, torque):
+    """With the mesh open the rotor turns freely, so the static state is found from the loaded flank's side;
+    the mesh force is then the torque over rb1 cos(beta_b) exactly (no other torque path), of its sign."""
+    dm = nonlinear_dm
+    x = dynamics.initial_state(dm, 3000 * RPM, torque)
+    y = dynamics.outputs(dm, dynamics.propagator(dm, 2e-5), x, 3000 * RPM, torque)
+    assert y[_col(dm, "mesh_force")] == pytest.approx(torque / (dm.rb1 * dm.cos_beta_b), rel=1e-6, abs=1e-9)
+    assert y[_col(dm, "mesh_contact")] == np.sign(torque)
+    if torque < 0.0:  # across the backlash, give or take the flanks' waviness and the light load's deflection
+        assert abs(y[_col(dm, "dte")] + dm.backlash_t) < 10e-6
