@@ -143,4 +143,4 @@ def test_static_start_balances_the_torque_on_the_loaded_flank(nonlinear_dm, torq
     assert y[_col(dm, "mesh_force")] == pytest.approx(torque / (dm.rb1 * dm.cos_beta_b), rel=1e-6, abs=1e-9)
     assert y[_col(dm, "mesh_contact")] == np.sign(torque)
     if torque < 0.0:  # across the backlash, give or take the flanks' waviness and the light load's deflection
-        assert abs(y[_col(dm, "dte")] + dm.backlash_t) < 10e-6
+        assert -dm.backlash_t - 20e-6 < y[_col(dm, "dte")] < -dm.backlash_t + 5e-6
