@@ -80,6 +80,8 @@ class FlankLaw:
     eps_rows: tuple
     cum_k_rows: tuple
     cum_ke_rows: tuple
+    first: tuple  # each row's smallest separation: below it the row carries nothing
+    n_pos: int
 
     @classmethod
     def from_arrays(cls, eps, k) -> "FlankLaw":
@@ -93,11 +95,8 @@ class FlankLaw:
         cum_k = np.hstack([zero, np.cumsum(k, axis=1)])
         cum_ke = np.hstack([zero, np.cumsum(k * eps, axis=1)])
         return cls(eps=eps, cum_k=cum_k, cum_ke=cum_ke, eps_rows=tuple(r.tolist() for r in eps),
-                   cum_k_rows=tuple(r.tolist() for r in cum_k), cum_ke_rows=tuple(r.tolist() for r in cum_ke))
-
-    @property
-    def n_pos(self) -> int:
-        return self.eps.shape[0]
+                   cum_k_rows=tuple(r.tolist() for r in cum_k), cum_ke_rows=tuple(r.tolist() for r in cum_ke),
+                   first=tuple(eps[:, 0].tolist()), n_pos=eps.shape[0])
 
     def row(self, p: int, x: float) -> tuple[float, float]:
         """``(P, dP/dx)`` of row ``p`` at approach ``x``: transverse force (N) and stiffness (N/m)."""
@@ -110,10 +109,13 @@ class FlankLaw:
 
     def at(self, x: float, p: int, w: float) -> tuple[float, float]:
         """``(P, dP/dx)`` blended between rows ``p`` and ``p + 1`` (periodic) with weight ``w`` of the second."""
+        q = p + 1 if p + 1 < self.n_pos else 0
+        if x <= self.first[p] and x <= self.first[q]:  # the flank is open (the usual case of the idle flank)
+            return 0.0, 0.0
         f0, k0 = self.row(p, x)
         if w == 0.0:
             return f0, k0
-        f1, k1 = self.row((p + 1) % self.n_pos, x)
+        f1, k1 = self.row(q, x)
         return f0 + w * (f1 - f0), k0 + w * (k1 - k0)
 
     def force(self, x, p) -> np.ndarray:
@@ -122,6 +124,25 @@ class FlankLaw:
         p = np.asarray(p, dtype=np.intp)
         m = np.sum(self.eps[p] < x[..., None], axis=-1)
         return self.cum_k[p, m] * x - self.cum_ke[p, m]
+
+    def approach_for(self, load: float, p: int, w: float) -> float:
+        """The approach (m) that carries the transverse ``load`` (N, >= 0) blended between rows p, p + 1.
+
+        The load-sharing solve of one blended position: Newton from the right of the root
+        walks down the convex law and ends on the right linear piece. Zero load: the first touch.
+        """
+        q = p + 1 if p + 1 < self.n_pos else 0
+        if not load > 0.0:
+            return min(self.first[p], self.first[q])
+        x = max(self.eps_rows[p][-1], self.eps_rows[q][-1]) + 1.5 * load / min(self.cum_k_rows[p][-1],
+                                                                               self.cum_k_rows[q][-1])
+        for _ in range(2 * len(self.eps_rows[p]) + 4):
+            f, k = self.at(x, p, w)
+            step = (f - load) / k
+            x -= step
+            if abs(step) <= 1e-15 * abs(x) + 1e-18:
+                return x
+        raise RuntimeError("contact-law load solve did not terminate")  # pragma: no cover - finite pieces
 
     def first_touch(self) -> np.ndarray:
         """Approach (m) at which each row starts to carry load: its smallest separation."""
@@ -150,6 +171,14 @@ class ContactLaw:
         a /= self.d_angle
         p = int(a)
         return p % self.drive.n_pos, a - p
+
+    def static_te(self, transverse_load: float, angle: float) -> float:
+        """Loaded static TE (m, the drive flank's approach) under a signed transverse load (N) at ``angle``:
+        the drive flank's approach for a positive load, ``-(j_t + coast approach)`` for a negative one."""
+        p, w = self.position(angle)
+        if transverse_load >= 0.0:
+            return self.drive.approach_for(transverse_load, p, w)
+        return -(self.backlash_t + self.coast.approach_for(-transverse_load, p, w))
 
     def forces(self, x_drive: float, x_coast: float, angle: float) -> tuple[float, float, float, float]:
         """``(P_d, k_d, P_c, k_c)``: transverse force (N) and stiffness (N/m) of each flank at its own approach."""

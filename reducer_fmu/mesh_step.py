@@ -18,7 +18,8 @@ scaled by ``|T| / T_min``: friction and the load-centre moment are proportional 
 
 Outputs (the linear model's, :data:`reducer_fmu.dynamics.SCALAR_OUTPUTS`), signed in the
 drive flank's sense: ``dte`` the drive flank's transverse approach (m; on the coast flank
-``-(j_t + coast approach)``), ``ste`` likewise the loaded STE of the flank in contact,
+``-(j_t + coast approach)``), ``ste`` likewise the loaded STE of the flank in contact (the nonlinear mesh: of its own
+contact law, the linear coast: of the coast flank's table),
 ``mesh_force`` the drive flank's normal force minus the coast flank's plus the mesh
 damper's (N), ``mesh_contact`` +1 / -1 / 0 (drive, coast, neither), ``contact_loss_time``
 (s) and ``impact_count``; the last two count on sub-steps, in the nonlinear mesh only.
@@ -215,8 +216,10 @@ def _outputs(dm, z, f, delta, forces, extra, angle, speed, torque, du, ste_mean,
     else:  # linear coast: q is the vibration about the static coast deflection
         y[na] = -(jt + mean + delta[1] / cb)
         y[na + 1] = -(abs(torque) / (dm.rb1 * cb) + f_c) + dm.c_n * rate
-    static = mean + du
-    y[na + 5] = static if torque >= 0.0 else -(jt + static)
+    if dm.mesh_model == "nonlinear":  # the law's own static TE: consistent with dte, and valid below the tables
+        y[na + 5] = dm.mesh_input.law.static_te(torque / dm.rb1, angle)
+    else:
+        y[na + 5] = -(jt + mean + du)
     out_speed = speed / dm.ratio
     loss = dyn._scalar_at(dm, loss_t, angle, rows, w) if speed > 0.0 else 0.0
     if abs(torque) < dm.torque[0]:

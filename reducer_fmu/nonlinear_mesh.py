@@ -168,7 +168,8 @@ class StepMatrices:
 
 def step_matrices(ss: SubStep, mi: MeshInput, gx: np.ndarray, rx: np.ndarray) -> StepMatrices:
     """:class:`StepMatrices` of a step with the further columns ``gx`` (n_x, n), ``rx`` (2, n_x); cached."""
-    key = (ss.m, gx.__array_interface__["data"][0], gx.shape, rx.__array_interface__["data"][0], rx.shape)
+    # the flanks' column arrays live as long as their DynamicModel, which owns this sub-step
+    key = (ss.m, id(gx), gx.shape, id(rx), rx.shape)
     hit = ss.cache.get(key)
     if hit is not None:
         return hit
@@ -208,18 +209,22 @@ def step_matrices(ss: SubStep, mi: MeshInput, gx: np.ndarray, rx: np.ndarray) ->
 def solve_contact(law_a, law_b, D, S, guess=None):
     """Solve ``delta = D + S [a(delta_0), b(delta_1)]`` for ``delta`` (2,) by Newton's method.
 
-    ``law_a(d) -> (a, da/dd)`` and ``law_b`` likewise; ``guess`` a start (default ``D``).
-    Returns ``(delta, a, b, iterations)``. Raises :class:`ContactSolveError` if Newton does
-    not settle in :data:`NEWTON_MAX` steps.
+    ``law_a(d) -> (a, da/dd)`` and ``law_b`` likewise, both concave and piecewise linear (the
+    negated convex contact laws); ``guess`` a start (default ``D``). A Newton step that lands
+    where both slopes are those it was taken with is exact (slopes of a concave function are
+    monotone, so the law is linear in between): the usual solve is one step. Returns
+    ``(delta, a, b, iterations)``. Raises :class:`ContactSolveError` if Newton does not settle
+    in :data:`NEWTON_MAX` steps.
     """
     d0, d1 = (float(D[0]), float(D[1])) if guess is None else (float(guess[0]), float(guess[1]))
+    D0, D1 = float(D[0]), float(D[1])
     s00, s01, s10, s11 = float(S[0, 0]), float(S[0, 1]), float(S[1, 0]), float(S[1, 1])
     scale = max(abs(d0), abs(d1), 1e-9)
+    a, da = law_a(d0)
+    b, db = law_b(d1)
     for it in range(1, NEWTON_MAX + 1):
-        a, da = law_a(d0)
-        b, db = law_b(d1)
-        r0 = d0 - D[0] - s00 * a - s01 * b
-        r1 = d1 - D[1] - s10 * a - s11 * b
+        r0 = d0 - D0 - s00 * a - s01 * b
+        r1 = d1 - D1 - s10 * a - s11 * b
         j00, j01 = 1.0 - s00 * da, -s01 * db
         j10, j11 = -s10 * da, 1.0 - s11 * db
         det = j00 * j11 - j01 * j10
@@ -227,10 +232,11 @@ def solve_contact(law_a, law_b, D, S, guess=None):
         step1 = (j00 * r1 - j10 * r0) / det
         d0 -= step0
         d1 -= step1
-        if abs(step0) + abs(step1) <= 1e-13 * scale:
-            a, _ = law_a(d0)
-            b, _ = law_b(d1)
-            return (d0, d1), a, b, it
+        a_new, da_new = law_a(d0)
+        b_new, db_new = law_b(d1)
+        if (da_new == da and db_new == db) or abs(step0) + abs(step1) <= 1e-13 * scale:
+            return (d0, d1), a_new, b_new, it
+        a, da, b, db = a_new, da_new, b_new, db_new
     raise ContactSolveError(f"contact solve did not converge in {NEWTON_MAX} Newton steps "
                             f"(approaches {d0:.6g}, {d1:.6g} m)")
 

@@ -84,3 +84,22 @@ def test_contact_law_from_tables_checks_arrays_and_backlash():
         cl.contact_law(tables, -1.0, 0.5)
     with pytest.raises(ValueError, match="sorted"):
         cl.FlankLaw.from_arrays(e[:, ::-1], kk)
+
+
+@pytest.mark.parametrize("load", [0.0, 30.0, 2e3, 4e4])
+def test_static_te_inverts_the_blended_law_on_both_flanks(load):
+    eps, k = _random_mesh(seed=5, n_pos=5)
+    e, kk = cl.law_arrays(eps, k)
+    ec, kc = cl.law_arrays(*_random_mesh(seed=6, n_pos=5))
+    law = cl.ContactLaw(drive=cl.FlankLaw.from_arrays(e, kk), coast=cl.FlankLaw.from_arrays(ec, kc),
+                        backlash_t=1e-4, d_angle=0.2, period=1.0)
+    angle = 0.2 * 2.6
+    x = law.static_te(load, angle)
+    assert law.forces(x, -1.0, angle)[0] == pytest.approx(load, rel=1e-12, abs=1e-9)
+    xc = law.static_te(-load, angle)
+    assert law.forces(-1.0, -xc - law.backlash_t, angle)[2] == pytest.approx(load, rel=1e-12, abs=1e-9)
+    if load == 0.0:  # the first touch of the two rows blended
+        assert x == min(e[2, 0], e[3, 0])
+    else:  # one row alone: the load-sharing solve of eqs. 23-25
+        assert law.drive.approach_for(load, 1, 0.0) == pytest.approx(float(solve_approach(k[1:2], eps[1:2], load)[0]),
+                                                                     rel=1e-12)
