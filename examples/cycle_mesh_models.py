@@ -1,0 +1,104 @@
+"""The shipped drive-cycle trace through the nonlinear and the linear mesh, in process (issue 12).
+
+The nonlinear mesh runs the trace as it is. The linear mesh cannot go through zero torque
+(the flanks part, which it does not model): it runs the same trace with ``|T|`` held at the
+tables' smallest torque where the trace goes below it, the sign kept, which is what a user of
+a linear-only tool would have to do. Printed: the contact-loss time fraction and the impact
+count of the nonlinear run, and per zero crossing of the trace's torque (tip-in: - to +,
+tip-out: + to -) the peak housing acceleration magnitude (m/s2, the largest |a| over the
+x, y, z rows of each output location) within +/- 50 ms of the crossing, for both meshes.
+
+    python examples/cycle_mesh_models.py [--trace models/drive_cycle.csv] [--step-us 20]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from harness import drive_trace  # noqa: E402
+from reducer_fmu import dynamics, excitation  # noqa: E402
+from reducer_fmu.model import load_model  # noqa: E402
+
+WINDOW_S = 0.05
+
+
+def run(dm, speed, torque, h):
+    t, y, _ = dynamics.simulate(dm, speed, torque, h)
+    return t, y
+
+
+def crossings(t, torque):
+    """Times and kinds of the torque's sign changes (tip-in: to positive, tip-out: to negative)."""
+    s = np.sign(torque)
+    out = []
+    last = s[0]
+    for k in range(1, len(s)):
+        if s[k] != 0 and last != 0 and s[k] != last:
+            out.append((float(t[k]), "tip-in" if s[k] > 0 else "tip-out"))
+        if s[k] != 0:
+            last = s[k]
+    return out
+
+
+def peaks(dm, t, y, t0):
+    sel = (t >= t0 - WINDOW_S) & (t <= t0 + WINDOW_S)
+    out = {}
+    for i in range(0, dm.n_acc, 3):
+        name = dm.acc_names[i].rsplit(".", 1)[0]
+        out[name] = float(np.abs(y[sel, i:i + 3]).max())
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--model", default=str(ROOT / "models" / "ev_reducer.toml"))
+    ap.add_argument("--trace", default=str(ROOT / "models" / "drive_cycle.csv"))
+    ap.add_argument("--step-us", type=float, default=20.0, help="communication step, us")
+    ap.add_argument("--json", help="write the figures here")
+    a = ap.parse_args(argv)
+    m = load_model(a.model)
+    h = a.step_us * 1e-6
+    tr = drive_trace.read_trace(a.trace)
+    t_grid, speed, torque = drive_trace.resample(tr, h)
+    tables = excitation.build_tables(m)
+    t_min = float(m.tables.torque[0])
+    res = {}
+    for mesh, T in (("nonlinear", torque), ("linear", np.where(torque < 0.0, -1.0, 1.0) * np.maximum(np.abs(torque),
+                                                                                                   t_min))):
+        dm = dynamics.build_dynamic_model(m, tables, mesh_model=mesh)
+        t0 = time.perf_counter()
+        t, y = run(dm, speed[:-1], T[:-1], h)
+        res[mesh] = (dm, t, y, time.perf_counter() - t0)
+        print(f"{mesh}: {len(t) - 1} steps in {res[mesh][3]:.1f} s")
+    dm, t, y, _ = res["nonlinear"]
+    col = {n: dm.n_acc + i for i, n in enumerate(dynamics.SCALAR_OUTPUTS)}
+    duration = t[-1] - t[0]
+    summary = {"duration_s": duration, "contact_loss_time_s": float(y[-1, col["contact_loss_time"]]),
+               "contact_loss_fraction": float(y[-1, col["contact_loss_time"]]) / duration,
+               "impact_count": int(y[-1, col["impact_count"]]), "events": []}
+    print(f"\nnonlinear mesh: contact lost {100 * summary['contact_loss_fraction']:.2f} % of the "
+          f"{duration:.2f} s, {summary['impact_count']} impacts")
+    for tc, kind in crossings(t_grid, torque):
+        p_nl = peaks(dm, t, y, tc)
+        p_l = peaks(res["linear"][0], res["linear"][1], res["linear"][2], tc)
+        summary["events"].append({"time_s": tc, "kind": kind, "peak_nonlinear_m_s2": p_nl, "peak_linear_m_s2": p_l})
+        print(f"\n{kind} at {tc:.3f} s: peak |a| within +/- {1e3 * WINDOW_S:.0f} ms, m/s2")
+        for name in p_nl:
+            print(f"  {name:28s} nonlinear {p_nl[name]:9.3g}   linear {p_l[name]:9.3g}   ratio "
+                  f"{p_nl[name] / p_l[name]:6.2f}")
+    if a.json:
+        Path(a.json).write_text(json.dumps(summary, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
