@@ -18,7 +18,8 @@ scaled by ``|T| / T_min``: friction and the load-centre moment are proportional 
 
 Outputs (the linear model's, :data:`reducer_fmu.dynamics.SCALAR_OUTPUTS`), signed in the
 drive flank's sense: ``dte`` the drive flank's transverse approach (m; on the coast flank
-``-(j_t + coast approach)``), ``ste`` likewise the loaded STE of the flank in contact,
+``-(j_t + coast approach)``), ``ste`` likewise the loaded STE of the flank in contact (the nonlinear mesh: of its own
+contact law, the linear coast: of the coast flank's table),
 ``mesh_force`` the drive flank's normal force minus the coast flank's plus the mesh
 damper's (N), ``mesh_contact`` +1 / -1 / 0 (drive, coast, neither), ``contact_loss_time``
 (s) and ``impact_count``; the last two count on sub-steps, in the nonlinear mesh only.
@@ -74,7 +75,9 @@ def _law_tables(model, tables: dict) -> dict:
 def with_flanks(dm, model, tables: dict, st, modal, keep, Q, mesh_model: str):
     """``dm`` with the coast flank and the nonlinear mesh's data (module docstring)."""
     mesh_cfg = getattr(model, "mesh", None)
-    backlash_n = mesh_cfg.normal_backlash if mesh_cfg is not None else 60e-6
+    if mesh_model == "nonlinear" and mesh_cfg is None:
+        raise ValueError(f"{model.source}: the nonlinear mesh needs [mesh] normal_backlash_um in the model file")
+    backlash_n = mesh_cfg.normal_backlash if mesh_cfg is not None else 0.0
     cb = dm.cos_beta_b
     rotor = st.dof_groups.get("rotor") if st.dof_groups else None
     if mesh_model == "nonlinear" and rotor is None:
@@ -135,8 +138,8 @@ def check_torque(dm, torque: float) -> None:
                              f"coast flank: rebuild them")
     if dm.mesh_model == "linear" and mag < lo * (1 - 1e-12):
         raise dyn.InputError(f"motor_torque {torque:.6g} N.m: |T| is below the excitation tables' {lo:g} N.m, where "
-                             f"the linear mesh does not hold (the flanks part); set mesh_model = \"nonlinear\" "
-                             f"to go through zero torque")
+                             f"the flanks may part, which the linear mesh does not model: the nonlinear mesh "
+                             f"(nonlinear_mesh = true) goes through zero torque")
 
 
 def _flank(dm, torque: float):
@@ -215,8 +218,10 @@ def _outputs(dm, z, f, delta, forces, extra, angle, speed, torque, du, ste_mean,
     else:  # linear coast: q is the vibration about the static coast deflection
         y[na] = -(jt + mean + delta[1] / cb)
         y[na + 1] = -(abs(torque) / (dm.rb1 * cb) + f_c) + dm.c_n * rate
-    static = mean + du
-    y[na + 5] = static if torque >= 0.0 else -(jt + static)
+    if dm.mesh_model == "nonlinear":  # the law's own static TE: consistent with dte, and valid below the tables
+        y[na + 5] = dm.mesh_input.law.static_te(torque / dm.rb1, angle)
+    else:
+        y[na + 5] = -(jt + mean + du)
     out_speed = speed / dm.ratio
     loss = dyn._scalar_at(dm, loss_t, angle, rows, w) if speed > 0.0 else 0.0
     if abs(torque) < dm.torque[0]:
@@ -245,14 +250,15 @@ def initial_state(dm, speed: float, torque: float, angle: float = 0.0, time: flo
     x[0], x[1] = angle, time
     x[dyn.STATE_SIZE_FIXED:dyn.STATE_SIZE_FIXED + n] = eta
     if mode == NONLINEAR:
-        x[-STATE_EXTRA:] = _contact_of(dm, eta, delta), 0.0, 0.0
+        x[-STATE_EXTRA:] = _contact_of(dm, delta, float(angle)), 0.0, 0.0
     return x
 
 
-def _contact_of(dm, eta, delta) -> float:
+def _contact_of(dm, delta, angle: float) -> float:
+    """+1 / -1 / 0: the flank that carries load at the approaches ``delta`` (m, normal)."""
     law = dm.mesh_input.law
     cb = dm.cos_beta_b
-    fd, _, fc, _ = law.forces(delta[0] / cb, delta[1] / cb - law.backlash_t, 0.0)
+    fd, _, fc, _ = law.forces(delta[0] / cb, delta[1] / cb - law.backlash_t, angle)
     return 1.0 if fd > 0.0 else (-1.0 if fc > 0.0 else 0.0)
 
 

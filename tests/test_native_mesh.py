@@ -118,7 +118,8 @@ def test_c_core_equals_numpy_in_the_nonlinear_drive(dm_nl, core_lib, h):
 
 def test_refusals_mirror_numpy(dm_nl, dm_lin, default_dm, core_lib):
     lo, hi = float(dm_nl.torque[0]), float(dm_nl.torque[-1])
-    cases = [(default_dm, "linear", -10.0), (default_dm, "linear", 0.0), (dm_lin, "linear", 0.5 * lo),
+    cases = [(default_dm, "linear", -10.0), (default_dm, "linear", 0.0), (default_dm, "linear", 0.5 * lo),
+             (dm_lin, "linear", 0.5 * lo),
              (dm_lin, "linear", 0.0), (dm_nl, "nonlinear", 1.5 * hi), (dm_nl, "nonlinear", -1.5 * hi),
              (dm_lin, "linear", 1.5 * hi)]
     for dm, mode, torque in cases:

@@ -345,8 +345,12 @@ int evr_core_check_inputs(evr_core *c, double speed, double torque) {
     if (c->nonlinear || torque <= 0.0) return evr_mesh_check_torque(c, torque); /* mesh_step.check_torque */
     double lo = m->torque[0], hi = m->torque[m->nt - 1];
     if (torque < lo * (1 - 1e-12) || torque > hi * (1 + 1e-12)) {
+        char hint[200] = "";
+        if (torque < lo)
+            snprintf(hint, sizeof hint, "; below %g N.m the flanks may part, which the linear mesh does not model: "
+                     "the nonlinear mesh (nonlinear_mesh = true) goes through zero torque", lo);
         snprintf(c->msg, EVR_MSG, "motor_torque %.6g N.m is outside the excitation tables (%g - %g N.m); "
-                 "widen [tables].torque_nm and rebuild", torque, lo, hi);
+                 "widen [tables].torque_nm and rebuild%s", torque, lo, hi, hint);
         return -1;
     }
     return 0;

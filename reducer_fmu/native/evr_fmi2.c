@@ -102,15 +102,16 @@ static double get_switch(const instance_t *inst, int group) {
 /* the once-per-instance warning when the inputs read a table column outside the linear model
    (reducer_fmu.dynamics.validity_message) */
 static void check_validity(instance_t *inst) {
-    if (inst->validity_warned) return;
+    if (inst->validity_warned || inst->nonlinear) return; /* the nonlinear mesh models the contact loss */
     int r = evr_core_flagged_column(inst->core, inst->speed, inst->torque);
     if (r < 0) return;
     const evr_model *m = inst->model;
     const double rpm = 60.0 / (2.0 * 3.14159265358979323846);
     inst->validity_warned = 1;
     evr_log(inst, fmi2Warning, "operating point %.4g N.m, %.0f rpm is outside the linear model's validity (table "
-           "column %g N.m, %.0f rpm: %s); results there are outside what the linearised model can predict (this "
-           "warning is given once per instance)", inst->torque, inst->speed * rpm, m->torque[r / m->ns],
+           "column %g N.m, %.0f rpm: %s); results there are outside what the linearised model can predict: the "
+           "nonlinear mesh (parameter nonlinear_mesh = true) models contact loss (this warning is given once per "
+           "instance)", inst->torque, inst->speed * rpm, m->torque[r / m->ns],
            m->speed[r % m->ns] * rpm, m->reasons[r]);
 }
 

@@ -50,13 +50,34 @@ static void flank_row(const flank_t *f, int p, double x, double *P, double *k) {
 }
 
 static void flank_at(const flank_t *f, int n_pos, int p, double w, double x, double *P, double *k) {
+    int q = p + 1 < n_pos ? p + 1 : 0;
+    if (x <= f->eps[(size_t)p * f->nmax] && x <= f->eps[(size_t)q * f->nmax]) { /* the flank is open */
+        *P = 0.0; *k = 0.0; return;
+    }
     double f0, k0;
     flank_row(f, p, x, &f0, &k0);
     if (w == 0.0) { *P = f0; *k = k0; return; }
     double f1, k1;
-    flank_row(f, (p + 1) % n_pos, x, &f1, &k1);
+    flank_row(f, q, x, &f1, &k1);
     *P = f0 + w * (f1 - f0);
     *k = k0 + w * (k1 - k0);
+}
+
+/* FlankLaw.approach_for: the approach (m) carrying the transverse load (N, >= 0), rows p, p + 1 blended */
+static int approach_for(const flank_t *f, int n_pos, int p, double w, double load, double *x_out) {
+    int q = p + 1 < n_pos ? p + 1 : 0;
+    const double *ep = f->eps + (size_t)p * f->nmax, *eq = f->eps + (size_t)q * f->nmax;
+    if (!(load > 0.0)) { *x_out = fmin(ep[0], eq[0]); return 0; }
+    double kp = f->ck[(size_t)p * (f->nmax + 1) + f->nmax], kq = f->ck[(size_t)q * (f->nmax + 1) + f->nmax];
+    double x = fmax(ep[f->nmax - 1], eq[f->nmax - 1]) + 1.5 * load / fmin(kp, kq);
+    for (int it = 0; it < 2 * f->nmax + 4; it++) {
+        double P, k;
+        flank_at(f, n_pos, p, w, x, &P, &k);
+        double step = (P - load) / k;
+        x -= step;
+        if (fabs(step) <= 1e-15 * fabs(x) + 1e-18) { *x_out = x; return 0; }
+    }
+    return -1;
 }
 
 static void law_a(const laws_t *L, double d, double *a, double *da) {
@@ -98,18 +119,20 @@ static void laws_at(const evr_core *c, double angle, double e_c, laws_t *L) {
     L->c.eps = m->eps_c; L->c.ck = m->ck_c; L->c.cke = m->cke_c; L->c.nmax = m->nmax_c;
 }
 
-/* nonlinear_mesh.solve_contact: delta = D + S [a(delta_0), b(delta_1)] by Newton's method */
-static int solve_contact(evr_core *c, const laws_t *L, const double D[2], const double S[4], double delta[2],
-                         double *a_out, double *b_out) {
-    double d0 = D[0], d1 = D[1];
+/* nonlinear_mesh.solve_contact: delta = D + S [a(delta_0), b(delta_1)] by Newton's method from
+   `guess` (NULL: D); a step that keeps both slopes is exact (the laws are concave, piecewise linear) */
+static int solve_contact(evr_core *c, const laws_t *L, const double D[2], const double S[4], const double *guess,
+                         double delta[2], double *a_out, double *b_out) {
+    double d0 = guess ? guess[0] : D[0], d1 = guess ? guess[1] : D[1];
+    double D0 = D[0], D1 = D[1];
     double s00 = S[0], s01 = S[1], s10 = S[2], s11 = S[3];
     double scale = fmax(fmax(fabs(d0), fabs(d1)), 1e-9);
+    double a, da, b, db;
+    law_a(L, d0, &a, &da);
+    law_b(L, d1, &b, &db);
     for (int it = 1; it <= EVR_NEWTON_MAX; it++) {
-        double a, da, b, db;
-        law_a(L, d0, &a, &da);
-        law_b(L, d1, &b, &db);
-        double r0 = d0 - D[0] - s00 * a - s01 * b;
-        double r1 = d1 - D[1] - s10 * a - s11 * b;
+        double r0 = d0 - D0 - s00 * a - s01 * b;
+        double r1 = d1 - D1 - s10 * a - s11 * b;
         double j00 = 1.0 - s00 * da, j01 = -s01 * db;
         double j10 = -s10 * da, j11 = 1.0 - s11 * db;
         double det = j00 * j11 - j01 * j10;
@@ -117,13 +140,17 @@ static int solve_contact(evr_core *c, const laws_t *L, const double D[2], const 
         double step1 = (j00 * r1 - j10 * r0) / det;
         d0 -= step0;
         d1 -= step1;
-        if (fabs(step0) + fabs(step1) <= 1e-13 * fmax(scale, fmax(fabs(d0), fabs(d1)))) {
-            law_a(L, d0, a_out, &da);
-            law_b(L, d1, b_out, &db);
+        double a_new, da_new, b_new, db_new;
+        law_a(L, d0, &a_new, &da_new);
+        law_b(L, d1, &b_new, &db_new);
+        if ((da_new == da && db_new == db) || fabs(step0) + fabs(step1) <= 1e-13 * scale) {
             delta[0] = d0;
             delta[1] = d1;
+            *a_out = a_new;
+            *b_out = b_new;
             return 0;
         }
+        a = a_new; da = da_new; b = b_new; db = db_new;
     }
     snprintf(c->msg, EVR_MSG, "contact solve did not converge in %d Newton steps (approaches %.6g, %.6g m)",
              EVR_NEWTON_MAX, d0, d1);
@@ -166,8 +193,8 @@ int evr_mesh_check_torque(evr_core *c, double torque) {
     }
     if (!c->nonlinear && mag < lo * (1 - 1e-12)) {
         snprintf(c->msg, EVR_MSG, "motor_torque %.6g N.m: |T| is below the excitation tables' %g N.m, where the "
-                 "linear mesh does not hold (the flanks part); set mesh_model = \"nonlinear\" to go through zero "
-                 "torque", torque, lo);
+                 "flanks may part, which the linear mesh does not model: the nonlinear mesh (nonlinear_mesh = true) "
+                 "goes through zero torque", torque, lo);
         return -1;
     }
     return 0;
@@ -288,8 +315,16 @@ static void mesh_outputs(evr_core *c, const flank_tables *ft, const double *f, c
         o[0] = -(jt + mean + delta[1] / cb);
         o[1] = -(fabs(torque) / (m->rb1 * cb) + f_c) + c->c_n * rate;
     }
-    double stat = mean + du;
-    o[5] = torque >= 0.0 ? stat : -(jt + stat);
+    if (c->nonlinear) { /* the law's own static TE (ContactLaw.static_te): consistent with dte */
+        laws_t L;
+        laws_at(c, x[0], 0.0, &L);
+        double load = torque / m->rb1, xs = 0.0;
+        if (load >= 0.0) approach_for(&L.d, L.n_pos, L.p, L.w, load, &xs);
+        else if (approach_for(&L.c, L.n_pos, L.p, L.w, -load, &xs) == 0) xs = -(jt + xs);
+        o[5] = xs;
+    } else {
+        o[5] = -(jt + mean + du);
+    }
     double out_speed = speed / m->ratio;
     double loss = speed > 0.0 ? evr_scalar_at(m, ft->loss, x[0], rows, w) : 0.0;
     if (fabs(torque) < m->torque[0]) loss *= fabs(torque) / m->torque[0];
@@ -327,7 +362,7 @@ static int advance(evr_core *c, const evr_prop *p, int ms, double hs, double spe
     D[0] = dot(m->mv, eta, n) + rk[0];
     D[1] = dot(m->mv + n, eta, n) + rk[1];
     double S0[4] = {m->mr[0], m->mr[1], m->mr[3], m->mr[4]};
-    if (solve_contact(c, &L, D, S0, delta, &a, &b)) return -1;
+    if (solve_contact(c, &L, D, S0, NULL, delta, &a, &b)) return -1;
     for (int i = 0; i < n; i++) f[i] = fk[i] + a * g0[i] + b * g1[i];
     double f_c = -b, f_d = c->nonlinear ? m->k_n * delta[0] - a : 0.0;
     double contact = 0.0, loss_time = 0.0, impacts = 0.0, *extra = x + 2 + 2 * (size_t)n;
@@ -343,7 +378,8 @@ static int advance(evr_core *c, const evr_prop *p, int ms, double hs, double spe
         D[0] = dot(m->mv, pe, n) + dot(p->vb1e, fk, n) + rk[0];
         D[1] = dot(m->mv + n, pe, n) + dot(p->vb1e + n, fk, n) + rk[1];
         laws_at(c, phi0 + dphi * (double)j, e_c[j], &L);
-        if (solve_contact(c, &L, D, p->S, delta, &a, &b)) return -1;
+        double guess[2] = {delta[0], delta[1]};
+        if (solve_contact(c, &L, D, p->S, guess, delta, &a, &b)) return -1;
         for (int i = 0; i < n; i++) {
             const double *q = s + 8 * (size_t)i;
             f[i] = fk[i] + a * g0[i] + b * g1[i];
@@ -405,7 +441,35 @@ int evr_mesh_init(evr_core *c, double speed, double torque, double angle, double
     }
     laws_t L;
     laws_at(c, angle, e_c[0], &L);
-    if (solve_contact(c, &L, D, S, delta, &a, &b)) return -1;
+    double guess[2], *g = NULL;
+    int zero = 0;
+    if (c->nonlinear) { /* nonlinear_mesh.static_state: from the loaded flank's side */
+        const flank_t *fl = T >= 0.0 ? &L.d : &L.c;
+        int p0 = L.p, p1 = (L.p + 1) % L.n_pos;
+        const double *e0 = fl->eps + (size_t)p0 * fl->nmax, *e1 = fl->eps + (size_t)p1 * fl->nmax;
+        double cb = m->cb;
+        if (T == 0.0) { /* the drive flanks touch, unloaded */
+            double d = cb * fmin(e0[0], e1[0]);
+            a = m->k_n * d;
+            b = 0.0;
+            double s = 0.0;
+            for (int i = 0; i < n; i++) {
+                double f = fk[i] + a * m->mgamma[i];
+                s += m->mv[(size_t)n + i] * (f * inv[i]);
+            }
+            delta[0] = d;
+            delta[1] = s + m->mr[3] * a + D[1];
+            zero = 1;
+        } else {
+            double k0 = fl->ck[(size_t)p0 * (fl->nmax + 1) + fl->nmax], k1 = fl->ck[(size_t)p1 * (fl->nmax + 1) + fl->nmax];
+            double load = cb * m->k_n * fabs(D[0]);
+            double x0 = fmax(e0[fl->nmax - 1], e1[fl->nmax - 1]) + 1.5 * load / fmin(k0, k1);
+            if (T > 0.0) { guess[0] = cb * x0; guess[1] = -cb * x0; }
+            else { guess[0] = -cb * (x0 + m->backlash_t); guess[1] = cb * (x0 + m->backlash_t); }
+            g = guess;
+        }
+    }
+    if (!zero && solve_contact(c, &L, D, S, g, delta, &a, &b)) return -1;
     x[0] = angle;
     x[1] = time;
     for (int i = 0; i < n; i++) {
