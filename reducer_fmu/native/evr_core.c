@@ -12,6 +12,10 @@
  *
  * The model comes from the resource file (evr_model.c; layout in docs/fmu.md, "The native
  * FMU's resource file").
+ *
+ * Dispatch as dynamics.step: the linear drive flank steps here in one pass of the propagator;
+ * the nonlinear mesh (evr_core_set_mesh_model) and a negative torque (the coast flank) step
+ * through the mesh input in evr_mesh.c, with the same propagator's per-sub-step coefficients.
  */
 #include "evr_core.h"
 

@@ -6,8 +6,9 @@
  * n_channels excitation columns (a named channel may have several), each a modal force
  * vector and a periodic table over (pinion angle x torque x speed), and the index of the
  * switch parameter (its channel) that turns it on or off; n_acc acceleration output rows; the fixed scalar
- * outputs dte, mesh_force, output_speed, output_torque, mesh_power_loss, ste,
- * pinion_angle. Every number comes from the resource file: adding a channel or an
+ * outputs dte, mesh_force, output_speed, output_torque, mesh_power_loss, ste, mesh_contact,
+ * contact_loss_time, impact_count, pinion_angle; optionally the mesh input (the coast flank's
+ * tables, both flanks' contact laws: evr_mesh.c). Every number comes from the resource file: adding a channel or an
  * output row changes the file, not this code.
  *
  * Units: SI (rad, rad/s, N.m, m, N, W, s).
