@@ -29,6 +29,7 @@ from reducer_fmu.fmu_native_build import build_native_fmu
 from reducer_fmu.model import RPM
 
 from conftest import DEFAULT_MODEL, ROOT
+from test_mesh_model import _with_coast
 from test_native_fmu import rel_diff
 
 H = 2e-5  # the FMUs' default communication step (50 kHz)
@@ -42,11 +43,8 @@ def reversal(n_hold=200, n_ramp=2000, n_after=1000):
 
 @pytest.fixture(scope="module")
 def coast_tables(default_tables):
-    """The default tables with the drive flank's arrays as the coast flank's (module docstring)."""
-    t = dict(default_tables)
-    for k in ("ste", "power_loss", "km", "km_loaded"):
-        t["coast_" + k] = default_tables[k]
-    return t
+    """The default tables with a coast flank (module docstring; the tables' own once they have one)."""
+    return _with_coast(default_tables)
 
 
 @pytest.fixture(scope="module")
