@@ -128,8 +128,10 @@ def _load_core(resources: Path):
 def _structure(m):
     from threadpoolctl import threadpool_limits
 
+    from reducer_fmu.structure.assembly import build_structure
+
     with threadpool_limits(limits=1, user_api="blas"):  # as dynamics.build_dynamic_model: bit-stable
-        return dynamics.build_structure(m)
+        return build_structure(m)
 
 
 class EVReducer(Fmi2Slave):
