@@ -23,6 +23,8 @@ def _commands() -> dict[str, tuple[str, str]]:
         "orders": ("harness.orders_job", "steady-state order response of the model at every speed (no time "
                                          "simulation): the run-up's reference"),
         "doe": ("harness.doe_job", "sensitivity study (Latin hypercube through the FMU, contributions, Pareto charts)"),
+        "cycle": ("harness.cycle_job", "drive cycle through the FMU: a speed/torque trace, contact loss and impacts, "
+                                       "tip-in/tip-out peaks, spectrograms, orders"),
         "flanks": ("harness.flanks_job", "measured flank traces: whole-gear waviness map, fitted components"),
     }
 

@@ -240,7 +240,8 @@ class OrderCut:
     at the first and last sample of each block (their difference is the block's speed
     smear); ``record_rpm`` the speed at the start and the end of the analysed record (the
     cut covers only ``rpm[0] .. rpm[-1]`` of it); ``amplitude`` (n_blocks, n_orders[,
-    n_channels]), RMS or peak per ``settings.scaling``, unit of the signal.
+    n_channels]), RMS or peak per ``settings.scaling``, unit of the signal; ``time``
+    (n_blocks,) s, when the shaft passes each block centre.
     """
 
     orders: np.ndarray
@@ -250,6 +251,7 @@ class OrderCut:
     record_rpm: tuple
     amplitude: np.ndarray
     settings: BlockSettings
+    time: np.ndarray | None = None  # a drive cycle's speed is not monotonic: its cuts are read against time
 
     @property
     def speed_smear_rpm(self) -> np.ndarray:
@@ -308,7 +310,8 @@ def track_orders(t, x, speed, orders, samples_per_rev: int | None = None, revs_p
     settings = BlockSettings(int(s), float(revs_per_block), float(hop_revs), str(window), scaling, float(max_order))
     return OrderCut(o, _rpm_at(starts + 0.5 * nperseg, grid, t_at, t, speed), _rpm_at(starts, grid, t_at, t, speed),
                     _rpm_at(starts + nperseg - 1, grid, t_at, t, speed),
-                    (float(speed[0] * RPM_PER_RAD_S), float(speed[-1] * RPM_PER_RAD_S)), amp, settings)
+                    (float(speed[0] * RPM_PER_RAD_S), float(speed[-1] * RPM_PER_RAD_S)), amp, settings,
+                    np.interp(grid[0] + (starts + 0.5 * nperseg) * (grid[1] - grid[0]), grid, t_at))
 
 
 def order_cut(t, x, speed, order, samples_per_rev: int | None = None, revs_per_block: float = 8,
