@@ -1,0 +1,186 @@
+"""The drive-cycle job: bad traces refused before anything runs, the FMU's refusal reaching the user
+with the trace line, the analysis functions on hand-made outputs, and end-to-end runs through the FMU."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from harness import cycle_analysis as ca
+from harness.cli import main
+from harness.cycle_job import fmu_variables, mesh_start
+from harness.drive_trace import RPM, Reversal, read_trace, resample
+from harness.runup import OptionError
+
+from conftest import DEFAULT_MODEL, ROOT
+
+
+def write_trace(path, times, rpm, torque, comment="# test trace"):
+    lines = [comment, "time_s,motor_speed_rpm,motor_torque_nm"]
+    lines += [f"{t:.6g},{n:.6g},{q:.6g}" for t, n, q in zip(times, rpm, torque)]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_bad_trace_is_refused_before_anything_is_built(tmp_path, capsys):
+    out = tmp_path / "out"
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time_s,motor_speed_rpm,motor_torque_nm\n0,1000,50\n0.1,nan,50\n")
+    assert main(["cycle", str(DEFAULT_MODEL), "--input", str(bad), "--out", str(out)]) == 2
+    assert f"{bad}, line 3: motor_speed_rpm is 'nan'" in capsys.readouterr().err
+    # above the tables' top speed (10000 rpm): no FMU mode accepts it, so it is caught here, with its line
+    fast = write_trace(tmp_path / "fast.csv", [0, 0.1, 0.2], [1000, 12000, 1000], [50, 50, 50])
+    assert main(["cycle", str(DEFAULT_MODEL), "--input", str(fast), "--out", str(out)]) == 2
+    assert f"{fast}, line 4: motor_speed_rpm 12000 is above the excitation tables' top speed" in capsys.readouterr().err
+    assert main(["cycle", str(DEFAULT_MODEL), "--input", str(tmp_path / "none.csv"), "--out", str(out)]) == 2
+    assert "none.csv" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_mesh_model_option_against_the_fmu():
+    assert mesh_start({}, None) == ({}, "linear")  # an FMU from before the nonlinear mesh is linear
+    assert mesh_start({}, "linear") == ({}, "linear")
+    with pytest.raises(OptionError, match="no mesh_model parameter"):
+        mesh_start({}, "nonlinear")
+    assert mesh_start({"mesh_model": "nonlinear"}, None) == ({}, "nonlinear")  # the FMU's start: the model file's
+    assert mesh_start({"mesh_model": "linear"}, "nonlinear") == ({"mesh_model": "nonlinear"}, "nonlinear")
+
+
+def _result(t, channels: dict):
+    res = np.zeros(t.size, dtype=[("time", float), ("motor_speed", float)] + [(n, float) for n in channels])
+    res["time"] = t
+    res["motor_speed"] = 3000 * RPM
+    for n, v in channels.items():
+        res[n] = v
+    return res
+
+
+def test_event_peaks_and_contact_on_hand_made_outputs():
+    t = np.arange(1001) / 1000.0
+    ax, ay = np.zeros_like(t), np.zeros_like(t)
+    ax[520], ay[520] = 3.0, 4.0  # |a| = 5 inside the event's window
+    ax[900] = 9.0  # larger, outside every window: must not be read
+    ic = np.where(t >= 0.51, 1.0, 0.0) + np.where(t >= 0.53, 1.0, 0.0) + np.where(t >= 0.95, 1.0, 0.0)
+    clt = np.clip(t - 0.5, 0.0, 0.02) + np.clip(t - 0.94, 0.0, 0.01)
+    chans = {"housing.wall.ax": ax, "housing.wall.ay": ay, "housing.wall.az": 0 * t,
+             "mesh_contact": np.where((t > 0.5) & (t < 0.52), 0, 1), "contact_loss_time": clt, "impact_count": ic}
+    res = _result(t, chans)
+    locs = ca.locations([n for n in chans if n.startswith("housing.")])
+    assert locs == {"wall": ("housing.wall.ax", "housing.wall.ay", "housing.wall.az")}
+    (row,) = ca.event_peaks(res, [Reversal("tip-out", 0.5, (0.45, 0.55), 7)], locs)
+    assert row["peak_acceleration_m_s2"]["wall"] == {"peak": 5.0, "time_s": 0.52}
+    assert row["impacts"] == 2 and row["contact_loss_time_s"] == pytest.approx(0.02)
+    assert row["rpm"] == pytest.approx(3000.0) and row["trace_line"] == 7
+    c = ca.contact_summary(res, "nonlinear")
+    assert c["impact_count"] == 3 and c["contact_loss_time_s"] == pytest.approx(0.03)
+    assert c["contact_loss_time_fraction"] == pytest.approx(0.03)
+    assert c["mesh_contact_fraction"]["none"] == pytest.approx(19 / 1001)
+    # without the C8 outputs: "not available", never a number
+    res = _result(t, {k: v for k, v in chans.items() if k.startswith("housing.")})
+    c = ca.contact_summary(res, "linear")
+    assert c["contact_loss_time_fraction"] == ca.NOT_AVAILABLE and c["impact_count"] == ca.NOT_AVAILABLE
+    assert "impacts" not in ca.event_peaks(res, [Reversal("tip-in", 0.5, (0.45, 0.55), 7)], locs)[0]
+
+
+def test_spectrogram_reads_a_sinusoid_at_its_rms_level():
+    fs = 50000.0
+    t = np.arange(int(0.2 * fs)) / fs
+    # 1000 Hz sits on a 25 Hz bin: RMS 2 in x and 1 in z read 10 log10(4 + 1) dB in the summed spectrogram
+    res = _result(t, {"housing.a.ax": 2 * math.sqrt(2) * np.sin(2 * math.pi * 1000 * t), "housing.a.ay": 0 * t,
+                      "housing.a.az": math.sqrt(2) * np.cos(2 * math.pi * 1000 * t)})
+    f, ts, level = ca.spectrogram_db(t, res, ("housing.a.ax", "housing.a.ay", "housing.a.az"), fs, 5000.0)
+    assert f[1] - f[0] == pytest.approx(25.0) and f[-1] <= 5000.0
+    k = int(np.argmin(np.abs(f - 1000.0)))
+    np.testing.assert_allclose(level[k], 10 * math.log10(5.0), atol=1e-6)
+
+
+def test_order_segments_need_speed_and_revolutions():
+    t = np.arange(0, 1.0, 1e-3)
+    rpm = np.where(t < 0.5, 3000.0, 300.0)  # 25 revolutions above 500 rpm, then too slow
+    (seg,) = ca.order_segments(t, rpm * RPM, revs_per_block=2.0, hop_revs=0.5, min_rpm=500.0)
+    assert seg == (0, 500)
+    assert ca.order_segments(t[:40], rpm[:40] * RPM, 2.0, 0.5) == []  # 2 revolutions: fewer than 4 blocks
+
+
+def test_the_fmus_refusal_reaches_the_user_with_the_trace_line(tmp_path, capsys, pythonfmu_fmu):
+    # 50 N.m, then 5 N.m from 0.04 s: below the tables' 10 N.m, which the linear mesh refuses; the
+    # job leaves that to the FMU (an FMU with the coast flank decides for itself)
+    tr = write_trace(tmp_path / "low.csv", [0, 0.01, 0.02, 0.03, 0.04, 0.05], [2000] * 6, [50, 50, 50, 50, 5, 5])
+    out = tmp_path / "out"
+    args = ["cycle", "--fmu", str(pythonfmu_fmu), "--input", str(tr), "--out", str(out), "--quiet",
+            "--mesh-model", "linear"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    # first grid point below 10 N.m: 0.03 + 40 / 4500 s rounded up to the 20 us grid = 0.0389 s, after the
+    # row of line 6 (t = 0.03 s)
+    assert "the FMU refused the step at t = 0.0389 s of 0.05 s" in err, err
+    assert f"({tr}, line 6): " in err and "motor_torque" in err
+
+
+@pytest.mark.slow
+def test_short_positive_cycle_end_to_end_linear(tmp_path, pythonfmu_fmu, model):
+    times = np.round(np.arange(0, 0.2501, 0.005), 3)
+    rpm = np.interp(times, [0, 0.25], [2400, 2600])
+    torque = np.interp(times, [0, 0.1, 0.25], [50, 90, 40])
+    tr = write_trace(tmp_path / "pos.csv", times, rpm, torque)
+    out = tmp_path / "cycle"
+    assert main(["cycle", "--fmu", str(pythonfmu_fmu), "--input", str(tr), "--out", str(out), "--quiet",
+                 "--mesh-model", "linear", "--csv", "--mdf"]) == 0
+    locs = ca.locations([c for c in __import__("harness.runup", fromlist=["x"]).model_channels(model)])
+    for name in ("cycle.npz", "cycle.csv", "cycle.mf4", "summary.json", "order_cuts.npz", "order_cut_23.png",
+                 "report.html", *(f"spectrogram_{loc}.png" for loc in locs)):
+        assert (out / name).stat().st_size > 1000, name
+    s = json.loads((out / "summary.json").read_text())
+    d = np.load(out / "cycle.npz")
+    # the FMU ran the whole trace on the 50 kHz grid, with the trace's values at every point
+    sig = resample(read_trace(tr), 50000.0)
+    assert s["steps"] == 12500 and d["time"].size == 12501 and d["time"][-1] == pytest.approx(0.25)
+    # fmpy records the inputs after each step: row k holds the value the FMU held over the step ending
+    # there, the trace at t[k-1] (docs/cycle.md)
+    for n in ("motor_speed", "motor_torque"):
+        np.testing.assert_allclose(d[n][1:], sig[n][:-1], rtol=1e-12)
+        assert d[n][0] == sig[n][0]
+    # the summary's figures are those of the outputs
+    for loc, names in locs.items():
+        peak = np.sqrt(sum(d[n].astype(float) ** 2 for n in names)).max()
+        assert s["peak_acceleration_m_s2"][loc] == pytest.approx(peak, rel=1e-6), loc
+        assert peak > 0
+    assert s["events"] == [] and s["mesh_model"] == "linear"
+    c = s["contact"]
+    if "impact_count" in d.files:  # an FMU with the C8 outputs: linear mode keeps contact on the drive flank
+        assert c["impact_count"] == int(d["impact_count"][-1]) == 0
+        assert c["contact_loss_time_fraction"] == 0.0 and np.all(d["mesh_contact"] == 1)
+    else:
+        assert c["impact_count"] == c["contact_loss_time_fraction"] == "not available"
+    cuts = np.load(out / "order_cuts.npz")
+    assert cuts["amplitude"].shape == (cuts["time"].size, len(s["order_tracking"]["orders"]), 3 * len(locs))
+    assert 0 < cuts["time"][0] < cuts["time"][-1] < 0.25
+    np.testing.assert_allclose(cuts["rpm"], np.interp(cuts["time"], times, rpm), rtol=2e-3)
+    # Parseval: the tracked orders (distinct frequencies, RMS) hold at most the signal's mean square over the
+    # blocks' span, and here most of it (the mesh harmonics dominate): a peak-for-RMS slip (2x) breaks it
+    span = (d["time"] >= cuts["time"][0]) & (d["time"] <= cuts["time"][-1])
+    for j, ch in enumerate(cuts["channels"]):
+        share = np.mean(np.sum(cuts["amplitude"][:, :, j] ** 2, axis=1)) / np.mean(d[ch][span].astype(float) ** 2)
+        assert share < 1.05, ch
+        if ch == "housing.side_wall.ay":
+            assert share > 0.6
+
+
+@pytest.mark.slow
+def test_shipped_trace_with_the_nonlinear_mesh(tmp_path, pythonfmu_fmu):
+    if "mesh_model" not in fmu_variables(pythonfmu_fmu):
+        pytest.skip("the FMU has no mesh_model parameter: the nonlinear mesh (issue 12, contract C8) is not merged")
+    out = tmp_path / "cycle"
+    assert main(["cycle", "--fmu", str(pythonfmu_fmu), "--input", str(ROOT / "models" / "drive_cycle.csv"),
+                 "--out", str(out), "--quiet", "--mesh-model", "nonlinear"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    d = np.load(out / "cycle.npz")
+    assert [e["kind"] for e in s["events"]] == ["tip-out", "tip-in", "tip-out"]
+    np.testing.assert_allclose([e["time_s"] for e in s["events"]], [0.8 + 0.1 / 3, 1.3375, 1.8 + 0.05 / 1.4],
+                               atol=1e-9)
+    c = s["contact"]
+    # every reversal crosses the backlash: contact is lost and the other flank is struck at least once each
+    assert c["impact_count"] == int(d["impact_count"][-1]) >= 3
+    assert 0 < c["contact_loss_time_fraction"] == pytest.approx(float(d["contact_loss_time"][-1]) / 2.0) < 0.5
+    assert sum(e["impacts"] for e in s["events"]) <= c["impact_count"]
+    assert np.all(np.isfinite([d[n] for n in d.files if n != "units"]))
