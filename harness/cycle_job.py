@@ -105,31 +105,39 @@ def mesh_start(variables: dict, requested: str | None) -> tuple[dict, str]:
 # ---------------------------------------------------------------------------- FMU
 def _simulate_worker(fmu_path: str, sig: np.ndarray, outputs, start_values: dict, show_progress: bool):
     """fmpy in a fresh process (as the run-up: a pythonfmu FMU must not share a builder's module
-    cache); returns the result and the FMU's log messages at fmi2Discard or above."""
+    cache); returns the result (None if fmpy raised), the FMU's log messages at fmi2Discard or above
+    (and fmpy's exception) and the time the run reached."""
     import fmpy
 
     t0, stop = float(sig["time"][0]), float(sig["time"][-1])
     bar = Progress("cycle", "s simulated", enabled=show_progress, fmt=".3f")
-    last = [-math.inf]
+    last = [-math.inf]  # the last time a step finished (progress, and where a failed run stopped)
     messages = []
 
     def logger(env, instance, status, category, message):
         if status >= FMI_DISCARD:
             messages.append(message.decode("utf-8", errors="replace"))
 
+    shown = [-math.inf]
+
     def step_finished(t, recorder):
-        if show_progress and t - last[0] >= (stop - t0) / 200:
-            last[0] = t
+        last[0] = t
+        if show_progress and t - shown[0] >= (stop - t0) / 200:
+            shown[0] = t
             bar(min(t, stop) - t0, stop - t0)
         return True
 
     interval = float(sig["time"][1] - sig["time"][0])
-    res = fmpy.simulate_fmu(fmu_path, start_time=t0, stop_time=stop, output_interval=interval, input=sig,
-                            output=list(outputs), start_values=start_values, step_finished=step_finished,
-                            fmi_type="CoSimulation", debug_logging=True, logger=logger)
+    try:
+        res = fmpy.simulate_fmu(fmu_path, start_time=t0, stop_time=stop, output_interval=interval, input=sig,
+                                output=list(outputs), start_values=start_values, step_finished=step_finished,
+                                fmi_type="CoSimulation", debug_logging=True, logger=logger)
+    except Exception as exc:  # noqa: BLE001 -- fmpy's FMICallException does not pickle back to the parent
+        # an FMU that answers a refused step with fmi2Error (not fmi2Discard) ends the run here
+        return None, [*messages, f"{type(exc).__name__}: {exc}"], max(last[0], t0)
     if show_progress:
         bar(float(res["time"][-1]) - t0, stop - t0)
-    return res, messages
+    return res, messages, float(res["time"][-1])
 
 
 def simulate(fmu, sig: np.ndarray, outputs, start_values: dict, trace: drive_trace.Trace,
@@ -138,12 +146,12 @@ def simulate(fmu, sig: np.ndarray, outputs, start_values: dict, trace: drive_tra
     with the FMU's message and the trace line if it stopped early (fmpy stops silently on fmi2Discard)."""
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
-        res, messages = pool.submit(_simulate_worker, str(fmu), sig, tuple(outputs), dict(start_values),
-                                    show_progress).result()
+        res, messages, t = pool.submit(_simulate_worker, str(fmu), sig, tuple(outputs), dict(start_values),
+                                       show_progress).result()
     stop, step = float(sig["time"][-1]), float(sig["time"][1] - sig["time"][0])
-    if res["time"][-1] < stop - 0.5 * step:
-        t = float(res["time"][-1])
-        why = messages[-1] if messages else "no message from the FMU (fmi2Discard or an error)"
+    if res is None or t < stop - 0.5 * step:
+        # the first refusals say why; the last line is fmpy's exception when the FMU answered fmi2Error
+        why = " | ".join(dict.fromkeys(messages[:2] + messages[-1:])) or "no message from the FMU"
         raise OptionError(f"the FMU refused the step at t = {t:.6g} s of {stop:.6g} s ({trace.path}, line "
                           f"{drive_trace.line_at(trace, t)}): {why}")
     return res

@@ -50,7 +50,7 @@ torque that touches zero and returns is none. The event time is the last zero cr
 between those two rows (linear interpolation between the rows around it). Its window,
 where the job reads the housing's peak response, is the event time +/-
 ``half_window_s`` (default :data:`EVENT_HALF_WINDOW_S`, 50 ms: the backlash traverse of a
-torque ramp and about 6 decay times of the lowest mode crossed by the mesh order, docs/cycle.md),
+torque ramp and >= 4 decay times of every mode the mesh order crosses, docs/cycle.md),
 cut at the trace's ends and halfway to the neighbouring events so windows never overlap.
 """
 from __future__ import annotations
