@@ -129,8 +129,15 @@ def order_segments(t, speed, revs_per_block: float, hop_revs: float, min_rpm: fl
 
 def track_segments(t, acc, speed, orders, segments, revs_per_block: float, hop_revs: float, scaling: str = "rms"):
     """:func:`harness.order_spectra.track_orders` of ``acc`` (n, n_channels) on each of ``segments``
-    (:func:`order_segments`): a list of :class:`harness.order_spectra.OrderCut`."""
+    (:func:`order_segments`): ``(cuts, skipped)``, a list of :class:`harness.order_spectra.OrderCut` and
+    one of ``(segment, reason)`` for the stretches the tracker refused (too short for its filter)."""
     from .order_spectra import track_orders
 
-    return [track_orders(t[i0:i1], acc[i0:i1], speed[i0:i1], orders, revs_per_block=revs_per_block,
-                         hop_revs=hop_revs, scaling=scaling, max_order=1.1 * max(orders)) for i0, i1 in segments]
+    cuts, skipped = [], []
+    for i0, i1 in segments:
+        try:
+            cuts.append(track_orders(t[i0:i1], acc[i0:i1], speed[i0:i1], orders, revs_per_block=revs_per_block,
+                                     hop_revs=hop_revs, scaling=scaling, max_order=1.1 * max(orders)))
+        except ValueError as exc:
+            skipped.append(((i0, i1), str(exc)))
+    return cuts, skipped

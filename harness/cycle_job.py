@@ -71,11 +71,11 @@ def add_arguments(p) -> None:
 def check_trace(trace: drive_trace.Trace, model) -> None:
     """Refuse, before anything is built, what no FMU mode accepts: speed above the excitation tables'
     top speed, |torque| above their top torque (contract C8). Sign and small torques are the FMU's call."""
-    rpm_top = model.tables.speed[-1] * 60.0 / (2.0 * math.pi)
     k = int(np.argmax(trace.speed))
     if trace.speed[k] > model.tables.speed[-1] * (1 + 1e-9):
-        raise drive_trace.TraceError(trace.path, trace.line[k], f"motor_speed_rpm {trace.speed[k] * 60 / 2 / math.pi:g} "
-                                     f"is above the excitation tables' top speed {rpm_top:g} rpm")
+        raise drive_trace.TraceError(trace.path, trace.line[k], f"motor_speed_rpm {trace.speed[k] / drive_trace.RPM:g} "
+                                     f"is above the excitation tables' top speed "
+                                     f"{model.tables.speed[-1] / drive_trace.RPM:g} rpm")
     k = int(np.argmax(np.abs(trace.torque)))
     if abs(trace.torque[k]) > model.tables.torque[-1] * (1 + 1e-9):
         raise drive_trace.TraceError(trace.path, trace.line[k], f"motor_torque_nm {trace.torque[k]:g} is beyond the "
@@ -172,7 +172,7 @@ def run(args) -> int:
             raise OptionError(f"{args.input}: the trace lasts {trace.time[-1] - trace.time[0]:g} s, less than one "
                               f"communication step at {args.sample_rate:g} Hz")
         tracked = model_orders.tracked_orders(model)
-        nyquist_order = 0.5 * args.sample_rate * 60.0 / max(trace.speed.max() * 60 / 2 / math.pi, 1e-9)
+        nyquist_order = 0.5 * args.sample_rate * 60.0 / max(trace.speed.max() / drive_trace.RPM, 1e-9)
         orders = [o.order for o in tracked if 1.1 * o.order < 0.9 * nyquist_order]
     except (ValueError, OSError) as exc:  # OptionError and TraceError are ValueErrors
         print(f"reducer cycle: error: {exc}", file=sys.stderr)
@@ -204,8 +204,8 @@ def run(args) -> int:
     events = drive_trace.torque_reversals(trace)
     segments = ca.order_segments(res["time"], res["motor_speed"], CUT_REVS, CUT_HOP_REVS, args.order_min_rpm)
     acc = np.column_stack([res[c] for names in locs.values() for c in names])
-    cuts = ca.track_segments(res["time"], acc, res["motor_speed"], orders, segments, CUT_REVS, CUT_HOP_REVS) \
-        if orders else []
+    cuts, skipped = ca.track_segments(res["time"], acc, res["motor_speed"], orders, segments, CUT_REVS,
+                                      CUT_HOP_REVS) if orders else ([], [])
     t_ana = time.perf_counter() - t2
     z1 = model.pair.z1
     summary = {
@@ -223,7 +223,10 @@ def run(args) -> int:
                         "mesh_order": z1},
         "order_tracking": {"orders": orders, "min_rpm": args.order_min_rpm, "revs_per_block": CUT_REVS,
                            "hop_revs": CUT_HOP_REVS, "window": "hann", "scaling": "rms",
-                           "segments_s": [[float(res["time"][i0]), float(res["time"][i1 - 1])] for i0, i1 in segments]},
+                           "segments_s": [[float(res["time"][i0]), float(res["time"][i1 - 1])] for i0, i1 in segments
+                                          if not any(sk[0] == (i0, i1) for sk in skipped)],
+                           "skipped": [{"segment_s": [float(res["time"][i0]), float(res["time"][i1 - 1])],
+                                        "reason": why} for (i0, i1), why in skipped]},
         "fmu_build_seconds": t_build, "simulation_seconds": t_sim, "analysis_seconds": t_ana,
     }
     written = write_result_files(out, res, args, model)

@@ -115,9 +115,11 @@ def test_the_fmus_refusal_reaches_the_user_with_the_trace_line(tmp_path, capsys,
     # row of line 6 (t = 0.03 s)
     assert "the FMU refused the step at t = 0.0389 s of 0.05 s" in err, err
     assert f"({tr}, line 6): " in err and "motor_torque" in err
+    if "mesh_model" not in fmu_variables(pythonfmu_fmu):  # an FMU from before the nonlinear mesh
+        assert main([*args[:-1], "nonlinear"]) == 2
+        assert "--mesh-model nonlinear: this FMU has no mesh_model parameter" in capsys.readouterr().err
 
 
-@pytest.mark.slow
 def test_short_positive_cycle_end_to_end_linear(tmp_path, pythonfmu_fmu, model):
     times = np.round(np.arange(0, 0.2501, 0.005), 3)
     rpm = np.interp(times, [0, 0.25], [2400, 2600])
