@@ -118,6 +118,9 @@ def read_trace(path, gap_factor: float = GAP_FACTOR) -> Trace:
             if names.count(name) > 1 and name in COLUMNS:
                 raise TraceError(path, head_line, f"column {name!r} appears twice in the header")
         missing = [c for c in COLUMNS if c not in names]
+        if missing and len(header) == 1 and any(d in header[0] for d in ";\t"):
+            raise TraceError(path, head_line, "the header is not comma-separated (';' or tab found): the layout "
+                             f"is {','.join(COLUMNS)}")
         if missing:
             raise TraceError(path, head_line, f"missing column {', '.join(missing)} (the header has "
                              f"{', '.join(repr(h.strip()) for h in header)}; needed: {', '.join(COLUMNS)}, units "

@@ -82,6 +82,8 @@ def test_missing_column_names_the_header_line(tmp_path):
     assert_error(p, 3, "missing column motor_speed_rpm", "'motor_speed_rad_s'")
     p = write(tmp_path, GOOD, header="time_s,motor_speed_rpm,motor_torque_nm,time_s\n", name="twice.csv")
     assert_error(p, 1, "'time_s' appears twice")
+    p = write(tmp_path, GOOD.replace(",", ";"), header="time_s;motor_speed_rpm;motor_torque_nm\n", name="semi.csv")
+    assert_error(p, 1, "not comma-separated")
 
 
 def test_fewer_than_two_rows(tmp_path):
