@@ -10,7 +10,7 @@ from harness import cycle_analysis as ca
 from harness.cli import main
 from harness.cycle_job import fmu_variables, mesh_start
 from harness.drive_trace import RPM, Reversal, read_trace, resample
-from harness.runup import OptionError
+from harness.runup import OptionError, model_channels
 
 from conftest import DEFAULT_MODEL, ROOT
 
@@ -128,7 +128,7 @@ def test_short_positive_cycle_end_to_end_linear(tmp_path, pythonfmu_fmu, model):
     out = tmp_path / "cycle"
     assert main(["cycle", "--fmu", str(pythonfmu_fmu), "--input", str(tr), "--out", str(out), "--quiet",
                  "--mesh-model", "linear", "--csv", "--mdf"]) == 0
-    locs = ca.locations([c for c in __import__("harness.runup", fromlist=["x"]).model_channels(model)])
+    locs = ca.locations(model_channels(model))
     for name in ("cycle.npz", "cycle.csv", "cycle.mf4", "summary.json", "order_cuts.npz", "order_cut_23.png",
                  "report.html", *(f"spectrogram_{loc}.png" for loc in locs)):
         assert (out / name).stat().st_size > 1000, name
@@ -186,3 +186,15 @@ def test_shipped_trace_with_the_nonlinear_mesh(tmp_path, pythonfmu_fmu):
     assert 0 < c["contact_loss_time_fraction"] == pytest.approx(float(d["contact_loss_time"][-1]) / 2.0) < 0.5
     assert sum(e["impacts"] for e in s["events"]) <= c["impact_count"]
     assert np.all(np.isfinite([d[n] for n in d.files if n != "units"]))
+
+
+def test_the_job_does_not_import_the_dynamic_model():
+    # contract C10: the cycle job drives the FMU and reads its outputs, nothing else
+    import subprocess
+    import sys
+
+    code = ("import sys, harness.cycle_job, harness.cycle_plots, harness.cycle_analysis, harness.drive_trace; "
+            "print(sorted(m for m in sys.modules if m.startswith('reducer_fmu.dynamics') or "
+            "m.startswith('reducer_fmu.fmu_slave')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
+    assert out.stdout.strip() == "[]"
