@@ -54,7 +54,7 @@ def add_arguments(p) -> None:
                    help="drive trace: CSV with columns time_s, motor_speed_rpm, motor_torque_nm (docs/cycle.md; "
                         "example: models/drive_cycle.csv)")
     p.add_argument("--mesh-model", choices=MESH_MODELS, default=None,
-                   help="mesh force law of the FMU (parameter mesh_model; default: the model file's [mesh].model)")
+                   help="mesh force law of the FMU (parameter nonlinear_mesh; default: the model file's [mesh] model)")
     p.add_argument("--sample-rate", type=float, default=DEFAULT_SAMPLE_RATE,
                    help=f"FMU communication and output rate, Hz (default {DEFAULT_SAMPLE_RATE:g}, as the run-up)")
     p.add_argument("--gap-factor", type=float, default=drive_trace.GAP_FACTOR,
@@ -90,16 +90,16 @@ def fmu_variables(fmu) -> dict:
 
 
 def mesh_start(variables: dict, requested: str | None) -> tuple[dict, str]:
-    """fmpy ``start_values`` for ``--mesh-model`` and the mesh model the run uses. An FMU without the
-    ``mesh_model`` parameter is linear: asking it for ``nonlinear`` is refused."""
-    if "mesh_model" not in variables:
+    """fmpy ``start_values`` for ``--mesh-model`` and the mesh model the run uses (the FMU's Boolean
+    parameter ``nonlinear_mesh``). An FMU without it is linear: asking it for ``nonlinear`` is refused."""
+    if "nonlinear_mesh" not in variables:
         if requested == "nonlinear":
-            raise OptionError("--mesh-model nonlinear: this FMU has no mesh_model parameter (built before the "
+            raise OptionError("--mesh-model nonlinear: this FMU has no nonlinear_mesh parameter (built before the "
                               "nonlinear mesh); rebuild it from the current code")
         return {}, "linear"
     if requested is None:
-        return {}, str(variables["mesh_model"] or "linear")
-    return {"mesh_model": requested}, requested
+        return {}, "nonlinear" if str(variables["nonlinear_mesh"]).lower() in ("true", "1") else "linear"
+    return {"nonlinear_mesh": requested == "nonlinear"}, requested
 
 
 # ---------------------------------------------------------------------------- FMU

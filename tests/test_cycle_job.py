@@ -8,7 +8,7 @@ import pytest
 
 from harness import cycle_analysis as ca
 from harness.cli import main
-from harness.cycle_job import fmu_variables, mesh_start
+from harness.cycle_job import mesh_start
 from harness.drive_trace import RPM, Reversal, read_trace, resample
 from harness.runup import OptionError, model_channels
 
@@ -40,10 +40,11 @@ def test_bad_trace_is_refused_before_anything_is_built(tmp_path, capsys):
 def test_mesh_model_option_against_the_fmu():
     assert mesh_start({}, None) == ({}, "linear")  # an FMU from before the nonlinear mesh is linear
     assert mesh_start({}, "linear") == ({}, "linear")
-    with pytest.raises(OptionError, match="no mesh_model parameter"):
+    with pytest.raises(OptionError, match="no nonlinear_mesh parameter"):
         mesh_start({}, "nonlinear")
-    assert mesh_start({"mesh_model": "nonlinear"}, None) == ({}, "nonlinear")  # the FMU's start: the model file's
-    assert mesh_start({"mesh_model": "linear"}, "nonlinear") == ({"mesh_model": "nonlinear"}, "nonlinear")
+    assert mesh_start({"nonlinear_mesh": True}, None) == ({}, "nonlinear")  # the FMU's start: the model file's
+    assert mesh_start({"nonlinear_mesh": "false"}, None) == ({}, "linear")
+    assert mesh_start({"nonlinear_mesh": False}, "nonlinear") == ({"nonlinear_mesh": True}, "nonlinear")
 
 
 def _result(t, channels: dict):
@@ -115,9 +116,8 @@ def test_the_fmus_refusal_reaches_the_user_with_the_trace_line(tmp_path, capsys,
     # row of line 6 (t = 0.03 s)
     assert "the FMU refused the step at t = 0.0389 s of 0.05 s" in err, err
     assert f"({tr}, line 6): " in err and "motor_torque" in err
-    if "mesh_model" not in fmu_variables(pythonfmu_fmu):  # an FMU from before the nonlinear mesh
-        assert main([*args[:-1], "nonlinear"]) == 2
-        assert "--mesh-model nonlinear: this FMU has no mesh_model parameter" in capsys.readouterr().err
+    # the message names the way through zero torque
+    assert "nonlinear_mesh = true" in err
 
 
 def test_short_positive_cycle_end_to_end_linear(tmp_path, pythonfmu_fmu, model):
@@ -170,8 +170,6 @@ def test_short_positive_cycle_end_to_end_linear(tmp_path, pythonfmu_fmu, model):
 
 @pytest.mark.slow
 def test_shipped_trace_with_the_nonlinear_mesh(tmp_path, pythonfmu_fmu):
-    if "mesh_model" not in fmu_variables(pythonfmu_fmu):
-        pytest.skip("the FMU has no mesh_model parameter: the nonlinear mesh (issue 12, contract C8) is not merged")
     out = tmp_path / "cycle"
     assert main(["cycle", "--fmu", str(pythonfmu_fmu), "--input", str(ROOT / "models" / "drive_cycle.csv"),
                  "--out", str(out), "--quiet", "--mesh-model", "nonlinear"]) == 0
