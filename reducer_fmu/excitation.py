@@ -62,9 +62,9 @@ from typing import Callable
 
 import numpy as np
 
-from . import friction, stiffness, waviness
+from . import coast_flank, friction, stiffness, waviness
 from .geometry import ContactGrid, PairGeometry, contact_grid, pair_geometry
-from .transmission_error import solve_load_sharing
+from .transmission_error import contact_law, solve_load_sharing
 
 TABLE_FORMAT = "reducer-fmu excitation tables v1"
 PATH_POINTS = 257  # samples of the single-slice curves along the path of contact
@@ -72,6 +72,10 @@ VALIDITY_LIMIT = 0.10  # largest relative difference of the loaded mean km from 
 CHANNEL_TABLES = ("lc_path", "lc_face", "friction_force", "friction_arm", "friction_tilt")
 VALIDITY_TABLES = ("contact_loss_fraction", "km_loaded_mean", "km_modal", "stiffness_deviation", "valid",
                    "validity_limit")
+# tables repeated for the coast flank with the prefix "coast_" (C9; same torque and angle axes)
+COAST_TABLES = ("km", "km_loaded", "ste", "power_loss") + CHANNEL_TABLES + (
+    "contact_loss_fraction", "km_loaded_mean", "stiffness_deviation", "valid")
+LAW_TABLES = ("law_eps", "law_k", "coast_law_eps", "coast_law_k")
 
 
 @dataclass(frozen=True)
@@ -95,9 +99,11 @@ class MeshContext:
     mu_weight: np.ndarray  # weight of the segment's upper node
     s_in: np.ndarray  # s_c
     abs_s: np.ndarray  # |s_c|
-    sgn: np.ndarray  # sign(s_c): -1 approach, +1 recess, 0 at the pitch point
+    sgn: np.ndarray  # sliding sense: -1 approach, +1 recess, 0 at the pitch point (drive: sign(s_c))
     zeta_in: np.ndarray  # zeta
-    sgn_zeta: np.ndarray  # sign(s_c) zeta
+    sgn_zeta: np.ndarray  # sgn zeta
+    flank: str = "drive"  # "drive" or "coast" (reducer_fmu.coast_flank: s, sgn and friction sense there)
+    surface: object = None  # this flank's surface errors (Ra); None: model.surface
 
     @property
     def phi(self) -> np.ndarray:
@@ -124,11 +130,20 @@ def mesh_context(model, positions_per_mesh_cycle: int | None = None, period: flo
     n_angle = n_cycles * n_per
     phi = np.arange(n_angle) * (period / n_angle)
     grid = contact_grid(g, phi, model.numerics.slices)
+    eps = waviness.mesh_separation(g, grid, model.surface) if with_waviness else np.zeros(grid.s.shape)
+    return context_from_grid(model, g, grid, period, eps)
+
+
+def context_from_grid(model, g: PairGeometry, grid: ContactGrid, period: float, eps: np.ndarray,
+                      flank: str = "drive", surface=None) -> MeshContext:
+    """The :class:`MeshContext` of a contact grid and its separations ``eps`` (grid-shaped, m).
+
+    ``flank="coast"``: the grid is a coast-flank grid (:func:`reducer_fmu.coast_flank.coast_grid`,
+    ``s`` in the coast frame), where approach is ``s > 0``: the sliding sense is ``-sign(s)``.
+    """
+    n_angle = len(grid.phi)
     n_c = grid.s.shape[1] * grid.s.shape[2]
-    if with_waviness:
-        eps = waviness.mesh_separation(g, grid, model.surface).reshape(n_angle, n_c)
-    else:
-        eps = np.zeros((n_angle, n_c))
+    eps = np.asarray(eps, dtype=float).reshape(n_angle, n_c)
     in_contact = grid.in_contact.reshape(n_angle, n_c)
     s_path = np.linspace(g.s_start, g.s_end, PATH_POINTS)
     s_c = np.where(in_contact, grid.s.reshape(n_angle, n_c), 0.0)
@@ -138,25 +153,44 @@ def mesh_context(model, positions_per_mesh_cycle: int | None = None, period: flo
     # np.interp's clamping at the path ends (partial slices have their centre off the path)
     pos = np.clip((s_in - s_path[0]) / (s_path[1] - s_path[0]), 0.0, PATH_POINTS - 1.0)
     index = np.minimum(pos.astype(np.intp), PATH_POINTS - 2)
-    sgn = np.sign(s_in)
+    sgn = np.sign(s_in) if flank == "drive" else -np.sign(s_in)
     zeta_in = zeta[flat % n_c]
     return MeshContext(model=model, g=g, grid=grid, period=period, eps=eps, in_contact=in_contact,
                        s_path=s_path, sampling=stiffness.slice_sampling(g, grid), s_c=s_c, zeta=zeta,
                        flat=flat, row=flat // n_c, mu_index=index, mu_weight=pos - index, s_in=s_in,
-                       abs_s=np.abs(s_in), sgn=sgn, zeta_in=zeta_in, sgn_zeta=sgn * zeta_in)
+                       abs_s=np.abs(s_in), sgn=sgn, zeta_in=zeta_in, sgn_zeta=sgn * zeta_in, flank=flank,
+                       surface=surface)
+
+
+def coast_context(ctx: MeshContext) -> MeshContext:
+    """The coast flank's :class:`MeshContext` at the angles of the drive flank's ``ctx``.
+
+    Contact grid and separations of :mod:`reducer_fmu.coast_flank` (coast frame, the coast
+    flank's own surface errors ``model.surface.coast``); :func:`operating_state` on it gives
+    the coast flank's tables for the torque magnitude.
+    """
+    m = ctx.model
+    surface = getattr(m.surface, "coast", None) or m.surface
+    grid = coast_flank.coast_grid(ctx.g, ctx.phi, m.numerics.slices)
+    return context_from_grid(m, ctx.g, grid, ctx.period, coast_flank.separation(ctx.g, grid, surface),
+                             flank="coast", surface=surface)
 
 
 def friction_along_path(ctx: MeshContext, torque: float, omega1: float) -> np.ndarray:
     """Friction coefficient magnitude on ``ctx.s_path`` at an operating point."""
     m = ctx.model
-    return friction.friction_coefficient(m.friction, m.lubricant, m.material, m.surface.ra,
+    ra = (ctx.surface or m.surface).ra
+    return friction.friction_coefficient(m.friction, m.lubricant, m.material, ra,
                                          ctx.s_path, ctx.g, omega1, ctx.load_per_length(torque))
 
 
 def slice_stiffness(ctx: MeshContext, mu_path: np.ndarray | None) -> np.ndarray:
     """Slice stiffness (n_angle, n_contacts), N/m, with friction ``mu_path`` on ``ctx.s_path`` (None = dry)."""
     m = ctx.model
-    mu_of_s = None if mu_path is None else (lambda s: np.interp(s, ctx.s_path, mu_path))
+    # stiffness.py reads the friction direction from the profile position (towards each member's
+    # root where s < 0); on the coast flank it is reversed there (reducer_fmu.coast_flank)
+    sense = 1.0 if ctx.flank == "drive" else -1.0
+    mu_of_s = None if mu_path is None else (lambda s: sense * np.interp(s, ctx.s_path, mu_path))
     k = stiffness.slice_stiffness_on_grid(ctx.g, m.material, ctx.grid, mu_of_s=mu_of_s,
                                           n_quad=m.numerics.quadrature_points, sampling=ctx.sampling)
     return np.where(ctx.in_contact, k.reshape(ctx.in_contact.shape), 0.0)
@@ -182,7 +216,8 @@ def operating_state(ctx: MeshContext, torque: float, omega1: float, with_frictio
     Parameters
     ----------
     torque : float
-        Input (pinion) torque, N.m (> 0, drive flank).
+        Input (pinion) torque magnitude, N.m (> 0; the flank is ``ctx``'s: drive, or coast
+        for a :func:`coast_context`).
     omega1 : float
         Pinion speed, rad/s (> 0).
 
@@ -258,9 +293,13 @@ def build_tables(model, torques=None, speeds=None,
     torques = np.asarray(model.tables.torque if torques is None else torques, dtype=float)
     speeds = np.asarray(model.tables.speed if speeds is None else speeds, dtype=float)
     ctx = mesh_context(model)
+    coast = coast_context(ctx)
     every = [(i, j) for i in range(len(torques)) for j in range(len(speeds))]
-    out = _columns(ctx, torques, speeds, every, channels, progress)
-    return _table_set(ctx, torques, speeds, out, slice_stiffness(ctx, None).sum(axis=1), t0)
+    n = len(every)
+    out = _columns(ctx, torques, speeds, every, channels, progress and (lambda d, _: progress(d, 2 * n)))
+    out_c = _columns(coast, torques, speeds, every, channels, progress and (lambda d, _: progress(n + d, 2 * n)))
+    return _table_set(ctx, torques, speeds, out, slice_stiffness(ctx, None), t0,
+                      coast=(coast, out_c, slice_stiffness(coast, None)))
 
 
 def _columns(ctx: MeshContext, torques, speeds, columns, channels: bool, progress=None) -> dict:
@@ -280,23 +319,39 @@ def _columns(ctx: MeshContext, torques, speeds, columns, channels: bool, progres
     return out
 
 
-def _table_set(ctx: MeshContext, torques, speeds, out: dict, km_dry: np.ndarray, t0: float, **extra) -> dict:
-    """The table file's dict from :func:`_columns`' arrays: validity arrays, units, metadata."""
-    km_modal = float(km_dry.mean())  # eq. 39: the modal model's mean mesh stiffness (dry, over whole cycles)
+def _validity_arrays(out: dict, km_modal: float) -> dict:
+    """``km_loaded_mean``, ``stiffness_deviation``, ``valid`` (n_torque, n_speed) of one flank's tables."""
     km_loaded_mean = out["km_loaded"].mean(axis=0)
     deviation = km_loaded_mean / km_modal - 1.0
-    loss_fraction = out["contact_loss_fraction"]
+    with np.errstate(invalid="ignore"):  # NaN columns (not computed) compare False: not known valid
+        valid = (out["contact_loss_fraction"] == 0.0) & (np.abs(deviation) <= VALIDITY_LIMIT)
+    return {"km_loaded_mean": km_loaded_mean, "stiffness_deviation": deviation, "valid": valid}
+
+
+def _table_set(ctx: MeshContext, torques, speeds, out: dict, k_dry: np.ndarray, t0: float, coast=None,
+               **extra) -> dict:
+    """The table file's dict from :func:`_columns`' arrays: validity arrays, contact laws, units,
+    metadata; ``coast = (coast context, its _columns arrays, its dry slice stiffness)`` adds the
+    coast flank's tables (``coast_`` keys, C9)."""
+    km_dry = k_dry.sum(axis=1)
+    km_modal = float(km_dry.mean())  # eq. 39: the modal model's mean mesh stiffness (dry, over whole cycles)
+    law_eps, law_k = contact_law(ctx.eps, k_dry, ctx.in_contact)
+    flanks = {"law_eps": law_eps, "law_k": law_k}
+    if coast is not None:
+        c_ctx, out_c, k_dry_c = coast
+        c_eps, c_k = contact_law(c_ctx.eps, k_dry_c, c_ctx.in_contact)
+        # one modal model serves both flanks: the coast flank is judged against the same km_modal
+        c_all = {**out_c, **_validity_arrays(out_c, km_modal)}
+        flanks.update({f"coast_{k}": v for k, v in c_all.items()}, coast_law_eps=c_eps, coast_law_k=c_k)
     units = {"angle": "rad", "torque": "N.m", "speed": "rad/s", "km": "N/m", "km_loaded": "N/m", "ste": "m",
              "power_loss": "W", "km_dry": "N/m", "period": "rad", "lc_path": "N.m", "lc_face": "N.m",
              "friction_force": "N", "friction_arm": "N.m", "friction_tilt": "N.m",
              "contact_loss_fraction": "1", "km_loaded_mean": "N/m", "km_modal": "N/m",
-             "stiffness_deviation": "1", "valid": "bool", "validity_limit": "1"}
-    with np.errstate(invalid="ignore"):  # NaN columns (not computed) compare False: not known valid
-        valid = (loss_fraction == 0.0) & (np.abs(deviation) <= VALIDITY_LIMIT)
+             "stiffness_deviation": "1", "valid": "bool", "validity_limit": "1", "law_eps": "m", "law_k": "N/m"}
+    units.update({f"coast_{k}": units[k] for k in COAST_TABLES + ("law_eps", "law_k")})
     return {"angle": ctx.phi, "torque": np.asarray(torques, dtype=float), "speed": np.asarray(speeds, dtype=float),
-            **out, "km_dry": km_dry, "km_loaded_mean": km_loaded_mean,
-            "km_modal": np.float64(km_modal), "stiffness_deviation": deviation, "valid": valid,
-            "validity_limit": np.float64(VALIDITY_LIMIT),
+            **out, "km_dry": km_dry, **_validity_arrays(out, km_modal),
+            "km_modal": np.float64(km_modal), "validity_limit": np.float64(VALIDITY_LIMIT), **flanks,
             "period": np.float64(ctx.period), "format": np.str_(TABLE_FORMAT),
             "model_hash": np.str_(ctx.model.hash), "units": np.str_(json.dumps(units)),
             "surface": np.str_(json.dumps(ctx.model.raw["surface"], sort_keys=True)), **extra,
@@ -383,7 +438,7 @@ def interpolation_columns(axis, value: float) -> tuple[list[int], list[int]]:
     return [i, i + 1], [j for j, wj in ((i, 1.0 - w), (i + 1, w)) if wj != 0.0]
 
 
-_GEOMETRY_CACHE: dict = {}  # geometry key -> (MeshContext of that geometry, dry slice km)
+_GEOMETRY_CACHE: dict = {}  # geometry key -> (drive MeshContext, its dry slice k, coast MeshContext, its k)
 
 
 def _geometry_key(model, period: float) -> str:
@@ -393,28 +448,32 @@ def _geometry_key(model, period: float) -> str:
                        "numerics": model.raw["numerics"], "period": repr(period)})
 
 
-def mesh_context_reusing_geometry(model) -> tuple[MeshContext, np.ndarray]:
-    """:func:`mesh_context` of ``model`` and its dry slice-stiffness km, reusing the contact
-    grid, slice sampling and dry stiffness of an earlier call with the same gear pair,
-    material, numerics and excitation period (a DOE varies only the surface errors, which
-    enter through the separations ``eps`` alone: those are recomputed). Keeps the last 4."""
+def contexts_reusing_geometry(model) -> tuple[MeshContext, np.ndarray, MeshContext, np.ndarray]:
+    """:func:`mesh_context` and :func:`coast_context` of ``model`` with their dry slice
+    stiffness (n_angle, n_contacts), reusing the contact grids, slice sampling and dry
+    stiffness of an earlier call with the same gear pair, material, numerics and excitation
+    period (a DOE varies only the surface errors, which enter through the separations ``eps``
+    alone: those are recomputed). Keeps the last 4."""
+    from dataclasses import replace
+
     g = pair_geometry(model.pair)
     period = waviness.excitation_period(g, model.surface)
     key = _geometry_key(model, period)
     hit = _GEOMETRY_CACHE.get(key)
     if hit is None:
         ctx = mesh_context(model, period=period)
-        km_dry = slice_stiffness(ctx, None).sum(axis=1)
+        coast = coast_context(ctx)
         while len(_GEOMETRY_CACHE) >= 4:
             _GEOMETRY_CACHE.pop(next(iter(_GEOMETRY_CACHE)))
-        _GEOMETRY_CACHE[key] = (ctx, km_dry)
-        return ctx, km_dry
-    base, km_dry = hit
+        hit = _GEOMETRY_CACHE[key] = (ctx, slice_stiffness(ctx, None), coast, slice_stiffness(coast, None))
+        return hit
+    base, k_dry, base_c, k_dry_c = hit
     n_angle = len(base.phi)
+    coast_surface = getattr(model.surface, "coast", None) or model.surface
     eps = waviness.mesh_separation(base.g, base.grid, model.surface).reshape(n_angle, -1)
-    from dataclasses import replace
-
-    return replace(base, model=model, eps=eps), km_dry
+    eps_c = coast_flank.separation(base.g, base_c.grid, coast_surface).reshape(n_angle, -1)
+    return (replace(base, model=model, eps=eps), k_dry,
+            replace(base_c, model=model, eps=eps_c, surface=coast_surface), k_dry_c)
 
 
 def build_tables_at(model, torque: float, speed: float, ctx: MeshContext | None = None,
@@ -431,7 +490,7 @@ def build_tables_at(model, torque: float, speed: float, ctx: MeshContext | None 
     False: not known to be valid). ``computed`` (n_torque, n_speed) bool marks the
     computed columns and ``operating_point`` = (torque, speed) the point they serve.
     ``ctx`` reuses a :func:`mesh_context` of the same surface and numerics (default:
-    :func:`mesh_context_reusing_geometry`).
+    :func:`contexts_reusing_geometry`). The coast flank's tables (``coast_`` keys) likewise.
     """
     t0 = time.perf_counter()
     torques = np.asarray(model.tables.torque, dtype=float)
@@ -439,18 +498,20 @@ def build_tables_at(model, torque: float, speed: float, ctx: MeshContext | None 
     t_read, t_used = interpolation_columns(torques, torque)
     s_read, s_used = interpolation_columns(speeds, speed)
     if ctx is None:
-        ctx, km_dry = mesh_context_reusing_geometry(model)
+        ctx, k_dry, coast, k_dry_c = contexts_reusing_geometry(model)
     else:
-        km_dry = slice_stiffness(ctx, None).sum(axis=1)
+        coast = coast_context(ctx)
+        k_dry, k_dry_c = slice_stiffness(ctx, None), slice_stiffness(coast, None)
     used = [(i, j) for i in t_used for j in s_used]
     out = _columns(ctx, torques, speeds, used, channels)
+    out_c = _columns(coast, torques, speeds, used, channels)
     computed = np.zeros((len(torques), len(speeds)), dtype=bool)
     computed[tuple(np.array(used).T)] = True
     for i in t_read:  # zero-weight neighbours: finite copies of the nearest computed column
         for j in s_read:
             if not computed[i, j]:
                 src = (min(t_used, key=lambda a: abs(a - i)), min(s_used, key=lambda a: abs(a - j)))
-                for a in out.values():
+                for a in (*out.values(), *out_c.values()):
                     a[..., i, j] = a[(..., *src)]
-    return _table_set(ctx, torques, speeds, out, km_dry, t0, computed=computed,
+    return _table_set(ctx, torques, speeds, out, k_dry, t0, coast=(coast, out_c, k_dry_c), computed=computed,
                       operating_point=np.array([float(torque), float(speed)]))

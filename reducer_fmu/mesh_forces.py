@@ -50,6 +50,26 @@ Check (a test): the power of these forces in the rigid rotation of the pair (pin
 ``w1 e_z``, gear ``-w2 e_z``, ``rb1 w1 = rb2 w2``) is ``-(w1 + w2) friction_arm``, minus
 the sliding power loss.
 
+Coast flank (``flank="coast"``, reducer_fmu/coast_flank.py). The same construction in the
+coast plane-of-action frame: ``n_t -> n_tc = -cos(a_wt) e_t + sin(a_wt) e_c``, ``n -> m_c =
+cos(beta_b) n_tc - h sin(beta_b) e_z``, ``e_r -> e_rc = e_z x n_tc`` (``T1c - O1 = rb1 e_rc``),
+contacts at ``X = P + s n_tc + h zeta e_z`` (``s`` towards the pinion tip; approach is
+``s > 0`` there), the friction force on the pinion ``mu F sgn e_rc`` with the coast sliding
+sense ``sgn = -sign(s)``, read from the ``coast_`` tables. With ``sigma = +1`` on the drive
+flank and ``-1`` on the coast flank (``e_r = sigma n_t x e_z``) every column is
+
+===================  =====================================================================
+``load_centre``      ``u = sin(beta_b) lc_path - sigma cos(beta_b) lc_face``, ``h [0, -e_r, 0, +e_r]``
+``friction_force``   ``[e_r, -sigma rb1 tan(a_wt) e_z, -e_r, -sigma rb2 tan(a_wt) e_z]``
+``friction_arm``     ``[0, -e_z, 0, +e_z]``
+``friction_tilt``    ``sigma h [0, n_t, 0, -n_t]``
+===================  =====================================================================
+
+(``n_t x n = h sin(beta_b) e_r`` and ``e_z x n = -sigma cos(beta_b) e_r``; the pinion's
+friction moment is ``sigma f (-rho1 e_z + h zeta n_t)``, and ``sum f s = sigma friction_arm``.)
+The coast columns are named with the suffix ``_coast``; the power check holds as on the
+drive flank (a test).
+
 Left out (second order in the fluctuations, or structure rather than excitation): the
 moments of the *dynamic* mesh-force fluctuation about the moving load centre, the
 tilting stiffness of the distributed contact, and the change of the normal load by the
@@ -63,7 +83,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .geometry import PairGeometry
-from .structure.mesh import helix_sign, mesh_layout
+from .structure.mesh import coast_contact_normal, helix_sign, mesh_layout
+
+FLANKS = ("drive", "coast")
 
 CHANNELS = ("te", "load_centre", "friction")
 EXTRA_CHANNELS = CHANNELS[1:]
@@ -84,6 +106,12 @@ class Frame:
     beta_b: float
     rho1_pitch: float  # rb1 tan(alpha_wt), m
     rho2_pitch: float  # rb2 tan(alpha_wt), m
+    flank: str = "drive"
+
+    @property
+    def sigma(self) -> int:
+        """+1 on the drive flank, -1 on the coast flank (module docstring)."""
+        return 1 if self.flank == "drive" else -1
 
     def contact_point(self, s, zeta) -> np.ndarray:
         """Global position(s) (..., 3) of contacts at path position ``s`` and face position ``zeta`` (m)."""
@@ -92,16 +120,23 @@ class Frame:
         return self.point + s * self.n_t + self.h * zeta * self.e_z
 
 
-def frame(g: PairGeometry, mounting_angle: float, hand: str, pinion_centre=(0.0, 0.0, 0.0)) -> Frame:
-    """:class:`Frame` of pair ``g`` mounted as in :func:`reducer_fmu.structure.mesh.mesh_layout`."""
+def frame(g: PairGeometry, mounting_angle: float, hand: str, pinion_centre=(0.0, 0.0, 0.0),
+          flank: str = "drive") -> Frame:
+    """:class:`Frame` of pair ``g`` mounted as in :func:`reducer_fmu.structure.mesh.mesh_layout`,
+    for the drive or the coast flank's plane of action (module docstring)."""
+    if flank not in FLANKS:
+        raise ValueError(f"flank must be one of {', '.join(FLANKS)}, got {flank!r}")
     lay = mesh_layout(g, mounting_angle, hand, pinion_centre)
     h = helix_sign(hand)
+    sigma = 1 if flank == "drive" else -1
+    n = lay.n if flank == "drive" else coast_contact_normal(g.alpha_wt, g.beta_b, mounting_angle, hand)
     e_z = np.array([0.0, 0.0, 1.0])
-    n_t = (lay.n - h * math.sin(g.beta_b) * e_z) / math.cos(g.beta_b)
-    e_r = np.cross(n_t, e_z)
+    n_t = (n - sigma * h * math.sin(g.beta_b) * e_z) / math.cos(g.beta_b)
+    e_r = sigma * np.cross(n_t, e_z)
     t = math.tan(g.alpha_wt)
-    return Frame(n=lay.n, n_t=n_t, e_r=e_r, e_z=e_z, point=lay.point, pinion_centre=lay.pinion_centre,
-                 gear_centre=lay.gear_centre, h=h, beta_b=g.beta_b, rho1_pitch=g.rb1 * t, rho2_pitch=g.rb2 * t)
+    return Frame(n=n, n_t=n_t, e_r=e_r, e_z=e_z, point=lay.point, pinion_centre=lay.pinion_centre,
+                 gear_centre=lay.gear_centre, h=h, beta_b=g.beta_b, rho1_pitch=g.rb1 * t, rho2_pitch=g.rb2 * t,
+                 flank=flank)
 
 
 @dataclass(frozen=True)
@@ -119,23 +154,28 @@ def _vec(pinion_force, pinion_moment, gear_force, gear_moment) -> np.ndarray:
     return np.concatenate([pinion_force, pinion_moment, gear_force, gear_moment])
 
 
-def columns(tables: dict, fr: Frame) -> list[Column]:
+def columns(tables: dict, fr: Frame, flank: str = "drive") -> list[Column]:
     """The columns of the load-centre and friction channels (module docstring) from ``tables``.
 
-    Returns [] for tables without the channel arrays (built with ``channels=False`` or
-    by an older version).
+    ``flank="coast"`` reads the ``coast_`` tables with the coast frame ``fr`` (``frame(...,
+    flank="coast")``); its column names end in ``_coast``. Returns [] for tables without the
+    channel arrays (built with ``channels=False`` or by an older version).
     """
-    if any(k not in tables for k in ("lc_path", "lc_face", "friction_force", "friction_arm", "friction_tilt")):
+    if flank != fr.flank:
+        raise ValueError(f"columns of the {flank} flank need the {flank} flank's frame, got the {fr.flank} one")
+    pre, suf = ("", "") if flank == "drive" else ("coast_", "_coast")
+    names = ("lc_path", "lc_face", "friction_force", "friction_arm", "friction_tilt")
+    if any(pre + k not in tables for k in names):
         return []
+    u = {k: np.asarray(tables[pre + k], dtype=float) for k in names}
     z3 = np.zeros(3)
-    sb, cb = math.sin(fr.beta_b), math.cos(fr.beta_b)
-    lc = sb * np.asarray(tables["lc_path"], dtype=float) - cb * np.asarray(tables["lc_face"], dtype=float)
+    sb, cb, sigma = math.sin(fr.beta_b), math.cos(fr.beta_b), fr.sigma
+    lc = sb * u["lc_path"] - sigma * cb * u["lc_face"]
     return [
-        Column("load_centre", "load_centre_moment", "N.m", lc, fr.h * _vec(z3, -fr.e_r, z3, fr.e_r)),
-        Column("friction", "friction_force", "N", np.asarray(tables["friction_force"], dtype=float),
-               _vec(fr.e_r, -fr.rho1_pitch * fr.e_z, -fr.e_r, -fr.rho2_pitch * fr.e_z)),
-        Column("friction", "friction_arm", "N.m", np.asarray(tables["friction_arm"], dtype=float),
-               _vec(z3, -fr.e_z, z3, fr.e_z)),
-        Column("friction", "friction_tilt", "N.m", np.asarray(tables["friction_tilt"], dtype=float),
-               fr.h * _vec(z3, fr.n_t, z3, -fr.n_t)),
+        Column("load_centre", "load_centre_moment" + suf, "N.m", lc, fr.h * _vec(z3, -fr.e_r, z3, fr.e_r)),
+        Column("friction", "friction_force" + suf, "N", u["friction_force"],
+               _vec(fr.e_r, -sigma * fr.rho1_pitch * fr.e_z, -fr.e_r, -sigma * fr.rho2_pitch * fr.e_z)),
+        Column("friction", "friction_arm" + suf, "N.m", u["friction_arm"], _vec(z3, -fr.e_z, z3, fr.e_z)),
+        Column("friction", "friction_tilt" + suf, "N.m", u["friction_tilt"],
+               sigma * fr.h * _vec(z3, fr.n_t, z3, -fr.n_t)),
     ]

@@ -69,6 +69,8 @@ class Table:
     array: bool = False  # a TOML array of tables ([[name]]): a tuple, () when absent
     # arrays of tables (TOML ``[[name]]``), each optional: absent = empty tuple
     arrays: tuple[tuple[str, "Table"], ...] = ()
+    # names accepted here but built by a later step of parse_model (attribute None until then)
+    deferred: tuple[str, ...] = ()
 
 
 def _waviness_component_table() -> Table:
@@ -329,7 +331,8 @@ SCHEMA = Table("Model", (), subtables=(
     ("surface", Table("Surface", (
         Key("ra_um", "ra", "float", UM, gt=0.0, le=10.0,
             doc="arithmetic mean roughness Ra of both flanks (eq. 1)"),
-    ), subtables=(("pinion", _waviness_table("pinion")), ("gear", _waviness_table("gear"))))),
+    ), subtables=(("pinion", _waviness_table("pinion")), ("gear", _waviness_table("gear"))),
+        deferred=("coast",))),  # [surface.coast]: the coast flank's errors (_coast_surface)
     ("friction", Table("FrictionData", (
         Key("model", "model", "choice", choices=("xu2007", "regression", "constant")),
         Key("constant_mu", "constant_mu", "float", ge=0.0, lt=1.0),
@@ -359,7 +362,7 @@ _CLASSES: dict[str, type] = {}
 def _class_for(table: Table) -> type:
     if table.cls_name not in _CLASSES:
         fields = ([(k.attr, Any) for k in table.keys] + [(n, Any) for n, _ in table.subtables]
-                  + [(n, Any) for n, _ in table.arrays])
+                  + [(n, Any) for n, _ in table.arrays] + [(n, Any, None) for n in table.deferred])
         _CLASSES[table.cls_name] = dataclasses.make_dataclass(
             table.cls_name, fields, frozen=True,
             namespace={"__doc__": f"SI values of a model-file table ({table.cls_name})."})
@@ -516,7 +519,8 @@ def _build(table: Table, data: Any, path: str, src: str) -> Any:
     label = f"[{path}]" if path else "top level"
     if not isinstance(data, dict):
         raise ModelError(f"{src}: {label}: must be a table, got {_type_name(data)}")
-    known = {k.name for k in table.keys} | {n for n, _ in table.subtables} | {n for n, _ in table.arrays}
+    known = ({k.name for k in table.keys} | {n for n, _ in table.subtables} | {n for n, _ in table.arrays}
+             | set(table.deferred))
     for name in data:
         if name not in known:
             hint = ", ".join(sorted(known))
@@ -553,6 +557,8 @@ def _build(table: Table, data: Any, path: str, src: str) -> Any:
         if not isinstance(items, list) or not all(isinstance(i, dict) for i in items):
             raise ModelError(f"{src}: [[{sub_path}]]: must be an array of tables, got {_type_name(items)}")
         values[name] = tuple(_build(sub, item, f"{sub_path}.{i}", src) for i, item in enumerate(items))
+    for name in table.deferred:
+        values[name] = None
     if table is SCHEMA:
         return values
     return _class_for(table)(**values)
@@ -710,9 +716,55 @@ def _check_housing(m, src: str) -> None:
         raise ModelError(f"{where}.solid: used only with source = \"solid\"; remove it")
 
 
+def _coast_surface(data: dict, drive, src: str):
+    """The coast flank's surface errors: ``[surface.coast]`` over the drive flank's ``[surface]``.
+
+    ``[surface.coast]`` mirrors ``[surface]`` (``ra_um``, ``[surface.coast.pinion]``,
+    ``[surface.coast.gear]`` with their ``waviness_*`` keys and
+    ``[[surface.coast.<member>.components]]``); every key left out takes the drive flank's
+    value (a components list given there replaces the drive's list). The result is
+    validated like ``[surface]`` itself, so a wrong key names ``[surface.coast...]`` and
+    the file. The waviness lives in the coast flank's own coordinates, the mirror images of
+    the drive flank's (docs/excitation.md, "Coast flank"); a drive-flank measurement
+    (``measured``) is inherited as such (its fit or map, mirrored); measured traces of the
+    coast flank itself are not read yet, so ``[surface.coast.<member>.measured]`` is refused.
+    Returns a ``Surface`` whose own ``coast`` is None.
+    """
+    surface = data.get("surface", {})
+    coast = surface.get("coast")
+    if coast is None:
+        return dataclasses.replace(drive, coast=None)
+    if not isinstance(coast, dict):
+        raise ModelError(f"{src}: [surface.coast]: must be a table, got {_type_name(coast)}")
+    if "coast" in coast:
+        raise ModelError(f"{src}: [surface.coast].coast: unknown key (a coast flank has no coast flank)")
+    merged = {k: v for k, v in surface.items() if k != "coast"}
+    for name, value in coast.items():
+        if name in ("pinion", "gear") and isinstance(value, dict):
+            if "measured" in value:
+                raise ModelError(f"{src}: [surface.coast.{name}].measured: measured traces of the coast flank "
+                                 f"are not supported yet (the coast flank inherits the drive flank's "
+                                 f"[surface.{name}.measured] when this is left out)")
+            own = {k: v for k, v in surface[name].items() if k != "measured"}
+            merged[name] = {**own, **value}
+        else:
+            merged[name] = value
+    out = _build(dict(SCHEMA.subtables)["surface"], merged, "surface.coast", src)
+    for name in ("pinion", "gear"):  # the drive's measurement, its file path already resolved
+        out = dataclasses.replace(out, **{name: dataclasses.replace(getattr(out, name),
+                                                                    measured=getattr(drive, name).measured)})
+    return out
+
+
 def parse_model(data: dict, source: str = "<model>") -> Model:
-    """Validate parsed TOML ``data`` (file units) and return the SI :class:`Model`."""
+    """Validate parsed TOML ``data`` (file units) and return the SI :class:`Model`.
+
+    ``model.surface.coast`` is the coast flank's surface errors (:func:`_coast_surface`;
+    equal to the drive flank's when the file has no ``[surface.coast]``).
+    """
     values = _resolve_files(_build(SCHEMA, data, "", source), source)
+    values["surface"] = dataclasses.replace(values["surface"],
+                                            coast=_coast_surface(data, values["surface"], source))
     m = Model(**values, source=source, raw=data)
     _check_consistency(m, source)
     return m

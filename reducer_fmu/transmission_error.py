@@ -94,6 +94,29 @@ def solve_load_sharing(k, eps, load):
     return x, contact_loads(k, eps, x)
 
 
+def contact_law(eps, k, in_contact):
+    """The mesh's force law per position as sorted arrays: ``(law_eps, law_k)`` (n_pos, n_max).
+
+    Row i holds the contacts in geometric contact at position i, sorted by ascending
+    separation ``eps`` (m), with their stiffness ``k`` (N/m): the transverse mesh force at an
+    approach ``x`` is ``sum_j law_k[i, j] max(x - law_eps[i, j], 0)`` (eq. 24-25's left side),
+    piecewise linear with a kink at each ``law_eps``. Rows are padded at the end with
+    ``eps`` = the row's largest separation and ``k = 0`` (they add nothing);
+    ``n_max`` is the largest count over the positions.
+    """
+    eps = np.asarray(eps, dtype=float)
+    k = np.asarray(k, dtype=float)
+    in_contact = np.asarray(in_contact, dtype=bool)
+    n_max = max(int(in_contact.sum(axis=1).max(initial=0)), 1)
+    order = np.argsort(np.where(in_contact, eps, np.inf), axis=1, kind="stable")[:, :n_max]
+    law_eps = np.take_along_axis(eps, order, axis=1)
+    law_k = np.take_along_axis(np.where(in_contact, k, 0.0), order, axis=1)
+    pad = ~np.take_along_axis(in_contact, order, axis=1)
+    largest = np.max(np.where(pad, -np.inf, law_eps), axis=1, keepdims=True)
+    law_eps = np.where(pad, np.broadcast_to(largest, law_eps.shape), law_eps)
+    return law_eps, np.where(pad, 0.0, law_k)
+
+
 def solve_load_sharing_stepping(k, eps, load, step, max_steps=10_000_000):
     """The study's solve: step the approach by +/- ``step`` until the load balance flips.
 

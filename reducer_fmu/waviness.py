@@ -264,7 +264,9 @@ def excitation_period(g: PairGeometry, surface) -> float:
     common period is ``P = 2 pi n / z1`` with ``n = lcm(z1/gcd(z1, q1), z2/gcd(z2, q2))``,
     a factor being 1 for a member without waviness (q = 0 or PP = 0). With several
     components a member's factor is the lcm over its wavy components; a measured map
-    repeats once per revolution of its member (factor z).
+    repeats once per revolution of its member (factor z). A ``surface`` with a coast
+    flank (``surface.coast``, model.py) takes the lcm over both flanks: the coast flank's
+    fields are periodic in the pinion angle with the same periods (reducer_fmu.coast_flank).
 
     Returns
     -------
@@ -282,6 +284,9 @@ def excitation_period(g: PairGeometry, surface) -> float:
         return n
 
     n = math.lcm(factor(surface.pinion, 1, g.z1), factor(surface.gear, 2, g.z2))
+    coast = getattr(surface, "coast", None)
+    if coast is not None:  # the coast flank's tables share the angle axis (reducer_fmu.coast_flank)
+        n = math.lcm(n, factor(coast.pinion, 1, g.z1), factor(coast.gear, 2, g.z2))
     return 2.0 * math.pi * n / g.z1
 
 

@@ -23,6 +23,12 @@ Frame and sign conventions (global frame, both shaft axes along +z):
 * The mesh point is the pitch point on the gear plane, ``P = O1 + r_w1 e_c`` with the
   operating pitch radius r_w1 = a z1 / (z1 + z2); ``r_i = P - O_i``.
 
+* Coast flank (regeneration: the gear drives, the pinion still turns positively): the other
+  common tangent, ``n_tc = -cos(alpha_wt) e_t + sin(alpha_wt) e_c``, and the contact normal
+  ``m_c = cos(beta_b) n_tc - h sin(beta_b) e_z`` (the force of the coast flank on the gear,
+  :func:`coast_contact_normal`); its mesh vector ``V_c`` uses the same mesh point P
+  (:func:`coast_mesh_vector`, reducer_fmu/coast_flank.py for the rest of the coast frame).
+
 Deflection (eq. 30): ``delta = V q`` with ``V = [n, r1 x n, -n, -(r2 x n)]`` (eq. 31's vector
 form). ``V q = n . (u_P1 - u_P2)``, the approach of the pinion's material point at P
 towards the gear's along n, u_Pi = u_i + theta_i x r_i: positive = the teeth press
@@ -75,6 +81,30 @@ def contact_normal(alpha_wt: float, beta_b: float, mounting_angle: float, hand: 
     e_t = np.cross(e_z, e_c)
     n_t = math.cos(alpha_wt) * e_t + math.sin(alpha_wt) * e_c
     return math.cos(beta_b) * n_t + helix_sign(hand) * math.sin(beta_b) * e_z
+
+
+def coast_contact_normal(alpha_wt: float, beta_b: float, mounting_angle: float, hand: str = "right") -> np.ndarray:
+    """Unit contact normal ``m_c`` (3,) of the coast flank (module docstring), global frame.
+
+    ``m_c = cos(beta_b) n_tc - h sin(beta_b) e_z`` with the coast transverse line of action
+    ``n_tc = -cos(alpha_wt) e_t + sin(alpha_wt) e_c``: the direction of the coast flank's normal
+    force on the gear (it brakes the gear and still separates the centres; the thrust reverses).
+    """
+    e_c = np.array([math.cos(mounting_angle), math.sin(mounting_angle), 0.0])
+    e_z = np.array([0.0, 0.0, 1.0])
+    e_t = np.cross(e_z, e_c)
+    n_tc = -math.cos(alpha_wt) * e_t + math.sin(alpha_wt) * e_c
+    return math.cos(beta_b) * n_tc - helix_sign(hand) * math.sin(beta_b) * e_z
+
+
+def coast_mesh_vector(g, mounting_angle: float, hand: str = "right", pinion_centre=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """``V_c = [m_c, r1 x m_c, -m_c, -(r2 x m_c)]`` (12,) of pair ``g``: ``delta_c = V_c q`` (m).
+
+    Same mesh point P as the drive flank's ``V``; ``delta_c > 0`` closes the coast flank. A
+    rigid torsion of the pair gives ``V_c q = -V q``; an approach of the centres closes both.
+    """
+    lay = mesh_layout(g, mounting_angle, hand, pinion_centre)
+    return mesh_vector(coast_contact_normal(g.alpha_wt, g.beta_b, mounting_angle, hand), lay.r1, lay.r2)
 
 
 def mesh_vector(n, r1, r2) -> np.ndarray:
