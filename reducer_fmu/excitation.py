@@ -64,6 +64,7 @@ import numpy as np
 
 from . import coast_flank, friction, stiffness, waviness
 from .geometry import ContactGrid, PairGeometry, contact_grid, pair_geometry
+from .model import coast_surface
 from .transmission_error import contact_law, solve_load_sharing
 
 TABLE_FORMAT = "reducer-fmu excitation tables v1"
@@ -170,7 +171,7 @@ def coast_context(ctx: MeshContext) -> MeshContext:
     the coast flank's tables for the torque magnitude.
     """
     m = ctx.model
-    surface = getattr(m.surface, "coast", None) or m.surface
+    surface = coast_surface(m.surface)
     grid = coast_flank.coast_grid(ctx.g, ctx.phi, m.numerics.slices)
     return context_from_grid(m, ctx.g, grid, ctx.period, coast_flank.separation(ctx.g, grid, surface),
                              flank="coast", surface=surface)
@@ -469,11 +470,11 @@ def contexts_reusing_geometry(model) -> tuple[MeshContext, np.ndarray, MeshConte
         return hit
     base, k_dry, base_c, k_dry_c = hit
     n_angle = len(base.phi)
-    coast_surface = getattr(model.surface, "coast", None) or model.surface
+    surface_c = coast_surface(model.surface)
     eps = waviness.mesh_separation(base.g, base.grid, model.surface).reshape(n_angle, -1)
-    eps_c = coast_flank.separation(base.g, base_c.grid, coast_surface).reshape(n_angle, -1)
+    eps_c = coast_flank.separation(base.g, base_c.grid, surface_c).reshape(n_angle, -1)
     return (replace(base, model=model, eps=eps), k_dry,
-            replace(base_c, model=model, eps=eps_c, surface=coast_surface), k_dry_c)
+            replace(base_c, model=model, eps=eps_c, surface=surface_c), k_dry_c)
 
 
 def build_tables_at(model, torque: float, speed: float, ctx: MeshContext | None = None,

@@ -728,12 +728,14 @@ def _coast_surface(data: dict, drive, src: str):
     the drive flank's (docs/excitation.md, "Coast flank"); a drive-flank measurement
     (``measured``) is inherited as such (its fit or map, mirrored); measured traces of the
     coast flank itself are not read yet, so ``[surface.coast.<member>.measured]`` is refused.
-    Returns a ``Surface`` whose own ``coast`` is None.
+    Returns a ``Surface`` whose own ``coast`` is None, or None without ``[surface.coast]``: the
+    coast flank then carries the drive flank's errors (:func:`coast_surface`), also after
+    ``dataclasses.replace`` of the drive's.
     """
     surface = data.get("surface", {})
     coast = surface.get("coast")
     if coast is None:
-        return dataclasses.replace(drive, coast=None)
+        return None
     if not isinstance(coast, dict):
         raise ModelError(f"{src}: [surface.coast]: must be a table, got {_type_name(coast)}")
     if "coast" in coast:
@@ -756,11 +758,17 @@ def _coast_surface(data: dict, drive, src: str):
     return out
 
 
+def coast_surface(surface):
+    """The coast flank's surface errors of a model's ``surface``: ``surface.coast``, or the
+    drive flank's own when the model has no ``[surface.coast]``."""
+    return getattr(surface, "coast", None) or surface
+
+
 def parse_model(data: dict, source: str = "<model>") -> Model:
     """Validate parsed TOML ``data`` (file units) and return the SI :class:`Model`.
 
-    ``model.surface.coast`` is the coast flank's surface errors (:func:`_coast_surface`;
-    equal to the drive flank's when the file has no ``[surface.coast]``).
+    ``model.surface.coast`` holds the coast flank's surface errors when the file has a
+    ``[surface.coast]`` (None otherwise: the drive flank's apply; :func:`coast_surface`).
     """
     values = _resolve_files(_build(SCHEMA, data, "", source), source)
     values["surface"] = dataclasses.replace(values["surface"],
