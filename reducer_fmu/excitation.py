@@ -38,7 +38,7 @@ first), ``mu_c`` the friction coefficient there (``mu_path`` interpolated linear
 These are tabulated in the plane-of-action frame, independent of the structure;
 :mod:`reducer_fmu.mesh_forces` turns them into generalised forces on the shaft nodes.
 
-Validity of the linear model (:func:`validity`): per (torque, speed) column, the
+Validity of the linear model (:func:`validity`, :mod:`reducer_fmu.validity`): per (torque, speed) column, the
 fraction of mesh positions where a contact in geometric contact carries no load (the
 mesh has opened: eq. 23's delta < 0), and the loaded mean mesh stiffness (only loaded
 slices) against the stiffness the modal model is built with (the mean dry km, eq. 39);
@@ -47,6 +47,16 @@ a column is valid with no contact loss and a stiffness within :data:`VALIDITY_LI
 The angle axis spans the excitation period of the surface errors
 (:func:`reducer_fmu.waviness.excitation_period`): one mesh cycle for ideal teeth, one
 pinion revolution for pinion waviness, the hunting period when both members carry it.
+Coast flank (regeneration, C9): every table again with the prefix ``coast_``, on the same
+torque-magnitude and angle axes, from the coast flank's contact grid and surface errors
+(:func:`coast_context`, :mod:`reducer_fmu.coast_flank`: its frame, engagement phase,
+waviness mapping and sliding sense); the contact sums above then hold in the coast
+plane-of-action frame, ``s`` towards the pinion tip along ``n_tc`` (approach is ``s > 0``
+there), with the coast sliding sense ``sgn = -sign(s)``, so the friction force on the pinion
+is again ``mu F sgn`` along that frame's ``e_r``. ``law_eps``, ``law_k`` and ``coast_law_eps``,
+``coast_law_k`` are each flank's dry contact law for the nonlinear mesh
+(:func:`reducer_fmu.transmission_error.contact_law`).
+
 Tables are saved as one ``.npz`` (:func:`save_tables`) that plain ``numpy.load`` reads.
 :func:`build_tables_at` computes the same table set (every channel, the validity arrays)
 at the few columns one operating point reads (a DOE run, issue 9).
@@ -66,10 +76,10 @@ from . import coast_flank, friction, stiffness, waviness
 from .geometry import ContactGrid, PairGeometry, contact_grid, pair_geometry
 from .model import coast_surface
 from .transmission_error import contact_law, solve_load_sharing
+from .validity import VALIDITY_LIMIT, Validity, validity, validity_arrays  # noqa: F401  (the tables' API)
 
 TABLE_FORMAT = "reducer-fmu excitation tables v1"
 PATH_POINTS = 257  # samples of the single-slice curves along the path of contact
-VALIDITY_LIMIT = 0.10  # largest relative difference of the loaded mean km from the modal model's
 CHANNEL_TABLES = ("lc_path", "lc_face", "friction_force", "friction_arm", "friction_tilt")
 VALIDITY_TABLES = ("contact_loss_fraction", "km_loaded_mean", "km_modal", "stiffness_deviation", "valid",
                    "validity_limit")
@@ -282,13 +292,14 @@ def build_tables(model, torques=None, speeds=None,
 
     Returns
     -------
-    dict of numpy arrays: ``angle`` (rad, pinion, over one excitation period),
+    dict of numpy arrays (the coast flank's under ``coast_`` keys, module docstring):
+    ``angle`` (rad, pinion, over one excitation period),
     ``torque`` (N.m), ``speed`` (rad/s); with shape (n_angle, n_torque, n_speed):
     ``km``, ``km_loaded`` (N/m), ``ste`` (m), ``power_loss`` (W) and the channel tables
     :data:`CHANNEL_TABLES` (``lc_path``, ``lc_face``, ``friction_arm``, ``friction_tilt``
     in N.m, ``friction_force`` in N; module docstring); ``km_dry`` (n_angle,) without
-    friction; the validity arrays :data:`VALIDITY_TABLES` (see :func:`validity`); and
-    metadata (units, model hash, period, build time).
+    friction; the validity arrays :data:`VALIDITY_TABLES` (see :func:`validity`); the contact
+    laws :data:`LAW_TABLES` (n_angle, n_max); and metadata (units, model hash, period, build time).
     """
     t0 = time.perf_counter()
     torques = np.asarray(model.tables.torque if torques is None else torques, dtype=float)
@@ -320,15 +331,6 @@ def _columns(ctx: MeshContext, torques, speeds, columns, channels: bool, progres
     return out
 
 
-def _validity_arrays(out: dict, km_modal: float) -> dict:
-    """``km_loaded_mean``, ``stiffness_deviation``, ``valid`` (n_torque, n_speed) of one flank's tables."""
-    km_loaded_mean = out["km_loaded"].mean(axis=0)
-    deviation = km_loaded_mean / km_modal - 1.0
-    with np.errstate(invalid="ignore"):  # NaN columns (not computed) compare False: not known valid
-        valid = (out["contact_loss_fraction"] == 0.0) & (np.abs(deviation) <= VALIDITY_LIMIT)
-    return {"km_loaded_mean": km_loaded_mean, "stiffness_deviation": deviation, "valid": valid}
-
-
 def _table_set(ctx: MeshContext, torques, speeds, out: dict, k_dry: np.ndarray, t0: float, coast=None,
                **extra) -> dict:
     """The table file's dict from :func:`_columns`' arrays: validity arrays, contact laws, units,
@@ -342,7 +344,7 @@ def _table_set(ctx: MeshContext, torques, speeds, out: dict, k_dry: np.ndarray, 
         c_ctx, out_c, k_dry_c = coast
         c_eps, c_k = contact_law(c_ctx.eps, k_dry_c, c_ctx.in_contact)
         # one modal model serves both flanks: the coast flank is judged against the same km_modal
-        c_all = {**out_c, **_validity_arrays(out_c, km_modal)}
+        c_all = {**out_c, **validity_arrays(out_c, km_modal)}
         flanks.update({f"coast_{k}": v for k, v in c_all.items()}, coast_law_eps=c_eps, coast_law_k=c_k)
     units = {"angle": "rad", "torque": "N.m", "speed": "rad/s", "km": "N/m", "km_loaded": "N/m", "ste": "m",
              "power_loss": "W", "km_dry": "N/m", "period": "rad", "lc_path": "N.m", "lc_face": "N.m",
@@ -351,59 +353,12 @@ def _table_set(ctx: MeshContext, torques, speeds, out: dict, k_dry: np.ndarray, 
              "stiffness_deviation": "1", "valid": "bool", "validity_limit": "1", "law_eps": "m", "law_k": "N/m"}
     units.update({f"coast_{k}": units[k] for k in COAST_TABLES + ("law_eps", "law_k")})
     return {"angle": ctx.phi, "torque": np.asarray(torques, dtype=float), "speed": np.asarray(speeds, dtype=float),
-            **out, "km_dry": km_dry, **_validity_arrays(out, km_modal),
+            **out, "km_dry": km_dry, **validity_arrays(out, km_modal),
             "km_modal": np.float64(km_modal), "validity_limit": np.float64(VALIDITY_LIMIT), **flanks,
             "period": np.float64(ctx.period), "format": np.str_(TABLE_FORMAT),
             "model_hash": np.str_(ctx.model.hash), "units": np.str_(json.dumps(units)),
             "surface": np.str_(json.dumps(ctx.model.raw["surface"], sort_keys=True)), **extra,
             "build_seconds": np.float64(time.perf_counter() - t0)}
-
-
-@dataclass(frozen=True)
-class Validity:
-    """Where the linear model holds, per (torque, speed) column of the tables (C3).
-
-    ``torque`` (N.m) and ``speed`` (rad/s) axes; arrays (n_torque, n_speed):
-    ``contact_loss_fraction`` (share of mesh positions where a contact in geometric
-    contact carries no load), ``stiffness_deviation`` (loaded mean km over the modal
-    model's, minus 1), ``valid`` (no contact loss and ``|deviation| <= limit``);
-    ``km_modal`` (N/m) the stiffness compared against, ``limit`` (0.10).
-    """
-
-    torque: np.ndarray
-    speed: np.ndarray
-    contact_loss_fraction: np.ndarray
-    stiffness_deviation: np.ndarray
-    valid: np.ndarray
-    km_modal: float
-    limit: float
-
-    def reasons(self, i: int, j: int) -> list[str]:
-        """Why column (torque i, speed j) is outside the linear model (empty when valid)."""
-        out = []
-        if self.contact_loss_fraction[i, j] > 0.0:
-            out.append(f"contact loss at {100 * self.contact_loss_fraction[i, j]:.0f} % of the mesh positions")
-        if abs(self.stiffness_deviation[i, j]) > self.limit:
-            out.append(f"loaded mean mesh stiffness {100 * self.stiffness_deviation[i, j]:+.0f} % from the modal "
-                       f"model's {self.km_modal:.4g} N/m (limit {100 * self.limit:.0f} %)")
-        return out
-
-
-def validity(tables: dict, km_modal: float | None = None) -> Validity | None:
-    """The validity flags stored in ``tables`` (:func:`build_tables`), or None for tables without them.
-
-    ``km_modal`` (N/m) re-evaluates the stiffness criterion against another modal
-    stiffness than the one stored (the dynamic model passes the stiffness it was built with).
-    """
-    if "contact_loss_fraction" not in tables:
-        return None
-    loss = np.asarray(tables["contact_loss_fraction"], dtype=float)
-    limit = float(tables["validity_limit"])
-    k = float(tables["km_modal"]) if km_modal is None else float(km_modal)
-    deviation = np.asarray(tables["km_loaded_mean"], dtype=float) / k - 1.0
-    return Validity(torque=np.asarray(tables["torque"], dtype=float), speed=np.asarray(tables["speed"], dtype=float),
-                    contact_loss_fraction=loss, stiffness_deviation=deviation,
-                    valid=(loss == 0.0) & (np.abs(deviation) <= limit), km_modal=k, limit=limit)
 
 
 def save_tables(path: str | Path, tables: dict) -> Path:

@@ -366,3 +366,15 @@ def test_coast_waviness_changes_only_the_coast_arrays(model):
     for key in ("coast_law_eps", "coast_law_k"):
         np.testing.assert_array_equal(at[key], b[key])
     assert at["coast_valid"][1, 1] == b["coast_valid"][1, 1]
+
+
+def test_coast_validity_flags_read_back(model):
+    small = with_overrides(model, **SMALL, **{"surface.coast.pinion.waviness_pp_um": 10.0})
+    tables = excitation.build_tables(small)
+    drive, coast = excitation.validity(tables), excitation.validity(tables, flank="coast")
+    assert coast.km_modal == drive.km_modal
+    np.testing.assert_array_equal(coast.contact_loss_fraction, tables["coast_contact_loss_fraction"])
+    # 10 um on the coast flank only: the coast flank opens at 20 N.m, the drive flank does not
+    assert coast.contact_loss_fraction[0, 0] > 0.5 and drive.contact_loss_fraction[0, 0] == 0.0
+    assert not coast.valid[0, 0] and drive.valid[0, 0]
+    assert excitation.validity({k: v for k, v in tables.items() if not k.startswith("coast_")}, flank="coast") is None
