@@ -3,8 +3,9 @@ and exact vs stepping load sharing.
 
 Run: ``OMP_NUM_THREADS=1 python benchmarks/bench_excitation.py [MODEL]``
 Prints, measured in this one run on one core: the time to build the full default table
-set with every channel (TE, load centre, friction, validity flags) and with the TE
-channel alone (the tables of the first version), their ratio, the measured-flank fit of
+set with both flanks (drive and coast, every channel, validity flags, contact laws), with
+the drive flank alone, and with the drive flank's TE channel alone (the tables of the first
+version), their ratios, the measured-flank fit of
 the example traces, and the ratio (study's +/- step iteration time) / (exact solve time)
 on the loaded mesh of the default operating point, at step sizes whose accuracy the exact
 solve beats.
@@ -29,18 +30,22 @@ from timing import best_of  # noqa: E402  (benchmarks/timing.py)
 def main(path="models/ev_reducer.toml"):
     model = load_model(path)
     # interleaved, so that both see the same machine load
-    t_te, t_all = [], []
+    t_te, t_all, t_drive = [], [], []
     for _ in range(3):
-        t, te = best_of(lambda: excitation.build_tables(model, channels=False), 1)
+        t, te = best_of(lambda: excitation.build_tables(model, channels=False, coast=False), 1)
         t_te.append(t)
+        t, _ = best_of(lambda: excitation.build_tables(model, coast=False), 1)
+        t_drive.append(t)
         t, tables = best_of(lambda: excitation.build_tables(model), 1)
         t_all.append(t)
     n_angle, n_t, n_s = tables["km"].shape
     print(f"full table set {n_angle} angles x {n_t} torques x {n_s} speeds ({n_t * n_s} operating points), "
-          f"best of 3 (target < 2 s with every channel):")
-    print(f"  every channel (TE, load centre, friction, validity): {min(t_all):.3f} s")
-    print(f"  TE channel alone:                                    {min(t_te):.3f} s")
-    print(f"  ratio every channel / TE alone: {min(t_all) / min(t_te):.2f}")
+          f"best of 3:")
+    print(f"  both flanks, every channel, contact laws (the default): {min(t_all):.3f} s")
+    print(f"  drive flank alone, every channel (TE, load centre, friction, validity): {min(t_drive):.3f} s")
+    print(f"  drive flank, TE channel alone:                                    {min(t_te):.3f} s")
+    print(f"  ratio every channel / TE alone (drive flank): {min(t_drive) / min(t_te):.2f}; "
+          f"both flanks / drive flank: {min(t_all) / min(t_drive):.2f}")
 
     # the channels' cost in the FMU's step: dynamics.step in a loop, 20 kHz, 4400 rpm
     from reducer_fmu import dynamics

@@ -104,6 +104,11 @@ def summarise(model, tables: dict | None = None) -> tuple[dict, dict]:
                           f"({v.km_modal:.4g} N/m)",
             "outside": [{"torque_Nm": float(v.torque[i]), "speed_rpm": float(v.speed[j] / RPM),
                          "reasons": v.reasons(i, j)} for i, j in zip(*np.nonzero(~v.valid))]}
+        vc = excitation.validity(tables, flank="coast")
+        if vc is not None:  # the coast flank (negative torque), same columns at the torque magnitude
+            summary["validity"]["coast_outside"] = [
+                {"torque_Nm": -float(vc.torque[i]), "speed_rpm": float(vc.speed[j] / RPM), "reasons": vc.reasons(i, j)}
+                for i, j in zip(*np.nonzero(~vc.valid))]
     curves = {"ctx": ctx, "op": op, "ideal": ideal, "km_dry": km_dry, "cond": cond}
     return summary, curves
 
@@ -190,9 +195,9 @@ def run(args) -> int:
           f"{summary['load_centre_moment_mesh_order_Nm']:.3f} N.m; friction force mesh order "
           f"{summary['friction_force_mesh_order_N']:.2f} N "
           f"(TE force {summary['transmission_error_force_mesh_order_N']:.1f} N)")
-    for o in summary["validity"]["outside"]:
-        print(f"  outside the linear model at {o['torque_Nm']:g} N.m, {o['speed_rpm']:.0f} rpm: "
-              f"{'; '.join(o['reasons'])}")
+    for o in summary["validity"]["outside"] + summary["validity"].get("coast_outside", []):
+        print(f"  outside the linear model at {o['torque_Nm']:g} N.m, {o['speed_rpm']:.0f} rpm"
+              f"{' (coast flank)' if o['torque_Nm'] < 0 else ''}: {'; '.join(o['reasons'])}")
     print(f"  tables {tuple(tables['km'].shape)} (angle x torque x speed) built in "
           f"{summary['table_build_seconds']:.2f} s")
     for f in [npz, out / "excitation.json", *files]:

@@ -275,7 +275,8 @@ def operating_state(ctx: MeshContext, torque: float, omega1: float, with_frictio
 
 
 def build_tables(model, torques=None, speeds=None,
-                 progress: Callable[[int, int], None] | None = None, channels: bool = True) -> dict:
+                 progress: Callable[[int, int], None] | None = None, channels: bool = True,
+                 coast: bool = True) -> dict:
     """The FMU's look-up tables for ``model``'s surface errors.
 
     Parameters
@@ -289,6 +290,8 @@ def build_tables(model, torques=None, speeds=None,
     channels : bool
         False leaves out the load-centre and friction tables (the transmission-error
         channel alone, as the first table files had).
+    coast : bool
+        False leaves out the coast flank's tables (``coast_`` keys; half the build time).
 
     Returns
     -------
@@ -305,13 +308,15 @@ def build_tables(model, torques=None, speeds=None,
     torques = np.asarray(model.tables.torque if torques is None else torques, dtype=float)
     speeds = np.asarray(model.tables.speed if speeds is None else speeds, dtype=float)
     ctx = mesh_context(model)
-    coast = coast_context(ctx)
     every = [(i, j) for i in range(len(torques)) for j in range(len(speeds))]
-    n = len(every)
-    out = _columns(ctx, torques, speeds, every, channels, progress and (lambda d, _: progress(d, 2 * n)))
-    out_c = _columns(coast, torques, speeds, every, channels, progress and (lambda d, _: progress(n + d, 2 * n)))
+    n, flanks = len(every), 2 if coast else 1
+    out = _columns(ctx, torques, speeds, every, channels, progress and (lambda d, _: progress(d, flanks * n)))
+    if not coast:
+        return _table_set(ctx, torques, speeds, out, slice_stiffness(ctx, None), t0)
+    c_ctx = coast_context(ctx)
+    out_c = _columns(c_ctx, torques, speeds, every, channels, progress and (lambda d, _: progress(n + d, 2 * n)))
     return _table_set(ctx, torques, speeds, out, slice_stiffness(ctx, None), t0,
-                      coast=(coast, out_c, slice_stiffness(coast, None)))
+                      coast=(c_ctx, out_c, slice_stiffness(c_ctx, None)))
 
 
 def _columns(ctx: MeshContext, torques, speeds, columns, channels: bool, progress=None) -> dict:
