@@ -309,8 +309,8 @@ def build_tables(model, torques=None, speeds=None,
     speeds = np.asarray(model.tables.speed if speeds is None else speeds, dtype=float)
     ctx = mesh_context(model)
     every = [(i, j) for i in range(len(torques)) for j in range(len(speeds))]
-    n, flanks = len(every), 2 if coast else 1
-    out = _columns(ctx, torques, speeds, every, channels, progress and (lambda d, _: progress(d, flanks * n)))
+    n, n_flanks = len(every), 2 if coast else 1
+    out = _columns(ctx, torques, speeds, every, channels, progress and (lambda d, _: progress(d, n_flanks * n)))
     if not coast:
         return _table_set(ctx, torques, speeds, out, slice_stiffness(ctx, None), t0)
     c_ctx = coast_context(ctx)
