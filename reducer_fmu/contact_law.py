@@ -39,29 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 LAW_KEYS = ("law_eps", "law_k")  # drive flank; the coast flank's carry the prefix "coast_"
-
-
-def law_arrays(eps, k, in_contact=None) -> tuple[np.ndarray, np.ndarray]:
-    """Contacts per mesh position sorted by separation, padded: ``(eps_sorted, k_sorted)`` (n_pos, n_max).
-
-    ``eps`` (m), ``k`` (N/m): (n_pos, n_contacts); ``in_contact`` (bool, same shape; default
-    ``k > 0``) selects the contacts in geometric contact. Rows are padded at the end with
-    the row's largest separation and ``k = 0`` (which adds nothing), ``n_max`` the largest
-    count of contacts in contact at any position.
-    """
-    eps = np.asarray(eps, dtype=float)
-    k = np.asarray(k, dtype=float)
-    on = (k > 0.0) if in_contact is None else (np.asarray(in_contact, dtype=bool) & (k > 0.0))
-    n_max = int(on.sum(axis=1).max())
-    # contacts not in contact sort last (+inf), then are replaced by the padding
-    key = np.where(on, eps, np.inf)
-    order = np.argsort(key, axis=1, kind="stable")[:, :n_max]
-    e = np.take_along_axis(key, order, axis=1)
-    kk = np.take_along_axis(np.where(on, k, 0.0), order, axis=1)
-    pad = ~np.isfinite(e)
-    last = np.max(np.where(pad, -np.inf, e), axis=1, keepdims=True)
-    e = np.where(pad, last, e)
-    return np.ascontiguousarray(e), np.ascontiguousarray(np.where(pad, 0.0, kk))
+# the arrays: reducer_fmu.transmission_error.contact_law (sorted by separation, padded), in the tables
 
 
 @dataclass(frozen=True, eq=False)

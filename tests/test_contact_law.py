@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from reducer_fmu import contact_law as cl
+from reducer_fmu.transmission_error import contact_law as law_arrays
 from reducer_fmu.transmission_error import contact_loads, solve_approach
 
 
@@ -18,7 +19,7 @@ def _random_mesh(seed=1, n_pos=7, n_c=30):
 
 def test_law_arrays_sort_and_pad():
     eps, k = _random_mesh()
-    e, kk = cl.law_arrays(eps, k)
+    e, kk = law_arrays(eps, k, k > 0)
     assert e.shape[1] == int((k > 0).sum(axis=1).max())
     assert np.all(np.diff(e, axis=1) >= 0.0)
     for p in range(len(eps)):  # the same contacts, only reordered; padding adds nothing
@@ -33,7 +34,7 @@ def test_force_at_the_loaded_approach_is_the_load(load):
     and its slope is the stiffness of the loaded contacts."""
     eps, k = _random_mesh()
     x = solve_approach(k, eps, load)
-    law = cl.FlankLaw.from_arrays(*cl.law_arrays(eps, k))
+    law = cl.FlankLaw.from_arrays(*law_arrays(eps, k, k > 0))
     loads = contact_loads(k, eps, x)
     for p in range(len(x)):
         f, kt = law.row(p, float(x[p]))
@@ -44,7 +45,7 @@ def test_force_at_the_loaded_approach_is_the_load(load):
 
 def test_force_is_zero_before_first_touch_and_linear_beyond_the_last():
     eps, k = _random_mesh(seed=3)
-    law = cl.FlankLaw.from_arrays(*cl.law_arrays(eps, k))
+    law = cl.FlankLaw.from_arrays(*law_arrays(eps, k, k > 0))
     for p in range(len(eps)):
         on = k[p] > 0
         assert law.row(p, float(eps[p][on].min()) - 1e-9) == (0.0, 0.0)
@@ -56,7 +57,7 @@ def test_force_is_zero_before_first_touch_and_linear_beyond_the_last():
 
 def test_blend_between_rows_and_periodic_position():
     eps, k = _random_mesh(seed=4, n_pos=4)
-    e, kk = cl.law_arrays(eps, k)
+    e, kk = law_arrays(eps, k, k > 0)
     law = cl.ContactLaw(drive=cl.FlankLaw.from_arrays(e, kk), coast=cl.FlankLaw.from_arrays(e, kk),
                         backlash_t=1e-4, d_angle=0.25, period=1.0)
     x = 3e-6
@@ -73,7 +74,7 @@ def test_blend_between_rows_and_periodic_position():
 
 def test_contact_law_from_tables_checks_arrays_and_backlash():
     eps, k = _random_mesh()
-    e, kk = cl.law_arrays(eps, k)
+    e, kk = law_arrays(eps, k, k > 0)
     tables = {"angle": np.arange(len(e)), "period": 1.0, "law_eps": e, "law_k": kk}
     with pytest.raises(ValueError, match="coast_law_eps"):
         cl.contact_law(tables, 1e-4, 0.5)
@@ -89,8 +90,9 @@ def test_contact_law_from_tables_checks_arrays_and_backlash():
 @pytest.mark.parametrize("load", [0.0, 30.0, 2e3, 4e4])
 def test_static_te_inverts_the_blended_law_on_both_flanks(load):
     eps, k = _random_mesh(seed=5, n_pos=5)
-    e, kk = cl.law_arrays(eps, k)
-    ec, kc = cl.law_arrays(*_random_mesh(seed=6, n_pos=5))
+    e, kk = law_arrays(eps, k, k > 0)
+    eps_c, k_c = _random_mesh(seed=6, n_pos=5)
+    ec, kc = law_arrays(eps_c, k_c, k_c > 0)
     law = cl.ContactLaw(drive=cl.FlankLaw.from_arrays(e, kk), coast=cl.FlankLaw.from_arrays(ec, kc),
                         backlash_t=1e-4, d_angle=0.2, period=1.0)
     angle = 0.2 * 2.6

@@ -15,19 +15,9 @@ from reducer_fmu.model import ModelError, parse_model
 RPM = 2 * math.pi / 60
 
 
-def _with_coast(tables):
-    # TODO(issue 12 merge): the coast flank's own tables replace this copy
-    if "coast_ste" in tables:
-        return tables
-    t = dict(tables)
-    for k in ("ste", "power_loss", "km", "km_loaded"):
-        t["coast_" + k] = tables[k]
-    return t
-
-
 @pytest.fixture(scope="module")
 def nonlinear_dm(model, default_tables):
-    return dynamics.build_dynamic_model(model, _with_coast(default_tables), channels=("te",), mesh_model="nonlinear")
+    return dynamics.build_dynamic_model(model, default_tables, channels=("te",), mesh_model="nonlinear")
 
 
 @pytest.fixture(scope="module")
@@ -98,7 +88,7 @@ def test_nonlinear_mesh_at_constant_torque_starts_static(nonlinear_dm):
 
 
 def test_linear_mesh_refuses_the_gap_around_zero_torque_and_says_what_to_do(model, default_tables):
-    dm = dynamics.build_dynamic_model(model, _with_coast(default_tables), channels=("te",))
+    dm = dynamics.build_dynamic_model(model, default_tables, channels=("te",))
     with pytest.raises(dynamics.InputError, match="nonlinear"):
         dynamics.check_inputs(dm, 3000 * RPM, 2.0)
     with pytest.raises(dynamics.InputError, match="nonlinear"):
@@ -120,7 +110,7 @@ def test_nonlinear_mesh_needs_the_driveline(study_model, default_tables):
 
     tables = excitation.build_tables_at(study_model, 50.0, 3000 * RPM)
     with pytest.raises(ValueError, match="reducer"):
-        dynamics.build_dynamic_model(study_model, _with_coast(tables), channels=("te",), mesh_model="nonlinear")
+        dynamics.build_dynamic_model(study_model, tables, channels=("te",), mesh_model="nonlinear")
 
 
 def test_mesh_table_keys_are_checked(model):
