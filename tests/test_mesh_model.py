@@ -134,3 +134,20 @@ def test_static_start_balances_the_torque_on_the_loaded_flank(nonlinear_dm, torq
     assert y[_col(dm, "mesh_contact")] == np.sign(torque)
     if torque < 0.0:  # across the backlash, give or take the flanks' waviness and the light load's deflection
         assert -dm.backlash_t - 20e-6 < y[_col(dm, "dte")] < -dm.backlash_t + 5e-6
+
+
+def test_every_channel_through_a_reversal_uses_each_flanks_own_columns(model, default_tables):
+    """The coast flank carries its own load-centre and friction columns (the coast frame's vectors);
+    below the smallest table torque they scale with |T| down to zero."""
+    dm = dynamics.build_dynamic_model(model, default_tables, mesh_model="nonlinear")
+    assert dm.coast.x_names == tuple(n + "_coast" for n in dm.x_names)
+    assert not np.allclose(dm.coast.x_gamma, dm.x_gamma)
+    T = np.concatenate([np.linspace(30.0, -30.0, 1500), np.full(500, -30.0)])
+    _, y, _ = dynamics.simulate(dm, np.full(T.size, 3000 * RPM), T, 2e-5)
+    assert np.all(np.isfinite(y))
+    assert y[-1, _col(dm, "mesh_contact")] == -1.0
+    from reducer_fmu import mesh_step
+
+    u = np.ones((1 + dm.n_x, 3))
+    assert mesh_step._inputs(dm, 0.25 * dm.torque[0], u)[0] == pytest.approx(0.25 * np.ones((dm.n_x, 3)))
+    assert mesh_step._inputs(dm, -2.0 * dm.torque[0], u)[0] == pytest.approx(np.ones((dm.n_x, 3)))
