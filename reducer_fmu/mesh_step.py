@@ -33,7 +33,7 @@ import numpy as np
 
 from . import dynamics as dyn
 from . import mesh_forces
-from .contact_law import LAW_KEYS, contact_law, law_arrays
+from .contact_law import contact_law
 from .nonlinear_mesh import LINEAR_COAST, NONLINEAR, STATE_EXTRA, advance, mesh_input, static_state
 from .structure.mesh import coast_mesh_vector
 
@@ -56,22 +56,6 @@ class CoastTables:
     x_channel: tuple = ()
 
 
-def _law_tables(model, tables: dict) -> dict:
-    """The contact-law arrays: the tables' own (C9), or built here from the drive flank's contacts.
-
-    Tables written before the coast flank existed have none; then the drive flank's contacts
-    serve both flanks (the coast flank of the same errors mirrored: its approach has the
-    same law), which the coast flank's own tables replace when rebuilt.
-    """
-    if all(k in tables for k in LAW_KEYS + tuple("coast_" + k for k in LAW_KEYS)):
-        return tables
-    from . import excitation
-
-    ctx = excitation.mesh_context(model, period=float(tables["period"]))
-    eps, k = law_arrays(ctx.eps, excitation.slice_stiffness(ctx, None), ctx.in_contact)
-    return {**tables, "law_eps": eps, "law_k": k, "coast_law_eps": eps, "coast_law_k": k}
-
-
 def with_flanks(dm, model, tables: dict, st, modal, keep, Q, mesh_model: str):
     """``dm`` with the coast flank and the nonlinear mesh's data (module docstring)."""
     mesh_cfg = getattr(model, "mesh", None)
@@ -88,7 +72,7 @@ def with_flanks(dm, model, tables: dict, st, modal, keep, Q, mesh_model: str):
     coast, Qc = _coast_tables(dm, model, tables, st, modal, keep, Vc)
     if coast is None and mesh_model == "linear":
         return replace(dm, backlash_t=backlash_n / cb)
-    law = contact_law(_law_tables(model, tables), backlash_n, math.acos(cb)) if mesh_model == "nonlinear" else None
+    law = contact_law(tables, backlash_n, math.acos(cb)) if mesh_model == "nonlinear" else None
     mi = mesh_input(st, modal, keep, Vc, None if rotor is None else int(rotor[0]), Q, Qc, law)
     return replace(dm, mesh_model=mesh_model, mesh_input=mi, coast=coast, backlash_t=backlash_n / cb)
 

@@ -15,19 +15,9 @@ from reducer_fmu.model import ModelError, parse_model
 RPM = 2 * math.pi / 60
 
 
-def _with_coast(tables):
-    # TODO(issue 12 merge): the coast flank's own tables replace this copy
-    if "coast_ste" in tables:
-        return tables
-    t = dict(tables)
-    for k in ("ste", "power_loss", "km", "km_loaded"):
-        t["coast_" + k] = tables[k]
-    return t
-
-
 @pytest.fixture(scope="module")
 def nonlinear_dm(model, default_tables):
-    return dynamics.build_dynamic_model(model, _with_coast(default_tables), channels=("te",), mesh_model="nonlinear")
+    return dynamics.build_dynamic_model(model, default_tables, channels=("te",), mesh_model="nonlinear")
 
 
 @pytest.fixture(scope="module")
@@ -98,7 +88,7 @@ def test_nonlinear_mesh_at_constant_torque_starts_static(nonlinear_dm):
 
 
 def test_linear_mesh_refuses_the_gap_around_zero_torque_and_says_what_to_do(model, default_tables):
-    dm = dynamics.build_dynamic_model(model, _with_coast(default_tables), channels=("te",))
+    dm = dynamics.build_dynamic_model(model, default_tables, channels=("te",))
     with pytest.raises(dynamics.InputError, match="nonlinear"):
         dynamics.check_inputs(dm, 3000 * RPM, 2.0)
     with pytest.raises(dynamics.InputError, match="nonlinear"):
@@ -120,7 +110,7 @@ def test_nonlinear_mesh_needs_the_driveline(study_model, default_tables):
 
     tables = excitation.build_tables_at(study_model, 50.0, 3000 * RPM)
     with pytest.raises(ValueError, match="reducer"):
-        dynamics.build_dynamic_model(study_model, _with_coast(tables), channels=("te",), mesh_model="nonlinear")
+        dynamics.build_dynamic_model(study_model, tables, channels=("te",), mesh_model="nonlinear")
 
 
 def test_mesh_table_keys_are_checked(model):
@@ -144,3 +134,20 @@ def test_static_start_balances_the_torque_on_the_loaded_flank(nonlinear_dm, torq
     assert y[_col(dm, "mesh_contact")] == np.sign(torque)
     if torque < 0.0:  # across the backlash, give or take the flanks' waviness and the light load's deflection
         assert -dm.backlash_t - 20e-6 < y[_col(dm, "dte")] < -dm.backlash_t + 5e-6
+
+
+def test_every_channel_through_a_reversal_uses_each_flanks_own_columns(model, default_tables):
+    """The coast flank carries its own load-centre and friction columns (the coast frame's vectors);
+    below the smallest table torque they scale with |T| down to zero."""
+    dm = dynamics.build_dynamic_model(model, default_tables, mesh_model="nonlinear")
+    assert dm.coast.x_names == tuple(n + "_coast" for n in dm.x_names)
+    assert not np.allclose(dm.coast.x_gamma, dm.x_gamma)
+    T = np.concatenate([np.linspace(30.0, -30.0, 1500), np.full(500, -30.0)])
+    _, y, _ = dynamics.simulate(dm, np.full(T.size, 3000 * RPM), T, 2e-5)
+    assert np.all(np.isfinite(y))
+    assert y[-1, _col(dm, "mesh_contact")] == -1.0
+    from reducer_fmu import mesh_step
+
+    u = np.ones((1 + dm.n_x, 3))
+    assert mesh_step._inputs(dm, 0.25 * dm.torque[0], u)[0] == pytest.approx(0.25 * np.ones((dm.n_x, 3)))
+    assert mesh_step._inputs(dm, -2.0 * dm.torque[0], u)[0] == pytest.approx(np.ones((dm.n_x, 3)))
