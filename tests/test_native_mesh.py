@@ -7,10 +7,9 @@ in the nonlinear mesh; the refusals' messages; the native FMU's ``nonlinear_mesh
 through fmpy, with the FMU state saved and restored in the nonlinear mesh; the pythonfmu
 slave stepping the nonlinear mesh in the compiled core.
 
-The coast flank's own tables come from the coast-flank work; until then the tables here carry
-the drive flank's arrays as ``coast_`` arrays (the same errors on both flanks), which
-exercises every coast code path. FMU runs go through fresh interpreters (as in
-tests/test_native_fmu.py).
+The default model's tables carry both flanks (the coast flank's own tables and contact law,
+its load-centre and friction columns). FMU runs go through fresh interpreters (as in
+tests/test_native_fmu.py); the FMUs are the session's (tests/test_native_fmu.py ``fmus``).
 """
 from __future__ import annotations
 
@@ -25,12 +24,10 @@ import numpy as np
 import pytest
 
 from reducer_fmu import core_resource, dynamics, native_core
-from reducer_fmu.fmu_native_build import build_native_fmu
 from reducer_fmu.model import RPM
 
-from conftest import DEFAULT_MODEL, ROOT
-from test_mesh_model import _with_coast
-from test_native_fmu import rel_diff
+from conftest import ROOT
+from test_native_fmu import fmus, rel_diff  # noqa: F401 - fmus: the session's FMUs (a fixture)
 
 H = 2e-5  # the FMUs' default communication step (50 kHz)
 SPEED = 3000.0 * RPM
@@ -42,14 +39,9 @@ def reversal(n_hold=200, n_ramp=2000, n_after=1000):
 
 
 @pytest.fixture(scope="module")
-def coast_tables(default_tables):
-    """The default tables with a coast flank (module docstring; the tables' own once they have one)."""
-    return _with_coast(default_tables)
-
-
-@pytest.fixture(scope="module")
-def dm_nl(model, coast_tables):
-    return dynamics.build_dynamic_model(model, coast_tables, channels=("te",), mesh_model="nonlinear")
+def dm_nl(model, default_tables):
+    assert "coast_ste" in default_tables and "coast_law_eps" in default_tables  # both flanks' tables
+    return dynamics.build_dynamic_model(model, default_tables, mesh_model="nonlinear")
 
 
 @pytest.fixture(scope="module")
@@ -116,8 +108,10 @@ def test_c_core_equals_numpy_in_the_nonlinear_drive(dm_nl, core_lib, h):
 
 def test_refusals_mirror_numpy(dm_nl, dm_lin, default_dm, core_lib):
     lo, hi = float(dm_nl.torque[0]), float(dm_nl.torque[-1])
-    cases = [(default_dm, "linear", -10.0), (default_dm, "linear", 0.0), (default_dm, "linear", 0.5 * lo),
-             (dm_lin, "linear", 0.5 * lo),
+    # tables without the coast flank (written before it existed): no mesh input in the linear model
+    drive_only = dataclasses.replace(default_dm, mesh_input=None, coast=None)
+    cases = [(drive_only, "linear", -10.0), (drive_only, "linear", 0.0), (default_dm, "linear", 0.5 * lo),
+             (dm_lin, "linear", 0.5 * lo), (default_dm, "linear", -0.5 * lo),
              (dm_lin, "linear", 0.0), (dm_nl, "nonlinear", 1.5 * hi), (dm_nl, "nonlinear", -1.5 * hi),
              (dm_lin, "linear", 1.5 * hi)]
     for dm, mode, torque in cases:
@@ -129,7 +123,7 @@ def test_refusals_mirror_numpy(dm_nl, dm_lin, default_dm, core_lib):
             core.init(SPEED, torque)
         assert str(got.value) == str(ref.value), (mode, torque)
     # the nonlinear mesh on a resource without the contact law: refused with the reason
-    core = native_core.Core(core_lib, core_resource.write_core_resource(default_dm))
+    core = native_core.Core(core_lib, core_resource.write_core_resource(drive_only))
     with pytest.raises(native_core.CoreError, match="contact law"):
         core.set_mesh_model("nonlinear")
     # a resource file of the former format names it
@@ -220,16 +214,10 @@ def _run_fmu(fmu, tmp_path, torque, nonlinear=True, k_save=1000, k_back=1300, ot
     return json.loads(proc.stdout), data["y"], data["replay"]
 
 
-@pytest.fixture(scope="module")
-def native_coast_fmu(tmp_path_factory, coast_tables):
-    return build_native_fmu(DEFAULT_MODEL, tmp_path_factory.mktemp("native_mesh"), tables=coast_tables,
-                            channels=("te",))
-
-
 @pytest.mark.slow
-def test_native_fmu_nonlinear_reversal_and_state(native_coast_fmu, dm_nl, core_lib, tmp_path):
+def test_native_fmu_nonlinear_reversal_and_state(fmus, dm_nl, core_lib, tmp_path):
     torque = reversal()
-    res, y, replay = _run_fmu(native_coast_fmu, tmp_path, torque, other_mode=True)
+    res, y, replay = _run_fmu(fmus["native"], tmp_path, torque, other_mode=True)
     assert res["nonlinear_read"] is True and res["ints"] == [0, 0]
     assert any("nonlinear mesh" in m for _, m in res["log"])
     names = dm_nl.output_names
@@ -247,14 +235,12 @@ def test_native_fmu_nonlinear_reversal_and_state(native_coast_fmu, dm_nl, core_l
 
 
 @pytest.mark.slow
-def test_pythonfmu_steps_the_nonlinear_mesh_in_the_compiled_core(pythonfmu_fmu, model, default_tables, tmp_path):
-    # the default tables have no coast flank: drive torque only, through the contact law
-    torque = np.concatenate([np.full(100, 50.0), np.linspace(50.0, 20.0, 200)])
-    res, y, replay = _run_fmu(pythonfmu_fmu, tmp_path, torque, k_save=150, k_back=250)
+def test_pythonfmu_steps_the_nonlinear_mesh_in_the_compiled_core(pythonfmu_fmu, dm_nl, tmp_path):
+    torque = reversal(100, 1000, 300)
+    res, y, replay = _run_fmu(pythonfmu_fmu, tmp_path, torque, k_save=900, k_back=1100)
     assert any("nonlinear mesh" in m and "numerical core: compiled C" in m for _, m in res["log"]), res["log"]
-    dm = dynamics.build_dynamic_model(model, default_tables, mesh_model="nonlinear")
-    _, yn, _ = dynamics.simulate(dm, np.full(torque.size, SPEED), torque, H)
+    _, yn, _ = dynamics.simulate(dm_nl, np.full(torque.size, SPEED), torque, H)
     d = rel_diff(y[:, :yn.shape[1]], yn)
-    print(f"pythonfmu (compiled core) vs numpy, nonlinear mesh: {d:.3g}")
-    assert d <= 1e-10
-    assert np.array_equal(replay[0], y[151:251]) and np.array_equal(replay[1], y[151:251])
+    print(f"pythonfmu (compiled core) vs numpy, nonlinear reversal: {d:.3g}")
+    assert d <= 1e-10 and y[-1, dm_nl.n_acc + 8] >= 1
+    assert np.array_equal(replay[0], y[901:1101]) and np.array_equal(replay[1], y[901:1101])
