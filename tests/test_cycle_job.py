@@ -181,7 +181,8 @@ def test_shipped_trace_with_the_nonlinear_mesh(tmp_path, pythonfmu_fmu):
     c = s["contact"]
     # every reversal crosses the backlash: contact is lost and the other flank is struck at least once each
     assert c["impact_count"] == int(d["impact_count"][-1]) >= 3
-    assert 0 < c["contact_loss_time_fraction"] == pytest.approx(float(d["contact_loss_time"][-1]) / 2.0) < 0.5
+    assert c["contact_loss_time_fraction"] == pytest.approx(float(d["contact_loss_time"][-1]) / 2.0)
+    assert 0 < c["contact_loss_time_fraction"] < 0.5
     assert sum(e["impacts"] for e in s["events"]) <= c["impact_count"]
     assert np.all(np.isfinite([d[n] for n in d.files if n != "units"]))
 

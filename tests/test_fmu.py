@@ -191,7 +191,8 @@ BAD_INPUTS = PRELUDE + textwrap.dedent('''
     a.pop_messages()
     inputs = {"nan_speed": (math.nan, 50.0), "inf_torque": (good[0], math.inf),
               "negative_speed": (-10.0, 50.0), "above_range_speed": (10001.0 * rpm, 50.0),
-              "torque_reversal": (good[0], -50.0), "zero_torque": (good[0], 0.0),
+              "below_tables_torque": (good[0], 5.0), "zero_torque": (good[0], 0.0),
+              "coast_above_tables": (good[0], -400.0),
               "torque_above_tables": (good[0], 400.0)}
     result, t = {}, 0.0
     for name, (s, T) in inputs.items():
@@ -222,7 +223,7 @@ BAD_INPUTS = PRELUDE + textwrap.dedent('''
                   "waviness_angle_100deg": ({"waviness_angle": math.radians(100.0)}, None),
                   "mesh_damping_out_of_range": ({"mesh_damping_ratio": 0.5}, None),
                   "waves_negative": ({"waviness_waves_per_rev": -3}, None),
-                  "coast_at_initialisation": ({}, (good[0], -20.0))}
+                  "torque_below_tables_at_initialisation": ({}, (good[0], -2.0))}
     for name, (params, inp) in bad_params.items():
         s, T = inp or good
         b = Inst(fmu, name, params=params, speed=s, torque=T)
@@ -627,7 +628,8 @@ def test_bundled_tables_used_and_package_reported(main_runs):
 def test_bad_inputs_are_discarded_with_a_message(bad_inputs):
     r = bad_inputs
     expected_words = {"nan_speed": "motor_speed", "inf_torque": "motor_torque", "negative_speed": "negative",
-                      "above_range_speed": "top speed", "torque_reversal": "coast", "zero_torque": "coast",
+                      "above_range_speed": "top speed", "below_tables_torque": "nonlinear_mesh = true",
+                      "zero_torque": "nonlinear_mesh = true", "coast_above_tables": "outside the excitation tables",
                       "torque_above_tables": "outside the excitation tables"}
     for name, word in expected_words.items():
         case = r[name]
@@ -656,7 +658,8 @@ def test_invalid_parameters_fail_initialisation_cleanly(bad_inputs):
     words = {"Ra_negative": "ra_um", "Ra_nan": "Ra", "cutoff_zero": "cutoff_frequency",
              "cutoff_below_first_mode": "no mode below the cut-off", "gain_negative": "excitation_gain",
              "waviness_angle_100deg": "waviness_angle_deg", "mesh_damping_out_of_range": "mesh_damping_ratio",
-             "waves_negative": "waviness_waves_per_rev", "coast_at_initialisation": "inputs at initialisation"}
+             "waves_negative": "waviness_waves_per_rev",
+             "torque_below_tables_at_initialisation": "inputs at initialisation"}
     for name, word in words.items():
         case = bad_inputs[name]
         # pythonfmu 0.7.0 can only say fmi2OK here without killing the instance (module docstring)
