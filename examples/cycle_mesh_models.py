@@ -4,9 +4,10 @@ The nonlinear mesh runs the trace as it is. The linear mesh cannot go through ze
 (the flanks part, which it does not model): it runs the same trace with ``|T|`` held at the
 tables' smallest torque where the trace goes below it, the sign kept, which is what a user of
 a linear-only tool would have to do. Printed: the contact-loss time fraction and the impact
-count of the nonlinear run, and per zero crossing of the trace's torque (tip-in: - to +,
-tip-out: + to -) the peak housing acceleration magnitude (m/s2, the largest |a| over the
-x, y, z rows of each output location) within +/- 50 ms of the crossing, for both meshes.
+count of the nonlinear run, and per torque reversal of the trace (tip-in, tip-out: the
+windows of :func:`harness.drive_trace.torque_reversals`, +/- 50 ms) the peak housing
+acceleration (m/s2, the largest |a| over the x, y, z rows of each output location) for both
+meshes. (The cycle job reports the peak of the vector magnitude instead.)
 
     python examples/cycle_mesh_models.py [--trace models/drive_cycle.csv] [--step-us 20]
 """
@@ -28,29 +29,15 @@ from harness import drive_trace  # noqa: E402
 from reducer_fmu import dynamics, excitation  # noqa: E402
 from reducer_fmu.model import load_model  # noqa: E402
 
-WINDOW_S = 0.05
-
 
 def run(dm, speed, torque, h):
     t, y, _ = dynamics.simulate(dm, speed, torque, h)
     return t, y
 
 
-def crossings(t, torque):
-    """Times and kinds of the torque's sign changes (tip-in: to positive, tip-out: to negative)."""
-    s = np.sign(torque)
-    out = []
-    last = s[0]
-    for k in range(1, len(s)):
-        if s[k] != 0 and last != 0 and s[k] != last:
-            out.append((float(t[k]), "tip-in" if s[k] > 0 else "tip-out"))
-        if s[k] != 0:
-            last = s[k]
-    return out
-
-
-def peaks(dm, t, y, t0):
-    sel = (t >= t0 - WINDOW_S) & (t <= t0 + WINDOW_S)
+def peaks(dm, t, y, window):
+    """Largest |a| (m/s2) over the x, y, z rows of each output location inside ``window`` (s)."""
+    sel = (t >= window[0]) & (t <= window[1])
     out = {}
     for i in range(0, dm.n_acc, 3):
         name = dm.acc_names[i].rsplit(".", 1)[0]
@@ -68,7 +55,8 @@ def main(argv=None) -> int:
     m = load_model(a.model)
     h = a.step_us * 1e-6
     tr = drive_trace.read_trace(a.trace)
-    t_grid, speed, torque = drive_trace.resample(tr, h)
+    sig = drive_trace.resample(tr, 1.0 / h)
+    speed, torque = sig["motor_speed"], sig["motor_torque"]
     tables = excitation.build_tables(m)
     t_min = float(m.tables.torque[0])
     res = {}
@@ -87,11 +75,12 @@ def main(argv=None) -> int:
                "impact_count": int(y[-1, col["impact_count"]]), "events": []}
     print(f"\nnonlinear mesh: contact lost {100 * summary['contact_loss_fraction']:.2f} % of the "
           f"{duration:.2f} s, {summary['impact_count']} impacts")
-    for tc, kind in crossings(t_grid, torque):
-        p_nl = peaks(dm, t, y, tc)
-        p_l = peaks(res["linear"][0], res["linear"][1], res["linear"][2], tc)
-        summary["events"].append({"time_s": tc, "kind": kind, "peak_nonlinear_m_s2": p_nl, "peak_linear_m_s2": p_l})
-        print(f"\n{kind} at {tc:.3f} s: peak |a| within +/- {1e3 * WINDOW_S:.0f} ms, m/s2")
+    for ev in drive_trace.torque_reversals(tr):
+        p_nl = peaks(dm, t, y, ev.window)
+        p_l = peaks(res["linear"][0], res["linear"][1], res["linear"][2], ev.window)
+        summary["events"].append({"time_s": ev.time, "kind": ev.kind, "window_s": ev.window,
+                                  "peak_nonlinear_m_s2": p_nl, "peak_linear_m_s2": p_l})
+        print(f"\n{ev.kind} at {ev.time:.3f} s: peak |a| over {ev.window[0]:.3f}-{ev.window[1]:.3f} s, m/s2")
         for name in p_nl:
             print(f"  {name:28s} nonlinear {p_nl[name]:9.3g}   linear {p_l[name]:9.3g}   ratio "
                   f"{p_nl[name] / p_l[name]:6.2f}")
