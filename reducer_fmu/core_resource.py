@@ -165,8 +165,10 @@ def mesh_block(dm, n_angle: int, nts: int, mesh_model: str | None = None) -> byt
     """The mesh-input block of the resource (:data:`LAYOUT`): b"" for a model without one.
 
     The C core steps the coast flank and the nonlinear mesh from it exactly as
-    :func:`reducer_fmu.mesh_step.step` does. The drive flank's further columns must be the
-    channel columns after the TE column (:attr:`DynamicModel.channel_columns`).
+    :func:`reducer_fmu.mesh_step.step` does. The drive flank's further columns are the
+    channel columns after the TE column (:attr:`DynamicModel.channel_columns`); a model with
+    columns of its own (``dm.channels``) gets no mesh block in the linear mesh (the linear
+    drive flank only).
     """
     mesh_model = dm.mesh_model if mesh_model is None else mesh_model
     if mesh_model not in ("linear", "nonlinear"):
@@ -177,8 +179,11 @@ def mesh_block(dm, n_angle: int, nts: int, mesh_model: str | None = None) -> byt
             raise ValueError("the dynamic model has no mesh input: it cannot step the nonlinear mesh")
         return b""
     if getattr(dm, "channels", None) is not None or len(channels(dm)) != 1 + dm.n_x:
-        raise ValueError("the mesh input needs the model's own channel columns (TE first, then its further "
-                         "columns)")
+        # columns of its own (a synthetic model) do not map onto the mesh input's further columns
+        if mesh_model == "nonlinear":
+            raise ValueError("the nonlinear mesh needs the model's own channel columns (TE first, then its "
+                             "further columns)")
+        return b""
     law, coast = mi.law, dm.coast
     if mesh_model == "nonlinear" and law is None:
         raise ValueError("the dynamic model has no contact law: it cannot step the nonlinear mesh")

@@ -175,7 +175,7 @@ def test_resource_file_refusals(dm, core_lib):
     core = native_core.Core(core_lib, data)
     core.init(3000 * RPM, 50.0)
     before = core.state.copy()
-    for (s, t), word in (((math.nan, 50.0), "motor_speed is not finite"), ((3000 * RPM, -5.0), "coast"),
+    for (s, t), word in (((math.nan, 50.0), "motor_speed is not finite"), ((3000 * RPM, -5.0), "below the excit"),
                          ((2e4 * RPM, 50.0), "top speed"), ((3000 * RPM, 400.0), "outside the excitation")):
         with pytest.raises(native_core.CoreError, match=word):
             core.step(2e-5, s, t)
@@ -516,7 +516,7 @@ BAD_RUN = textwrap.dedent('''
     t = 0.0
     for name, (s, T) in {"nan_speed": (math.nan, 50.0), "inf_torque": (3000 * rpm, math.inf),
                          "negative_speed": (-1.0, 50.0), "above_range_speed": (10001 * rpm, 50.0),
-                         "coast": (3000 * rpm, -50.0), "zero_torque": (3000 * rpm, 0.0),
+                         "coast_below_tables": (3000 * rpm, -5.0), "zero_torque": (3000 * rpm, 0.0),
                          "torque_above_tables": (3000 * rpm, 400.0)}.items():
         del log[:]
         f.setReal([vr["motor_speed"], vr["motor_torque"]], [s, T])
@@ -560,7 +560,8 @@ BAD_RUN = textwrap.dedent('''
 def test_native_bad_inputs_get_fmi2error_and_a_logged_message(fmus):
     r = json.loads(run(BAD_RUN, fmus["native"]))
     words = {"nan_speed": "motor_speed is not finite", "inf_torque": "motor_torque is not finite",
-             "negative_speed": "negative", "above_range_speed": "top speed", "coast": "coast", "zero_torque": "coast",
+             "negative_speed": "negative", "above_range_speed": "top speed", "coast_below_tables": "below the excit",
+             "zero_torque": "below the excit",
              "torque_above_tables": "outside the excitation tables"}
     for k, (name, word) in enumerate(words.items()):
         case = r[name]

@@ -7,7 +7,7 @@
  * STEP_S, writes time and every Real output (value references read from the command
  * line order below) to OUT.csv, takes and restores an FMU state half way (serialised and
  * deserialised) and checks the replay is bit-identical. With "bad", feeds NaN torque,
- * coast torque and a negative speed once each and reports the statuses. Exit 0 when
+ * a coast torque below the tables' |T| (the linear mesh) and a negative speed once each and reports the statuses. Exit 0 when
  * every check passed. Value references come from the environment variable FMU_VRS:
  * "speed_vr torque_vr out_vr1 out_vr2 ...". Compiled by tests/test_native_fmu.py with
  * the system C compiler and the project's own FMI header.
@@ -151,7 +151,7 @@ int main(int argc, char **argv) {
     printf("replay after state restore: %d of %d steps differ\n", replay_diff, steps - save_at);
     fails += replay_diff != 0;
     if (bad) {
-        double cases[3][2] = {{3000.0 * rpm, NAN}, {3000.0 * rpm, -20.0}, {-10.0, 50.0}};
+        double cases[3][2] = {{3000.0 * rpm, NAN}, {3000.0 * rpm, -5.0}, {-10.0, 50.0}}; /* |T| below the tables */
         double t = steps * h;
         for (int i = 0; i < 3; i++) {
             fmi2SetReal(c, vr, 2, cases[i]);
