@@ -40,7 +40,7 @@ from scipy.linalg import eigh
 from scipy.optimize import brentq
 
 from reducer_fmu.contact_law import ContactLaw, FlankLaw
-from reducer_fmu.nonlinear_mesh import NONLINEAR, STATE_EXTRA, advance, mesh_input, static_state, sub_step
+from reducer_fmu.nonlinear_mesh import NONLINEAR, advance, mesh_input, static_state, sub_step
 
 J1, J2 = 1.0e-3, 5.0e-3  # kg m^2
 RB1, RB2 = 0.020, 0.055  # m
@@ -89,10 +89,9 @@ class Scheme:
     """The scheme under test: mesh_input / sub_step / advance on the pair, m sub-steps per step h."""
 
     def __init__(self, law: ContactLaw):
-        st, modal, *_ , self.omega, self.zeta = pair()
+        st, modal, *_, self.omega, self.zeta = pair()
         self.Phi = modal.Phi
         self.mi = mesh_input(st, modal, np.ones(2, bool), -st.mesh.V, 0, None, None, law)
-        self.none_x = (np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((2, 0)))
 
     def static(self, torque: float):
         eta, _, _ = static_state(self.mi, self.omega, torque, 0.0, np.zeros(0), np.zeros((0, 2)), np.zeros((2, 0)),
@@ -351,3 +350,89 @@ def test_contact_counts_match_reference(name):
     assert run["impacts"][-1] == impacts_ref
     # the scheme counts the loss on sub-steps: within one sub-step per contact change
     assert abs(run["loss"][-1] - loss_ref) <= 2 * impacts_ref * tau + 1e-12
+
+
+def cycle_case():
+    """Torque +5 -> -5 N.m (1 ms) -> +5 N.m (2.5 ms), 30 um backlash, an angle-independent law (energy is conserved)."""
+    flat = (np.zeros((N_POS, 1)), np.full((N_POS, 1), K_T))
+    return dict(jt=30e-6, drive=flat, coast=flat, speed=2.0 * math.pi * 1500.0 / Z1,
+                torque_of=lambda t: -5.0 if 1.0e-3 - 1e-12 <= t < 2.5e-3 - 1e-12 else 5.0, t_end=4.0e-3)
+
+
+def potential(flank: FlankLaw, x: float) -> float:
+    """Contact potential ``U(x) = int P dx`` (J) of row 0 of a flank's law, by quadrature of the law itself."""
+    from scipy.integrate import quad
+
+    e0 = flank.eps[0, 0]
+    if x <= e0:
+        return 0.0
+    return quad(lambda s: flank.row(0, s)[0], e0, x, points=list(flank.eps[0][flank.eps[0] < x]), epsabs=0.0,
+                epsrel=1e-12)[0]
+
+
+def energy_residual(run, law, torque_of, M, C, Kg):
+    """``(motor work - dissipation - change of stored energy, motor work |sum|)`` from a run's sub-step ends."""
+    t, th, om = run["t"], run["theta"], run["omega"]
+    T = np.array([torque_of(tt) for tt in t[:-1]])
+    work = np.sum(T * np.diff(th[:, 0]))
+    p = np.einsum("ti,ij,tj->t", om, C, om)
+    dissipated = np.sum(0.5 * (p[1:] + p[:-1]) * np.diff(t))
+
+    def stored(k):
+        x = U @ th[k]
+        return (0.5 * om[k] @ M @ om[k] + 0.5 * th[k] @ Kg @ th[k] + potential(law.drive, x)
+                + potential(law.coast, -x - law.backlash_t))
+
+    return work - dissipated - (stored(-1) - stored(0)), np.sum(np.abs(T * np.diff(th[:, 0])))
+
+
+ENERGY_TOL = 1e-5
+
+
+def test_energy_balance_over_a_torque_cycle():
+    """Motor work = damping dissipation + change of kinetic + ground-spring + contact energy, from the scheme's output.
+
+    Through two contact losses, flights across the backlash and impacts on both flanks. The
+    balance closes to O(tau^2) (the scheme's error and the trapezoid rule of the dissipation);
+    Stated tolerance ENERGY_TOL of the motor work (sum of |T dtheta_1|) at tau = 1 us; measured
+    3e-8 (1.8e-6 at 2 us: how far the residual falls depends on where the impacts land in their
+    sub-steps).
+    """
+    case = cycle_case()
+    law = make_law(case["jt"], case["drive"], case["coast"])
+    sch = Scheme(law)
+    _, _, M, C, Kg, _, _ = pair()
+    res = {}
+    for tau in (2e-6, 1e-6):
+        run = sch.run(case["torque_of"], case["speed"], tau, 1, case["t_end"])
+        assert run["impacts"][-1] >= 2 and run["loss"][-1] > 0.5e-3  # really through the backlash, both ways
+        r, w = energy_residual(run, law, case["torque_of"], M, C, Kg)
+        res[tau] = r / w
+    print("energy residual / motor work:", res)
+    assert abs(res[1e-6]) < ENERGY_TOL
+    assert abs(res[1e-6]) < 0.5 * abs(res[2e-6])  # it converges
+
+
+@pytest.mark.parametrize("bug", ["no end-of-sub-step force", "linear mesh spring kept"])
+def test_energy_balance_catches_a_planted_bug(bug):
+    """The balance above fails for a scheme with a planted bug (so it can fail).
+
+    Measured: the b1 terms dropped (force held from the sub-step start, explicit): 0.19 of the
+    motor work; the mean mesh spring left in the modal model (a = -F_d): 7.6e-4. The second is a
+    wrong but conservative force, so the balance sees only its energy at the two ends; the
+    comparison with the event-driven reference is the test that catches that kind of bug.
+    """
+    case = cycle_case()
+    law = make_law(case["jt"], case["drive"], case["coast"])
+    sch = Scheme(law)
+    _, _, M, C, Kg, _, _ = pair()
+    tau = 1e-6
+    ss = sub_step(sch.omega, sch.zeta, sch.mi, tau, 1)
+    if bug == "no end-of-sub-step force":  # the b1 terms dropped: the force held from the sub-step start
+        ss = replace(ss, b1e=0.0 * ss.b1e, b1v=0.0 * ss.b1v, v_b1e=0.0 * ss.v_b1e, S=sch.mi.r[:, :2].copy())
+    else:  # the modal model's mean mesh spring not taken out of the input: a = -F_d
+        sch.mi = replace(sch.mi, k_n=0.0)
+    run = sch.run(case["torque_of"], case["speed"], tau, 1, case["t_end"], ss=ss)
+    r, w = energy_residual(run, law, case["torque_of"], M, C, Kg)
+    print(bug, "energy residual / motor work:", r / w)
+    assert abs(r / w) > 10 * ENERGY_TOL

@@ -1,0 +1,70 @@
+"""Linear limit of the nonlinear mesh on the default model (issue 12: "nonlinear equals linear within
+1e-6 relative, at high torque and small waviness").
+
+The real per-slice law's total stiffness varies with the mesh angle (about +/- 3 % on the
+default model): the parametric term ``(km - k_mean) delta`` that the linear model leaves out
+(reducer_fmu.dynamics module docstring), so the two models differ by that physics even with
+every contact closed. The honest linear limit removes exactly that term and nothing else:
+
+* a synthetic law with the real law's separations and each row's stiffnesses scaled so that
+  their sum is the modal model's ``k_t`` at every angle;
+* the loaded STE table solved from that same law (transmission_error.solve_approach) at each
+  table torque, so the linear model's excitation is the law's;
+* the linear DynamicModel from those tables, the nonlinear one from the same tables and law.
+
+At 200 N.m every contact of every row is closed (the loaded approach is > 20 um, the largest
+separation 1.25 um), the law is affine in the approach, and the nonlinear model is the linear
+one plus the static deflection: the outputs must agree to rounding (asserted: 1e-6 of the RMS
+of each output's fluctuation, a tighter measure than of the signal; measured <= 2e-8).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from reducer_fmu import dynamics, transmission_error
+from reducer_fmu.mesh_step import _law_tables
+
+
+@pytest.fixture(scope="module")
+def constant_stiffness_tables(model, default_tables, default_dm):
+    tables = _law_tables(model, default_tables)
+    eps, k = tables["law_eps"], tables["law_k"]
+    ks = k * (default_dm.k_t / k.sum(axis=1, keepdims=True))
+    n_angle, n_speed = len(tables["angle"]), len(tables["speed"])
+    ste = np.empty((n_angle, len(tables["torque"]), n_speed))
+    for i, T in enumerate(tables["torque"]):
+        ste[:, i, :] = transmission_error.solve_approach(ks, eps, T / default_dm.rb1)[:, None]
+    return {**tables, "ste": ste, "law_eps": eps, "law_k": ks, "coast_law_eps": eps, "coast_law_k": ks}
+
+
+def test_real_law_stiffness_varies_with_angle(model, default_tables, default_dm):
+    """The reason for the synthetic law: the real law's total stiffness is not k_t at every angle."""
+    k = _law_tables(model, default_tables)["law_k"].sum(axis=1) / default_dm.k_t
+    assert k.max() - k.min() > 0.01
+
+
+def test_nonlinear_equals_linear_at_high_torque(model, constant_stiffness_tables):
+    tables = constant_stiffness_tables
+    lin = dynamics.build_dynamic_model(model, tables, mesh_model="linear")
+    nl = dynamics.build_dynamic_model(model, tables, mesh_model="nonlinear")
+    torque, speed, h, n = 200.0, 3000.0 * 2.0 * math.pi / 60.0, 2e-5, 1000  # 20 ms, one pinion revolution
+    # no contact loss anywhere: the loaded approach is above every closed contact's separation
+    x = tables["ste"][:, list(tables["torque"]).index(torque), 0]
+    eps_top = np.max(np.where(tables["law_k"] > 0.0, tables["law_eps"], -np.inf), axis=1)
+    assert np.min(x - eps_top) > 20e-6
+    _, yl, _ = dynamics.simulate(lin, np.full(n, speed), torque, h)
+    _, yn, _ = dynamics.simulate(nl, np.full(n, speed), torque, h)
+    names = lin.output_names
+    assert nl.output_names == names
+    cols = [j for j, nm in enumerate(names) if nm.startswith("housing.") or nm in ("dte", "mesh_force")]
+    diff = np.max(np.abs(yn[:, cols] - yl[:, cols]), axis=0)
+    fluct = np.std(yl[:, cols], axis=0)
+    assert np.all(fluct > 0.0)
+    rel = diff / fluct
+    worst = int(np.argmax(rel))
+    assert rel.max() < 1e-6, (names[cols[worst]], rel.max())
+    j = names.index("mesh_contact")
+    assert np.all(yn[:, j] == 1.0)
