@@ -127,7 +127,7 @@ class Scheme:
 
 
 def law_value(eps_k, p, w, x):
-    """Independent evaluation of one flank's blended one-slice law: (P, contact set of rows p, p+1)."""
+    """Independent evaluation of one flank's one-slice law blended between rows p and p + 1 (weight w): P (N)."""
     eps, k = eps_k
     n = eps.shape[0]
     e0, e1 = eps[p % n, 0], eps[(p + 1) % n, 0]
@@ -255,11 +255,13 @@ _REF_CACHE = {}
 
 
 def reference(name, case, t_out):
+    """The reference run of a case on the grid ``t_out`` (cached per process): the Reference with
+    ``states`` (len(t_out), 4) and transverse ``forces`` (len(t_out), 2) set."""
     key = (name, len(t_out))
     if key not in _REF_CACHE:
         ref = Reference(case["jt"], case["drive"], case["coast"], case["speed"])
-        states, forces = ref.run(case["torque_of"], t_out, breaks=[1.0e-3])
-        _REF_CACHE[key] = (states, forces, ref.events)
+        ref.states, ref.forces = ref.run(case["torque_of"], t_out, breaks=[1.0e-3])
+        _REF_CACHE[key] = ref
     return _REF_CACHE[key]
 
 
@@ -282,16 +284,21 @@ H = 8.0e-6  # communication step of the comparison; the sub-step is H / m
 M_LIST = (1, 2, 4, 8, 16)
 
 
+_CONV_CACHE = {}
+
+
 def convergence(name, case):
-    law = make_law(case["jt"], case["drive"], case["coast"])
-    sch = Scheme(law)
-    t_out = np.arange(int(round(case["t_end"] / H)) + 1) * H
-    states, forces, events = reference(name, case, t_out)
-    table = []
-    for m in M_LIST:
-        run = sch.run(case["torque_of"], case["speed"], H, m, case["t_end"])
-        table.append((H / m, errors(run, states, forces), run))
-    return table, events
+    """``([(tau, errors, run) per m in M_LIST], reference)`` of a case (cached per process)."""
+    if name not in _CONV_CACHE:
+        sch = Scheme(make_law(case["jt"], case["drive"], case["coast"]))
+        t_out = np.arange(int(round(case["t_end"] / H)) + 1) * H
+        ref = reference(name, case, t_out)
+        table = []
+        for m in M_LIST:
+            run = sch.run(case["torque_of"], case["speed"], H, m, case["t_end"])
+            table.append((H / m, errors(run, ref.states, ref.forces), run))
+        _CONV_CACHE[name] = (table, ref)
+    return _CONV_CACHE[name]
 
 
 def test_static_state_is_the_equilibrium():
@@ -310,11 +317,11 @@ def test_static_state_is_the_equilibrium():
 def test_pair_matches_event_driven_reference(name):
     """Displacements, velocities and both contact forces against DOP853 with events, and the order in tau."""
     case = {"reversal": reversal_case, "rattle": rattle_case}[name]()
-    table, events = convergence(name, case)
-    # the reference really goes through contact loss and impact on both flanks
-    opened = [e for e in events if not e[3]]
-    closed_coast = [e for e in events if e[1] == "coast" and e[3]]
-    assert opened and closed_coast, events
+    table, ref = convergence(name, case)
+    # the reference really goes through contact loss and impact on the coast flank
+    opened = [e for e in ref.events if not e[3]]
+    closed_coast = [e for e in ref.events if e[1] == "coast" and e[3]]
+    assert opened and closed_coast, ref.events
     keys = ("theta", "omega", "x", "xdot", "f_drive", "f_coast")
     errs = np.array([[row[1][k] for k in keys] for row in table])  # (n_tau, 4)
     orders = np.log2(errs[:-1] / errs[1:])
@@ -337,10 +344,7 @@ def test_pair_matches_event_driven_reference(name):
 def test_contact_counts_match_reference(name):
     """Impacts (re-engagements after a loss) and contact-loss time against the reference's located events."""
     case = {"reversal": reversal_case, "rattle": rattle_case}[name]()
-    table, _ = convergence(name, case)
-    ref = Reference(case["jt"], case["drive"], case["coast"], case["speed"])
-    t_out = np.arange(int(round(case["t_end"] / H)) + 1) * H
-    ref.run(case["torque_of"], t_out, breaks=[1.0e-3])
+    table, ref = convergence(name, case)
     starts = np.array([t for t, _ in ref.timeline] + [case["t_end"]])
     on = np.array([c for _, c in ref.timeline])
     impacts_ref = int(np.sum(on[1:] & ~on[:-1]))
