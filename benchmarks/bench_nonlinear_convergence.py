@@ -79,24 +79,12 @@ def _simulate(dm, prop, speed, torque):
     return np.array(times), np.array(rows), state
 
 
-def with_coast_stand_in(tables: dict) -> dict:
-    """The coast flank's tables, or (tables built before the coast flank existed) the drive flank's as its stand-in.
-
-    With the same errors on both flanks the coast flank's tables are the drive flank's by
-    symmetry (the excitation tests check it); the TE channel needs only these arrays.
-    """
-    if "coast_ste" in tables:
-        return tables
-    return {**tables, **{"coast_" + k: tables[k] for k in ("ste", "power_loss", "km", "km_loaded")}}
-
-
 def main():
     model = load_model(MODEL)
-    tables = with_coast_stand_in(excitation.build_tables(model))
+    tables = excitation.build_tables(model)
     dm = dynamics.build_dynamic_model(model, tables, channels=("te",), mesh_model="nonlinear")
     print(f"default model, nonlinear mesh, TE channel; {RPM:g} rpm, {T_HIGH:+g} -> {T_LOW:+g} N.m at "
-          f"{T_REVERSE * 1e3:g} ms; transverse backlash {dm.backlash_t * 1e6:.1f} um; "
-          f"coast tables: {'own' if 'coast_ste' in excitation.build_tables(model) else 'drive stand-in'}")
+          f"{T_REVERSE * 1e3:g} ms; transverse backlash {dm.backlash_t * 1e6:.1f} um")
     ref = run(dm, REF[0] * 1e-6, REF[1])
     rows = [(h_us, run(dm, h_us * 1e-6)) for h_us in STEPS_US]
     print("| h (us) | sub-step (us) | impact time (ms) | error (us) | loss duration (ms) | error (us) | "
