@@ -31,7 +31,6 @@ sys.path.insert(0, str(ROOT))
 from harness.doe_metrics import sampling_plan  # noqa: E402
 from harness.runup_job import DEFAULT_SAMPLE_RATE  # noqa: E402
 from reducer_fmu import dynamics, excitation, transmission_error  # noqa: E402
-from reducer_fmu.mesh_step import _law_tables  # noqa: E402
 from reducer_fmu.model import load_model  # noqa: E402
 
 TORQUES = (50.0, 100.0, 200.0)
@@ -58,7 +57,7 @@ def constant_stiffness(tables: dict, k_t: float, rb1: float) -> dict:
 def main() -> int:
     ex = _example()
     model = load_model(ROOT / "models" / "ev_reducer.toml")
-    real = _law_tables(model, excitation.build_tables(model))
+    real = excitation.build_tables(model)
     base = dynamics.build_dynamic_model(model, real, mesh_model="linear")
     k = real["law_k"].sum(axis=1) / base.k_t
     print(f"real law: total stiffness {100 * (k.min() - 1):+.1f} % .. {100 * (k.max() - 1):+.1f} % of k_t over the angle")

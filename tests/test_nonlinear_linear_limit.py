@@ -25,12 +25,11 @@ import numpy as np
 import pytest
 
 from reducer_fmu import dynamics, transmission_error
-from reducer_fmu.mesh_step import _law_tables
 
 
 @pytest.fixture(scope="module")
-def constant_stiffness_tables(model, default_tables, default_dm):
-    tables = _law_tables(model, default_tables)
+def constant_stiffness_tables(default_tables, default_dm):
+    tables = default_tables
     eps, k = tables["law_eps"], tables["law_k"]
     ks = k * (default_dm.k_t / k.sum(axis=1, keepdims=True))
     n_angle, n_speed = len(tables["angle"]), len(tables["speed"])
@@ -40,9 +39,9 @@ def constant_stiffness_tables(model, default_tables, default_dm):
     return {**tables, "ste": ste, "law_eps": eps, "law_k": ks, "coast_law_eps": eps, "coast_law_k": ks}
 
 
-def test_real_law_stiffness_varies_with_angle(model, default_tables, default_dm):
+def test_real_law_stiffness_varies_with_angle(default_tables, default_dm):
     """The reason for the synthetic law: the real law's total stiffness is not k_t at every angle."""
-    k = _law_tables(model, default_tables)["law_k"].sum(axis=1) / default_dm.k_t
+    k = default_tables["law_k"].sum(axis=1) / default_dm.k_t
     assert k.max() - k.min() > 0.01
 
 
