@@ -62,7 +62,7 @@ def main() -> int:
     k = real["law_k"].sum(axis=1) / base.k_t
     print(f"real law: total stiffness {100 * (k.min() - 1):+.1f} % .. {100 * (k.max() - 1):+.1f} % of k_t over the angle")
     laws = {"real law": real, "constant-stiffness law": constant_stiffness(real, base.k_t, base.rb1)}
-    ctx, _ = excitation.mesh_context_reusing_geometry(model)
+    mesh_angle, period = 2 * math.pi / model.pair.z1, float(real["period"])
     for label, tables in laws.items():
         lin = dynamics.build_dynamic_model(model, tables, mesh_model="linear")
         nl = dynamics.build_dynamic_model(model, tables, mesh_model="nonlinear")
@@ -71,7 +71,7 @@ def main() -> int:
         print("|---|---|---|---|---|---|---|")
         for rpm in RPMS:
             speed = rpm * 2 * math.pi / 60
-            plan = sampling_plan(speed, ctx.g.mesh_angle, ctx.period, ex.SETTLE_S, 46, DEFAULT_SAMPLE_RATE)
+            plan = sampling_plan(speed, mesh_angle, period, ex.SETTLE_S, 46, DEFAULT_SAMPLE_RATE)
             for T in TORQUES:
                 a_l, _ = ex.run(lin, speed, T, plan)
                 a_n, loss = ex.run(nl, speed, T, plan)
