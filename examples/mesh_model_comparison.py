@@ -62,7 +62,7 @@ def main(argv=None) -> int:
     rows = []
     for pp in a.waviness_um:
         m = with_overrides(base, **{"surface.pinion.waviness_pp_um": pp})
-        ctx, _ = excitation.mesh_context_reusing_geometry(m)
+        ctx = excitation.contexts_reusing_geometry(m)[0]
         plan = sampling_plan(speed, ctx.g.mesh_angle, ctx.period, SETTLE_S, 46, DEFAULT_SAMPLE_RATE)
         print(f"\npinion waviness {pp:g} um, {a.rpm:g} rpm, order 23, RMS m/s2 combined over the outputs")
         print(f"{'T N.m':>7} {'linear':>10} {'nonlinear':>10} {'diff %':>8} {'worst output %':>15} {'loss %':>7}")
