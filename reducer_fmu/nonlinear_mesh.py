@@ -32,8 +32,10 @@ inputs and ``S`` (2 x 2) the sub-step's dynamic compliance; with the laws ``a(de
 ``b(delta_c)`` that is 2 equations in ``delta``, solved by Newton's method. The laws are
 piecewise linear, so Newton ends exactly on the right linear piece (like the load-sharing
 solve); it is implicit in the contact force, so contact loss and impact need no event
-location and no step refinement: a contact change inside a sub-step costs an error of the
-order of the sub-step (first order in it), shown by the convergence study in docs/nonlinear.md.
+location and no step refinement. The contact force stays continuous through a contact change
+(only its slope jumps), so a change inside a sub-step costs an error of second order in the
+sub-step: measured order 1.97-2.16 against an event-located reference integration
+(tests/test_gear_pair_backlash.py) and about 1.9 on the default model (docs/nonlinear.md).
 
 Mesh damping. The mesh damper stays inside the modal damping through contact loss (as in
 the classical gear-pair models with backlash, Kahraman and Singh 1990): an ASSUMPTION.
