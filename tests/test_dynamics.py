@@ -131,8 +131,9 @@ def test_bad_inputs_raise_input_error(dm):
                                (100.0, float("inf"), "motor_torque is not finite"),
                                (-1.0, 50.0, "negative"),
                                (7000 * RPM, 50.0, "above the excitation tables"),
-                               (100.0, -10.0, "coast"),
-                               (100.0, 0.0, "coast"),
+                               (100.0, -5.0, "nonlinear mesh"),  # the coast flank, below the tables' |T|
+                               (100.0, 0.0, "nonlinear mesh"),
+                               (100.0, -500.0, "outside the excitation tables"),
                                (100.0, 500.0, "outside the excitation tables")):
         with pytest.raises(dynamics.InputError, match=msg):
             dynamics.step(dm, prop, st, speed, torque)
