@@ -2,7 +2,7 @@
 
 Plain functions over the FMU's recorded outputs (a numpy structured array as fmpy returns
 it: ``time`` s, ``motor_speed`` rad/s, ``motor_torque`` N.m, ``housing.<location>.a<x,y,z>``
-m/s2, and the mesh-contact outputs of contract C8 when the FMU has them). docs/cycle.md
+m/s2, and the mesh-contact outputs when the FMU has them). docs/cycle.md
 states what each quantity is and the settings.
 
 * Contact (:func:`contact_summary`): the FMU's own counters, read at the last
@@ -28,7 +28,7 @@ from scipy import signal
 
 from .angle_domain import RPM_PER_RAD_S, shaft_angle
 
-CONTACT_OUTPUTS = ("mesh_contact", "contact_loss_time", "impact_count")  # contract C8
+CONTACT_OUTPUTS = ("mesh_contact", "contact_loss_time", "impact_count")
 NOT_AVAILABLE = "not available"
 SPECTROGRAM_SEGMENT_S = 0.04  # 25 Hz bins; short enough to resolve a 50-100 ms torque reversal
 SPECTROGRAM_OVERLAP = 0.75
@@ -50,15 +50,15 @@ def magnitude(res, names) -> np.ndarray:
 
 
 def contact_summary(res, mesh_model: str) -> dict:
-    """summary.json's contact section from the FMU's C8 outputs (module docstring)."""
+    """summary.json's contact section from the FMU's contact outputs (module docstring)."""
     names = res.dtype.names
     missing = [n for n in CONTACT_OUTPUTS if n not in names]
     duration = float(res["time"][-1] - res["time"][0])
     if missing:
         return {"mesh_model": mesh_model, "contact_loss_time_fraction": NOT_AVAILABLE,
                 "impact_count": NOT_AVAILABLE, "contact_loss_time_s": NOT_AVAILABLE,
-                "reason": f"the FMU has no output {', '.join(missing)} (built before the nonlinear mesh, contract "
-                          f"C8): rebuild it from the current code"}
+                "reason": f"the FMU has no output {', '.join(missing)} (built before the nonlinear mesh): "
+                          f"rebuild it from the current code"}
     loss = float(res["contact_loss_time"][-1])
     contact = np.asarray(res["mesh_contact"])
     return {"mesh_model": mesh_model, "duration_s": duration, "contact_loss_time_s": loss,

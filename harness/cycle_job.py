@@ -7,7 +7,7 @@ fmpy on a uniform communication grid (default :data:`harness.runup_job.DEFAULT_S
 50 kHz) and writes to DIR:
 
 * ``cycle.npz``: every recorded FMU output over time (the speed and torque inputs, the
-  housing accelerations, the scalar outputs, the mesh-contact outputs of contract C8 when
+  housing accelerations, the scalar outputs, the mesh-contact outputs (docs/fmu.md) when
   the FMU has them), with ``units``; ``cycle.csv`` with ``--csv`` (fmpy's CSV),
   ``cycle.mf4`` (ASAM MDF4) with ``--mdf``;
 * ``summary.json``: the contact-loss time fraction and the impact count (the FMU's own
@@ -20,7 +20,7 @@ fmpy on a uniform communication grid (default :data:`harness.runup_job.DEFAULT_S
   stretch where the speed allows it (:mod:`harness.cycle_analysis`);
 * ``report.html``: all of it on one page.
 
-The job only drives the FMU and reads its outputs (contract C10): it does not import the
+The job only drives the FMU and reads its outputs: it does not import the
 dynamic model. The FMU decides what it accepts (negative torque, torque through zero):
 a refused step stops the run, and the FMU's own message is shown with the trace line.
 docs/cycle.md describes the quantities and the settings.
@@ -70,7 +70,7 @@ def add_arguments(p) -> None:
 # ---------------------------------------------------------------------------- checks
 def check_trace(trace: drive_trace.Trace, model) -> None:
     """Refuse, before anything is built, what no FMU mode accepts: speed above the excitation tables'
-    top speed, |torque| above their top torque (contract C8). Sign and small torques are the FMU's call."""
+    top speed, |torque| above their top torque. Sign and small torques are the FMU's call."""
     k = int(np.argmax(trace.speed))
     if trace.speed[k] > model.tables.speed[-1] * (1 + 1e-9):
         raise drive_trace.TraceError(trace.path, trace.line[k], f"motor_speed_rpm {trace.speed[k] / drive_trace.RPM:g} "

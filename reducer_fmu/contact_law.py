@@ -167,7 +167,7 @@ class ContactLaw:
 
 
 def contact_law(tables: dict, normal_backlash: float, beta_b: float) -> ContactLaw:
-    """:class:`ContactLaw` from the excitation tables' law arrays (C9) and the normal backlash (m)."""
+    """:class:`ContactLaw` from the excitation tables' law arrays (``law_eps``, ``law_k``, ``coast_law_eps``, ``coast_law_k``) and the normal backlash (m)."""
     missing = [k for k in LAW_KEYS + tuple("coast_" + k for k in LAW_KEYS) if k not in tables]
     if missing:
         raise ValueError(f"the excitation tables have no contact-law arrays ({', '.join(missing)}): "

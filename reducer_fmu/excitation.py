@@ -47,7 +47,7 @@ a column is valid with no contact loss and a stiffness within :data:`VALIDITY_LI
 The angle axis spans the excitation period of the surface errors
 (:func:`reducer_fmu.waviness.excitation_period`): one mesh cycle for ideal teeth, one
 pinion revolution for pinion waviness, the hunting period when both members carry it.
-Coast flank (regeneration, C9): every table again with the prefix ``coast_``, on the same
+Coast flank (regeneration): every table again with the prefix ``coast_``, on the same
 torque-magnitude and angle axes, from the coast flank's contact grid and surface errors
 (:func:`coast_context`, :mod:`reducer_fmu.coast_flank`: its frame, engagement phase,
 waviness mapping and sliding sense); the contact sums above then hold in the coast
@@ -83,7 +83,7 @@ PATH_POINTS = 257  # samples of the single-slice curves along the path of contac
 CHANNEL_TABLES = ("lc_path", "lc_face", "friction_force", "friction_arm", "friction_tilt")
 VALIDITY_TABLES = ("contact_loss_fraction", "km_loaded_mean", "km_modal", "stiffness_deviation", "valid",
                    "validity_limit")
-# tables repeated for the coast flank with the prefix "coast_" (C9; same torque and angle axes)
+# tables repeated for the coast flank with the prefix "coast_" (same torque and angle axes)
 COAST_TABLES = ("km", "km_loaded", "ste", "power_loss") + CHANNEL_TABLES + (
     "contact_loss_fraction", "km_loaded_mean", "stiffness_deviation", "valid")
 LAW_TABLES = ("law_eps", "law_k", "coast_law_eps", "coast_law_k")
@@ -340,7 +340,7 @@ def _table_set(ctx: MeshContext, torques, speeds, out: dict, k_dry: np.ndarray, 
                **extra) -> dict:
     """The table file's dict from :func:`_columns`' arrays: validity arrays, contact laws, units,
     metadata; ``coast = (coast context, its _columns arrays, its dry slice stiffness)`` adds the
-    coast flank's tables (``coast_`` keys, C9)."""
+    coast flank's tables (``coast_`` keys)."""
     km_dry = k_dry.sum(axis=1)
     km_modal = float(km_dry.mean())  # eq. 39: the modal model's mean mesh stiffness (dry, over whole cycles)
     law_eps, law_k = contact_law(ctx.eps, k_dry, ctx.in_contact)

@@ -1,4 +1,4 @@
-"""The coast flank (issue 12, C9): engagement phase, mirror symmetry, friction and force signs,
+"""The coast flank (issue 12): engagement phase, mirror symmetry, friction and force signs,
 the model file's [surface.coast], the coast mesh vector and the contact-law arrays.
 
 References independent of the code under test: the engagement offset from the two involutes of

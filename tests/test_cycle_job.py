@@ -76,7 +76,7 @@ def test_event_peaks_and_contact_on_hand_made_outputs():
     assert c["impact_count"] == 3 and c["contact_loss_time_s"] == pytest.approx(0.03)
     assert c["contact_loss_time_fraction"] == pytest.approx(0.03)
     assert c["mesh_contact_fraction"]["none"] == pytest.approx(19 / 1001)
-    # without the C8 outputs: "not available", never a number
+    # without the contact outputs: "not available", never a number
     res = _result(t, {k: v for k, v in chans.items() if k.startswith("housing.")})
     c = ca.contact_summary(res, "linear")
     assert c["contact_loss_time_fraction"] == ca.NOT_AVAILABLE and c["impact_count"] == ca.NOT_AVAILABLE
@@ -149,7 +149,7 @@ def test_short_positive_cycle_end_to_end_linear(tmp_path, pythonfmu_fmu, model):
         assert peak > 0
     assert s["events"] == [] and s["mesh_model"] == "linear"
     c = s["contact"]
-    if "impact_count" in d.files:  # an FMU with the C8 outputs: linear mode keeps contact on the drive flank
+    if "impact_count" in d.files:  # an FMU with the contact outputs: linear mode keeps contact on the drive flank
         assert c["impact_count"] == int(d["impact_count"][-1]) == 0
         assert c["contact_loss_time_fraction"] == 0.0 and np.all(d["mesh_contact"] == 1)
     else:
@@ -188,7 +188,7 @@ def test_shipped_trace_with_the_nonlinear_mesh(tmp_path, pythonfmu_fmu):
 
 
 def test_the_job_does_not_import_the_dynamic_model():
-    # contract C10: the cycle job drives the FMU and reads its outputs, nothing else
+    # the cycle job drives the FMU and reads its outputs, nothing else
     import subprocess
     import sys
 
