@@ -15,6 +15,8 @@ Tables. The flank in contact reads its own tables at ``|T|``: the drive arrays f
 each with its own load-centre and friction columns. Below the smallest table torque
 ``T_min`` (only the nonlinear mesh goes there) the further columns are those at ``T_min``
 scaled by ``|T| / T_min``: friction and the load-centre moment are proportional to the load.
+With the nonlinear mesh the transmission error is the contact law itself: ``channel_te`` and
+``excitation_gain`` act on the tabulated columns only (the linear coast honours both).
 
 Outputs (the linear model's, :data:`reducer_fmu.dynamics.SCALAR_OUTPUTS`), signed in the
 drive flank's sense: ``dte`` the drive flank's transverse approach (m; on the coast flank
@@ -103,11 +105,6 @@ def _coast_tables(dm, model, tables, st, modal, keep, Vc):
     x_t = np.ascontiguousarray(np.stack(rows, axis=1))
     return CoastTables(x_t=x_t, ste_mean=mean, loss_t=dyn.padded_rows(tables["coast_power_loss"], n_angle, nts),
                        x_gamma=np.ascontiguousarray(gamma), x_names=names, x_channel=chans), Q
-
-
-def uses_mesh_input(dm, torque: float) -> bool:
-    """Whether a step at ``torque`` goes through this module (else the linear drive-flank step)."""
-    return dm.mesh_model == "nonlinear" or torque < 0.0
 
 
 def check_torque(dm, torque: float) -> None:
