@@ -122,10 +122,6 @@ class FlankLaw:
                 return x
         raise RuntimeError("contact-law load solve did not terminate")  # pragma: no cover - finite pieces
 
-    def first_touch(self) -> np.ndarray:
-        """Approach (m) at which each row starts to carry load: its smallest separation."""
-        return self.eps[:, 0].copy()
-
 
 @dataclass(frozen=True, eq=False)
 class ContactLaw:

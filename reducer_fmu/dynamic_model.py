@@ -62,7 +62,7 @@ from threadpoolctl import threadpool_limits
 
 from . import excitation, mesh_forces
 from .structure.assembly import SEAT_ORDER, build_structure
-from .structure.modal import modal_analysis
+from .structure.modal import modal_analysis, residual_response
 
 DEFAULT_CUTOFF_HZ = 20_000.0
 OUTPUT_AXES = ("ax", "ay", "az")
@@ -306,8 +306,7 @@ def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, o
     ste_mean = ste.mean(axis=0)
     dste_t = transposed(ste - ste_mean)
     # the further columns' residuals as the TE column's: the discarded modes' static modal sum
-    Phi_drop, w2_drop = res.Phi[:, drop], res.omega2[drop]
-    extra, Q = _extra_columns(model, st, tables, on, Phi, residual_of=lambda Q: Phi_drop @ ((Phi_drop.T @ Q) / w2_drop[:, None]),
+    extra, Q = _extra_columns(model, st, tables, on, Phi, residual_of=lambda Q: residual_response(res, keep, Q),
                            rows=rows, transposed=transposed, n_angle=n_angle, nts=nts, dste_t=dste_t)
     val = excitation.validity(tables, km_modal=k_t)
     # operating-point tables (excitation.build_tables_at): only the computed columns are flagged;
@@ -339,31 +338,45 @@ def padded_rows(a, n_angle: int, nts: int) -> np.ndarray:
     return np.ascontiguousarray(np.tile(a, (1, reps))[:, :n_angle + pad])
 
 
-def _extra_columns(model, st, tables, on, Phi, residual_of, rows, transposed, n_angle, nts, dste_t) -> dict:
-    """Modal data of the load-centre and friction columns that are on (:mod:`reducer_fmu.mesh_forces`)."""
-    wanted = [c for c in on if c != "te"]
+def flank_columns(model, st, tables, wanted, n_angle: int, nts: int, flank: str = "drive"):
+    """The further excitation columns of ``flank`` whose channel is in ``wanted`` (:mod:`reducer_fmu.mesh_forces`).
+
+    Returns ``(cols, Q, du, mean)``: the :class:`reducer_fmu.mesh_forces.Column` list, their
+    generalised forces ``Q`` (n_dof, n_x), their tables as fluctuations about the angle mean
+    ``du`` (n_x, n_angle, n_torque * n_speed) and the means (n_x, n_torque * n_speed); the last
+    three None when no column is on.
+    """
     cols = []
     if wanted:
         fr = mesh_forces.frame(st.geometry, model.structure.mounting_angle, model.structure.pinion_hand,
-                               pinion_centre=st.coordinates[st.pinion_node])
-        cols = [c for c in mesh_forces.columns(tables, fr) if c.channel in wanted]
-        missing = [c for c in wanted if not any(col.channel == c for col in cols)]
-        if missing:
-            raise ValueError(f"excitation channel(s) {', '.join(missing)} are on but the tables have no "
-                             f"arrays for them (built with channels=False?): rebuild the tables")
+                               pinion_centre=st.coordinates[st.pinion_node], flank=flank)
+        cols = [c for c in mesh_forces.columns(tables, fr, flank=flank) if c.channel in wanted]
+    if not cols:
+        return cols, None, None, None
+    Q = np.zeros((st.n_dof, len(cols)))
+    for c, col in enumerate(cols):
+        Q[st.mesh.dof_map(), c] = col.vector
+    u = np.stack([np.asarray(col.u, dtype=float).reshape(n_angle, nts) for col in cols])
+    mean = u.mean(axis=1)
+    return cols, Q, u - mean[:, None, :], mean
+
+
+def _extra_columns(model, st, tables, on, Phi, residual_of, rows, transposed, n_angle, nts, dste_t) -> dict:
+    """Modal data of the load-centre and friction columns that are on (:mod:`reducer_fmu.mesh_forces`)."""
+    wanted = [c for c in on if c != "te"]
+    cols, Q, du, mean = flank_columns(model, st, tables, wanted, n_angle, nts)
+    missing = [c for c in wanted if not any(col.channel == c for col in cols)]
+    if missing:
+        raise ValueError(f"excitation channel(s) {', '.join(missing)} are on but the tables have no "
+                         f"arrays for them (built with channels=False?): rebuild the tables")
     n_x = len(cols)
     if not n_x:
         return {}, None
-    Q = np.zeros((st.n_dof, n_x))
-    for c, col in enumerate(cols):
-        Q[st.mesh.dof_map(), c] = col.vector
     gamma = (Phi.T @ Q).T  # (n_x, n_modes)
     resid = residual_of(Q)  # (n_dof, n_x): the truncated modes' static response
     V = np.zeros(st.n_dof)
     V[st.mesh.dof_map()] = st.mesh.V
-    u = np.stack([np.asarray(col.u, dtype=float).reshape(n_angle, nts) for col in cols])
-    mean = u.mean(axis=1)
-    x_t = np.ascontiguousarray(np.stack([dste_t] + [transposed(u[c] - mean[c]) for c in range(n_x)], axis=1))
+    x_t = np.ascontiguousarray(np.stack([dste_t] + [transposed(du[c]) for c in range(n_x)], axis=1))
     return dict(x_names=tuple(c.name for c in cols), x_channel=tuple(c.channel for c in cols),
                 x_units=tuple(c.unit for c in cols), x_gamma=np.ascontiguousarray(gamma), x_t=x_t, x_mean=mean,
                 x_r_mesh=V @ resid, x_r_out=resid[rows].T.copy()), Q

@@ -206,13 +206,15 @@ def _table_at(dm: DynamicModel, table_t: np.ndarray, angles: np.ndarray, cols, w
     return np.interp(rel, dm.window_x[:n], window)
 
 
-def _all_windows(dm: DynamicModel, angles: np.ndarray, cols, weights) -> np.ndarray:
-    """:func:`_table_at` for the STE and every further column at once: (1 + n_x, len(angles))."""
+def _all_windows(dm: DynamicModel, angles: np.ndarray, cols, weights, x_t=None) -> np.ndarray:
+    """:func:`_table_at` for the STE and every further column at once: (1 + n_x, len(angles)).
+
+    ``x_t``: a table block in the layout of ``dm.x_t`` (default ``dm.x_t``; the coast flank's)."""
     a0 = math.fmod(float(angles[0]), dm.period) / dm.d_angle
     i0 = int(a0)
     rel = (angles - angles[0]) / dm.d_angle + (a0 - i0)
     n = int(rel[-1]) + 2
-    block = dm.x_t[cols, :, i0:i0 + n]  # (4 columns, 1 + n_x, n): blended in one product
+    block = (dm.x_t if x_t is None else x_t)[cols, :, i0:i0 + n]  # (4 columns, 1 + n_x, n): blended in one product
     window = (weights @ block.reshape(len(cols), -1)).reshape(-1, n)
     j = rel.astype(np.intp)
     lo = window[:, j]

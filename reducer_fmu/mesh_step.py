@@ -34,7 +34,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from . import dynamics as dyn
-from . import mesh_forces
+from .dynamic_model import flank_columns
 from .contact_law import contact_law
 from .nonlinear_mesh import LINEAR_COAST, NONLINEAR, STATE_EXTRA, advance, mesh_input, static_state
 from .structure.mesh import coast_mesh_vector
@@ -87,20 +87,12 @@ def _coast_tables(dm, model, tables, st, modal, keep, Vc):
     nts = len(tables["torque"]) * len(tables["speed"])
     ste = np.asarray(tables["coast_ste"], dtype=float).reshape(n_angle, nts)
     mean = ste.mean(axis=0)
-    rows = [dyn.padded_rows(ste - mean, n_angle, nts)]
-    names, chans, Q = (), (), None
     wanted = [c for c in dm.channel_names if c != "te"]
-    if wanted:
-        fr = mesh_forces.frame(st.geometry, model.structure.mounting_angle, model.structure.pinion_hand,
-                               pinion_centre=st.coordinates[st.pinion_node], flank="coast")
-        cols = [c for c in mesh_forces.columns(tables, fr, flank="coast") if c.channel in wanted]
-        Q = np.zeros((st.n_dof, len(cols)))
-        for c, col in enumerate(cols):
-            Q[st.mesh.dof_map(), c] = col.vector
-            u = np.asarray(col.u, dtype=float).reshape(n_angle, nts)
-            rows.append(dyn.padded_rows(u - u.mean(axis=0), n_angle, nts))
-        names = tuple(c.name for c in cols)
-        chans = tuple(c.channel for c in cols)
+    cols, Q, du, _ = flank_columns(model, st, tables, wanted, n_angle, nts, flank="coast")
+    rows = [dyn.padded_rows(ste - mean, n_angle, nts)] + [dyn.padded_rows(d, n_angle, nts) for d in
+                                                          (du if du is not None else ())]
+    names = tuple(c.name for c in cols)
+    chans = tuple(c.channel for c in cols)
     gamma = (modal.Phi[:, keep].T @ Q).T if Q is not None else np.zeros((0, dm.n_modes))
     x_t = np.ascontiguousarray(np.stack(rows, axis=1))
     return CoastTables(x_t=x_t, ste_mean=mean, loss_t=dyn.padded_rows(tables["coast_power_loss"], n_angle, nts),
@@ -137,15 +129,7 @@ def _flank(dm, torque: float):
 def _read(dm, x_t, angles, torque, speed):
     """The flank's table rows at the sub-step angles: (1 + n_x, len(angles)), the column rows and weights."""
     rows, w = dyn._columns(dm, max(abs(torque), dm.torque[0]), speed)
-    a0 = math.fmod(float(angles[0]), dm.period) / dm.d_angle
-    i0 = int(a0)
-    rel = (angles - angles[0]) / dm.d_angle + (a0 - i0)
-    n = int(rel[-1]) + 2
-    block = x_t[rows, :, i0:i0 + n]
-    window = (w @ block.reshape(len(rows), -1)).reshape(-1, n)
-    j = rel.astype(np.intp)
-    lo = window[:, j]
-    return lo + (rel - j) * (window[:, j + 1] - lo), rows, w
+    return dyn._all_windows(dm, angles, rows, w, x_t), rows, w
 
 
 def _mode(dm) -> str:

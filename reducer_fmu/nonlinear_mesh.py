@@ -55,6 +55,7 @@ import numpy as np
 
 from .contact_law import ContactLaw
 from .structure.integrators import exact_coefficients
+from .structure.modal import residual_response
 
 NEWTON_MAX = 60
 STATE_EXTRA = 3  # nonlinear mode: contact state (+1, 0, -1), contact-loss time (s), impacts
@@ -104,12 +105,10 @@ def mesh_input(structure, modal, keep, V_c, rotor_dof, x_columns, cx_columns, la
         e_rot[rotor_dof] = 1.0
     G = np.stack([V, Vc, e_rot], axis=1)  # (n_dof, 3): the inputs' generalised forces
     Phi = modal.Phi[:, keep]
-    drop = ~keep
-    Phi_d, w2_d = modal.Phi[:, drop], modal.omega2[drop]
     A2 = np.stack([V, Vc])  # approaches are A2 q
 
     def resid(Q):
-        return A2 @ (Phi_d @ ((Phi_d.T @ Q) / w2_d[:, None]))
+        return A2 @ residual_response(modal, keep, Q)
 
     def cols(Q):
         return np.zeros((2, 0)) if Q is None or Q.shape[1] == 0 else resid(Q)

@@ -73,6 +73,19 @@ class ModalResult:
                  "description": self.descriptions[i]} for i in range(n)]
 
 
+def residual_response(modal, keep: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """Static response (n_dof, k) of the modes not in ``keep`` (bool, n) to the forces ``Q`` (n_dof, k).
+
+    ``modal``: a :class:`ModalResult` (or anything with its ``Phi`` and ``omega2``). Their static
+    modal sum ``Phi_d (Phi_d^T Q) / w_d^2``: the truncated modes' residual compliance, without
+    the cancellation of the full static solution minus the kept modes' part (the reducer form's
+    soft driveline makes K ill-conditioned, ~1e13).
+    """
+    drop = ~np.asarray(keep, dtype=bool)
+    Phi_d = modal.Phi[:, drop]
+    return Phi_d @ ((Phi_d.T @ Q) / modal.omega2[drop][:, None])
+
+
 def group_dofs(structure: Structure) -> list[np.ndarray]:
     """Global DOF indices of each group of :data:`GROUPS` (the reducer form's housing group is
     every superelement DOF; a group the structure lacks is empty)."""
