@@ -29,13 +29,13 @@ def main(argv=None) -> int:
                         help="build the native FMU (step in C, no Python in the host)")
     args = parser.parse_args(argv)
 
-    from reducer_fmu.model import ModelError
-    from reducer_fmu.native_core import CompileError
+    from reducer_fmu.model.schema import ModelError
+    from reducer_fmu.fmu.native.binding import CompileError
 
     if args.native:
-        from reducer_fmu.fmu_native_build import build_native_fmu as build
+        from reducer_fmu.fmu.native_build import build_native_fmu as build
     else:
-        from reducer_fmu.fmu_build import build_fmu as build
+        from reducer_fmu.fmu.build import build_fmu as build
     try:
         path = build(args.model, args.out, progress=lambda line: print(line, file=sys.stderr))
     except ModelError as exc:

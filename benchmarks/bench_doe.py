@@ -15,7 +15,7 @@ does (default factors, settling from the model's slowest mode, 2-revolution wind
      (``operating_point_tables``; outputs bit-identical, checked), reuses the contact grid
      and the structure of the previous run, and settles in steps of one mesh cycle.
 2. **Serial against 2 workers.** The ``--samples`` runs (after) with
-   :class:`harness.doe_backends.ProcessBackend` (``--workers 0``: one spawned worker process,
+   :class:`harness.doe.backends.ProcessBackend` (``--workers 0``: one spawned worker process,
    its start included) and with a ``dask.distributed`` ``LocalCluster`` of 2 worker
    processes x 1 thread (``--workers 2``, the cluster start included). The two
    ``runs.csv`` must hold the same values (checked).
@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-# one BLAS thread everywhere, as in the workers (harness.doe_backends.WORKER_ENVIRON)
+# one BLAS thread everywhere, as in the workers (harness.doe.backends.WORKER_ENVIRON)
 for _k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_k, "1")
 ROOT = Path(__file__).resolve().parent.parent
@@ -80,11 +80,11 @@ def main(argv=None) -> int:
     p.add_argument("--before", type=int, default=8, help="runs of the per-run comparison (default 8)")
     args = p.parse_args(argv)
 
-    from harness import doe_backends as backends
-    from harness import doe_records as records
-    from harness.doe_study import prepare_study
-    from harness.doe_worker import simulate_run
-    from reducer_fmu.fmu_build import build_fmu
+    from harness.doe import backends as backends
+    from harness.doe import records as records
+    from harness.doe.study import prepare_study
+    from harness.doe.worker import simulate_run
+    from reducer_fmu.fmu.build import build_fmu
 
     ceiling = [parallel_ceiling()]
     with tempfile.TemporaryDirectory(prefix="bench_doe_") as tmp:

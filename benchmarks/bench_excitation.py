@@ -21,9 +21,9 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from reducer_fmu import excitation  # noqa: E402
-from reducer_fmu.model import load_model, with_overrides  # noqa: E402
-from reducer_fmu.transmission_error import solve_load_sharing, solve_load_sharing_stepping  # noqa: E402
+from reducer_fmu.excitation import tables as excitation  # noqa: E402
+from reducer_fmu.model.schema import load_model, with_overrides  # noqa: E402
+from reducer_fmu.excitation.transmission_error import solve_load_sharing, solve_load_sharing_stepping  # noqa: E402
 from timing import best_of  # noqa: E402  (benchmarks/timing.py)
 
 
@@ -48,8 +48,8 @@ def main(path="models/ev_reducer.toml"):
           f"both flanks / drive flank: {min(t_all) / min(t_drive):.2f}")
 
     # the channels' cost in the FMU's step: dynamics.step in a loop, 20 kHz, 4400 rpm
-    from reducer_fmu import dynamics
-    from reducer_fmu.model import RPM
+    from reducer_fmu.dynamics import forced_response as dynamics
+    from reducer_fmu.model.schema import RPM
 
     per_step = {}
     for label, ch in (("every channel", None), ("TE channel alone", ("te",))):

@@ -4,11 +4,11 @@ Command: ``OMP_NUM_THREADS=1 python benchmarks/bench_fmu.py [MODEL] [--repeats N
 
 Builds, into a temporary folder:
 
-* the native FMU (:func:`reducer_fmu.fmu_native_build.build_native_fmu`) and a **null native
+* the native FMU (:func:`reducer_fmu.fmu.native_build.build_native_fmu`) and a **null native
   FMU**: the same FMU with its binary recompiled with ``-DEVR_NULL_STEP`` (same
   modelDescription, resource file, FMI layer and input checks; ``evr_core_step`` returns
   before stepping);
-* the pythonfmu FMU (:func:`reducer_fmu.fmu_build.build_fmu`, timed; its slave steps in
+* the pythonfmu FMU (:func:`reducer_fmu.fmu.build.build_fmu`, timed; its slave steps in
   the compiled core) and its **null FMU** (``benchmarks/null_fmu``: pythonfmu, the
   product's inputs and 17 Real outputs, ``do_step`` does nothing).
 
@@ -47,7 +47,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 # the run-up's rate = the FMUs' DefaultExperiment step (20 us); libcosim at it and at 51.2 kHz
-from harness.runup_job import DEFAULT_SAMPLE_RATE as RATE_HZ  # noqa: E402
+from harness.runup.job import DEFAULT_SAMPLE_RATE as RATE_HZ  # noqa: E402
 DURATION_S = 2.0
 RPM_START, RPM_END, TORQUE_NM = 600.0, 6000.0, 50.0
 LIBCOSIM_STEPS_NS = (round(1e9 / RATE_HZ), 19_531)
@@ -87,7 +87,7 @@ per = {k: (best[k] - one[k]) / (steps - 1) for k in dirs}
 
 # where the time goes without FMI: the C core through ctypes, the pythonfmu slave directly
 from reducer_fmu import core_resource, native_core
-from reducer_fmu.fmu_slave import EVReducer
+from reducer_fmu.fmu.slave import EVReducer
 n = steps
 speed = np.interp(np.arange(n) * h, [0.0, duration], [rpm0 * rpm, rpm1 * rpm])
 slave = EVReducer(instance_name="bench", resources=dirs["python"] + "/resources")
@@ -157,9 +157,9 @@ def build_all(model, tmp: Path) -> tuple[dict, dict]:
     sys.path.insert(0, str(HERE / "null_fmu"))
     from build import build_null_fmu
 
-    from reducer_fmu.fmu_build import build_fmu
-    from reducer_fmu.fmu_native_build import build_native_fmu
-    from reducer_fmu.native_core import FMI_SOURCES, compile_library
+    from reducer_fmu.fmu.build import build_fmu
+    from reducer_fmu.fmu.native_build import build_native_fmu
+    from reducer_fmu.fmu.native.binding import FMI_SOURCES, compile_library
 
     times = {}
     t0 = time.perf_counter()

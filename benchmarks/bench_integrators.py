@@ -20,7 +20,7 @@ import numpy as np  # noqa: E402
 import scipy.linalg as sla  # noqa: E402
 import scipy.signal as sig  # noqa: E402
 
-from reducer_fmu.structure.integrators import (  # noqa: E402
+from reducer_fmu.dynamics.integrators import (  # noqa: E402
     exact_coefficients, exact_step, modal_acceleration, newmark_coefficients, newmark_step)
 from timing import best_of  # noqa: E402  (benchmarks/timing.py)
 

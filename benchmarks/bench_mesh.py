@@ -4,12 +4,12 @@ Command: ``OMP_NUM_THREADS=1 python benchmarks/bench_mesh.py [MODEL] [--repeats 
 
 Builds, into a temporary folder, the pythonfmu FMU (its slave steps in the compiled core),
 the same FMU without ``resources/libevr_core.so`` (its slave steps in numpy,
-:mod:`reducer_fmu.mesh_step`) and the native FMU. Then, in one fresh interpreter,
+:mod:`reducer_fmu.dynamics.mesh_step`) and the native FMU. Then, in one fresh interpreter,
 ``fmpy.simulate_fmu`` runs each of the three with ``nonlinear_mesh`` false and true at
 3000 rpm, 50 N.m held, at the FMUs' default rate 50 kHz (20 us) for ``--duration`` s,
 recording every Real output; the six runs alternate, best of N; a run of one step is
 subtracted to quote the per-step cost without instantiation and initialisation. In the same
-interpreter, without FMI: :func:`reducer_fmu.dynamics.step` (numpy) and the C core's step
+interpreter, without FMI: :func:`reducer_fmu.dynamics.forced_response.step` (numpy) and the C core's step
 through ctypes, each in a Python loop, linear and nonlinear.
 
 Printed: per-step costs (us) and the ratio nonlinear / linear per kind (issue 12's target
@@ -69,7 +69,7 @@ per = {k: (best[k] - one[k]) / (steps - 1) for k in best}
 
 # without FMI: numpy's step and the C core's step in a Python loop
 from reducer_fmu import core_resource, dynamics, excitation, native_core
-from reducer_fmu.model import load_model
+from reducer_fmu.model.schema import load_model
 res_dir = dirs["python"] + "/resources"
 info = json.load(open(res_dir + "/build_info.json"))
 model = load_model(res_dir + "/" + info["model_file"])
@@ -105,10 +105,10 @@ json.dump({"per": per, "total": best, "one_step": one, "steps": steps, "end_time
 
 def build_all(model, tmp: Path) -> dict:
     """The three FMUs extracted in ``tmp``: ``{kind: dir}``."""
-    from reducer_fmu import excitation
-    from reducer_fmu.fmu_build import build_fmu
-    from reducer_fmu.fmu_native_build import build_native_fmu
-    from reducer_fmu.model import load_model
+    from reducer_fmu.excitation import tables as excitation
+    from reducer_fmu.fmu.build import build_fmu
+    from reducer_fmu.fmu.native_build import build_native_fmu
+    from reducer_fmu.model.schema import load_model
 
     tables = excitation.build_tables(load_model(model))
     files = {"python": build_fmu(model, tmp / "python", tables=tables),

@@ -7,7 +7,7 @@ The default model (models/ev_reducer.toml, TE channel only), ``mesh_model = "non
 of every run, so every run sees the same input), to 12 ms. The pinion leaves the drive flank,
 crosses the backlash and hits the coast flank. Runs with communication steps 40, 20, 10 and
 5 us; their sub-step follows from the step (at most one table increment per sub-step at the
-tables' top speed, reducer_fmu.dynamics.propagator), so it is printed too; a last run at
+tables' top speed, reducer_fmu.dynamics.forced_response.propagator), so it is printed too; a last run at
 h = 5 us with 10 sub-steps (tau = 0.5 us) is the reference the others are compared with.
 
 Printed per run: the impact time (first step end with the coast flank loaded after the
@@ -30,9 +30,10 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from reducer_fmu import dynamics, excitation  # noqa: E402
-from reducer_fmu.model import load_model  # noqa: E402
-from reducer_fmu.nonlinear_mesh import sub_step  # noqa: E402
+from reducer_fmu.dynamics import forced_response as dynamics
+from reducer_fmu.excitation import tables as excitation  # noqa: E402
+from reducer_fmu.model.schema import load_model  # noqa: E402
+from reducer_fmu.dynamics.nonlinear_mesh import sub_step  # noqa: E402
 
 MODEL = Path(__file__).resolve().parent.parent / "models" / "ev_reducer.toml"
 RPM, T_HIGH, T_LOW = 3000.0, 50.0, -50.0

@@ -5,7 +5,7 @@ Run: ``OMP_NUM_THREADS=1 python benchmarks/bench_nonlinear_vs_linear.py``
 The default model (2.5 um pinion waviness, every channel on), its full excitation tables, at
 50, 100 and 200 N.m and 3000 and 6000 rpm, each model from its quasi-static start, settled and
 analysed over whole excitation periods exactly as ``examples/mesh_model_comparison.py`` does
-(its ``run``: order-23 RMS acceleration per output, harness.doe_metrics). Printed: the order-23
+(its ``run``: order-23 RMS acceleration per output, harness.doe.metrics). Printed: the order-23
 RMS combined over the outputs (root of the summed squares) of the linear and the nonlinear model,
 their relative difference and that of the worst output carrying at least a tenth of the largest
 amplitude; then the same for the constant-stiffness law of tests/test_nonlinear_linear_limit.py
@@ -28,10 +28,11 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from harness.doe_metrics import sampling_plan  # noqa: E402
-from harness.runup_job import DEFAULT_SAMPLE_RATE  # noqa: E402
-from reducer_fmu import dynamics, excitation, transmission_error  # noqa: E402
-from reducer_fmu.model import load_model  # noqa: E402
+from harness.doe.metrics import sampling_plan  # noqa: E402
+from harness.runup.job import DEFAULT_SAMPLE_RATE  # noqa: E402
+from reducer_fmu.dynamics import forced_response as dynamics
+from reducer_fmu.excitation import tables as excitation, transmission_error  # noqa: E402
+from reducer_fmu.model.schema import load_model  # noqa: E402
 
 TORQUES = (50.0, 100.0, 200.0)
 RPMS = (3000.0, 6000.0)

@@ -29,10 +29,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from timing import best_of  # noqa: E402
 
-from harness import model_orders, nvh_files, order_peaks, order_spectra, runup, runup_job  # noqa: E402
-from harness.campbell import campbell  # noqa: E402
-from reducer_fmu import dynamics, excitation, steady_state  # noqa: E402
-from reducer_fmu.model import RPM, load_model  # noqa: E402
+from harness.orders import model_orders, peaks as order_peaks, spectra as order_spectra
+from harness.output import nvh_files
+from harness.runup import ramp as runup, job as runup_job  # noqa: E402
+from harness.orders.campbell_diagram import campbell  # noqa: E402
+from reducer_fmu.dynamics import forced_response as dynamics, steady_state
+from reducer_fmu.excitation import tables as excitation  # noqa: E402
+from reducer_fmu.model.schema import RPM, load_model  # noqa: E402
 
 FS = runup_job.DEFAULT_SAMPLE_RATE
 

@@ -32,7 +32,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy.linalg as sla  # noqa: E402
 
-from reducer_fmu.model import load_model  # noqa: E402
+from reducer_fmu.model.schema import load_model  # noqa: E402
 from reducer_fmu.structure import assembly  # noqa: E402
 from reducer_fmu.structure.modal import modal_analysis  # noqa: E402
 from timing import best_of  # noqa: E402  (benchmarks/timing.py)
@@ -44,11 +44,11 @@ STUDY = ROOT / "models" / "ev_reducer_study.toml"
 _BUILD = """
 import json, resource, sys, time
 t0 = time.perf_counter()
-from reducer_fmu.model import load_model, with_overrides
-from reducer_fmu.structure.superelement import housing_superelement
+from reducer_fmu.model.schema import load_model, with_overrides
+from reducer_fmu.structure.solid.superelement import housing_superelement
 # the modules the look-up itself needs (numpy/scipy, the assembly's geometry): every FMU build
 # and model load imports them anyway, so they are timed apart from the look-up
-import reducer_fmu.structure.assembly, reducer_fmu.structure.housing_build, reducer_fmu.structure.superelement_io
+import reducer_fmu.structure.assembly, reducer_fmu.structure.solid.housing_build, reducer_fmu.structure.solid.superelement_io
 m = load_model(sys.argv[1])
 if sys.argv[2] == "cold":
     m = with_overrides(m, **{"housing.superelement_file": ""})
@@ -65,7 +65,7 @@ print(json.dumps({"import_load_s": t1 - t0, "first_s": t2 - t1, "memo_s": t3 - t
 _FMU = """
 import json, resource, sys, time
 t0 = time.perf_counter()
-from reducer_fmu.fmu_build import build_fmu
+from reducer_fmu.fmu.build import build_fmu
 build_fmu(sys.argv[1], sys.argv[2])
 print(json.dumps({"seconds": time.perf_counter() - t0,
                   "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3}))

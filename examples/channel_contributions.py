@@ -2,7 +2,7 @@
 
 Run: ``python examples/channel_contributions.py [MODEL] [--rpm 4400 5800] [--torque 50] [--out FILE.json]``
 
-At each speed the FMU's dynamic model (reducer_fmu.dynamics, the same tables and modes)
+At each speed the FMU's dynamic model (reducer_fmu.dynamics.forced_response, the same tables and modes)
 runs at constant speed and torque: 5 time constants of the slowest mode to settle, then
 8 pinion revolutions at 51.2 kHz. Printed per bearing seat and direction: the RMS of the
 mesh order (23) and the overall RMS of the acceleration for the channels added one at a
@@ -19,8 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from reducer_fmu import channel_response, dynamics, excitation
-from reducer_fmu.model import RPM, load_model, with_overrides
+from reducer_fmu.dynamics import channel_response, forced_response as dynamics
+from reducer_fmu.excitation import tables as excitation
+from reducer_fmu.model.schema import RPM, load_model, with_overrides
 from reducer_fmu.structure.assembly import SEAT_ORDER
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -5,7 +5,7 @@ The nonlinear mesh runs the trace as it is. The linear mesh cannot go through ze
 tables' smallest torque where the trace goes below it, the sign kept, which is what a user of
 a linear-only tool would have to do. Printed: the contact-loss time fraction and the impact
 count of the nonlinear run, and per torque reversal of the trace (tip-in, tip-out: the
-windows of :func:`harness.drive_trace.torque_reversals`, +/- 50 ms) the peak housing
+windows of :func:`harness.cycle.trace.torque_reversals`, +/- 50 ms) the peak housing
 acceleration (m/s2, the largest |a| over the x, y, z rows of each output location) for both
 meshes. (The cycle job reports the peak of the vector magnitude instead.)
 
@@ -25,9 +25,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from harness import drive_trace  # noqa: E402
-from reducer_fmu import dynamics, excitation  # noqa: E402
-from reducer_fmu.model import load_model  # noqa: E402
+from harness.cycle import trace as drive_trace  # noqa: E402
+from reducer_fmu.dynamics import forced_response as dynamics
+from reducer_fmu.excitation import tables as excitation  # noqa: E402
+from reducer_fmu.model.schema import load_model  # noqa: E402
 
 
 def run(dm, speed, torque, h):

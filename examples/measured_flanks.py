@@ -6,7 +6,7 @@ Run: ``python examples/measured_flanks.py [--out results/measured_flanks]``
    (a ghost component q = 70, a tooth-periodic one q = 46 = 2 z1, a long ghost wave q = 13), adds
    white noise of 5 % of the signal RMS and a random offset and slope per trace (pitch and
    slope deviations), leaves 3 teeth unmeasured, and writes the CSV a measuring machine
-   would (``pinion_traces.csv``, layout of reducer_fmu.measured_flanks).
+   would (``pinion_traces.csv``, layout of reducer_fmu.excitation.measured_flanks).
 2. Fits the components (``reducer flanks``' fit) and prints recovered against true.
 3. Writes a model that reads the traces (``[surface.pinion.measured]``) and compares the
    loaded STE at the operating point for the true spectrum, the fitted components and
@@ -23,9 +23,9 @@ from types import SimpleNamespace as NS
 
 import numpy as np
 
-from reducer_fmu import excitation, measured_flanks as mf, waviness
-from reducer_fmu.geometry import pair_geometry
-from reducer_fmu.model import load_model, with_overrides
+from reducer_fmu.excitation import tables as excitation, measured_flanks as mf, waviness
+from reducer_fmu.excitation.geometry import pair_geometry
+from reducer_fmu.model.schema import load_model, with_overrides
 
 ROOT = Path(__file__).resolve().parent.parent
 TRUE = (NS(pp=2.5e-6, waves_per_rev=70, theta=math.radians(20.0), phase=0.7),

@@ -2,7 +2,7 @@
 
 For each torque of a sweep at a constant pinion speed, both mesh models run from their
 quasi-static start, settle, and the order amplitudes are taken over whole excitation periods
-(:mod:`harness.doe_metrics`). Printed: the order-23 RMS acceleration (m/s2) of each model at
+(:mod:`harness.doe.metrics`). Printed: the order-23 RMS acceleration (m/s2) of each model at
 every acceleration output, combined over the outputs (square root of the summed squares),
 the relative difference (combined, and the worst output among those carrying at least a tenth
 of the largest amplitude), and the share of time with neither flank loaded; then the torque
@@ -25,10 +25,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from harness.doe_metrics import order_amplitudes, sampling_plan  # noqa: E402
-from harness.runup_job import DEFAULT_SAMPLE_RATE  # noqa: E402
-from reducer_fmu import dynamics, excitation  # noqa: E402
-from reducer_fmu.model import load_model, with_overrides  # noqa: E402
+from harness.doe.metrics import order_amplitudes, sampling_plan  # noqa: E402
+from harness.runup.job import DEFAULT_SAMPLE_RATE  # noqa: E402
+from reducer_fmu.dynamics import forced_response as dynamics
+from reducer_fmu.excitation import tables as excitation  # noqa: E402
+from reducer_fmu.model.schema import load_model, with_overrides  # noqa: E402
 
 TORQUES = (5.0, 10.0, 15.0, 20.0, 25.0, 35.0, 50.0, 75.0, 100.0, 150.0, 200.0, 300.0)
 SETTLE_S = 0.15  # the mesh-frequency transient of the 2 % modes above ~1 kHz has decayed (5 time constants 0.04 s)

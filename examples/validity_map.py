@@ -5,7 +5,7 @@ Run: ``python examples/validity_map.py [MODEL] [--waviness-pp 2.5 10]``
 For each pinion waviness amplitude (um; the model's other surface errors unchanged) it builds
 the excitation tables and prints, per torque row of the grid, which speed columns are inside
 the linear model (Y) or outside (-), the contact-loss fraction and the loaded mean mesh
-stiffness against the modal model's (:func:`reducer_fmu.excitation.validity`). An operating
+stiffness against the modal model's (:func:`reducer_fmu.excitation.tables.validity`). An operating
 point is flagged when it is interpolated from a flagged column with nonzero weight, so a
 flagged torque row flags every torque between its neighbours.
 """
@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from reducer_fmu import excitation
-from reducer_fmu.model import load_model, with_overrides
+from reducer_fmu.excitation import tables as excitation
+from reducer_fmu.model.schema import load_model, with_overrides
 
 ROOT = Path(__file__).resolve().parent.parent
 

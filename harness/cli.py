@@ -10,22 +10,20 @@ import argparse
 import importlib
 import sys
 
-DEFAULT_MODEL = "models/ev_reducer.toml"  # the model every job defaults to
-
 
 def _commands() -> dict[str, tuple[str, str]]:
     return {
-        "runup": ("harness.runup_job", "run-up through the FMU: order tracking, resonance table, report (main job)"),
-        "excitation": ("harness.excitation_job", "mesh excitation: stiffness, STE, friction tables and report"),
-        "modes": ("harness.modes_job", "modal analysis of the structural model (natural frequencies, mode shapes)"),
-        "housing": ("harness.housing_job", "housing superelement: build/refresh, mesh and mode summary, export (npz/mtx/op4)"),
-        "calibrate": ("harness.calibrate_job", "model updating of the structural model against the study's modal table"),
-        "orders": ("harness.orders_job", "steady-state order response of the model at every speed (no time "
+        "runup": ("harness.runup.job", "run-up through the FMU: order tracking, resonance table, report (main job)"),
+        "excitation": ("harness.jobs.excitation", "mesh excitation: stiffness, STE, friction tables and report"),
+        "modes": ("harness.jobs.modes", "modal analysis of the structural model (natural frequencies, mode shapes)"),
+        "housing": ("harness.jobs.housing", "housing superelement: build/refresh, mesh and mode summary, export (npz/mtx/op4)"),
+        "calibrate": ("harness.jobs.calibrate", "model updating of the structural model against the study's modal table"),
+        "orders": ("harness.jobs.orders", "steady-state order response of the model at every speed (no time "
                                          "simulation): the run-up's reference"),
-        "doe": ("harness.doe_job", "sensitivity study (Latin hypercube through the FMU, contributions, Pareto charts)"),
-        "cycle": ("harness.cycle_job", "drive cycle through the FMU: a speed/torque trace, contact loss and impacts, "
+        "doe": ("harness.doe.job", "sensitivity study (Latin hypercube through the FMU, contributions, Pareto charts)"),
+        "cycle": ("harness.cycle.job", "drive cycle through the FMU: a speed/torque trace, contact loss and impacts, "
                                        "tip-in/tip-out peaks, spectrograms, orders"),
-        "flanks": ("harness.flanks_job", "measured flank traces: whole-gear waviness map, fitted components"),
+        "flanks": ("harness.jobs.flanks", "measured flank traces: whole-gear waviness map, fitted components"),
     }
 
 
@@ -42,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     # imported here, not at module level: spawned worker processes re-import the main
     # module, and a module-level import would put the repository's reducer_fmu in every
     # worker ahead of the copy bundled in the FMU
-    from reducer_fmu.model import ModelError
+    from reducer_fmu.model.schema import ModelError
 
     try:
         return int(modules[args.command].run(args) or 0)

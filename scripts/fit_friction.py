@@ -8,7 +8,7 @@ The study identifies b0..b9 of
 
 (Ph GPa, eta0 mPa.s, Ve m/s, R m, h/Ra dimensionless) "from numerical regression"
 but prints no values. This script identifies them against the closest published
-model, Xu, Kahraman et al. 2007 (method.md section 3; reducer_fmu.friction.mu_xu2007),
+model, Xu, Kahraman et al. 2007 (method.md section 3; reducer_fmu.excitation.friction.mu_xu2007),
 over the operating envelope of the model's gear pair:
 
 * input speed 500 - 10000 rpm (log-spaced), input torque 10 - 300 N.m (log-spaced);
@@ -21,7 +21,7 @@ over the operating envelope of the model's gear pair:
   carries Xu's viscosity trend, so the coefficients stay usable if [lubricant] changes.
 * load per unit length from the input torque: F_n = T / (rb1 cos(beta_b)) over the
   mean total contact-line length b eps_alpha / cos(beta_b); Ph (Hertz) and h
-  (Dowson-Toyoda central) from reducer_fmu.friction at each point.
+  (Dowson-Toyoda central) from reducer_fmu.excitation.friction at each point.
 
 Eq. 2 is linear in ln mu. It is over-parametrised, and the fit fixes two coefficients:
 
@@ -56,9 +56,9 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from reducer_fmu import friction  # noqa: E402
-from reducer_fmu.geometry import pair_geometry  # noqa: E402
-from reducer_fmu.model import RPM, UM, load_model  # noqa: E402
+from reducer_fmu.excitation import friction  # noqa: E402
+from reducer_fmu.excitation.geometry import pair_geometry  # noqa: E402
+from reducer_fmu.model.schema import RPM, UM, load_model  # noqa: E402
 
 DEFAULT_MODEL = ROOT / "models" / "ev_reducer.toml"
 SR_NEAR_PITCH = 0.05  # quality is also reported without |SR| < this (mu -> 0 there, errors irrelevant)

@@ -12,8 +12,8 @@ import pytest
 
 os.environ["REDUCER_FMU_CACHE"] = tempfile.mkdtemp(prefix="reducer_fmu_test_cache_")
 
-from reducer_fmu.geometry import pair_geometry
-from reducer_fmu.model import load_model
+from reducer_fmu.excitation.geometry import pair_geometry
+from reducer_fmu.model.schema import load_model
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_MODEL = ROOT / "models" / "ev_reducer.toml"
@@ -40,7 +40,7 @@ def study_model():
 @pytest.fixture(scope="session")
 def coarse_model(model):
     """The default model with a coarse housing mesh (built once per session, ~20 s)."""
-    from reducer_fmu.model import with_overrides
+    from reducer_fmu.model.schema import with_overrides
 
     return with_overrides(model, **COARSE)
 
@@ -48,7 +48,7 @@ def coarse_model(model):
 @pytest.fixture(scope="session")
 def default_tables(model):
     """The excitation tables of the default model (as the FMU bundles them)."""
-    from reducer_fmu import excitation
+    from reducer_fmu.excitation import tables as excitation
 
     return excitation.build_tables(model)
 
@@ -56,7 +56,7 @@ def default_tables(model):
 @pytest.fixture(scope="session")
 def pythonfmu_fmu(tmp_path_factory, default_tables):
     """The pythonfmu FMU of the default model (tests copy or extract it, never change it)."""
-    from reducer_fmu.fmu_build import build_fmu
+    from reducer_fmu.fmu.build import build_fmu
 
     return build_fmu(DEFAULT_MODEL, tmp_path_factory.mktemp("pythonfmu"), tables=default_tables)
 
@@ -64,6 +64,6 @@ def pythonfmu_fmu(tmp_path_factory, default_tables):
 @pytest.fixture(scope="session")
 def default_dm(model, default_tables):
     """The FMU's modal model of the default model (default cut-off and gain)."""
-    from reducer_fmu import dynamics
+    from reducer_fmu.dynamics import forced_response as dynamics
 
     return dynamics.build_dynamic_model(model, default_tables)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from reducer_fmu.model import ModelError, parse_model, with_overrides
+from reducer_fmu.model.schema import ModelError, parse_model, with_overrides
 from reducer_fmu.structure import assembly
 from reducer_fmu.structure.gear import blank_properties
 from reducer_fmu.structure.housing import parametric_housing
@@ -155,7 +155,7 @@ def test_damping_is_rayleigh_on_the_structure_plus_mesh(model, structure):
 
 def test_mean_mesh_stiffness_is_in_the_expected_range(k_mesh, model, geometry):
     """method.md section 1: ~3.2e8 (ISO) to ~3.9e8 N/m (potential energy, transverse pair)."""
-    from reducer_fmu import stiffness
+    from reducer_fmu.excitation import stiffness
 
     assert 2.8e8 < k_mesh < 5.1e8
     phi = assembly.mesh_cycle_angles(geometry, 8)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from harness.cli import main
-from reducer_fmu.model import load_model
+from reducer_fmu.model.schema import load_model
 from reducer_fmu.structure import assembly, calibration
 from reducer_fmu.structure.calibration import CALIBRATED_MARK, DEFAULT_PARAMETERS, rewrite_values
 

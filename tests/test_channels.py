@@ -11,8 +11,9 @@ import math
 import numpy as np
 import pytest
 
-from reducer_fmu import channel_response, dynamics, excitation, friction, mesh_forces, stiffness
-from reducer_fmu.model import RPM, with_overrides
+from reducer_fmu.dynamics import channel_response, forced_response as dynamics, mesh_forces
+from reducer_fmu.excitation import tables as excitation, friction, stiffness
+from reducer_fmu.model.schema import RPM, with_overrides
 from reducer_fmu.structure.assembly import build_structure
 
 T, W = 50.0, 4400 * RPM
@@ -142,7 +143,7 @@ def _fine_grid_centroids(model, phi, n_points=4000):
     stiffness (per unit width) evaluated at each point (the point grid's own error is about
     one point's load at the path ends, ~0.2 % of the centroid's swing here).
     """
-    from reducer_fmu.geometry import pair_geometry
+    from reducer_fmu.excitation.geometry import pair_geometry
 
     g = pair_geometry(model.pair)
     z = (np.arange(n_points) + 0.5) * g.b / n_points
@@ -336,7 +337,7 @@ def test_te_channel_off_leaves_the_mesh_force_static(model, small_tables, struct
 def test_channel_columns_describe_the_step_completely(model, small_tables, structure):
     # C1: a step written only against DynamicModel.channel_columns (what a native core reads),
     # exact FOH sub-step by sub-step, reproduces dynamics.step's accelerations, DTE and mesh force
-    from reducer_fmu.structure.integrators import exact_coefficients, exact_step
+    from reducer_fmu.dynamics.integrators import exact_coefficients, exact_step
 
     dm = dynamics.build_dynamic_model(model, small_tables, structure=structure)
     cols = dm.channel_columns
@@ -381,14 +382,14 @@ def test_channel_columns_describe_the_step_completely(model, small_tables, struc
 def test_steady_state_channel_shares_add_up_to_the_steady_state(model, small_tables, structure):
     # the run-up report's default shares: each channel's steady-state response, summed as complex
     # coefficients; every channel together is the run-up's steady-state reference itself
-    from harness import channel_shares
-    from reducer_fmu.steady_state import steady_state_orders
+    from harness.runup import channel_shares
+    from reducer_fmu.dynamics.steady_state import steady_state_orders
 
     dm = dynamics.build_dynamic_model(model, small_tables, structure=structure)
     rpm = np.linspace(2500.0, 5500.0, 31)
     orders = [23.0, 46.0, 70.0]
     ana = channel_shares.steady_channels(dm, orders, rpm, 50.0, "rms", 2e-5)
-    from harness.runup import CHANNELS
+    from harness.runup.ramp import CHANNELS
 
     total = steady_state_orders(dm, orders, rpm * RPM, 50.0, scaling="rms", step_size=2e-5,
                                 outputs=CHANNELS).amplitude  # the shares are of the 12 seat channels
@@ -429,7 +430,7 @@ def test_runup_report_marks_the_operating_points_outside_the_linear_model(model,
     # C3 in the run-up: 10 N.m opens contacts in the default tables (the default 50 N.m does not);
     # a run at 15 N.m reads the flagged 10 N.m column, so the report lists it, the channel shares
     # flag every speed of the run and mark the resonance rows; a run at 50 N.m marks nothing
-    from harness import channel_shares, runup_report
+    from harness.runup import channel_shares, report as runup_report
 
     tabs = excitation.build_tables(model, torques=[10.0, 25.0, 50.0], speeds=[2000 * RPM, 4000 * RPM])
     dm = dynamics.build_dynamic_model(model, tabs, structure=structure)

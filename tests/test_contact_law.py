@@ -1,12 +1,12 @@
-"""The contact law of both flanks (reducer_fmu.contact_law) against the load-sharing solve it inverts."""
+"""The contact law of both flanks (reducer_fmu.excitation.contact_law) against the load-sharing solve it inverts."""
 import math
 
 import numpy as np
 import pytest
 
-from reducer_fmu import contact_law as cl
-from reducer_fmu.transmission_error import contact_law as law_arrays
-from reducer_fmu.transmission_error import contact_loads, solve_approach
+from reducer_fmu.excitation import contact_law as cl
+from reducer_fmu.excitation.transmission_error import contact_law as law_arrays
+from reducer_fmu.excitation.transmission_error import contact_loads, solve_approach
 
 
 def _random_mesh(seed=1, n_pos=7, n_c=30):

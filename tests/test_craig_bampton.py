@@ -8,7 +8,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from reducer_fmu.structure import craig_bampton, solid_fe
+from reducer_fmu.structure.solid import craig_bampton, solid_fe
 
 MOUNT_K = 5e8
 

@@ -6,11 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from harness import cycle_analysis as ca
+from harness.cycle import analysis as ca
 from harness.cli import main
-from harness.cycle_job import mesh_start
-from harness.drive_trace import RPM, Reversal, read_trace, resample
-from harness.runup import OptionError, model_channels
+from harness.cycle.job import mesh_start
+from harness.cycle.trace import RPM, Reversal, read_trace, resample
+from harness.runup.ramp import OptionError, model_channels
 
 from conftest import DEFAULT_MODEL, ROOT
 
@@ -192,8 +192,8 @@ def test_the_job_does_not_import_the_dynamic_model():
     import subprocess
     import sys
 
-    code = ("import sys, harness.cycle_job, harness.cycle_plots, harness.cycle_analysis, harness.drive_trace; "
-            "print(sorted(m for m in sys.modules if m.startswith('reducer_fmu.dynamics') or "
-            "m.startswith('reducer_fmu.fmu_slave')))")
+    code = ("import sys, harness.cycle.job, harness.cycle.plots, harness.cycle.analysis, harness.cycle.trace; "
+            "print(sorted(m for m in sys.modules if m.startswith('reducer_fmu.dynamics.forced_response') or "
+            "m.startswith('reducer_fmu.fmu.slave')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
     assert out.stdout.strip() == "[]"

@@ -11,8 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from harness.contributions import QUADRATIC_ANOVA_DEFINITION, analyse_metric, quadratic_anova
-from harness.doe_design import (
+from harness.doe.contributions import QUADRATIC_ANOVA_DEFINITION, analyse_metric, quadratic_anova
+from harness.doe.design import (
     DEFAULT_FACTORS,
     batch_sizes,
     code_inputs,
@@ -24,7 +24,7 @@ from harness.doe_design import (
     parse_factor,
     run_id,
 )
-from harness.surrogates import fit_quadratic, quadratic_basis
+from harness.doe.surrogates import fit_quadratic, quadratic_basis
 
 UNIT3 = {"x1": (-1.0, 1.0), "x2": (-1.0, 1.0), "x3": (-1.0, 1.0)}
 NAMES = list(UNIT3)

@@ -21,17 +21,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness import doe_backends as backends
-from harness import doe_metrics as metrics
-from harness import doe_records as records
-from harness import doe_worker as worker
-from harness.doe_design import Factor, StudyError, resolve_factors
-from harness.doe_worker import RunSpec
-from harness.doe_adaptive import adaptive_study
-from harness.doe_study import FACTOR_PARAMETERS, HEADLINE_SEAT, assemble_study
-from harness.doe_report import write_outputs
-from harness.runup_job import DEFAULT_SAMPLE_RATE
-from reducer_fmu.model import DEG, RPM, UM
+from harness.doe import backends as backends
+from harness.doe import metrics as metrics
+from harness.doe import records as records
+from harness.doe import worker as worker
+from harness.doe.design import Factor, StudyError, resolve_factors
+from harness.doe.worker import RunSpec
+from harness.doe.adaptive import adaptive_study
+from harness.doe.study import FACTOR_PARAMETERS, HEADLINE_SEAT, assemble_study
+from harness.doe.report import write_outputs
+from harness.runup.job import DEFAULT_SAMPLE_RATE
+from reducer_fmu.model.schema import DEG, RPM, UM
 
 from conftest import DEFAULT_MODEL, ROOT
 
@@ -225,7 +225,7 @@ def test_resumed_study_estimates_the_time_left_from_this_sessions_runs(tmp_path)
     the 6 found finished) and not 21 s (counting the backend start in the rate)."""
     import io
 
-    from harness.progress import Progress
+    from harness.output.progress import Progress
 
     specs, fmu = _specs(10), worker.FmuSource("none.fmu", "0" * 64)
     path = tmp_path / "runs.csv"
@@ -353,9 +353,9 @@ def test_tracked_orders_of_the_default_model():
     same default top order. The default model (z1 = 23, pinion q = 70) gives the mesh orders
     23 k up to 4 x 23 and the waviness order 70 with its sidebands |23 k +/- 70| up to 70 + 23.
     A model without waviness of its own gets the orders of the waviness its runs will have."""
-    from harness.doe_study import study_orders
-    from harness.model_orders import tracked_orders
-    from reducer_fmu.model import load_model, with_overrides
+    from harness.doe.study import study_orders
+    from harness.orders.model_orders import tracked_orders
+    from reducer_fmu.model.schema import load_model, with_overrides
 
     model = load_model(DEFAULT_MODEL)
     factors = resolve_factors([], FMU_PARAMS, FACTOR_PARAMETERS)
@@ -376,12 +376,12 @@ def test_every_waviness_component_and_ra_are_factors_and_the_orders_follow_them(
     """Issue 10 in the DOE: any Real field of any waviness component of either member is a factor
     (display units, or the raw FMU parameter in SI), reaching the FMU in SI; the study's orders and
     period are those of the model with each varied amplitude at the top of its range."""
-    from harness.doe_study import factor_aliases, study_orders, wavy_model
-    from harness.model_orders import tracked_orders
-    from reducer_fmu.fmu_interface import parameters_for
-    from reducer_fmu.model import load_model, with_overrides
-    from reducer_fmu.surface import excitation_period
-    from reducer_fmu.geometry import pair_geometry
+    from harness.doe.study import factor_aliases, study_orders, wavy_model
+    from harness.orders.model_orders import tracked_orders
+    from reducer_fmu.fmu.variables import parameters_for
+    from reducer_fmu.model.schema import load_model, with_overrides
+    from reducer_fmu.excitation.surface import excitation_period
+    from reducer_fmu.excitation.geometry import pair_geometry
 
     base = load_model(DEFAULT_MODEL)
     model = with_overrides(base, **{"surface.pinion.components": [{"pp_um": 0.0, "waves_per_rev": 31,
@@ -521,13 +521,13 @@ def test_adaptive_study_extends_and_stops_at_the_budget_with_the_warning(tmp_pat
 # ------------------------------------------------------------------ the real FMU (slow)
 @pytest.fixture(scope="module")
 def fmu_file(tmp_path_factory):
-    from reducer_fmu.fmu_build import build_fmu
+    from reducer_fmu.fmu.build import build_fmu
 
     return build_fmu(DEFAULT_MODEL, tmp_path_factory.mktemp("doe_fmu"))
 
 
 def _study(fmu_file, samples, seed=1, **kw):
-    from harness.doe_study import prepare_study
+    from harness.doe.study import prepare_study
 
     return prepare_study(fmu_path=fmu_file, samples=samples, seed=seed, **kw)
 

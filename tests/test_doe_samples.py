@@ -1,7 +1,7 @@
 """`reducer doe` refuses a design too small for its analysis before anything is built or run."""
 import pytest
 
-from harness import doe_job, doe_study
+from harness.doe import job as doe_job, study as doe_study
 from harness.cli import main
 
 from conftest import DEFAULT_MODEL
@@ -30,7 +30,7 @@ def test_too_few_samples_are_refused_naming_the_minimum(tmp_path, capsys, nothin
 
 
 def test_minimum_is_one_more_than_the_quadratic_terms():
-    from harness.surrogates import quadratic_terms
+    from harness.doe.surrogates import quadratic_terms
 
     for k in range(1, 6):
         assert doe_study.minimum_samples(k) == len(quadratic_terms([f"x{i}" for i in range(k)])) + 1

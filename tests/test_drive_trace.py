@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from harness.drive_trace import RPM, TraceError, grid_times, line_at, read_trace, resample, torque_reversals
+from harness.cycle.trace import RPM, TraceError, grid_times, line_at, read_trace, resample, torque_reversals
 
 HEADER = "# a comment line\ntime_s,motor_speed_rpm,motor_torque_nm\n"  # the header is line 2
 

@@ -5,10 +5,11 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from reducer_fmu import dynamics, excitation
-from reducer_fmu.model import RPM, with_overrides
+from reducer_fmu.dynamics import forced_response as dynamics
+from reducer_fmu.excitation import tables as excitation
+from reducer_fmu.model.schema import RPM, with_overrides
 from reducer_fmu.structure.assembly import build_structure
-from reducer_fmu.structure.integrators import exact_coefficients, exact_step
+from reducer_fmu.dynamics.integrators import exact_coefficients, exact_step
 
 
 
@@ -187,7 +188,7 @@ def test_seat_response_static_limit_and_consistency(model, small_tables, structu
     n = dm.n_modes
     terms = np.abs(dm.phi_out) @ np.abs(state[2:2 + n]) + np.abs(dm.r_out) * dm.k_n * dm.cos_beta_b * abs(u)
     if dm.n_x:  # the further columns' generalised forces, each solved statically on its own
-        from reducer_fmu import mesh_forces
+        from reducer_fmu.dynamics import mesh_forces
         fr = mesh_forces.frame(st.geometry, model.structure.mounting_angle, model.structure.pinion_hand,
                                pinion_centre=st.coordinates[st.pinion_node])
         ux = dynamics._extra_at(dm, 0.3, *cols)
@@ -220,7 +221,7 @@ def test_modal_model_is_bit_identical_whatever_the_blas_thread_count(model, smal
     mine = dynamics.build_dynamic_model(model, small_tables)
     tabs = tmp_path / "t.npz"
     excitation.save_tables(tabs, small_tables)
-    code = ("import numpy as np, sys; from reducer_fmu.model import load_model; "
+    code = ("import numpy as np, sys; from reducer_fmu.model.schema import load_model; "
             "from reducer_fmu import excitation, dynamics; "
             f"d = dynamics.build_dynamic_model(load_model({str(DEFAULT_MODEL)!r}), excitation.load_tables({str(tabs)!r})); "
             f"np.savez({str(tmp_path / 'd.npz')!r}, phi=d.phi_out, w=d.omega, g=d.gamma, r=d.r_mesh, x=d.x_gamma)")

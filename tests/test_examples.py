@@ -10,7 +10,7 @@ from conftest import ROOT
 
 @pytest.fixture(scope="module")
 def fmu(tmp_path_factory):
-    from reducer_fmu.fmu_build import build_fmu
+    from reducer_fmu.fmu.build import build_fmu
 
     from conftest import DEFAULT_MODEL
 

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from reducer_fmu import excitation
-from reducer_fmu.model import RPM, with_overrides
+from reducer_fmu.excitation import tables as excitation
+from reducer_fmu.model.schema import RPM, with_overrides
 
 
 @pytest.fixture(scope="module")

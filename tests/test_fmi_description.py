@@ -2,7 +2,7 @@
 
 Independent references: the FMI 2.0 XSD bundled with fmpy (via lxml), fmpy's own
 model-description validator, unit exponents recomposed from F = m a here, the rpm
-constant of reducer_fmu.model, and pythonfmu's own table of builder options.
+constant of reducer_fmu.model.schema, and pythonfmu's own table of builder options.
 """
 import importlib.util
 import math
@@ -17,12 +17,12 @@ from xml.etree.ElementTree import Element, SubElement, tostring
 import pytest
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
 
-from reducer_fmu import fmi_description as fd
-from reducer_fmu.fmi_description import (SCHEMA_ORDER, SI_UNITS, CoSimCapabilities,
+from reducer_fmu.fmu import description as fd
+from reducer_fmu.fmu.description import (SCHEMA_ORDER, SI_UNITS, CoSimCapabilities,
                                          DescriptionError, VariableMeta,
                                          annotate_model_description,
                                          set_cosimulation_capabilities, sort_children)
-from reducer_fmu.model import RPM, UM
+from reducer_fmu.model.schema import RPM, UM
 
 ROOT = Path(__file__).resolve().parent.parent
 C, V = Fmi2Causality, Fmi2Variability

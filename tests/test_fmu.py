@@ -22,14 +22,15 @@ from io import BytesIO
 import numpy as np
 import pytest
 
-from reducer_fmu import dynamics, excitation
-from reducer_fmu.fmu_build import build_fmu, read_build_info
-from reducer_fmu.fmu_bundle import package_digest
-from reducer_fmu.fmu_interface import STATUS_OUTPUTS, model_outputs, parameters_for
-from reducer_fmu.fmu_slave import EVReducer
-from reducer_fmu.fmu_state import STATE_SCHEMA
-from reducer_fmu.geometry import pair_geometry
-from reducer_fmu.model import RPM, load_model, with_overrides
+from reducer_fmu.dynamics import forced_response as dynamics
+from reducer_fmu.excitation import tables as excitation
+from reducer_fmu.fmu.build import build_fmu, read_build_info
+from reducer_fmu.fmu.bundle import package_digest
+from reducer_fmu.fmu.variables import STATUS_OUTPUTS, model_outputs, parameters_for
+from reducer_fmu.fmu.slave import EVReducer
+from reducer_fmu.fmu.state import STATE_SCHEMA
+from reducer_fmu.excitation.geometry import pair_geometry
+from reducer_fmu.model.schema import RPM, load_model, with_overrides
 
 from conftest import DEFAULT_MODEL, ROOT
 
@@ -470,11 +471,11 @@ def test_fmu_contents(built, default_model):
     assert "resources/model/ev_reducer.toml" in names and "binaries/linux64/EVReducer.so" in names
     assert "resources/libevr_core.so" in names  # the compiled step the slave uses
     package = [n for n in names if n.startswith("resources/reducer_fmu/")]
-    assert "resources/reducer_fmu/dynamics.py" in package
+    assert "resources/reducer_fmu/dynamics/forced_response.py" in package
     assert "resources/reducer_fmu/structure/modal.py" in package
     code = (".py", ".c", ".h")
     assert all(n.endswith(code) for n in package), [n for n in package if not n.endswith(code)]
-    assert "resources/reducer_fmu/native/evr_core.c" in package
+    assert "resources/reducer_fmu/fmu/native/evr_core.c" in package
     assert str(tables["model_hash"]) == default_model.hash
     assert np.array_equal(tables["ste"], built["tables"]["ste"])
 
@@ -519,8 +520,8 @@ def test_model_description_is_complete(fmu_path, default_model, built):
     # a whole number of nanoseconds (libcosim's clock): 20 us, 50 kHz
     assert float(de.get("stepSize")) == 2e-5 and float(de.get("stopTime")) == 1.0
     assert (float(de.get("stepSize")) * 1e9).is_integer()
-    # the run-up and the DOE sample at the FMU's default step (one constant, harness.runup_job)
-    from harness.runup_job import DEFAULT_SAMPLE_RATE
+    # the run-up and the DOE sample at the FMU's default step (one constant, harness.runup.job)
+    from harness.runup.job import DEFAULT_SAMPLE_RATE
 
     assert 1.0 / DEFAULT_SAMPLE_RATE == float(de.get("stepSize"))
     units = {u.get("name"): u for u in root.find("UnitDefinitions")}

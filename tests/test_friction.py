@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reducer_fmu import friction as fr
-from reducer_fmu.geometry import contact_grid
-from reducer_fmu.model import RPM, UM, load_model
+from reducer_fmu.excitation import friction as fr
+from reducer_fmu.excitation.geometry import contact_grid
+from reducer_fmu.model.schema import RPM, UM, load_model
 
 ROOT = Path(__file__).resolve().parent.parent
 

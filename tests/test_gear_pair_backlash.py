@@ -1,4 +1,4 @@
-"""The nonlinear mesh scheme (reducer_fmu.nonlinear_mesh) on a single gear pair with backlash.
+"""The nonlinear mesh scheme (reducer_fmu.dynamics.nonlinear_mesh) on a single gear pair with backlash.
 
 Model: two inertias J1 (pinion), J2 (gear) on base radii rb1, rb2, each tied to ground by a
 soft torsional spring (so the modal model has no rigid mode), a mesh spring of transverse
@@ -10,7 +10,7 @@ on the pinion. With ``u = [rb1, -rb2]`` the transverse approach of the drive fla
 
     M theta'' + C theta' + Kg theta = T e_1 + (P_c(x_c, phi) - P_d(x_d, phi)) u
 
-with ``P`` the per-slice laws of reducer_fmu.contact_law (one slice per flank here, the
+with ``P`` the per-slice laws of reducer_fmu.excitation.contact_law (one slice per flank here, the
 separation a function of the kinematic pinion angle ``phi = Omega t``, blended linearly
 between the table rows). The reference integrates these equations in physical
 coordinates with scipy's DOP853 (rtol 1e-12), restarted at every contact change (terminal
@@ -39,8 +39,8 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import eigh
 from scipy.optimize import brentq
 
-from reducer_fmu.contact_law import ContactLaw, FlankLaw
-from reducer_fmu.nonlinear_mesh import NONLINEAR, advance, mesh_input, static_state, sub_step
+from reducer_fmu.excitation.contact_law import ContactLaw, FlankLaw
+from reducer_fmu.dynamics.nonlinear_mesh import NONLINEAR, advance, mesh_input, static_state, sub_step
 
 J1, J2 = 1.0e-3, 5.0e-3  # kg m^2
 RB1, RB2 = 0.020, 0.055  # m

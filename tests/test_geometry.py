@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from dataclasses import replace
 
-from reducer_fmu.geometry import contact_grid, inv, inv_inverse, pair_geometry
+from reducer_fmu.excitation.geometry import contact_grid, inv, inv_inverse, pair_geometry
 
 
 

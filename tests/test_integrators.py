@@ -1,4 +1,4 @@
-"""Tests of the modal time integrators (reducer_fmu.structure.integrators, method.md eq. 41).
+"""Tests of the modal time integrators (reducer_fmu.dynamics.integrators, method.md eq. 41).
 
 References are computed here, independently of the integrator code: the
 analytic steady-state response of a harmonically forced SDOF, the bilinear
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import scipy.signal as sig
 
-from reducer_fmu.structure.integrators import (
+from reducer_fmu.dynamics.integrators import (
     exact_coefficients, exact_step, modal_acceleration, newmark_coefficients, newmark_step)
 
 EPS = np.finfo(float).eps

@@ -1,7 +1,7 @@
 """Measured flanks (issue 10): CSV layout and its errors, whole-gear unwrapping, least-squares fit of
 the waviness components, and the measured waviness in the STE (fitted components or the map).
 
-The synthetic traces are sampled from the model's own waviness field (reducer_fmu.waviness), so the
+The synthetic traces are sampled from the model's own waviness field (reducer_fmu.excitation.waviness), so the
 fit is checked against the conventions the STE uses (phase, angle sign, tooth numbering).
 """
 import math
@@ -10,8 +10,8 @@ from types import SimpleNamespace as NS
 import numpy as np
 import pytest
 
-from reducer_fmu import excitation, measured_flanks as mf, waviness
-from reducer_fmu.model import ModelError, load_model, with_overrides
+from reducer_fmu.excitation import tables as excitation, measured_flanks as mf, waviness
+from reducer_fmu.model.schema import ModelError, load_model, with_overrides
 
 from conftest import DEFAULT_MODEL
 

@@ -1,4 +1,4 @@
-"""Both flanks and the nonlinear mesh in the dynamic model (reducer_fmu.mesh_step, nonlinear_mesh).
+"""Both flanks and the nonlinear mesh in the dynamic model (reducer_fmu.dynamics.mesh_step, nonlinear_mesh).
 
 The integration scheme itself is checked against an independent integration in
 tests/test_gear_pair_backlash.py; here: the model-level behaviour of issue 12 (torque reversal,
@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from reducer_fmu import dynamics
-from reducer_fmu.model import ModelError, parse_model
+from reducer_fmu.dynamics import forced_response as dynamics
+from reducer_fmu.model.schema import ModelError, parse_model
 
 RPM = 2 * math.pi / 60
 
@@ -106,7 +106,7 @@ def test_linear_mesh_without_coast_tables_refuses_negative_torque(model, default
 
 
 def test_nonlinear_mesh_needs_the_driveline(study_model, default_tables):
-    from reducer_fmu import excitation
+    from reducer_fmu.excitation import tables as excitation
 
     tables = excitation.build_tables_at(study_model, 50.0, 3000 * RPM)
     with pytest.raises(ValueError, match="reducer"):
@@ -146,7 +146,7 @@ def test_every_channel_through_a_reversal_uses_each_flanks_own_columns(model, de
     _, y, _ = dynamics.simulate(dm, np.full(T.size, 3000 * RPM), T, 2e-5)
     assert np.all(np.isfinite(y))
     assert y[-1, _col(dm, "mesh_contact")] == -1.0
-    from reducer_fmu import mesh_step
+    from reducer_fmu.dynamics import mesh_step
 
     u = np.ones((1 + dm.n_x, 3))
     assert mesh_step._inputs(dm, 0.25 * dm.torque[0], u)[0] == pytest.approx(0.25 * np.ones((dm.n_x, 3)))

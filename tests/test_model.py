@@ -2,7 +2,7 @@
 import re
 import pytest
 
-from reducer_fmu.model import MM, ModelError, load_model, with_overrides
+from reducer_fmu.model.schema import MM, ModelError, load_model, with_overrides
 
 from conftest import DEFAULT_MODEL as DEFAULT
 

@@ -1,8 +1,8 @@
-"""Orders derived from the model (harness/model_orders.py, CONTRACTS.md C2)."""
+"""Orders derived from the model (harness/orders/model_orders.py, CONTRACTS.md C2)."""
 import pytest
 
-from harness.model_orders import default_max_order, derive_orders, tracked_orders, waviness_components
-from reducer_fmu.model import with_overrides
+from harness.orders.model_orders import default_max_order, derive_orders, tracked_orders, waviness_components
+from reducer_fmu.model.schema import with_overrides
 
 
 def orders_of(tracked):

@@ -22,10 +22,12 @@ import zipfile
 import numpy as np
 import pytest
 
-from reducer_fmu import core_resource, dynamics, excitation, native_core
-from reducer_fmu import fmu_interface as iface
-from reducer_fmu.fmu_native_build import build_native_fmu, rewrite_resource
-from reducer_fmu.model import RPM, with_overrides
+from reducer_fmu.fmu.native import resource as core_resource, binding as native_core
+from reducer_fmu.dynamics import forced_response as dynamics
+from reducer_fmu.excitation import tables as excitation
+from reducer_fmu.fmu import variables as iface
+from reducer_fmu.fmu.native_build import build_native_fmu, rewrite_resource
+from reducer_fmu.model.schema import RPM, with_overrides
 
 from conftest import DEFAULT_MODEL, ROOT
 
@@ -259,11 +261,11 @@ OPEN_FMU = textwrap.dedent('''
         return f, vr, outs
 ''')
 
-# the run-up job's input (harness.runup.input_signal), the FMI calls fmpy.simulate_fmu makes
+# the run-up job's input (harness.runup.ramp.input_signal), the FMI calls fmpy.simulate_fmu makes
 # (inputs at t_k, doStep(t_k, h), outputs) through fmpy's FMI functions on preallocated
 # arrays: half of the host's time per step with FMU2Slave's list arguments
 RUNUP = OPEN_FMU + textwrap.dedent('''
-    from harness.runup import input_signal
+    from harness.runup.ramp import input_signal
     fmu, out, rate = sys.argv[1], sys.argv[2], 50000.0
     sig = input_signal(600.0, 6000.0, float(sys.argv[3]), 50.0, rate)
     f, vr, outs = open_fmu(fmu, "runup")
@@ -298,8 +300,8 @@ def test_native_equals_pythonfmu_over_the_default_runup(fmus, model, tmp_path):
     and the pythonfmu FMU without its core (numpy; over the run-up's first NUMPY_STEPS steps, the
     whole 17 s would take minutes on that path) agree to 1e-12; the sensors' outputs are there
     and filled."""
-    from harness.runup import default_duration
-    from harness.runup_job import modal_table
+    from harness.runup.ramp import default_duration
+    from harness.runup.job import modal_table
 
     _, nat = _variables(fmus["native"])
     assert all(nat[f"channel_{c}"][1] == "parameter" for c in dynamics.mesh_forces.CHANNELS)
@@ -775,7 +777,7 @@ def test_doe_on_the_native_kind_equals_the_python_kind(tmp_path):
 def test_runup_job_on_the_native_kind(tmp_path, model, default_tables):
     """``reducer runup --fmu-kind native`` builds the native FMU (its own cache entry), runs it through
     fmpy and writes the run-up: its accelerations are the in-process model's (runup.npz keeps float32)."""
-    from harness import runup
+    from harness.runup import ramp as runup
 
     out = tmp_path / "runup"
     cmd = [sys.executable, "-m", "harness.cli", "runup", str(DEFAULT_MODEL), "--fmu-kind", "native", "--out", str(out),

@@ -1,7 +1,7 @@
 """The compiled core and the native FMU with the mesh force as an input (issue 12).
 
-The C mesh-input step (``reducer_fmu/native/evr_mesh.c``) against its specification, the
-numpy modules :mod:`reducer_fmu.mesh_step` / :mod:`reducer_fmu.nonlinear_mesh`: a torque
+The C mesh-input step (``reducer_fmu/fmu/native/evr_mesh.c``) against its specification, the
+numpy modules :mod:`reducer_fmu.dynamics.mesh_step` / :mod:`reducer_fmu.dynamics.nonlinear_mesh`: a torque
 reversal through zero in the nonlinear mesh, the linear coast flank and back, constant drive
 in the nonlinear mesh; the refusals' messages; the native FMU's ``nonlinear_mesh`` parameter
 through fmpy, with the FMU state saved and restored in the nonlinear mesh; the pythonfmu
@@ -23,8 +23,9 @@ import textwrap
 import numpy as np
 import pytest
 
-from reducer_fmu import core_resource, dynamics, native_core
-from reducer_fmu.model import RPM
+from reducer_fmu.fmu.native import resource as core_resource, binding as native_core
+from reducer_fmu.dynamics import forced_response as dynamics
+from reducer_fmu.model.schema import RPM
 
 from conftest import ROOT
 from test_native_fmu import fmus, rel_diff  # noqa: F401 - fmus: the session's FMUs (a fixture)
@@ -47,7 +48,7 @@ def dm_nl(model, default_tables):
 @pytest.fixture(scope="module")
 def dm_lin(dm_nl):
     # the linear mesh model of the same build: its coast flank uses the mesh input's vectors
-    # and not the contact law (reducer_fmu.mesh_step.with_flanks builds the same mesh input)
+    # and not the contact law (reducer_fmu.dynamics.mesh_step.with_flanks builds the same mesh input)
     return dataclasses.replace(dm_nl, mesh_model="linear")
 
 

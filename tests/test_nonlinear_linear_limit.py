@@ -3,7 +3,7 @@
 
 The real per-slice law's total stiffness varies with the mesh angle (about +/- 3 % on the
 default model): the parametric term ``(km - k_mean) delta`` that the linear model leaves out
-(reducer_fmu.dynamics module docstring), so the two models differ by that physics even with
+(reducer_fmu.dynamics.forced_response module docstring), so the two models differ by that physics even with
 every contact closed. The honest linear limit removes exactly that term and nothing else:
 
 * a synthetic law with the real law's separations and each row's stiffnesses scaled so that
@@ -24,7 +24,8 @@ import math
 import numpy as np
 import pytest
 
-from reducer_fmu import dynamics, transmission_error
+from reducer_fmu.dynamics import forced_response as dynamics
+from reducer_fmu.excitation import transmission_error
 
 
 @pytest.fixture(scope="module")

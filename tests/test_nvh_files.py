@@ -1,9 +1,9 @@
-"""UFF type 58 and ASAM MDF4 files read back with the libraries that wrote them (harness/nvh_files.py)."""
+"""UFF type 58 and ASAM MDF4 files read back with the libraries that wrote them (harness/output/nvh_files.py)."""
 import numpy as np
 import pytest
 
-from harness import nvh_files as nf
-from harness.runup import CHANNELS
+from harness.output import nvh_files as nf
+from harness.runup.ramp import CHANNELS
 
 
 def test_channel_dof_numbers_locations_and_directions():

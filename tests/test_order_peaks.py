@@ -1,11 +1,11 @@
-"""One peak estimator for the table, resonances.json and the plots (harness/order_peaks.py)."""
+"""One peak estimator for the table, resonances.json and the plots (harness/orders/peaks.py)."""
 import json
 import math
 
 import numpy as np
 import pytest
 
-from harness import order_peaks as op
+from harness.orders import peaks as op
 
 
 @pytest.mark.parametrize("x0", [-0.5, -0.31, 0.0, 0.17, 0.49])
@@ -55,7 +55,7 @@ def test_maximum_at_the_end_of_the_cut_is_the_end_block():
 
 def _synthetic_runup(fs=51200.0, duration=1.5, rpm0=2000.0, rpm1=3200.0):
     """A structured array like fmpy's: 12 channels carrying order 23 with two resonances."""
-    from harness.runup import CHANNELS
+    from harness.runup.ramp import CHANNELS
 
     t = np.arange(int(duration * fs) + 1) / fs
     w0, w1 = rpm0 * math.pi / 30, rpm1 * math.pi / 30
@@ -78,9 +78,9 @@ def _synthetic_runup(fs=51200.0, duration=1.5, rpm0=2000.0, rpm1=3200.0):
 def test_table_json_and_plot_peaks_agree_exactly(tmp_path, monkeypatch):
     import matplotlib.axes
 
-    from harness import runup_job, runup_report
-    from harness.model_orders import TrackedOrder
-    from harness.runup import format_resonance_table
+    from harness.runup import job as runup_job, report as runup_report
+    from harness.orders.model_orders import TrackedOrder
+    from harness.runup.ramp import format_resonance_table
 
     res = _synthetic_runup()
     tracked = [TrackedOrder(23.0, "mesh", "mesh")]

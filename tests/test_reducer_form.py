@@ -8,13 +8,14 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from reducer_fmu.model import ModelError, parse_model, with_overrides
-from reducer_fmu.structure import assembly, superelement
+from reducer_fmu.model.schema import ModelError, parse_model, with_overrides
+from reducer_fmu.structure import assembly
+from reducer_fmu.structure.solid import superelement
 from reducer_fmu.structure.bearing import Bearing
 from reducer_fmu.structure.damping import modal_ratios
 from reducer_fmu.structure.driveline import TorsionalSpring, chain_frequencies
 from reducer_fmu.structure.modal import modal_analysis
-from reducer_fmu.structure.superelement_io import SuperelementError, read_superelement, write_superelement
+from reducer_fmu.structure.solid.superelement_io import SuperelementError, read_superelement, write_superelement
 
 from conftest import ROOT
 
@@ -165,7 +166,7 @@ def test_modal_damping_ratios_of_the_assembled_model_are_the_requested_ones(mode
     np.testing.assert_allclose(zeta, wanted, atol=1e-8)
     assert set(np.round(wanted, 6)) == {0.06, 0.02, 0.03}
     # the time integration's ratios: the requested ones plus the mesh damper's diagonal share
-    from reducer_fmu.dynamics import modal_damping_ratios
+    from reducer_fmu.dynamics.forced_response import modal_damping_ratios
 
     res = modal_analysis(st)
     z_all = modal_damping_ratios(st, res)
@@ -211,8 +212,8 @@ def test_shipped_superelement_is_what_the_builder_makes(model):
     """The shipped file's hash is the default model's input hash (geometry, mesh size, couplings,
     sensors, reduction, and the build code), and a spot check: the mass properties of its
     rigid-body motion equal the FE mesh's (gmsh re-meshes the geometry here, ~1 s)."""
-    from reducer_fmu.structure import solid_fe
-    from reducer_fmu.structure.housing_solid import mesh_housing
+    from reducer_fmu.structure.solid import solid_fe
+    from reducer_fmu.structure.solid.housing_solid import mesh_housing
 
     path = ROOT / "models" / model.housing.superelement_file
     se = read_superelement(path)
@@ -323,7 +324,7 @@ def test_the_study_form_runs_through_the_fmu(tmp_path):
     import subprocess
     import sys
 
-    from reducer_fmu.fmu_build import build_fmu
+    from reducer_fmu.fmu.build import build_fmu
 
     fmu = build_fmu(ROOT / "models" / "ev_reducer_study.toml", tmp_path)
     code = ("import fmpy, numpy as np; "

@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from harness import runup
-from reducer_fmu.model import RPM
+from harness.runup import ramp as runup
+from reducer_fmu.model.schema import RPM
 
 
 @pytest.mark.parametrize("kwargs,msg", [
@@ -54,8 +54,8 @@ def test_default_duration_also_bounds_the_block_speed_smear():
     assert T > runup.default_duration(fn, zeta, order, 600, 6000)  # here the tighter condition
     # the study form (the figures issue 11 measured on the then default model): 9.36 s (the
     # physical condition alone gave 4.05 s)
-    from harness.runup_job import CUT_REVS, modal_table
-    from reducer_fmu.model import load_model
+    from harness.runup.job import CUT_REVS, modal_table
+    from reducer_fmu.model.schema import load_model
 
     from conftest import DEFAULT_MODEL, STUDY_MODEL
 
@@ -67,7 +67,7 @@ def test_default_duration_also_bounds_the_block_speed_smear():
 def test_progress_counts_seconds_simulated_and_estimates_from_the_rate():
     import io
 
-    from harness.progress import Progress
+    from harness.output.progress import Progress
 
     stream = io.StringIO()
     bar = Progress("run-up", "s simulated", stream=stream, fmt=".2f")
@@ -84,7 +84,7 @@ def test_progress_counts_seconds_simulated_and_estimates_from_the_rate():
 
 
 def test_map_channel_and_db_range_options():
-    from harness.runup_job import parse_channel, parse_db_range
+    from harness.runup.job import parse_channel, parse_db_range
 
     assert parse_channel("output_right.y") == "housing.output_right.ay"
     assert parse_channel("input_left Z") == "housing.input_left.az"
@@ -119,10 +119,10 @@ def test_sensor_band_passes_the_band_and_removes_dc_and_above():
 def test_runup_records_and_analyses_the_sensors(model, default_dm):
     """The run-up's channels are the model's acceleration outputs as the FMU names them: the 12 seat
     channels, then ``housing.<sensor>.a<x,y,z>``; recorded, order-tracked and given a steady state."""
-    from harness import runup_job
-    from harness.model_orders import TrackedOrder
-    from reducer_fmu import dynamics
-    from reducer_fmu.fmu_interface import model_outputs
+    from harness.runup import job as runup_job
+    from harness.orders.model_orders import TrackedOrder
+    from reducer_fmu.dynamics import forced_response as dynamics
+    from reducer_fmu.fmu.variables import model_outputs
 
     channels = runup.model_channels(model)
     sensors = tuple(f"housing.{s.name}.{ax}" for s in model.sensors for ax in runup.AXES)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from harness.cli import main
-from harness.runup_job import modal_table
+from harness.runup.job import modal_table
 
 from conftest import DEFAULT_MODEL
 
@@ -29,7 +29,7 @@ def test_bad_options_are_refused_before_any_simulation(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_path, model):
-    from harness import nvh_files
+    from harness.output import nvh_files
 
     out = tmp_path / "runup"
     # a sub-range at the default sweep rate: order 23 crosses the 954 Hz (housing on mounts),
@@ -43,7 +43,7 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
                  *(f"order_cut_{o}.png" for o in orders), "order_map.png", "campbell.png", "report.html"):
         assert (out / name).stat().st_size > 1000, name
     summary = json.loads((out / "resonances.json").read_text())
-    from harness.runup import default_duration
+    from harness.runup.ramp import default_duration
 
     nat, _, zeta = modal_table(model)
     # the default: set by the modes this sub-range crosses
@@ -62,7 +62,7 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
     assert sections[70]["label"] == "waviness pinion q=70" and sections[47]["label"] == "sideband 70-23"
     # every acceleration output of the model: the 4 seats, then its sensors (the issue's
     # housing.<sensor>.a<x,y,z>), in the FMU's order
-    from harness.runup import model_channels
+    from harness.runup.ramp import model_channels
 
     channels = model_channels(model)
     n_ch = len(channels)
@@ -130,9 +130,11 @@ def test_waviness_raises_the_waviness_orders_not_the_mesh_order(model, default_t
     order that stands above the run-up's floor at least 2x, while order 23 changes less than 20 %:
     the default run-up's sweep rate and analysis through the FMU's physics in-process, over the
     2400-3000 rpm part of the ramp (order 23 crosses the 954-1118 Hz modes)."""
-    from harness import model_orders, runup, runup_job
-    from reducer_fmu import dynamics, excitation
-    from reducer_fmu.model import with_overrides
+    from harness.orders import model_orders
+    from harness.runup import ramp as runup, job as runup_job
+    from reducer_fmu.dynamics import forced_response as dynamics
+    from reducer_fmu.excitation import tables as excitation
+    from reducer_fmu.model.schema import with_overrides
 
     tracked = model_orders.tracked_orders(model)
     nat, _, zeta = modal_table(model)

@@ -4,7 +4,7 @@ import numpy as np
 
 
 def test_reading_limits_flag_floor_leakage_and_readings_far_above_the_steady_state():
-    from harness.runup_job import reading_limit
+    from harness.runup.job import reading_limit
 
     orders = [22.0, 23.0, 70.0]
     a = np.zeros((1, 3, 1))
@@ -18,7 +18,7 @@ def test_reading_limits_flag_floor_leakage_and_readings_far_above_the_steady_sta
 
 
 def test_assumption_list_reads_every_marked_value_of_the_model_file():
-    from harness.runup_report import assumptions
+    from harness.runup.report import assumptions
 
     from conftest import DEFAULT_MODEL
 

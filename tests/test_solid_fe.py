@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 import scipy.sparse.linalg as spla
 
-from reducer_fmu.structure import solid_fe
-from reducer_fmu.structure.housing_solid import FOOT_NAMES, SEAT_NAMES, mesh_housing
-from reducer_fmu.structure.superelement import solid_geometry
+from reducer_fmu.structure.solid import solid_fe
+from reducer_fmu.structure.solid.housing_solid import FOOT_NAMES, SEAT_NAMES, mesh_housing
+from reducer_fmu.structure.solid.superelement import solid_geometry
 
 LEISSA_CLAMPED_SQUARE = 35.985  # lambda^2 of the clamped square Kirchhoff plate (Leissa 1969, Table 4.23)
 
@@ -54,7 +54,7 @@ def test_quadratic_tets_do_not_lock_in_plate_bending_linear_ones_do():
 
 @pytest.fixture(scope="module")
 def housing_fe(model):
-    from reducer_fmu.model import with_overrides
+    from reducer_fmu.model.schema import with_overrides
 
     m = with_overrides(model, **{"housing.solid.element_size_mm": 30.0})
     geom = solid_geometry(m)
@@ -65,7 +65,7 @@ def housing_fe(model):
 
 def _lowest(K, M, k):
     """The k lowest eigenvalues w^2 by shift-invert about a small negative shift (one factorisation)."""
-    from reducer_fmu.structure.craig_bampton import _factor
+    from reducer_fmu.structure.solid.craig_bampton import _factor
 
     lu = _factor((K + 1e3 * M).tocsc())
     op = spla.LinearOperator(K.shape, matvec=lu.solve, dtype=float)

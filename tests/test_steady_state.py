@@ -1,4 +1,4 @@
-"""Steady-state order response of the modal model (reducer_fmu/steady_state.py, `reducer orders`).
+"""Steady-state order response of the modal model (reducer_fmu/dynamics/steady_state.py, `reducer orders`).
 
 References: closed forms (Fourier series of a sampled sinusoid under linear interpolation,
 a single mode's frequency response), an independent time simulation at constant speed,
@@ -11,11 +11,12 @@ import pytest
 from conftest import DEFAULT_MODEL
 from scipy.integrate import trapezoid
 
-from harness import order_peaks, runup
-from harness.runup import CHANNELS
-from reducer_fmu import dynamics
-from reducer_fmu import steady_state as ss
-from reducer_fmu.model import RPM, load_model
+from harness.orders import peaks as order_peaks
+from harness.runup import ramp as runup
+from harness.runup.ramp import CHANNELS
+from reducer_fmu.dynamics import forced_response as dynamics
+from reducer_fmu.dynamics import steady_state as ss
+from reducer_fmu.model.schema import RPM, load_model
 
 FS = 51200.0
 
@@ -157,8 +158,8 @@ def test_slow_sweep_converges_to_the_steady_state(default_dm):
     peak +/- 200 rpm (two half-power bandwidths 2 zeta rpm ~ 100 rpm of a 2 % mode): the start-up
     transient (the run starts quasi-static, not in the steady state) has died before the flank,
     which a range starting on the flank would read as a sweep error."""
-    from harness.model_orders import TrackedOrder
-    from harness.runup_job import analyse
+    from harness.orders.model_orders import TrackedOrder
+    from harness.runup.job import analyse
 
     dm = default_dm
     centre = _strongest_crossing_rpm(dm, 23.0, 2000.0, 3000.0)

@@ -10,8 +10,8 @@ import pytest
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
-from reducer_fmu import stiffness as st
-from reducer_fmu.geometry import contact_grid, load_angle, roll_distances
+from reducer_fmu.excitation import stiffness as st
+from reducer_fmu.excitation.geometry import contact_grid, load_angle, roll_distances
 
 
 @pytest.fixture(scope="module")

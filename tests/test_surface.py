@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reducer_fmu import surface as S
-from reducer_fmu.geometry import contact_grid, pair_geometry, roll_distances
-from reducer_fmu.model import load_model
+from reducer_fmu.excitation import surface as S
+from reducer_fmu.excitation.geometry import contact_grid, pair_geometry, roll_distances
+from reducer_fmu.model.schema import load_model
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = Path(__file__).resolve().parent / "data"

@@ -1,4 +1,4 @@
-"""Validated surrogates and their contributions (harness.surrogates, harness.contributions).
+"""Validated surrogates and their contributions (harness.doe.surrogates, harness.doe.contributions).
 
 References: analytic Sobol indices of the Ishigami function and of a sharply peaked
 product function (a Lorentzian peak in the angle, like the waviness-angle response,
@@ -10,10 +10,10 @@ import math
 import numpy as np
 import pytest
 
-from harness.contributions import analyse_metric, anova_on_grid, tensor_grid
-from harness.doe_design import nested_design
-from harness.doe_plots import pareto_figure, sobol_figure
-from harness.surrogates import _matern_features, fit_candidates
+from harness.doe.contributions import analyse_metric, anova_on_grid, tensor_grid
+from harness.doe.design import nested_design
+from harness.doe.plots import pareto_figure, sobol_figure
+from harness.doe.surrogates import _matern_features, fit_candidates
 
 BOX = {"x1": (-1.0, 1.0), "x2": (-1.0, 1.0), "x3": (-1.0, 1.0)}
 NAMES = list(BOX)

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from reducer_fmu import transmission_error as te
+from reducer_fmu.excitation import transmission_error as te
 
 
 def _random_contacts(rng, n_pos=50, n_c=30, open_fraction=0.3):

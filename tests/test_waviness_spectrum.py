@@ -6,8 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from reducer_fmu import dynamics, excitation, waviness
-from reducer_fmu.model import ModelError, RPM, with_overrides
+from reducer_fmu.dynamics import forced_response as dynamics
+from reducer_fmu.excitation import tables as excitation, waviness
+from reducer_fmu.model.schema import ModelError, RPM, with_overrides
 
 T, W = 50.0, 4400 * RPM
 COMPONENT = {"pp_um": 2.5, "waves_per_rev": 70, "angle_deg": 20.0, "phase_deg": 0.0}
@@ -124,7 +125,7 @@ def test_validity_flag_where_contact_opens_and_not_at_the_default_point(model):
 
 def test_tracked_orders_follow_every_component(model):
     # C2: the run-up tracks the orders of the whole spectrum, the first component and the listed ones
-    from harness.model_orders import tracked_orders
+    from harness.orders.model_orders import tracked_orders
 
     m = with_overrides(model, **{"surface.pinion.components": [dict(COMPONENT, waves_per_rev=46),
                                                                dict(COMPONENT, waves_per_rev=5)]})

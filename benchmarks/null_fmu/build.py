@@ -11,7 +11,7 @@ SCRIPT = HERE / "null_reducer_slave.py"
 def build_null_fmu(out_dir) -> Path:
     """Build ``NullReducerSlave.fmu`` into ``out_dir`` (created if missing); return its path.
 
-    The build imports ``reducer_fmu.fmi_description`` (for the model description only);
+    The build imports ``reducer_fmu.fmu.description`` (for the model description only);
     the FMU itself needs nothing but numpy and pythonfmu's bundled runtime.
     """
     from pythonfmu import FmuBuilder

@@ -28,7 +28,7 @@ def interface_table():
     no input (``dependencies=()``), and in initialization mode they are the zero initial
     state (``initial_dependencies=()``).
     """
-    from reducer_fmu.fmi_description import VariableMeta
+    from reducer_fmu.fmu.description import VariableMeta
 
     table = {
         "motor_speed": VariableMeta(unit="rad/s", display_unit="rpm", nominal=500.0,
@@ -65,7 +65,7 @@ class NullReducerSlave(Fmi2Slave):
         try:
             # the product FMU's guard of pythonfmu 0.7's exit-time fault (docs/fmu.md): with two
             # pythonfmu FMUs in one host, each library needs its own, or the host aborts at exit
-            from reducer_fmu.pythonfmu_exit import guard_exit
+            from reducer_fmu.fmu.pythonfmu_exit import guard_exit
 
             guard_exit(self.resources, type(self).__name__)
         except ImportError:
@@ -85,7 +85,7 @@ class NullReducerSlave(Fmi2Slave):
 
     def to_xml(self, model_options=dict()):
         # imported here: to_xml runs at build time only, so the FMU does not need the package
-        from reducer_fmu.fmi_description import (CoSimCapabilities, annotate_model_description,
+        from reducer_fmu.fmu.description import (CoSimCapabilities, annotate_model_description,
                                                  set_cosimulation_capabilities)
         root = super().to_xml(model_options)
         annotate_model_description(root, interface_table())

@@ -25,7 +25,7 @@ nodes are spread to keep the longest element short (:func:`.beam.node_positions`
 
 Elements: Timoshenko shaft elements (:mod:`.beam`), a rigid gear body on each gear
 node (:mod:`.gear`), the mesh element between the two gear nodes (:mod:`.mesh`, with
-the *mean* of :func:`reducer_fmu.stiffness.mesh_stiffness` over one mesh cycle at the
+the *mean* of :func:`reducer_fmu.excitation.stiffness.mesh_stiffness` over one mesh cycle at the
 model's slices, eq. 39), four bearings from the shaft bearing nodes to the housing
 master nodes (:mod:`.bearing`, eq. 35), the condensed housing (:mod:`.housing`, eq. 36)
 and mounts: diagonal springs from each housing master node to ground
@@ -53,8 +53,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..geometry import PairGeometry, pair_geometry
-from ..model import ModelError
+from reducer_fmu.excitation.geometry import PairGeometry, pair_geometry
+from reducer_fmu.model.schema import ModelError
 from .bearing import Bearing
 from .beam import ShaftElement, node_positions, shaft_mesh
 from .gear import blank_properties, gear_body
@@ -156,11 +156,11 @@ def mesh_cycle_angles(g: PairGeometry, n_positions: int) -> np.ndarray:
 def mean_mesh_stiffness(model, g: PairGeometry | None = None) -> float:
     """Mean of km(phi) over one mesh cycle (eq. 39's mean mesh stiffness), N/m, transverse.
 
-    Uses :func:`reducer_fmu.stiffness.mesh_stiffness` at the model's slices, quadrature
+    Uses :func:`reducer_fmu.excitation.stiffness.mesh_stiffness` at the model's slices, quadrature
     points and ``positions_per_mesh_cycle``, without friction (friction changes km by a
     few % with the same mean shape, section 5; the modal model is the unloaded mean).
     """
-    from .. import stiffness  # imported here: the element library does not need it
+    from reducer_fmu.excitation import stiffness  # imported here: the element library does not need it
 
     g = pair_geometry(model.pair) if g is None else g
     phi = mesh_cycle_angles(g, model.numerics.positions_per_mesh_cycle)
@@ -325,7 +325,7 @@ def structural_damping(model, M, K_s, K_mesh):
 
 def build_structure(model, k_mesh: float | None = None, mounts: bool = True,
                     housing: tuple[np.ndarray, np.ndarray] | None = None, superelement=None) -> Structure:
-    """Assemble the reducer's M, K, C from a model (SI :class:`reducer_fmu.model.Model`).
+    """Assemble the reducer's M, K, C from a model (SI :class:`reducer_fmu.model.schema.Model`).
 
     Parameters
     ----------

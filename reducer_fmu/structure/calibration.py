@@ -41,7 +41,7 @@ import scipy.linalg
 import scipy.optimize
 from scipy.stats import qmc
 
-from ..model import Model, parse_model
+from reducer_fmu.model.schema import Model, parse_model
 from .assembly import build_structure, housing_matrices, mean_mesh_stiffness, seat_positions
 
 CALIBRATED_MARK = "CALIBRATED by reducer calibrate against the study's modal table"

@@ -9,7 +9,7 @@ model) the structural damping matrix is ``C_s = M Phi diag(2 zeta_i w_i) Phi^T M
 ``Phi^T C_s Phi = diag(2 zeta_i w_i)``: each mode decays with exactly its ratio, and
 nothing is assumed about how damping varies with frequency. The mesh damper (eq. 32)
 adds its own ``C_m`` on top (not proportional; its diagonal modal share is what the
-time integration keeps, :func:`reducer_fmu.dynamics.modal_damping_ratios`).
+time integration keeps, :func:`reducer_fmu.dynamics.forced_response.modal_damping_ratios`).
 
 Rayleigh (``model = "rayleigh"``, the study's eq. 29): ``C_s = alpha M + beta K_s``,
 with alpha, beta given or solved from two target ratios; the ratio then varies as

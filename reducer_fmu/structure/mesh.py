@@ -27,7 +27,7 @@ Frame and sign conventions (global frame, both shaft axes along +z):
   common tangent, ``n_tc = -cos(alpha_wt) e_t + sin(alpha_wt) e_c``, and the contact normal
   ``m_c = cos(beta_b) n_tc - h sin(beta_b) e_z`` (the force of the coast flank on the gear,
   :func:`coast_contact_normal`); its mesh vector ``V_c`` uses the same mesh point P
-  (:func:`coast_mesh_vector`, reducer_fmu/coast_flank.py for the rest of the coast frame).
+  (:func:`coast_mesh_vector`, reducer_fmu/excitation/coast_flank.py for the rest of the coast frame).
 
 Deflection (eq. 30): ``delta = V q`` with ``V = [n, r1 x n, -n, -(r2 x n)]`` (eq. 31's vector
 form). ``V q = n . (u_P1 - u_P2)``, the approach of the pinion's material point at P
@@ -35,7 +35,7 @@ towards the gear's along n, u_Pi = u_i + theta_i x r_i: positive = the teeth pre
 together. A rigid rotation of the pair consistent with the ratio gives zero, and so
 does any rigid motion of the two bodies together (both checked in the tests).
 
-Stiffness (eq. 31): ``K_m = k_n V V^T``. :func:`reducer_fmu.stiffness.mesh_stiffness`
+Stiffness (eq. 31): ``K_m = k_n V V^T``. :func:`reducer_fmu.excitation.stiffness.mesh_stiffness`
 returns ``k_t``, the stiffness along the *transverse* line of action: the transverse
 tooth force over the transverse deflection ``rb1 theta1 + rb2 theta2`` (eq. 21's TE).
 For a torsional motion the normal approach is ``delta_n = cos(beta_b) delta_t`` (the
@@ -132,7 +132,7 @@ class MeshLayout:
 
 
 def mesh_layout(g, mounting_angle: float, hand: str = "right", pinion_centre=(0.0, 0.0, 0.0)) -> MeshLayout:
-    """Mesh geometry of pair ``g`` (:class:`reducer_fmu.geometry.PairGeometry`), gear at ``mounting_angle``.
+    """Mesh geometry of pair ``g`` (:class:`reducer_fmu.excitation.geometry.PairGeometry`), gear at ``mounting_angle``.
 
     The gear centre is ``pinion_centre + a e_c``; the mesh point is the operating pitch
     point on the common gear plane.

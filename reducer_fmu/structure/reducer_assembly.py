@@ -35,8 +35,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry import pair_geometry
-from ..model import ModelError
+from reducer_fmu.excitation.geometry import pair_geometry
+from reducer_fmu.model.schema import ModelError
 from .assembly import (SEAT_ORDER, Structure, add_blocks, assemble, drivetrain, mean_mesh_stiffness,
                        seat_outputs, seat_positions, structural_damping)
 from .bearing import Bearing
@@ -44,7 +44,7 @@ from .beam import ShaftElement, section_properties
 from .driveline import TorsionalInertia, TorsionalSpring
 from .gear import GearBody
 from .mesh import mesh_element
-from .superelement import SuperelementElement
+from reducer_fmu.structure.solid.superelement import SuperelementElement
 
 SEAT_TOLERANCE_M = 1e-3  # an imported housing's seat may sit this far from the model's bearing centre
 
@@ -66,7 +66,7 @@ def gear_body_polar(model, shaft, blank, blank_polar: float, face_width: float) 
 
 def build_reducer_structure(model, k_mesh=None, mounts: bool = True, superelement=None) -> Structure:
     """Assemble the reducer form (module docstring); arguments as :func:`.assembly.build_structure`."""
-    from .superelement import housing_superelement
+    from reducer_fmu.structure.solid.superelement import housing_superelement
 
     if model.driveline is None:
         raise ModelError(f"{model.source}: [driveline]: missing table (the reducer form needs it)")

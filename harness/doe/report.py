@@ -1,0 +1,225 @@
+"""Outputs of a DOE study: contributions.json, the Pareto/Sobol charts and doe_report.html.
+
+:func:`analyse` runs :func:`harness.doe.contributions.analyse_metric` on every analysed
+metric (:func:`harness.doe.job.analysed_metrics`) over the finished runs of the first
+``n`` design points; :func:`write_outputs` writes the files. Every chart and table says
+which surrogate the numbers come from, its cross-validated Q2, whether it is validated
+(Q2 >= 0.9), and the adaptive study's stop reason when the run budget ended first.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .contributions import CONTRIBUTION_DEFINITION, QUADRATIC_ANOVA_DEFINITION, analyse_metric
+from .records import write_json
+from .worker import STATUS_OK
+
+
+def metric_label(column: str, study) -> str:
+    """Chart label of a metric column, e.g. "RMS housing acceleration output_right X (m/s2), 4400 rpm, 50 N.m"."""
+    channel, stat = column.rsplit(".", 1)
+    unit = study.units.get(channel, "")
+    if stat.startswith("p2p"):
+        stat_text = "peak-to-peak"
+    elif stat.startswith("rms"):
+        stat_text = "RMS"
+    else:
+        order = float(stat.split("_")[0][1:].replace("p", "."))
+        label = next((o.label for o in study.orders if abs(o.order - order) < 1e-9), "")
+        stat_text = f"order {order:g} RMS amplitude ({label})" if label else f"order {order:g} RMS amplitude"
+    if channel.startswith("housing."):
+        _, seat, axis = channel.split(".")
+        what = f"housing acceleration {seat} {axis[-1].upper()}"
+    elif channel == "dte":
+        what = "dynamic transmission error"
+    else:
+        what = channel.replace("_", " ")
+    return f"{stat_text}, {what} ({unit}), {study.rpm:g} rpm, {study.torque_nm:g} N.m"
+
+
+def _one(args):
+    unit, y, names, seed = args
+    try:
+        return analyse_metric(unit, y, names, seed=seed)
+    except ValueError as exc:
+        return {"names": names, "error": str(exc), "n_runs": int(np.isfinite(y).sum()),
+                "definition": CONTRIBUTION_DEFINITION}
+
+
+def analyse(study, rows: list[dict], n: int | None = None, adaptive: dict | None = None,
+            processes: int = 1) -> dict:
+    """contributions.json content over the finished runs of the first ``n`` design points
+    (default all): per analysed metric, :func:`harness.doe.contributions.analyse_metric` (or
+    ``{"error": ...}`` if undefined), with its label; ``processes`` > 1 analyses the
+    metrics in that many spawned processes."""
+    from .adaptive import negligible_metrics
+    from .study import HEADLINE_SEAT, NEGLIGIBLE_ORDER_RATIO, analysed_metrics, headline_metrics
+
+    n = study.design_size if n is None else n
+    index = {s.run_id: i for i, s in enumerate(study.specs[:n])}
+    finished = [r for r in rows if r["run_id"] in index]
+    names = [f.name for f in study.factors]
+    unit = (study.unit_samples[[index[r["run_id"]] for r in finished]] if finished
+            else np.zeros((0, len(names))))
+    n_ok = sum(r["status"] == STATUS_OK for r in finished)
+    metrics = analysed_metrics(study)
+    jobs = [(unit, np.array([r.get(m, math.nan) for r in finished], dtype=float), names, study.seed)
+            for m in metrics]
+    if processes > 1 and len(jobs) > 2:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        from .backends import WORKER_ENVIRON, environ
+
+        with environ(WORKER_ENVIRON), ProcessPoolExecutor(
+                processes, mp_context=multiprocessing.get_context("spawn")) as pool:
+            results = list(pool.map(_one, jobs))
+    else:
+        results = [_one(j) for j in jobs]
+    out = {"definition": CONTRIBUTION_DEFINITION, "quadratic_anova_definition": QUADRATIC_ANOVA_DEFINITION,
+           "inputs": {f.name: {"low": f.low, "high": f.high, "fmu_parameter": f.parameter, "si_per_unit": f.scale}
+                      for f in study.factors},
+           "rpm": study.rpm, "torque_nm": study.torque_nm, "headline_channel": f"housing.{HEADLINE_SEAT}",
+           "headline_metrics": headline_metrics(study), "n_runs_design": n, "n_runs_finished": len(finished),
+           "n_runs_ok": n_ok, "units": study.units,
+           "tracked_orders": [{"order": o.order, "label": o.label, "kind": o.kind} for o in study.orders],
+           "adaptive": adaptive or {}, "metrics": {}}
+    negligible = negligible_metrics(study, finished)
+    for m, res in zip(metrics, results):
+        res["label"] = metric_label(m, study)
+        if m in negligible:
+            res["negligible"] = {"median_ratio_to_channel_rms": negligible[m], "threshold": NEGLIGIBLE_ORDER_RATIO}
+            res.setdefault("warnings", []).append(
+                f"negligible order: median amplitude {negligible[m]:.1e} of the channel's RMS (< "
+                f"{NEGLIGIBLE_ORDER_RATIO:g}), at the simulation's periodicity floor; not part of the adaptive target")
+        out["metrics"][m] = res
+    return out
+
+
+def write_outputs(out: Path, study, rows: list[dict], n: int | None = None, adaptive: dict | None = None,
+                  charts: bool = True, processes: int = 1) -> list[Path]:
+    """contributions.json, the headline charts and doe_report.html from the rows of runs.csv."""
+    from .study import headline_metrics
+    from .plots import plot_contribution_map, plot_pareto_charts
+
+    result = analyse(study, rows, n, adaptive, processes)
+    files = [write_json(out / "contributions.json", result)]
+    note = (adaptive or {}).get("message", "") if (adaptive or {}).get("stopped") == "budget" else ""
+    # one chart per headline metric that is not a negligible order (those are in the map)
+    charted = {result["metrics"][m]["label"]: result["metrics"][m] for m in headline_metrics(study)
+               if m in result["metrics"] and "error" not in result["metrics"][m]
+               and "negligible" not in result["metrics"][m]}
+    pngs = []
+    if charts and charted:
+        pngs = plot_pareto_charts(out, charted, note=note)
+        pngs.append(plot_contribution_map(out / "contribution_map.png", result, headline_metrics(study), note=note,
+                                          title=f"Which surface error acts on which order: {study.info['headline_channel']}"
+                                                f", {study.rpm:g} rpm, {study.torque_nm:g} N.m"))
+    files += pngs
+    files.append(write_report(out, study, rows, result, pngs, adaptive or {}))
+    return files
+
+
+def _fmt(v, spec=".4g"):
+    return format(v, spec) if isinstance(v, (int, float)) and math.isfinite(v) else "-"
+
+
+def _pm(point, interval, scale=1.0):
+    if point is None or interval is None:
+        return "-"
+    return f"{point * scale:.1f} [{interval[0] * scale:.1f}, {interval[1] * scale:.1f}]"
+
+
+def write_report(out: Path, study, rows: list[dict], result: dict, charts: list[Path], adaptive: dict) -> Path:
+    """doe_report.html: settings, stop reason, contribution tables, charts and the runs table."""
+    from .study import HEADLINE_SEAT, headline_metrics
+    from harness.output.report import write_report as write_html
+
+    names = [f.name for f in study.factors]
+    inf = study.info
+    settings = [
+        ("operating point", f"{study.rpm:g} rpm, {study.torque_nm:g} N.m (constant)"),
+        ("factors", "; ".join(f"{f.name} {f.low:g} - {f.high:g} (FMU {f.parameter} = value x {f.scale:.6g})"
+                              for f in study.factors)),
+        ("design", f"{inf['design']['kind']}, seed {study.seed}; batches {inf['design']['batches']}"),
+        ("adaptive stop", adaptive.get("message", "-")),
+        ("settling", f"{inf['settling']['time_s'] * 1e3:.2f} ms = {inf['settling']['n_time_constants']:g} x "
+                     f"1/(zeta w) of the slowest mode ({inf['settling']['slowest_mode']['frequency_hz']:.1f} Hz, "
+                     f"zeta {inf['settling']['slowest_mode']['zeta']:.4f}), steps of "
+                     f"{inf['settling']['step_s'] * 1e3:.3f} ms"
+                     + (" [given with --settling-time]" if inf["settling"]["given"] else "")),
+        ("metric window", f"{inf['window']['n_periods']} excitation period(s) = {inf['window']['mesh_cycles']} mesh "
+                          f"cycles = {inf['window']['duration_s'] * 1e3:.2f} ms at "
+                          f"{inf['window']['sample_rate_hz']:.1f} Hz ({inf['window']['samples_per_mesh_cycle']} "
+                          f"samples per mesh cycle)"),
+        ("metrics", "p2p = max - min; RMS = sqrt(mean((y - mean y)^2)); order N = RMS amplitude of order N at the "
+                    "exact DFT bin of the whole-revolution window"),
+        ("tracked orders", "; ".join(f"{o.order:g} ({o.label})" for o in study.orders)),
+        ("headline channel", f"housing at bearing seat {HEADLINE_SEAT} (the study's accelerometer near the "
+                             f"output-side bearing seat); all channels in runs.csv"),
+        ("FMU", f"{inf['fmu_file']} (model {study.identity['fmu']['model_hash']}, package "
+                f"{study.identity['fmu']['package_digest']})"),
+        ("runs", f"{result['n_runs_finished']} of {result['n_runs_design']} finished, {result['n_runs_ok']} ok"),
+    ]
+    set_rows = [{"k": k, "v": v} for k, v in settings]
+    con_rows = []
+    for m, r in result["metrics"].items():
+        row = {"metric": m}
+        if "error" in r:
+            row["note"] = r["error"]
+        else:
+            ind = r.get("indices") or {}
+            for n in names:
+                row[n] = _pm(ind.get("contributions_pct", {}).get(n), ind.get("contributions_pct_interval", {}).get(n))
+            row["inter"] = _pm(ind.get("interactions_pct"), ind.get("interactions_pct_interval"))
+            row["sur"] = r["surrogate"] or "-"
+            row["Q2"] = r["Q2"]
+            qa = r.get("quadratic_anova", {})
+            row["qQ2"] = qa.get("Q2", math.nan)
+            row["note"] = "validated" if r["validated"] else "NOT VALIDATED (Q2 < 0.9)"
+        con_rows.append(row)
+    con_cols = ([("metric", "metric", "")] + [(n, f"{n} (%, 95 % interval)", "") for n in names]
+                + [("inter", "interactions (%)", ""), ("sur", "surrogate", ""), ("Q2", "Q2 (LOO)", ".3f"),
+                   ("qQ2", "quadratic Q2", ".3f"), ("note", "note", "")])
+    q_rows = []
+    for m, r in result["metrics"].items():
+        qa = r.get("quadratic_anova") or {}
+        if "contributions_pct" not in qa:
+            continue
+        q_rows.append({"metric": m, **{n: qa["contributions_pct"][n] for n in names},
+                       "inter": sum(qa["interactions_pct"].values()), "R2": qa["R2"], "Q2": qa["Q2"]})
+    q_cols = ([("metric", "metric", "")] + [(n, f"{n} (%)", ".1f") for n in names]
+              + [("inter", "interactions (%)", ".1f"), ("R2", "R2", ".3f"), ("Q2", "Q2 (LOO)", ".3f")])
+    head = headline_metrics(study)[:3]
+    order = {s.run_id: i for i, s in enumerate(study.specs)}
+    run_rows = sorted(rows, key=lambda r: order.get(r["run_id"], 1 << 30))
+    run_cols = ([("run_id", "run id", "")] + [(n, n, ".4g") for n in names]
+                + [(m, m, ".4g") for m in head] + [("status", "status", ""), ("error", "error", ""),
+                                                   ("wall_time_s", "wall time (s)", ".2f")])
+    run_rows = [{**r, **{m: r.get(m) if isinstance(r.get(m), float) and math.isfinite(r.get(m)) else "-"
+                         for m in head}} for r in run_rows]
+    sections = [
+        {"heading": "Study", "table": (set_rows, [("k", "setting", ""), ("v", "value", "")])},
+        {"heading": "Contributions from the chosen surrogate (analysed metrics)",
+         "text": CONTRIBUTION_DEFINITION, "table": (con_rows, con_cols)},
+        {"heading": "Which surface error acts on which order",
+         "images": [(p, p.stem.replace("_", " ")) for p in charts if p.stem.startswith("contribution_map")]},
+        {"heading": f"Pareto and Sobol charts (one surrogate each): headline channel housing.{HEADLINE_SEAT}",
+         "text": CONTRIBUTION_DEFINITION,
+         "images": [(p, p.stem.replace("_", " ")) for p in charts if p.stem.startswith("contributions_")]},
+        {"heading": "The study's quadratic ANOVA (for comparison)", "text": QUADRATIC_ANOVA_DEFINITION,
+         "table": (q_rows, q_cols)},
+        {"heading": "Runs (all metrics in runs.csv)",
+         "text": "units: " + ", ".join(f"{c}: {u}" for c, u in study.units.items()),
+         "table": (run_rows, run_cols)},
+    ]
+    warn = list(study.warnings)
+    if adaptive.get("stopped") == "budget":
+        warn.insert(0, adaptive["message"])
+    if warn:
+        sections.insert(1, {"heading": "Warnings", "text": " | ".join(warn)})
+    return write_html(out / "doe_report.html", f"reducer-fmu sensitivity study at {study.rpm:g} rpm, "
+                                                f"{study.torque_nm:g} N.m", sections)

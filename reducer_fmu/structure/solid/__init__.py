@@ -1,0 +1,21 @@
+"""The solid FE housing: geometry and gmsh mesh, scikit-fem elasticity, couplings, Craig-Bampton,
+the superelement and its files (method.md eq. 36, docs/structure.md).
+
+* :mod:`.housing_solid`: the parametric die-cast housing and its mesh;
+* :mod:`.solid_fe`: quadratic-tetrahedron elasticity and the seat/mount couplings;
+* :mod:`.craig_bampton`: the reduction; :mod:`.housing_build`: the whole build;
+* :mod:`.superelement`: the reduced housing as an assembly element, stored by input hash;
+* :mod:`.superelement_io`, :mod:`.op4`: .npz, Matrix Market and Nastran OP4 files.
+
+The file names of the four build modules enter the stored superelements' input hash
+(:func:`.superelement.code_digest`): renaming one invalidates the shipped superelement.
+"""
+import lazy_loader
+
+# public name -> its module, imported on first use: importing a package costs nothing,
+# and no __init__ imports its own modules (the import contracts see the real edges)
+__getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
+    "superelement": ["housing_superelement", "Superelement", "superelement_path"],
+    "superelement_io": ["read_superelement", "write_superelement", "SuperelementError"],
+    "housing_solid": ["mesh_housing", "SolidHousingGeometry"],
+})
