@@ -10,9 +10,10 @@ which writes ``DIR/EVReducer.fmu`` with
     excitation gain and the channel switches are tunable parameters; ``<SourceFiles>``
     lists the C sources.
 ``sources/``
-    ``evr_model.c`` (resource file), ``evr_core.c`` (step), ``evr_fmi2.c`` (FMI 2.0 API),
-    ``evr_state.c`` (FMU state) and their headers: generic C, the same for every model; an
-    importer on another platform compiles them
+    ``evr_model.c`` (resource file, tables), ``evr_core.c`` (step), ``evr_mesh.c`` (mesh-input
+    step), ``evr_fmi2.c`` (FMI 2.0 API), ``evr_state.c`` (FMU state), each with its header, and
+    ``evr_instance.h``, ``fmi2_api.h``: generic C, the same for every model; an importer on
+    another platform compiles them
     (``cc -O2 -std=c99 -fPIC -shared -o EVReducer.so sources/*.c -lm``, docs/fmu.md).
 ``binaries/linux64/EVReducer.so``
     compiled here with the system C compiler.

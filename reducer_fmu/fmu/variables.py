@@ -63,7 +63,7 @@ OPERATING_POINT_TABLES = "operating_point_tables"
 DEFAULT_STEP_S = 2e-5
 DEFAULT_STOP_S = 1.0
 
-# native kinds (the C code's variable table; reducer_fmu/fmu/native/evr_core.h)
+# native kinds (the C code's variable table; reducer_fmu/fmu/native/evr_model.h)
 NATIVE_INPUT, NATIVE_OUTPUT, NATIVE_GAIN, NATIVE_DAMPING, NATIVE_SWITCH, NATIVE_CONSTANT, NATIVE_STATUS, NATIVE_MESH = range(8)
 
 

@@ -23,9 +23,12 @@ from pathlib import Path
 import numpy as np
 
 SOURCE_DIR = Path(__file__).resolve().parent
-CORE_SOURCES = ("evr_model.c", "evr_core.c", "evr_mesh.c")  # the resource file reader, the step, the mesh-input step
+# one concept per .c file, each with its own header; a file calls only the files below it
+# (model <- mesh step <- core <- FMI layer <- FMU state: tests/test_native_sources.py)
+CORE_SOURCES = ("evr_model.c", "evr_core.c", "evr_mesh.c")  # the model and its tables, the core, the mesh-input step
 FMI_SOURCES = CORE_SOURCES + ("evr_fmi2.c", "evr_state.c")  # + the FMI 2.0 API, the FMU state
-HEADERS = ("evr_core.h", "evr_fmi2.h", "fmi2_api.h")
+HEADERS = ("evr_model.h", "evr_instance.h", "evr_mesh.h", "evr_core.h", "evr_fmi2.h", "evr_state.h",
+           "fmi2_api.h")  # evr_instance.h: the core instance's types, shared by the core and the mesh step
 LIBRARY_NAME = "libevr_core.so"
 CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-fvisibility=hidden")
 

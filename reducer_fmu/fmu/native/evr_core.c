@@ -1,4 +1,5 @@
-/* Numerical core of the reducer FMU: reducer_fmu/dynamics/forced_response.py (method.md eqs. 38-42) in C.
+/* The C core (evr_core.h): one instance, the propagator of a step size and the linear step of
+ * the drive flank, reducer_fmu/dynamics/forced_response.py (method.md eqs. 38-42) in C.
  *
  * The step follows dynamics.step exactly: a communication step h is canonicalised to 12
  * significant digits, split into `chunks` equal chunks when it spans more than 256 table
@@ -10,14 +11,15 @@
  * ported below with the same three branches). The propagator of a step size is built at
  * its first use and cached, so any constant (or varying) step works.
  *
- * The model comes from the resource file (evr_model.c; layout in docs/fmu.md, "The native
- * FMU's resource file").
+ * The model and its table reads are evr_model.c's (the resource file; layout in docs/fmu.md,
+ * "The native FMU's resource file").
  *
  * Dispatch as dynamics.step: the linear drive flank steps here in one pass of the propagator;
  * the nonlinear mesh (evr_core_set_mesh_model) and a negative torque (the coast flank) step
  * through the mesh input in evr_mesh.c, with the same propagator's per-sub-step coefficients.
  */
 #include "evr_core.h"
+#include "evr_mesh.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -278,29 +280,7 @@ static evr_prop *propagator(evr_core *c, double h_in) {
     return p;
 }
 
-/* ------------------------------------------------------------------ tables */
-static void axis_weights(const double *axis, int n, double value, int *i, double *w) {
-    if (n == 1 || value <= axis[0]) { *i = 0; *w = 0.0; return; }
-    if (value >= axis[n - 1]) { *i = n - 2; *w = 1.0; return; }
-    int lo = 0, hi = n - 1; /* largest lo with axis[lo] <= value */
-    while (hi - lo > 1) {
-        int mid = (lo + hi) / 2;
-        if (axis[mid] <= value) lo = mid; else hi = mid;
-    }
-    *i = lo;
-    *w = (value - axis[lo]) / (axis[lo + 1] - axis[lo]);
-}
-
-void evr_columns(const evr_model *m, double torque, double speed, int rows[4], double w[4]) {
-    int it, isp;
-    double wt, ws;
-    axis_weights(m->torque, m->nt, torque, &it, &wt);
-    axis_weights(m->speed, m->ns, speed, &isp, &ws);
-    int i1 = it + 1 < m->nt ? it + 1 : m->nt - 1, s1 = isp + 1 < m->ns ? isp + 1 : m->ns - 1;
-    rows[0] = it * m->ns + isp; rows[1] = it * m->ns + s1; rows[2] = i1 * m->ns + isp; rows[3] = i1 * m->ns + s1;
-    w[0] = (1 - wt) * (1 - ws); w[1] = (1 - wt) * ws; w[2] = wt * (1 - ws); w[3] = wt * ws;
-}
-
+/* ------------------------------------------------------------------ validity */
 int evr_core_flagged_column(const evr_core *c, double speed, double torque) {
     int rows[4];
     double w[4];
@@ -308,20 +288,6 @@ int evr_core_flagged_column(const evr_core *c, double speed, double torque) {
     for (int k = 0; k < 4; k++)
         if (w[k] > 0.0 && c->m->reasons[rows[k]][0] != '\0') return rows[k];
     return -1;
-}
-
-double evr_blend(const evr_model *m, const double *table, const int rows[4], const double w[4], long k) {
-    long j = k % m->nang;
-    size_t na = m->nang;
-    return w[0] * table[rows[0] * na + j] + w[1] * table[rows[1] * na + j] + w[2] * table[rows[2] * na + j]
-           + w[3] * table[rows[3] * na + j];
-}
-
-double evr_scalar_at(const evr_model *m, const double *table, double angle, const int rows[4], const double w[4]) {
-    double a0 = fmod(angle, m->period) / m->d_angle;
-    long i0 = (long)a0;
-    double v0 = evr_blend(m, table, rows, w, i0), v1 = evr_blend(m, table, rows, w, i0 + 1);
-    return v0 + (a0 - i0) * (v1 - v0);
 }
 
 /* ------------------------------------------------------------------ inputs */

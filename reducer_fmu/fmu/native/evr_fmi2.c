@@ -1,4 +1,5 @@
-/* FMI 2.0 co-simulation interface of the native reducer FMU, over the C core (evr_core.h).
+/* The FMI 2.0 layer (evr_fmi2.h): the co-simulation interface of the native reducer FMU over
+ * the C core (evr_core.h); the FMU state is evr_state.c's.
  *
  * Every variable is served from the resource file's variable table (value reference ->
  * kind and index), so the same code serves any number of acceleration rows, channels
@@ -19,14 +20,12 @@
  */
 #include "evr_fmi2.h"
 
-#include <ctype.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-#define RESOURCE_FILE "evreducer.core"
 #define TIME_TOLERANCE 1e-3 /* of the step: larger differences are a jump in time */
 
 void evr_log(instance_t *inst, fmi2Status status, const char *fmt, ...) {
@@ -48,55 +47,6 @@ void evr_log(instance_t *inst, fmi2Status status, const char *fmt, ...) {
     escaped[j] = '\0';
     const char *cat = status == fmi2OK ? "logAll" : status == fmi2Warning ? "logStatusWarning" : "logStatusError";
     inst->cb.logger(inst->cb.componentEnvironment, inst->name, status, cat, escaped);
-}
-
-/* file:///a/b%20c/resources -> /a/b c/resources */
-static char *uri_to_path(const char *uri) {
-    const char *p = uri;
-    if (strncmp(p, "file://localhost/", 17) == 0) p += 16;
-    else if (strncmp(p, "file:///", 8) == 0) p += 7;
-    else if (strncmp(p, "file:/", 6) == 0) p += 5;
-    size_t n = strlen(p);
-    char *out = malloc(n + 2);
-    if (!out) return NULL;
-    size_t j = 0;
-    for (size_t i = 0; i < n; i++) {
-        if (p[i] == '%' && i + 2 < n + 0 && isxdigit((unsigned char)p[i + 1]) && isxdigit((unsigned char)p[i + 2])) {
-            char hex[3] = {p[i + 1], p[i + 2], 0};
-            out[j++] = (char)strtol(hex, NULL, 16);
-            i += 2;
-        } else {
-            out[j++] = p[i];
-        }
-    }
-    while (j > 1 && out[j - 1] == '/') j--;
-    out[j] = '\0';
-    return out;
-}
-
-static const evr_var *var_of(const instance_t *inst, fmi2ValueReference vr) {
-    const evr_model *m = inst->model;
-    if (vr < (fmi2ValueReference)m->nvars && (fmi2ValueReference)m->vars[vr].vr == vr) return &m->vars[vr];
-    for (int i = 0; i < m->nvars; i++) {
-        if ((fmi2ValueReference)m->vars[i].vr == vr) return &m->vars[i];
-    }
-    return NULL;
-}
-
-static const char *var_name(const instance_t *inst, const evr_var *v) {
-    return inst->model->names[v - inst->model->vars];
-}
-
-/* a switch parameter sets every column of its group (a channel may have several columns) */
-static void set_switch(instance_t *inst, int group, double value) {
-    for (int k = 0; k < inst->model->nc; k++)
-        if (evr_model_switch_group(inst->model, k) == group) inst->sw[k] = value;
-}
-
-static double get_switch(const instance_t *inst, int group) {
-    for (int k = 0; k < inst->model->nc; k++)
-        if (evr_model_switch_group(inst->model, k) == group) return inst->sw[k];
-    return 0.0; /* a channel without columns in this build contributes nothing */
 }
 
 /* the once-per-instance warning when the inputs read a table column outside the linear model
@@ -129,7 +79,7 @@ static void set_defaults(instance_t *inst) {
         } else if (kind == EVR_PARAM_GAIN) {
             inst->gain = v->start;
         } else if (kind == EVR_PARAM_SWITCH) {
-            set_switch(inst, idx, v->start);
+            evr_model_set_group_switch(inst->model, inst->sw, idx, v->start);
         } else if (kind == EVR_PARAM_DAMPING && idx < m->nd) {
             inst->dp[idx] = v->start;
         } else if (kind == EVR_PARAM_MESH) {
@@ -171,13 +121,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         evr_log(&tmp, fmi2Error, "fmi2Instantiate: no resource location given");
         return NULL;
     }
-    char *dir = uri_to_path(fmuResourceLocation);
-    if (!dir) return NULL;
-    size_t len = strlen(dir) + strlen(RESOURCE_FILE) + 2;
-    char *path = malloc(len);
-    if (!path) { free(dir); return NULL; }
-    snprintf(path, len, "%s/%s", dir, RESOURCE_FILE);
-    free(dir);
+    char *path = evr_model_resource_path(fmuResourceLocation);
+    if (!path) return NULL;
     char err[1400];
     evr_model *m = evr_model_load(path, err, sizeof err);
     free(path);
@@ -306,13 +251,13 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     if (!inst) return fmi2Error;
     const double *y = evr_core_outputs(inst->core);
     for (size_t i = 0; i < nvr; i++) {
-        const evr_var *v = var_of(inst, vr[i]);
+        const evr_var *v = evr_model_var(inst->model, vr[i]);
         if (!v || v->type != 0) return unknown_vr(inst, "fmi2GetReal", vr[i]);
         switch ((int)v->kind) {
         case EVR_INPUT: value[i] = v->index == 0 ? inst->speed : inst->torque; break;
         case EVR_OUTPUT: value[i] = y[(int)v->index]; break;
         case EVR_PARAM_GAIN: value[i] = inst->gain; break;
-        case EVR_PARAM_SWITCH: value[i] = get_switch(inst, (int)v->index); break;
+        case EVR_PARAM_SWITCH: value[i] = evr_model_group_switch(inst->model, inst->sw, (int)v->index); break;
         case EVR_PARAM_DAMPING: value[i] = inst->dp[(int)v->index]; break;
         default: value[i] = v->start;
         }
@@ -324,7 +269,7 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     instance_t *inst = c;
     if (!inst) return fmi2Error;
     for (size_t i = 0; i < nvr; i++) {
-        const evr_var *v = var_of(inst, vr[i]);
+        const evr_var *v = evr_model_var(inst->model, vr[i]);
         if (!v || v->type != 1) return unknown_vr(inst, "fmi2GetInteger", vr[i]);
         if ((int)v->kind == EVR_STATUS) value[i] = v->index == 0 ? inst->status : inst->refused;
         else value[i] = (fmi2Integer)v->start;
@@ -337,9 +282,9 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     instance_t *inst = c;
     if (!inst) return fmi2Error;
     for (size_t i = 0; i < nvr; i++) {
-        const evr_var *v = var_of(inst, vr[i]);
+        const evr_var *v = evr_model_var(inst->model, vr[i]);
         if (!v || v->type != 2) return unknown_vr(inst, "fmi2GetBoolean", vr[i]);
-        double x = (int)v->kind == EVR_PARAM_SWITCH ? get_switch(inst, (int)v->index)
+        double x = (int)v->kind == EVR_PARAM_SWITCH ? evr_model_group_switch(inst->model, inst->sw, (int)v->index)
                    : (int)v->kind == EVR_PARAM_MESH ? (double)inst->nonlinear : v->start;
         value[i] = x != 0.0 ? fmi2True : fmi2False;
     }
@@ -352,7 +297,7 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 }
 
 static fmi2Status set_value(instance_t *inst, const evr_var *v, double value, const char *fn) {
-    const char *name = var_name(inst, v);
+    const char *name = inst->model->names[v - inst->model->vars];
     int kind = (int)v->kind;
     if (kind == EVR_INPUT) {
         if (v->index == 0) inst->speed = value; else inst->torque = value;
@@ -379,7 +324,7 @@ static fmi2Status set_value(instance_t *inst, const evr_var *v, double value, co
         return fmi2Error;
     }
     if (kind == EVR_PARAM_GAIN) inst->gain = value;
-    else if (kind == EVR_PARAM_SWITCH) set_switch(inst, (int)v->index, value);
+    else if (kind == EVR_PARAM_SWITCH) evr_model_set_group_switch(inst->model, inst->sw, (int)v->index, value);
     else if (kind == EVR_PARAM_DAMPING) inst->dp[(int)v->index] = value;
     else if (kind == EVR_PARAM_MESH) inst->nonlinear = value != 0.0;
     return fmi2OK;
@@ -390,7 +335,7 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     if (!inst) return fmi2Error;
     fmi2Status worst = fmi2OK;
     for (size_t i = 0; i < nvr; i++) {
-        const evr_var *v = var_of(inst, vr[i]);
+        const evr_var *v = evr_model_var(inst->model, vr[i]);
         if (!v || v->type != 0) return unknown_vr(inst, "fmi2SetReal", vr[i]);
         fmi2Status s = set_value(inst, v, value[i], "fmi2SetReal");
         if (s > worst) worst = s;
@@ -403,7 +348,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     if (!inst) return fmi2Error;
     fmi2Status worst = fmi2OK;
     for (size_t i = 0; i < nvr; i++) {
-        const evr_var *v = var_of(inst, vr[i]);
+        const evr_var *v = evr_model_var(inst->model, vr[i]);
         if (!v || v->type != 1) return unknown_vr(inst, "fmi2SetInteger", vr[i]);
         fmi2Status s = set_value(inst, v, (double)value[i], "fmi2SetInteger");
         if (s > worst) worst = s;
@@ -416,7 +361,7 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     if (!inst) return fmi2Error;
     fmi2Status worst = fmi2OK;
     for (size_t i = 0; i < nvr; i++) {
-        const evr_var *v = var_of(inst, vr[i]);
+        const evr_var *v = evr_model_var(inst->model, vr[i]);
         if (!v || v->type != 2) return unknown_vr(inst, "fmi2SetBoolean", vr[i]);
         fmi2Status s = set_value(inst, v, value[i] ? 1.0 : 0.0, "fmi2SetBoolean");
         if (s > worst) worst = s;

@@ -1,5 +1,8 @@
-/* Private to the native FMU's FMI 2.0 layer (evr_fmi2.c: the API; evr_state.c: the FMU
- * state): the instance and the logger. Not part of the FMU's interface.
+/* The FMI 2.0 layer of the native FMU (evr_fmi2.c): the FMU instance over one model and one
+ * core instance, and the logger to the host.
+ *
+ * Private to the FMU: the FMU's interface is fmi2_api.h. The FMU state (evr_state.c) works on
+ * this instance and logs through it, so it sits above this layer and this layer never calls it.
  */
 #ifndef EVR_FMI2_H
 #define EVR_FMI2_H

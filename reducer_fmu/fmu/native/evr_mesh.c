@@ -1,4 +1,5 @@
-/* The mesh force as an input to the modal model, in C: the coast flank and the nonlinear mesh.
+/* The mesh-input step (evr_mesh.h): the mesh force as an input to the modal model, in C, for the
+ * coast flank and the nonlinear mesh.
  *
  * A port of reducer_fmu/dynamics/nonlinear_mesh.py (MeshInput, solve_contact, advance, static_state),
  * reducer_fmu/excitation/contact_law.py (FlankLaw.row/at, ContactLaw.position) and the table reads and
@@ -17,11 +18,13 @@
  *
  * Units: SI.
  */
-#include "evr_core.h"
+#include "evr_mesh.h"
 
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
+
+#define EVR_NEWTON_MAX 60
 
 typedef struct {
     const double *eps, *ck, *cke;
@@ -200,13 +203,6 @@ int evr_mesh_check_torque(evr_core *c, double torque) {
     return 0;
 }
 
-/* the switch of a channel (group): the first column of the group, 0 without one */
-static double group_switch(const evr_core *c, int group) {
-    for (int k = 0; k < c->m->nc; k++)
-        if (evr_model_switch_group(c->m, k) == group) return c->sw[k];
-    return 0.0;
-}
-
 typedef struct {
     int coast, ncol;
     const double *ste_mean, *loss, *rx;
@@ -246,11 +242,11 @@ static void read_inputs(const evr_core *c, const flank_tables *ft, double phi0, 
     double frac = a0 - i0;
     double mag = fabs(torque), ratio = mag / m->torque[0];
     double scale = c->gain * (ratio < 1.0 ? ratio : 1.0);
-    double te = m->cb * c->gain * group_switch(c, 0);
+    double te = m->cb * c->gain * evr_model_group_switch(m, c->sw, 0);
     for (int k = 0; k <= ft->ncol; k++) {
         const double *table = col_table(m, ft, k);
         double sw = 1.0;
-        if (k > 0) sw = ft->coast ? group_switch(c, evr_coast_group(m, k - 1)) : c->sw[k];
+        if (k > 0) sw = ft->coast ? evr_model_group_switch(m, c->sw, evr_coast_group(m, k - 1)) : c->sw[k];
         double *uk = u + (size_t)k * (ms + 1);
         for (int j = 0; j <= ms; j++) {
             double angle = phi0 + dphi * (double)j;

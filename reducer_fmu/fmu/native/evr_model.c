@@ -1,13 +1,17 @@
-/* The native FMU's resource file: parse it into an evr_model (evr_core.h).
+/* The model of the C core (evr_model.h): the resource file, found in the FMU's resources folder
+ * and parsed into an evr_model, and the reads of the model's tables and variable table.
  *
  * The file is written by reducer_fmu/fmu/native/resource.py (write_core_resource); its layout is
  * in docs/fmu.md, "The native FMU's resource file". Little-endian int32 sizes, float64
  * numbers; the numbers are copied into one owned block and the model's pointers point
- * into it. A file that is too short, has the wrong magic or end marker, or non-physical
- * modes or scalars is refused with a message.
+ * into it, so the caller's buffer can go at once. A file that is too short, has the wrong
+ * magic or end marker, or non-physical modes or scalars is refused with a message rather
+ * than read out of bounds.
  */
-#include "evr_core.h"
+#include "evr_model.h"
 
+#include <ctype.h>
+#include <math.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -204,6 +208,40 @@ evr_model *evr_model_parse(const unsigned char *buf, size_t len, char *err, size
     return m;
 }
 
+/* file:///a/b%20c/resources -> /a/b c/resources */
+static char *uri_to_path(const char *uri) {
+    const char *p = uri;
+    if (strncmp(p, "file://localhost/", 17) == 0) p += 16;
+    else if (strncmp(p, "file:///", 8) == 0) p += 7;
+    else if (strncmp(p, "file:/", 6) == 0) p += 5;
+    size_t n = strlen(p);
+    char *out = malloc(n + 2);
+    if (!out) return NULL;
+    size_t j = 0;
+    for (size_t i = 0; i < n; i++) {
+        if (p[i] == '%' && i + 2 < n + 0 && isxdigit((unsigned char)p[i + 1]) && isxdigit((unsigned char)p[i + 2])) {
+            char hex[3] = {p[i + 1], p[i + 2], 0};
+            out[j++] = (char)strtol(hex, NULL, 16);
+            i += 2;
+        } else {
+            out[j++] = p[i];
+        }
+    }
+    while (j > 1 && out[j - 1] == '/') j--;
+    out[j] = '\0';
+    return out;
+}
+
+char *evr_model_resource_path(const char *resource_uri) {
+    char *dir = uri_to_path(resource_uri);
+    if (!dir) return NULL;
+    size_t len = strlen(dir) + strlen(EVR_RESOURCE_FILE) + 2;
+    char *path = malloc(len);
+    if (path) snprintf(path, len, "%s/%s", dir, EVR_RESOURCE_FILE);
+    free(dir);
+    return path;
+}
+
 evr_model *evr_model_load(const char *path, char *err, size_t errlen) {
     char text[1200];
     FILE *f = fopen(path, "rb");
@@ -254,3 +292,61 @@ const double *evr_coast_table(const evr_model *m, int c) { return evr_coast_gamm
 
 double evr_model_default_switch(const evr_model *m, int channel) { return evr_channel_coef(m, channel)[3]; }
 int evr_model_switch_group(const evr_model *m, int c) { return (int)evr_channel_coef(m, c)[4]; }
+
+double evr_model_group_switch(const evr_model *m, const double *sw, int group) {
+    for (int k = 0; k < m->nc; k++)
+        if (evr_model_switch_group(m, k) == group) return sw[k];
+    return 0.0; /* a channel without columns in this build contributes nothing */
+}
+
+void evr_model_set_group_switch(const evr_model *m, double *sw, int group, double value) {
+    for (int k = 0; k < m->nc; k++)
+        if (evr_model_switch_group(m, k) == group) sw[k] = value;
+}
+
+const evr_var *evr_model_var(const evr_model *m, unsigned int vr) {
+    /* value references are the registration order the exporter writes (reducer_fmu.fmu.variables),
+       so the direct index is the usual hit */
+    if (vr < (unsigned int)m->nvars && (unsigned int)m->vars[vr].vr == vr) return &m->vars[vr];
+    for (int i = 0; i < m->nvars; i++) {
+        if ((unsigned int)m->vars[i].vr == vr) return &m->vars[i];
+    }
+    return NULL;
+}
+
+/* ------------------------------------------------------------------ tables */
+static void axis_weights(const double *axis, int n, double value, int *i, double *w) {
+    if (n == 1 || value <= axis[0]) { *i = 0; *w = 0.0; return; }
+    if (value >= axis[n - 1]) { *i = n - 2; *w = 1.0; return; }
+    int lo = 0, hi = n - 1; /* largest lo with axis[lo] <= value */
+    while (hi - lo > 1) {
+        int mid = (lo + hi) / 2;
+        if (axis[mid] <= value) lo = mid; else hi = mid;
+    }
+    *i = lo;
+    *w = (value - axis[lo]) / (axis[lo + 1] - axis[lo]);
+}
+
+void evr_columns(const evr_model *m, double torque, double speed, int rows[4], double w[4]) {
+    int it, isp;
+    double wt, ws;
+    axis_weights(m->torque, m->nt, torque, &it, &wt);
+    axis_weights(m->speed, m->ns, speed, &isp, &ws);
+    int i1 = it + 1 < m->nt ? it + 1 : m->nt - 1, s1 = isp + 1 < m->ns ? isp + 1 : m->ns - 1;
+    rows[0] = it * m->ns + isp; rows[1] = it * m->ns + s1; rows[2] = i1 * m->ns + isp; rows[3] = i1 * m->ns + s1;
+    w[0] = (1 - wt) * (1 - ws); w[1] = (1 - wt) * ws; w[2] = wt * (1 - ws); w[3] = wt * ws;
+}
+
+double evr_blend(const evr_model *m, const double *table, const int rows[4], const double w[4], long k) {
+    long j = k % m->nang;
+    size_t na = m->nang;
+    return w[0] * table[rows[0] * na + j] + w[1] * table[rows[1] * na + j] + w[2] * table[rows[2] * na + j]
+           + w[3] * table[rows[3] * na + j];
+}
+
+double evr_scalar_at(const evr_model *m, const double *table, double angle, const int rows[4], const double w[4]) {
+    double a0 = fmod(angle, m->period) / m->d_angle;
+    long i0 = (long)a0;
+    double v0 = evr_blend(m, table, rows, w, i0), v1 = evr_blend(m, table, rows, w, i0 + 1);
+    return v0 + (a0 - i0) * (v1 - v0);
+}

@@ -1,4 +1,4 @@
-/* FMU state of the native reducer FMU: fmi2Get/Set/FreeFMUstate and their serialisation.
+/* The FMU state of the native reducer FMU (evr_state.h): get, set, free and serialise.
  *
  * A state is complete: the core's dynamics state and outputs, the inputs, the parameters
  * the C code honours (gain, channel switches, damping; the mesh model through the state's
@@ -6,18 +6,13 @@
  * GUID. Restoring is bit-identical. A state of another build (GUID), of other sizes or of
  * other parameter values, or one taken before a successful initialisation, is refused with
  * fmi2Error and a logged reason; the instance's state is then unchanged.
- *
- * Serialised: "EVRSTAT1", GUID (64 bytes), int32 nx, ny, nc, nd, status, refused,
- * initialised, then float64 gain, switches (nc), damping (nd), x (nx), y (ny), speed, torque.
  */
-#include "evr_fmi2.h"
+#include "evr_state.h"
 
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
-
-#define STATE_MAGIC "EVRSTAT1"
 
 typedef struct {
     char guid[65];
@@ -147,7 +142,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte o
         return fmi2Error;
     }
     char *p = out;
-    memcpy(p, STATE_MAGIC, 8); p += 8;
+    memcpy(p, EVR_STATE_MAGIC, 8); p += 8;
     memcpy(p, s->guid, 64); p += 64;
     int32_t ints[7] = {s->nx, s->ny, s->nc, s->nd, s->status, s->refused, s->initialised};
     memcpy(p, ints, sizeof ints); p += sizeof ints;
@@ -168,7 +163,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte in[], size_t 
     state_t *s = new_state(inst);
     if (!s) return fmi2Error;
     const char *why = NULL;
-    if (!in || size < 8 + 64 + 28 || memcmp(in, STATE_MAGIC, 8) != 0) {
+    if (!in || size < 8 + 64 + 28 || memcmp(in, EVR_STATE_MAGIC, 8) != 0) {
         why = "not a serialised EVReducer state";
     } else {
         int32_t ints[7];
