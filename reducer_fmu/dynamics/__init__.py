@@ -2,9 +2,13 @@
 
 * :mod:`.modal_model`: modes, damping, the excitation columns (:func:`build_dynamic_model`);
 * :mod:`.mesh_forces`: the load-centre and friction channels as generalised forces on the mesh nodes;
+* :mod:`.table_lookup`: the tables' layout in the model and their reads at a step's angles;
 * :mod:`.integrators`: exact modal integrators (ZOH/FOH) and Newmark;
-* :mod:`.forced_response`: the linear drive-flank step (:func:`step`, :func:`simulate`);
-* :mod:`.nonlinear_mesh`, :mod:`.mesh_step`: the mesh force as an input, both flanks with backlash;
+* :mod:`.input_checks`: the speed and torque the model accepts (:func:`check_inputs`);
+* :mod:`.forced_response`: the linear drive-flank step (:func:`step`, :func:`simulate`), handing
+  the coast flank and the nonlinear mesh to :mod:`.mesh_step`;
+* :mod:`.nonlinear_mesh`, :mod:`.both_flanks`, :mod:`.mesh_step`: the mesh force as an input, both
+  flanks with backlash (the scheme, the model's data, the step);
 * :mod:`.steady_state`: the steady-state order response (eqs. S1-S3), no time simulation;
 * :mod:`.channel_response`: each excitation channel's own response.
 
@@ -17,8 +21,9 @@ import lazy_loader
 __getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
     "modal_model": ["build_dynamic_model", "DynamicModel", "InputError", "modal_damping_ratios",
                    "DEFAULT_CUTOFF_HZ", "SCALAR_OUTPUTS", "STATE_SIZE_FIXED"],
-    "forced_response": ["step", "simulate", "initial_state", "propagator", "outputs", "check_inputs",
+    "forced_response": ["step", "simulate", "initial_state", "propagator", "outputs",
                        "validity_message", "mean_ste", "acc_output_names", "seat_response"],
+    "input_checks": ["check_inputs"],
     "steady_state": ["steady_state_orders", "SteadyState"],
     "channel_response": ["only_channel", "simulate_channels"],
 })

@@ -13,8 +13,10 @@ import dataclasses
 
 import numpy as np
 
-from .forced_response import (STATE_SIZE_FIXED, DynamicModel, _all_windows, _columns, _table_at, check_inputs,
-                       initial_state, outputs, propagator)
+from .forced_response import initial_state, outputs, propagator
+from .input_checks import check_inputs
+from .modal_model import STATE_SIZE_FIXED, DynamicModel
+from .table_lookup import _all_windows, _columns, _table_at
 
 
 def only_channel(dm: DynamicModel, channel: str) -> DynamicModel:

@@ -18,18 +18,22 @@ Inputs are held constant over a communication step (pinion speed and torque).
 """
 from __future__ import annotations
 
-import bisect
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from .modal_model import (DEFAULT_CUTOFF_HZ, MAX_WINDOW, OUTPUT_AXES, SCALAR_OUTPUTS, STATE_SIZE_FIXED,  # noqa: F401
-                            ChannelColumn, DynamicModel, InputError, build_dynamic_model, enabled_channels,
-                            modal_damping_ratios, padded_rows)
-from .modal_model import mesh_forces  # noqa: F401 - dynamics.mesh_forces.CHANNELS is read by the FMU interface
-from reducer_fmu.structure.assembly import SEAT_ORDER
+from .input_checks import check_inputs
 from .integrators import exact_coefficients
+from . import mesh_step
+# the modal model's names, read through this module by the FMU interface and the harness
+from .modal_model import (DEFAULT_CUTOFF_HZ, OUTPUT_AXES, SCALAR_OUTPUTS, STATE_SIZE_FIXED,  # noqa: F401
+                          ChannelColumn, DynamicModel, InputError, build_dynamic_model, enabled_channels,
+                          modal_damping_ratios)
+from . import mesh_forces  # noqa: F401 - dynamics.mesh_forces.CHANNELS is read by the FMU interface
+from .nonlinear_mesh import sub_step
+from reducer_fmu.structure.assembly import SEAT_ORDER
+from .table_lookup import MAX_WINDOW, _all_windows, _axis_weights, _columns, _extra_at, _scalar_at, _table_at
 
 @dataclass(frozen=True, eq=False)
 class Propagator:
@@ -108,8 +112,6 @@ def propagator(dm: DynamicModel, h: float) -> Propagator:
         H_out[:, 2 * n + (m + 1) * col + m] += O[:, 2 * n + col]
     sub = None
     if dm.mesh_input is not None:
-        from .nonlinear_mesh import sub_step
-
         sub = sub_step(dm.omega, dm.zeta, dm.mesh_input, float(h), m)
     return Propagator(h=float(h), m=m, G=G, O=O, H=np.ascontiguousarray(np.vstack([G, H_out])), sub=sub)
 
@@ -122,8 +124,6 @@ def initial_state(dm: DynamicModel, speed: float, torque: float, angle: float = 
     velocity), which avoids the start-up transient of a structure at rest.
     """
     if dm.mesh_model == "nonlinear" or torque < 0.0:
-        from . import mesh_step
-
         return mesh_step.initial_state(dm, speed, torque, angle, time)
     check_inputs(dm, speed, torque)
     cols, w = _columns(dm, torque, speed)
@@ -135,103 +135,6 @@ def initial_state(dm: DynamicModel, speed: float, torque: float, angle: float = 
         force = force + dm.excitation_gain * (_extra_at(dm, angle, cols, w) @ dm.x_gamma)
     x[STATE_SIZE_FIXED:STATE_SIZE_FIXED + dm.n_modes] = force / dm.omega**2
     return x
-
-
-def check_inputs(dm: DynamicModel, speed: float, torque: float) -> None:
-    """Raise :class:`InputError` with a message naming the input if it is outside the model's range.
-
-    Accepted: pinion speed 0 .. the tables' top speed (rad/s; below the first table
-    speed the friction and STE of that speed are used); input torque within the
-    tables' range (N.m; negative: the coast flank, :func:`reducer_fmu.dynamics.mesh_step.check_torque`;
-    through zero only with the nonlinear mesh).
-    """
-    if not math.isfinite(speed):
-        raise InputError(f"motor_speed is not finite ({speed})")
-    if not math.isfinite(torque):
-        raise InputError(f"motor_torque is not finite ({torque})")
-    if speed < 0.0:
-        raise InputError(f"motor_speed {speed:.6g} rad/s is negative: reverse rotation is not modelled")
-    if speed > dm.speed[-1] * (1 + 1e-12):
-        raise InputError(f"motor_speed {speed:.6g} rad/s ({speed * 60 / (2 * math.pi):.1f} rpm) is above the "
-                         f"excitation tables' top speed {dm.speed[-1] * 60 / (2 * math.pi):.1f} rpm")
-    if dm.mesh_model == "nonlinear" or torque <= 0.0:
-        if dm.mesh_input is None and torque <= 0.0:
-            raise InputError(f"motor_torque {torque:.6g} N.m <= 0: the excitation tables have no coast flank "
-                             f"(rebuild them) and the linear mesh does not go through zero torque")
-        from . import mesh_step
-
-        return mesh_step.check_torque(dm, torque)
-    lo, hi = dm.torque[0], dm.torque[-1]
-    if torque < lo * (1 - 1e-12) or torque > hi * (1 + 1e-12):
-        hint = (f"; below {lo:g} N.m the flanks may part, which the linear mesh does not model: the nonlinear "
-                f"mesh (nonlinear_mesh = true) goes through zero torque" if torque < lo else "")
-        raise InputError(f"motor_torque {torque:.6g} N.m is outside the excitation tables ({lo:g} - {hi:g} N.m); "
-                         f"widen [tables].torque_nm and rebuild{hint}")
-
-
-def _axis_weights(axis: tuple, value: float) -> tuple[int, float]:
-    """Index and weight of linear interpolation on a sorted axis, clamped at its ends."""
-    if len(axis) == 1 or value <= axis[0]:
-        return 0, 0.0
-    if value >= axis[-1]:
-        return len(axis) - 2, 1.0
-    i = bisect.bisect_right(axis, value) - 1
-    return i, (value - axis[i]) / (axis[i + 1] - axis[i])
-
-
-def _columns(dm: DynamicModel, torque: float, speed: float):
-    """Rows (of the transposed tables) of the 4 (torque, speed) columns around the point, and their
-    bilinear weights."""
-    it, wt = _axis_weights(dm.torque_axis, torque)
-    isp, ws = _axis_weights(dm.speed_axis, speed)
-    ns = len(dm.speed_axis)
-    i1, s1 = min(it + 1, len(dm.torque_axis) - 1), min(isp + 1, ns - 1)
-    rows = np.array([it * ns + isp, it * ns + s1, i1 * ns + isp, i1 * ns + s1])
-    return rows, np.array([(1 - wt) * (1 - ws), (1 - wt) * ws, wt * (1 - ws), wt * ws])
-
-
-def _table_at(dm: DynamicModel, table_t: np.ndarray, angles: np.ndarray, cols, weights) -> np.ndarray:
-    """Table value at ``angles`` (increasing from ``angles[0]``): periodic-linear in angle,
-    bilinear in (torque, speed).
-
-    ``table_t`` is (n_columns, n_angle + pad) with the first angles repeated at the end,
-    so the window of angles of one step, starting inside the period, never wraps: the 4
-    columns are cut to that window, blended, and interpolated in angle.
-    """
-    a0 = math.fmod(float(angles[0]), dm.period) / dm.d_angle
-    i0 = int(a0)
-    rel = (angles - angles[0]) / dm.d_angle + (a0 - i0)
-    n = int(rel[-1]) + 2
-    window = weights @ table_t[cols, i0:i0 + n]
-    return np.interp(rel, dm.window_x[:n], window)
-
-
-def _all_windows(dm: DynamicModel, angles: np.ndarray, cols, weights, x_t=None) -> np.ndarray:
-    """:func:`_table_at` for the STE and every further column at once: (1 + n_x, len(angles)).
-
-    ``x_t``: a table block in the layout of ``dm.x_t`` (default ``dm.x_t``; the coast flank's)."""
-    a0 = math.fmod(float(angles[0]), dm.period) / dm.d_angle
-    i0 = int(a0)
-    rel = (angles - angles[0]) / dm.d_angle + (a0 - i0)
-    n = int(rel[-1]) + 2
-    block = (dm.x_t if x_t is None else x_t)[cols, :, i0:i0 + n]  # (4 columns, 1 + n_x, n): blended in one product
-    window = (weights @ block.reshape(len(cols), -1)).reshape(-1, n)
-    j = rel.astype(np.intp)
-    lo = window[:, j]
-    return lo + (rel - j) * (window[:, j + 1] - lo)
-
-
-def _extra_at(dm: DynamicModel, angle: float, cols, weights) -> np.ndarray:
-    """Every further column's fluctuation at one angle (n_x,)."""
-    return _all_windows(dm, np.array([float(angle)]), cols, weights)[1:, 0]
-
-
-def _scalar_at(dm: DynamicModel, table_t: np.ndarray, angle: float, cols, weights) -> float:
-    """:func:`_table_at` at one angle with scalar arithmetic (cheaper than arrays for one point)."""
-    a0 = math.fmod(angle, dm.period) / dm.d_angle
-    i0 = int(a0)
-    v0, v1 = weights @ table_t[cols, i0:i0 + 2]
-    return float(v0 + (a0 - i0) * (v1 - v0))
 
 
 # the outputs of a model without sensors (the study form); a model's own list is
@@ -257,8 +160,6 @@ def step(dm: DynamicModel, prop: Propagator, state: np.ndarray, speed: float, to
     :func:`check_inputs`.
     """
     if dm.mesh_model == "nonlinear" or torque < 0.0:
-        from . import mesh_step
-
         return mesh_step.step(dm, prop, state, speed, torque)
     check_inputs(dm, speed, torque)
     rows, w = _columns(dm, torque, speed)
@@ -310,8 +211,6 @@ def mean_ste(dm: DynamicModel, torque: float, speed: float) -> float:
 def outputs(dm: DynamicModel, prop: Propagator, state: np.ndarray, speed: float, torque: float) -> np.ndarray:
     """Outputs (``dm.output_names``) at ``state`` for the held inputs, without stepping."""
     if dm.mesh_model == "nonlinear" or torque < 0.0:
-        from . import mesh_step
-
         return mesh_step.outputs(dm, prop, state, speed, torque)
     rows, w = _columns(dm, torque, speed)
     du = _scalar_at(dm, dm.dste_t, float(state[0]), rows, w)

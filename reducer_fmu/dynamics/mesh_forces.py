@@ -74,6 +74,10 @@ Left out (second order in the fluctuations, or structure rather than excitation)
 moments of the *dynamic* mesh-force fluctuation about the moving load centre, the
 tilting stiffness of the distributed contact, and the change of the normal load by the
 friction torques (the load sharing balances ``T / rb1``).
+
+On a structure (:func:`flank_columns`): a flank's columns whose channel is on, as
+generalised forces on the structure's DOF, with their tables as fluctuations about the
+angle mean (the modal model's further columns, both flanks).
 """
 from __future__ import annotations
 
@@ -179,3 +183,26 @@ def columns(tables: dict, fr: Frame, flank: str = "drive") -> list[Column]:
         Column("friction", "friction_tilt" + suf, "N.m", u["friction_tilt"],
                sigma * fr.h * _vec(z3, fr.n_t, z3, -fr.n_t)),
     ]
+
+
+def flank_columns(model, st, tables, wanted, n_angle: int, nts: int, flank: str = "drive"):
+    """The further excitation columns of ``flank`` whose channel is in ``wanted`` (module docstring).
+
+    Returns ``(cols, Q, du, mean)``: the :class:`Column` list, their
+    generalised forces ``Q`` (n_dof, n_x), their tables as fluctuations about the angle mean
+    ``du`` (n_x, n_angle, n_torque * n_speed) and the means (n_x, n_torque * n_speed); the last
+    three None when no column is on.
+    """
+    cols = []
+    if wanted:
+        fr = frame(st.geometry, model.structure.mounting_angle, model.structure.pinion_hand,
+                   pinion_centre=st.coordinates[st.pinion_node], flank=flank)
+        cols = [c for c in columns(tables, fr, flank=flank) if c.channel in wanted]
+    if not cols:
+        return cols, None, None, None
+    Q = np.zeros((st.n_dof, len(cols)))
+    for c, col in enumerate(cols):
+        Q[st.mesh.dof_map(), c] = col.vector
+    u = np.stack([np.asarray(col.u, dtype=float).reshape(n_angle, nts) for col in cols])
+    mean = u.mean(axis=1)
+    return cols, Q, u - mean[:, None, :], mean

@@ -47,7 +47,9 @@ from the modal model's, :func:`reducer_fmu.excitation.tables.validity`).
 
 Both flanks and the nonlinear mesh (:mod:`reducer_fmu.dynamics.mesh_step`): the same modes carry the
 coast flank and the per-slice contact law of both flanks with the mesh force as an input
-(:mod:`reducer_fmu.dynamics.nonlinear_mesh`); :func:`build_dynamic_model` adds their data.
+(:mod:`reducer_fmu.dynamics.nonlinear_mesh`); :func:`build_dynamic_model` adds their data
+(:mod:`reducer_fmu.dynamics.both_flanks`). The tables' layout and reading them:
+:mod:`reducer_fmu.dynamics.table_lookup`.
 
 Stepping it is :mod:`reducer_fmu.dynamics.forced_response` (the linear drive flank) and
 :mod:`reducer_fmu.dynamics.mesh_step` (the coast flank, the nonlinear mesh).
@@ -60,15 +62,17 @@ from dataclasses import dataclass
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from .both_flanks import with_flanks
 from reducer_fmu.excitation import tables as excitation
 from . import mesh_forces
+from .mesh_forces import flank_columns
 from reducer_fmu.structure.assembly import SEAT_ORDER, build_structure
 from reducer_fmu.structure.modal import modal_analysis, residual_response
+from .table_lookup import MAX_WINDOW, padded_rows
 
 DEFAULT_CUTOFF_HZ = 20_000.0
 OUTPUT_AXES = ("ax", "ay", "az")
 STATE_SIZE_FIXED = 2  # phi, t
-MAX_WINDOW = 4096  # table increments one communication step may span (see propagator)
 
 
 class InputError(ValueError):
@@ -139,7 +143,7 @@ class DynamicModel:
     # both flanks and the nonlinear mesh (reducer_fmu.dynamics.nonlinear_mesh, reducer_fmu.dynamics.mesh_step)
     mesh_model: str = "linear"  # "linear" | "nonlinear"
     mesh_input: object = None  # nonlinear_mesh.MeshInput (None: no coast flank, no nonlinear mesh)
-    coast: object = None  # mesh_step.CoastTables: the coast flank's tables and columns, or None
+    coast: object = None  # both_flanks.CoastTables: the coast flank's tables and columns, or None
     backlash_t: float = 0.0  # transverse backlash j_t, m
 
     @property
@@ -251,9 +255,7 @@ def build_dynamic_model(model, tables: dict, cutoff_hz: float = DEFAULT_CUTOFF_H
     with threadpool_limits(limits=1, user_api="blas"):
         st = structure if structure is not None else build_structure(model)
         dm, res, keep, Q = _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, st, on)
-        from . import mesh_step  # the both-flanks layer is built on this module's model
-
-        return mesh_step.with_flanks(dm, model, tables, st, res, keep, Q, mesh_model)
+        return with_flanks(dm, model, tables, st, res, keep, Q, mesh_model)
 
 
 def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, on):
@@ -328,38 +330,6 @@ def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, o
         channel_names=on, te_gain=1.0 if "te" in on else 0.0, invalid_columns=invalid, invalid_torques=invalid_torques,
         validity=val, **extra)
     return dm, res, keep, Q
-
-
-def padded_rows(a, n_angle: int, nts: int) -> np.ndarray:
-    """A table (n_angle, n_torque, n_speed) as rows per (torque, speed) column, padded with its first
-    angles repeated (:class:`DynamicModel`): (n_torque * n_speed, n_angle + MAX_WINDOW + 2)."""
-    pad = MAX_WINDOW + 2
-    a = np.asarray(a, dtype=float).reshape(n_angle, nts).T
-    reps = int(math.ceil((n_angle + pad) / n_angle))
-    return np.ascontiguousarray(np.tile(a, (1, reps))[:, :n_angle + pad])
-
-
-def flank_columns(model, st, tables, wanted, n_angle: int, nts: int, flank: str = "drive"):
-    """The further excitation columns of ``flank`` whose channel is in ``wanted`` (:mod:`reducer_fmu.dynamics.mesh_forces`).
-
-    Returns ``(cols, Q, du, mean)``: the :class:`reducer_fmu.dynamics.mesh_forces.Column` list, their
-    generalised forces ``Q`` (n_dof, n_x), their tables as fluctuations about the angle mean
-    ``du`` (n_x, n_angle, n_torque * n_speed) and the means (n_x, n_torque * n_speed); the last
-    three None when no column is on.
-    """
-    cols = []
-    if wanted:
-        fr = mesh_forces.frame(st.geometry, model.structure.mounting_angle, model.structure.pinion_hand,
-                               pinion_centre=st.coordinates[st.pinion_node], flank=flank)
-        cols = [c for c in mesh_forces.columns(tables, fr, flank=flank) if c.channel in wanted]
-    if not cols:
-        return cols, None, None, None
-    Q = np.zeros((st.n_dof, len(cols)))
-    for c, col in enumerate(cols):
-        Q[st.mesh.dof_map(), c] = col.vector
-    u = np.stack([np.asarray(col.u, dtype=float).reshape(n_angle, nts) for col in cols])
-    mean = u.mean(axis=1)
-    return cols, Q, u - mean[:, None, :], mean
 
 
 def _extra_columns(model, st, tables, on, Phi, residual_of, rows, transposed, n_angle, nts, dste_t) -> dict:

@@ -47,6 +47,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import forced_response as dynamics
+from .input_checks import check_inputs
+from .table_lookup import _columns
 
 TWO_PI = 2.0 * math.pi
 #: orders whose ``O P / (2 pi)`` is this close to an integer count as harmonics of the period
@@ -213,14 +215,14 @@ def steady_state_orders(dm, orders, speeds, torque: float, scaling: str = "rms",
     if np.any(speeds <= 0):
         raise ValueError("speeds must be > 0 rad/s")
     for s in speeds[[0, -1]]:
-        dynamics.check_inputs(dm, float(s), float(torque))
+        check_inputs(dm, float(s), float(torque))
     chans = excitation_channels(dm)
     names, rows = acceleration_outputs(dm, outputs)
     # blend weights of the 4 table columns around each operating point, as the FMU
     n_cols = chans[0].table.shape[1]
     weights = np.zeros((speeds.size, n_cols))
     for i, s in enumerate(speeds):
-        cols, w = dynamics._columns(dm, float(torque), float(s))
+        cols, w = _columns(dm, float(torque), float(s))
         np.add.at(weights[i], cols, w)
     coef = np.stack([weights @ fourier_coefficients(c.table, dm.period, orders).T for c in chans])  # (ch, sp, ord)
     if step_size is not None:
