@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from reducer_fmu.structure.beam import (
-    BeamElement, ShaftElement, local_matrices, node_positions, rotation_matrix,
-    section_properties, shaft_mesh, shear_coefficient)
+from reducer_fmu.structure.beam import BeamElement, ShaftElement
+from reducer_fmu.structure.beam_matrices import local_matrices, rotation_matrix
+from reducer_fmu.structure.beam_section import section_properties, shear_coefficient
+from reducer_fmu.structure.stepped_shaft import node_positions, shaft_mesh
 
 E, NU, RHO = 2.06e11, 0.3, 7850.0
 G = E / (2 * (1 + NU))

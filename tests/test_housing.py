@@ -8,7 +8,7 @@ import scipy.io
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from reducer_fmu.structure.beam import section_properties
+from reducer_fmu.structure.beam_section import section_properties
 from reducer_fmu.structure.housing import (
     HousingParams, HousingSuperelement, guyan_reduce, irs_reduce, load_housing_matrices,
     parametric_housing)

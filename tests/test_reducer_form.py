@@ -115,7 +115,7 @@ def test_driveline_torsion_against_the_closed_form_chain(modes, model, k_mesh):
     # series compliances: input shaft (node 0 -> pinion) and output shaft (gear -> each end)
 
     def shaft_k(shaft, z0, z1):
-        from reducer_fmu.structure.beam import section_properties
+        from reducer_fmu.structure.beam_section import section_properties
 
         G = shaft.E / (2 * (1 + shaft.nu))
         c = 0.0

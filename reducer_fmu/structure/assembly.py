@@ -21,7 +21,7 @@ n .. 2n-1    output shaft, increasing z           78 .. 155
 Each node has 6 DOF ``[x, y, z, thx, thy, thz]`` (m, rad), global DOF ``6 node + i``;
 for n = 13 that is ``13 + 13 + 4 = 30`` nodes and 180 DOF. Shaft nodes include both
 ends, every diameter step, both bearing centres and the gear centre; the remaining
-nodes are spread to keep the longest element short (:func:`.beam.node_positions`).
+nodes are spread to keep the longest element short (:func:`.stepped_shaft.node_positions`).
 
 Elements: Timoshenko shaft elements (:mod:`.beam`), a rigid gear body on each gear
 node (:mod:`.gear`), the mesh element between the two gear nodes (:mod:`.mesh`, with
@@ -56,7 +56,8 @@ import numpy as np
 from reducer_fmu.excitation.geometry import PairGeometry, pair_geometry
 from reducer_fmu.model.schema import ModelError
 from .bearing import Bearing
-from .beam import ShaftElement, node_positions, shaft_mesh
+from .beam import ShaftElement
+from .stepped_shaft import node_positions, shaft_mesh
 from .gear import blank_properties, gear_body
 from .housing import HousingParams, HousingSuperelement, load_housing_matrices, parametric_housing
 from .mesh import MeshElement, mesh_element

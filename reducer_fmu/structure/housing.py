@@ -35,7 +35,9 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .beam import BeamElement, local_matrices, rotation_matrix, section_properties, shear_coefficient, to_global
+from .beam import BeamElement
+from .beam_matrices import local_matrices, rotation_matrix, to_global
+from .beam_section import section_properties, shear_coefficient
 
 N_MASTER_NODES = 4
 N_MASTER_DOF = 6 * N_MASTER_NODES

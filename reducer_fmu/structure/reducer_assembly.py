@@ -40,7 +40,8 @@ from reducer_fmu.model.schema import ModelError
 from .assembly import (SEAT_ORDER, Structure, add_blocks, assemble, drivetrain, mean_mesh_stiffness,
                        seat_outputs, seat_positions, structural_damping)
 from .bearing import Bearing
-from .beam import ShaftElement, section_properties
+from .beam import ShaftElement
+from .beam_section import section_properties
 from .driveline import TorsionalInertia, TorsionalSpring
 from .gear import GearBody
 from .mesh import mesh_element
