@@ -9,7 +9,7 @@ import scipy.linalg
 from reducer_fmu.model.schema import ModelError, parse_model, with_overrides
 from reducer_fmu.structure import assembly
 from reducer_fmu.structure.gear import blank_properties
-from reducer_fmu.structure.housing import parametric_housing
+from reducer_fmu.structure.frame_housing import parametric_housing
 
 
 

@@ -9,9 +9,10 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from reducer_fmu.structure.beam_section import section_properties
-from reducer_fmu.structure.housing import (
-    HousingParams, HousingSuperelement, guyan_reduce, irs_reduce, load_housing_matrices,
-    parametric_housing)
+from reducer_fmu.structure.condensation import guyan_reduce, irs_reduce
+from reducer_fmu.structure.frame_housing import HousingParams, parametric_housing
+from reducer_fmu.structure.housing import HousingSuperelement
+from reducer_fmu.structure.housing_files import load_housing_matrices
 
 # seat centres of a 23/62 pair on an 86.9 mm centre distance, 160 mm between plates
 SEATS = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.16], [0.0869, 0.0, 0.0], [0.0869, 0.0, 0.16]])

@@ -59,7 +59,9 @@ from .bearing import Bearing
 from .beam import ShaftElement
 from .stepped_shaft import node_positions, shaft_mesh
 from .gear import blank_properties, gear_body
-from .housing import HousingParams, HousingSuperelement, load_housing_matrices, parametric_housing
+from .frame_housing import HousingParams, parametric_housing
+from .housing import HousingSuperelement
+from .housing_files import load_housing_matrices
 from .mesh import MeshElement, mesh_element
 
 DOF_NAMES = ("x", "y", "z", "thx", "thy", "thz")
@@ -207,7 +209,7 @@ def _node_at(z: np.ndarray, value: float) -> int:
 
 
 def housing_params(housing) -> HousingParams:
-    """:class:`.housing.HousingParams` from the model's ``[housing]`` table (SI)."""
+    """:class:`.frame_housing.HousingParams` from the model's ``[housing]`` table (SI)."""
     h = housing
     return HousingParams(youngs_modulus=h.E, poisson_ratio=h.nu, density=h.rho,
                          wall_outer_diameter=h.wall_outer_diameter,

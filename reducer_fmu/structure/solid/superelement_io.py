@@ -149,7 +149,7 @@ def read_superelement(path, mass_path=None) -> Superelement:
 
 
 def _check_matrix(a, n, path, name, definite):
-    from reducer_fmu.structure.housing import _check_matrix as check
+    from reducer_fmu.structure.housing_files import _check_matrix as check
 
     return check(a, path, name, SYMMETRY_RTOL, definite, n=n,
                  size_text=f"{n} x {n} (the interface map's DOF + modal coordinates)", error=SuperelementError)
