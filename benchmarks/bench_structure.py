@@ -45,7 +45,7 @@ _BUILD = """
 import json, resource, sys, time
 t0 = time.perf_counter()
 from reducer_fmu.model.schema import load_model, with_overrides
-from reducer_fmu.structure.solid.superelement import housing_superelement
+from reducer_fmu.structure.solid.superelement_lookup import housing_superelement
 # the modules the look-up itself needs (numpy/scipy, the assembly's geometry): every FMU build
 # and model load imports them anyway, so they are timed apart from the look-up
 import reducer_fmu.structure.assembly, reducer_fmu.structure.solid.housing_build, reducer_fmu.structure.solid.superelement_io

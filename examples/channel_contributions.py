@@ -22,7 +22,7 @@ import numpy as np
 from reducer_fmu.dynamics import channel_response, forced_response as dynamics
 from reducer_fmu.excitation import tables as excitation
 from reducer_fmu.model.schema import RPM, load_model, with_overrides
-from reducer_fmu.structure.assembly import SEAT_ORDER
+from reducer_fmu.structure.global_assembly import SEAT_ORDER
 
 ROOT = Path(__file__).resolve().parent.parent
 RATE = 51200.0

@@ -12,7 +12,7 @@ from conftest import DEFAULT_MODEL
 
 def test_linear_parametrisation_equals_a_rebuilt_model(model):
     """K(p), M(p) from the per-parameter derivatives equal the model rebuilt at p (all enter linearly)."""
-    from reducer_fmu.structure.assembly import mean_mesh_stiffness
+    from reducer_fmu.structure.mesh_stiffness import mean_mesh_stiffness
 
     k_mesh = mean_mesh_stiffness(model)
     targets = np.asarray(model.calibration.target_frequencies) / (2 * np.pi)

@@ -10,7 +10,7 @@ import scipy.linalg
 
 from reducer_fmu.model.schema import ModelError, parse_model, with_overrides
 from reducer_fmu.structure import assembly
-from reducer_fmu.structure.solid import superelement
+from reducer_fmu.structure.solid import superelement_lookup as superelement
 from reducer_fmu.structure.bearing import Bearing
 from reducer_fmu.structure.damping import modal_ratios
 from reducer_fmu.structure.driveline import TorsionalSpring, chain_frequencies

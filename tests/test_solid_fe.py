@@ -7,7 +7,7 @@ import scipy.sparse.linalg as spla
 
 from reducer_fmu.structure.solid import solid_fe
 from reducer_fmu.structure.solid.housing_solid import FOOT_NAMES, SEAT_NAMES, mesh_housing
-from reducer_fmu.structure.solid.superelement import solid_geometry
+from reducer_fmu.structure.solid.superelement_lookup import solid_geometry
 
 LEISSA_CLAMPED_SQUARE = 35.985  # lambda^2 of the clamped square Kirchhoff plate (Leissa 1969, Table 4.23)
 

@@ -112,7 +112,7 @@ def test_validity_flag_where_contact_opens_and_not_at_the_default_point(model):
     # the stored arrays are what the function returns, and plain numpy reads them
     assert np.array_equal(tabs["wavy"]["valid"], w.valid) and float(tabs["wavy"]["validity_limit"]) == 0.10
     # the modal stiffness is the one the structure is built with (eq. 39)
-    from reducer_fmu.structure.assembly import mean_mesh_stiffness
+    from reducer_fmu.structure.mesh_stiffness import mean_mesh_stiffness
     assert float(tabs["default"]["km_modal"]) == pytest.approx(mean_mesh_stiffness(model), rel=1e-12)
     # the dynamic model says so at an operating point interpolated from a flagged column
     dm = dynamics.build_dynamic_model(wavy, tabs["wavy"])

@@ -48,8 +48,8 @@ def mounted_housing_modes(model, se, n: int = 12):
 
 
 def run(args) -> int:
-    from reducer_fmu.structure.solid.superelement import housing_superelement, save_npz, superelement_path
-    from reducer_fmu.structure.solid.superelement_io import write_superelement
+    from reducer_fmu.structure.solid.superelement_io import save_npz, write_superelement
+    from reducer_fmu.structure.solid.superelement_lookup import housing_superelement, superelement_path
 
     model = load_model(args.model)
     if model.housing is None or model.structure is None or model.structure.form != "reducer":

@@ -10,7 +10,7 @@ import math
 import numpy as np
 
 from reducer_fmu.model.schema import RPM
-from reducer_fmu.structure.assembly import SEAT_ORDER
+from reducer_fmu.structure.global_assembly import SEAT_ORDER
 
 AXES = ("ax", "ay", "az")
 #: the 12 bearing-seat channels every model has; a model's own list (seats, then its sensors)

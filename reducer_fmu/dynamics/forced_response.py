@@ -32,7 +32,7 @@ from .modal_model import (DEFAULT_CUTOFF_HZ, OUTPUT_AXES, SCALAR_OUTPUTS, STATE_
                           modal_damping_ratios)
 from . import mesh_forces  # noqa: F401 - dynamics.mesh_forces.CHANNELS is read by the FMU interface
 from .nonlinear_mesh import sub_step
-from reducer_fmu.structure.assembly import SEAT_ORDER
+from reducer_fmu.structure.global_assembly import SEAT_ORDER
 from .table_lookup import MAX_WINDOW, _all_windows, _axis_weights, _columns, _extra_at, _scalar_at, _table_at
 
 @dataclass(frozen=True, eq=False)

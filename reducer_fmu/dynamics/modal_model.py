@@ -66,7 +66,8 @@ from .both_flanks import with_flanks
 from reducer_fmu.excitation import tables as excitation
 from . import mesh_forces
 from .mesh_forces import flank_columns
-from reducer_fmu.structure.assembly import SEAT_ORDER, build_structure
+from reducer_fmu.structure.assembly import build_structure
+from reducer_fmu.structure.global_assembly import SEAT_ORDER
 from reducer_fmu.structure.modal import modal_analysis, residual_response
 from .table_lookup import MAX_WINDOW, padded_rows
 

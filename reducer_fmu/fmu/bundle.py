@@ -104,7 +104,7 @@ def copy_model_file(m, model_path: Path, dest: Path) -> str:
             if (model_path.parent / ip).exists():
                 _copy_data_file(model_path, str(ip), "[housing] interface map", dest)
     elif h.source == "solid":
-        from reducer_fmu.structure.solid.superelement import superelement_path
+        from reducer_fmu.structure.solid.superelement_lookup import superelement_path
 
         if not h.superelement_file:
             raise model_file.ModelError(f"{model_path}: [housing].superelement_file: required to bundle the "

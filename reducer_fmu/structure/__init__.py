@@ -13,7 +13,9 @@ import lazy_loader
 # public name -> its module, imported on first use: importing a package costs nothing,
 # and no __init__ imports its own modules (the import contracts see the real edges)
 __getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
-    "assembly": ["build_structure", "Structure", "SEAT_ORDER", "mean_mesh_stiffness"],
+    "assembly": ["build_structure"],
+    "global_assembly": ["Structure", "SEAT_ORDER"],
+    "mesh_stiffness": ["mean_mesh_stiffness"],
     "modal": ["modal_analysis", "ModalResult", "describe"],
     "calibration": ["apply_parameters", "Parameter"],
 })

@@ -42,7 +42,9 @@ import scipy.optimize
 from scipy.stats import qmc
 
 from reducer_fmu.model.schema import Model, parse_model
-from .assembly import build_structure, housing_matrices, mean_mesh_stiffness, seat_positions
+from .assembly import build_structure, housing_matrices
+from .gear_train import seat_positions
+from .mesh_stiffness import mean_mesh_stiffness
 
 CALIBRATED_MARK = "CALIBRATED by reducer calibrate against the study's modal table"
 

@@ -12,9 +12,13 @@ adds its own ``C_m`` on top (not proportional; its diagonal modal share is what 
 time integration keeps, :func:`reducer_fmu.dynamics.forced_response.modal_damping_ratios`).
 
 Rayleigh (``model = "rayleigh"``, the study's eq. 29): ``C_s = alpha M + beta K_s``,
-with alpha, beta given or solved from two target ratios; the ratio then varies as
+with alpha, beta given or solved from two target ratios (:func:`rayleigh_coefficients`);
+the ratio then varies as
 ``alpha / (2 w) + beta w / 2`` (below 1.5 % between the two target frequencies of the
 study model, ~9 % at 20 kHz).
+
+:func:`structural_damping` gives either for a model's ``[damping]`` table; both forms'
+assemblies add the mesh damper's ``C_m`` to it.
 """
 from __future__ import annotations
 
@@ -41,3 +45,23 @@ def modal_damping_matrix(K, M, damping, rigid_tol: float = 1e-10):
     MP = M @ Phi
     C = (MP * (2.0 * zeta * w)) @ MP.T
     return 0.5 * (C + C.T), w, zeta
+
+
+def rayleigh_coefficients(zeta1: float, omega1: float, zeta2: float, omega2: float) -> tuple[float, float]:
+    """alpha (1/s), beta (s) with zeta(w) = alpha / (2 w) + beta w / 2 = zeta_i at w_i (rad/s)."""
+    A = np.array([[1.0 / (2.0 * omega1), omega1 / 2.0], [1.0 / (2.0 * omega2), omega2 / 2.0]])
+    alpha, beta = np.linalg.solve(A, [zeta1, zeta2])
+    return float(alpha), float(beta)
+
+
+def structural_damping(model, M, K_s, K_mesh):
+    """``(C_s, (alpha, beta))``: Rayleigh (eq. 29) or the exact modal damping matrix of (K_s + K_mesh, M)."""
+    d = model.damping
+    if d.model == "modal":
+        C, _, _ = modal_damping_matrix(K_s + K_mesh, M, d)
+        return C, (float("nan"), float("nan"))
+    if d.rayleigh_from == "coefficients":
+        alpha, beta = d.alpha, d.beta
+    else:
+        alpha, beta = rayleigh_coefficients(d.ratio_1, d.omega_1, d.ratio_2, d.omega_2)
+    return alpha * M + beta * K_s, (float(alpha), float(beta))

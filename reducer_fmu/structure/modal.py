@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from .assembly import Structure
+from .global_assembly import Structure
 
 # (label, shaft-or-housing group, local DOF indices)
 GROUPS = (

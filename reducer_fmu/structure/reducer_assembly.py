@@ -2,11 +2,11 @@
 
 ``[structure].form = "reducer"``. Against the study's 180-DOF form (:mod:`.assembly`):
 
-* the housing is a superelement (:mod:`.superelement`): the solid FE housing reduced by
+* the housing is a superelement (:mod:`.solid.superelement`): the solid FE housing reduced by
   Craig-Bampton (or statically) to its interface nodes, the 4 bearing seats, the mount
   points (feet) and the sensors, plus its fixed-interface modal coordinates;
 * the mounts are ``[mounts]`` springs to ground at the mount points, not at the seats
-  (equal to springs inside the FE model before the reduction: :mod:`.craig_bampton`);
+  (equal to springs inside the FE model before the reduction: :mod:`.solid.craig_bampton`);
 * the bearings carry no torsional stiffness (``k_rr = 0``, checked by the model loader):
   the driveline (:mod:`.driveline`) restrains the gear train: the e-motor rotor on the
   input shaft's motor end (node 0) through the coupling, a half shaft from each output
@@ -24,7 +24,7 @@ modal coordinates):
 =====================  ==============================================================
 nodes 0 .. n-1          input shaft (6 DOF each, DOF 6 node + [x y z thx thy thz])
 nodes n .. 2n-1         output shaft
-nodes 2n .. 2n+3        bearing seats, :data:`.assembly.SEAT_ORDER`
+nodes 2n .. 2n+3        bearing seats, :data:`.global_assembly.SEAT_ORDER`
 nodes 2n+4 .. 2n+3+m    mount points (feet), in the superelement's order
 next 3 s DOF            sensors, [x y z] each, in ``[[sensors]]`` order
 next q DOF              housing fixed-interface modal coordinates
@@ -37,15 +37,18 @@ import numpy as np
 
 from reducer_fmu.excitation.geometry import pair_geometry
 from reducer_fmu.model.schema import ModelError
-from .assembly import (SEAT_ORDER, Structure, add_blocks, assemble, drivetrain, mean_mesh_stiffness,
-                       seat_outputs, seat_positions, structural_damping)
 from .bearing import Bearing
 from .beam import ShaftElement
 from .beam_section import section_properties
+from .damping import structural_damping
 from .driveline import TorsionalInertia, TorsionalSpring
 from .gear import GearBody
+from .gear_train import add_blocks, drivetrain, seat_positions
+from .global_assembly import SEAT_ORDER, Structure, assemble, seat_outputs
 from .mesh import mesh_element
+from .mesh_stiffness import mean_mesh_stiffness
 from reducer_fmu.structure.solid.superelement import SuperelementElement
+from reducer_fmu.structure.solid.superelement_lookup import housing_superelement
 
 SEAT_TOLERANCE_M = 1e-3  # an imported housing's seat may sit this far from the model's bearing centre
 
@@ -67,8 +70,6 @@ def gear_body_polar(model, shaft, blank, blank_polar: float, face_width: float) 
 
 def build_reducer_structure(model, k_mesh=None, mounts: bool = True, superelement=None) -> Structure:
     """Assemble the reducer form (module docstring); arguments as :func:`.assembly.build_structure`."""
-    from reducer_fmu.structure.solid.superelement import housing_superelement
-
     if model.driveline is None:
         raise ModelError(f"{model.source}: [driveline]: missing table (the reducer form needs it)")
     g = pair_geometry(model.pair)

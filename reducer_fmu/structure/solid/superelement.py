@@ -14,18 +14,17 @@ the identity and their K block ``diag(w^2)``; a static reduction has none). Node
 ``dof_map()``, the convention of :mod:`.beam`) once :meth:`Superelement.placed` has
 given it its global DOF indices.
 
-Built-in housing (:func:`housing_superelement`): the solid FE of :mod:`.housing_solid` /
-:mod:`.solid_fe` reduced by :mod:`.craig_bampton`. The solve is expensive (minutes at
-the default mesh), so the result is stored by an **input hash**: SHA-256 of every input
-that changes the reduced matrices other than E and rho (geometry, mesh size, Poisson's
-ratio, couplings, sensors, reduction and cut-off) and of the source of the modules that
-compute it. E and rho only scale them: ``K_r ~ E``, ``M_r ~ rho`` exactly (the
-constraint and fixed-interface shapes do not depend on them), so the stored matrices
-carry their reference ``E_ref, rho_ref`` and are rescaled on load
+Built-in housing: the solid FE of :mod:`.housing_solid` / :mod:`.solid_fe` reduced by
+:mod:`.craig_bampton` (:mod:`.housing_build`). The solve is expensive (minutes at the
+default mesh), so the result is stored by an **input hash** (:func:`input_hash`): SHA-256
+of every input that changes the reduced matrices other than E and rho (geometry, mesh
+size, Poisson's ratio, couplings, sensors, reduction and cut-off) and of the source of the
+modules that compute it (:func:`code_digest`). E and rho only scale them: ``K_r ~ E``,
+``M_r ~ rho`` exactly (the constraint and fixed-interface shapes do not depend on them), so
+the stored matrices carry their reference ``E_ref, rho_ref`` and are rescaled on load
 (:meth:`Superelement.rescaled`); calibrating the housing's modulus or density needs no
-new solve. Look-up order: the model's ``[housing].superelement_file`` (the default
-model ships one in ``models/``), then the cache folder (``$REDUCER_FMU_CACHE`` or
-``~/.cache/reducer-fmu``) ``housing/<hash>.npz``; a miss builds and writes the cache.
+new solve. Finding a model's housing by that hash (its file, the shipped file, the cache,
+else a build): :mod:`.superelement_lookup`; the files: :mod:`.superelement_io`.
 """
 from __future__ import annotations
 
@@ -34,7 +33,6 @@ import functools
 import hashlib
 import json
 import math
-import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -183,116 +181,3 @@ def input_hash(spec: dict) -> str:
     """SHA-256 (16 hex) of a housing build spec (plain data) and of the build code."""
     blob = json.dumps({"spec": _rounded(spec), "code": code_digest(), "format": FORMAT}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
-
-
-def cache_dir() -> Path:
-    base = os.environ.get("REDUCER_FMU_CACHE")
-    return Path(base) if base else Path.home() / ".cache" / "reducer-fmu"
-
-
-# ------------------------------------------------------------------- npz storage
-def save_npz(se: Superelement, path) -> Path:
-    """Write ``se`` as one .npz (atomically: temporary file, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.npz")
-    np.savez_compressed(
-        tmp, format=np.str_(FORMAT), K=se.K, M=se.M,
-        node_names=np.array([n.name for n in se.nodes], dtype=str),
-        node_kinds=np.array([n.kind for n in se.nodes], dtype=str),
-        node_xyz=np.array([n.xyz for n in se.nodes], dtype=float).reshape(-1, 3),
-        node_ndof=np.array([n.n_dof for n in se.nodes], dtype=np.int64),
-        n_modal=np.int64(se.n_modal), reduction=np.str_(se.reduction), omega_fixed=se.omega_fixed,
-        E_ref=np.float64(se.E_ref), rho_ref=np.float64(se.rho_ref), input_hash=np.str_(se.input_hash),
-        info=np.str_(json.dumps(se.info, sort_keys=True)))
-    os.replace(tmp, path)
-    return path
-
-
-def stored_hash(path) -> str | None:
-    """The input hash recorded in a superelement .npz, or None if unreadable."""
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            return str(z["input_hash"]) if "input_hash" in z.files else None
-    except Exception:  # noqa: BLE001 - any unreadable file is simply not a cache hit
-        return None
-
-
-# ----------------------------------------------------------------- from a model
-_MEMO: dict = {}  # input hash -> Superelement at its reference E, rho (this process)
-
-
-def solid_geometry(model):
-    """:class:`.housing_solid.SolidHousingGeometry` of a model with ``[housing] source = "solid"``."""
-    from reducer_fmu.excitation.geometry import pair_geometry
-    from reducer_fmu.structure.assembly import seat_positions, shaft_centres
-    from .housing_solid import SolidHousingGeometry
-
-    s = model.housing.solid
-    g = pair_geometry(model.pair)
-    return SolidHousingGeometry(
-        seats=tuple(tuple(float(v) for v in row) for row in seat_positions(model)),
-        bore_radius=tuple(d / 2 for d in s.seat_bore_diameter), seat_width=tuple(s.seat_width),
-        tip_radius_input=float(g.ra1), tip_radius_output=float(g.ra2), wall_thickness=s.wall_thickness,
-        end_wall_thickness=s.end_wall_thickness, boss_wall_thickness=s.boss_wall_thickness,
-        cavity_margin=s.cavity_margin, foot_size=s.foot_size, foot_height=s.foot_height,
-        element_size=s.element_size, origin=tuple(float(v) for v in shaft_centres(model)[0]),
-        angle=float(model.structure.mounting_angle))
-
-
-def solid_input_hash(model) -> str:
-    """Input hash of the model's built-in housing (module docstring)."""
-    from .housing_build import solid_spec
-
-    geom = solid_geometry(model)
-    return input_hash(solid_spec(model, geom.seats, geom))
-
-
-def housing_superelement(model, progress=None, use_cache: bool = True) -> Superelement:
-    """The model's housing superelement at its ``[housing]`` E and rho (module docstring).
-
-    ``source = "file"``: read it (:func:`.superelement_io.read_superelement`, paths relative
-    to the model file). ``source = "solid"``: the shipped file or the cache when the input
-    hash matches, otherwise built (and written to the cache when ``use_cache``).
-    """
-    from .housing_build import build_solid, solid_spec
-    from .superelement_io import read_superelement
-
-    h = model.housing
-    base = Path(model.source).parent if model.source else Path(".")
-    if h.source == "file":
-        return read_superelement(base / h.stiffness_file, base / h.mass_file if h.mass_file else None)
-    if h.source != "solid":
-        raise ValueError(f"{model.source}: [housing].source = {h.source!r} has no superelement (use solid or file)")
-    geom = solid_geometry(model)
-    spec = solid_spec(model, geom.seats, geom)
-    key = input_hash(spec)
-    se = _MEMO.get(key)
-    if se is None:
-        candidates = ([base / h.superelement_file] if h.superelement_file else []) \
-            + [cache_dir() / "housing" / f"{key}.npz"]
-        for p in candidates:
-            if p.exists() and stored_hash(p) == key:
-                se = read_superelement(p)
-                break
-        if se is None:
-            se = build_solid(geom, h.E, h.nu, h.rho, h.seat_coupling,
-                             [(s.name, s.position, s.patch_diameter) for s in model.sensors], h.reduction,
-                             h.mode_cutoff, spec_hash=key, progress=progress)
-            if use_cache:
-                save_npz(se, cache_dir() / "housing" / f"{key}.npz")
-        _MEMO[key] = se
-    return se.rescaled(h.E, h.rho)
-
-
-def superelement_path(model) -> Path | None:
-    """The file :func:`housing_superelement` reads for ``model`` (None: not yet built)."""
-    h = model.housing
-    base = Path(model.source).parent if model.source else Path(".")
-    if h.source == "file":
-        return base / h.stiffness_file
-    key = solid_input_hash(model)
-    for p in ([base / h.superelement_file] if h.superelement_file else []) + [cache_dir() / "housing" / f"{key}.npz"]:
-        if p.exists() and stored_hash(p) == key:
-            return p
-    return None

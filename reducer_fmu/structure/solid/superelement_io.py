@@ -28,6 +28,7 @@ positive semi-definite and M positive definite (to the same relative allowance),
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -182,6 +183,33 @@ def _validated(K, M, meta, pK, pM, extra) -> Superelement:
 
 
 # ------------------------------------------------------------------------ writing
+def save_npz(se: Superelement, path) -> Path:
+    """Write ``se`` as one .npz (atomically: temporary file, then rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.npz")
+    np.savez_compressed(
+        tmp, format=np.str_(FORMAT), K=se.K, M=se.M,
+        node_names=np.array([n.name for n in se.nodes], dtype=str),
+        node_kinds=np.array([n.kind for n in se.nodes], dtype=str),
+        node_xyz=np.array([n.xyz for n in se.nodes], dtype=float).reshape(-1, 3),
+        node_ndof=np.array([n.n_dof for n in se.nodes], dtype=np.int64),
+        n_modal=np.int64(se.n_modal), reduction=np.str_(se.reduction), omega_fixed=se.omega_fixed,
+        E_ref=np.float64(se.E_ref), rho_ref=np.float64(se.rho_ref), input_hash=np.str_(se.input_hash),
+        info=np.str_(json.dumps(se.info, sort_keys=True)))
+    os.replace(tmp, path)
+    return path
+
+
+def stored_hash(path) -> str | None:
+    """The input hash recorded in a superelement .npz, or None if unreadable."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return str(z["input_hash"]) if "input_hash" in z.files else None
+    except Exception:  # noqa: BLE001 - any unreadable file is simply not a cache hit
+        return None
+
+
 def interface_map(se: Superelement) -> dict:
     return {"format": FORMAT, "units": "SI", "reduction": se.reduction,
             "nodes": [{"name": n.name, "kind": n.kind, "xyz_m": list(n.xyz), "dofs": n.n_dof} for n in se.nodes],
@@ -196,8 +224,6 @@ def write_superelement(se: Superelement, path, fmt: str | None = None) -> list[P
     mtx: ``path`` is the stiffness, the mass goes to ``<stem>.M.mtx``; mtx and op4 write
     ``<stem>.interface.json`` beside. OP4 is written formatted (ASCII), double precision.
     """
-    from .superelement import save_npz
-
     path = Path(path)
     fmt = (fmt or path.suffix.lstrip(".")).lower()
     if fmt not in FORMATS:
