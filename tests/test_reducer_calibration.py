@@ -4,7 +4,8 @@ import numpy as np
 from harness.cli import main
 from reducer_fmu.structure import calibration
 from reducer_fmu.structure.assembly import build_structure
-from reducer_fmu.structure.calibration import Parameter, apply_parameters, parameter_values, tolerances
+from reducer_fmu.structure.calibration import tolerances
+from reducer_fmu.structure.model_parameters import Parameter, apply_parameters, parameter_values
 from reducer_fmu.structure.reducer_calibration import REDUCER_PARAMETERS, LinearObjective, identifiability
 
 from conftest import DEFAULT_MODEL

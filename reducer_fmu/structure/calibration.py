@@ -10,9 +10,9 @@ is the relative error scaled by its tolerance,
 ``tol_i`` = ``strict_tolerance`` (3 %) for the first ``strict_modes`` (8) and
 ``tolerance`` (10 %) for the rest ([calibration] of the model file), so that the
 strict modes weigh proportionally more. The unknowns are a few physically tied
-groups of model-file values (:data:`DEFAULT_PARAMETERS`; every key of a group takes the
-same value, e.g. kxx = kyy of both input bearings), searched in log10 space within
-physical bounds:
+groups of model-file values (:data:`DEFAULT_PARAMETERS`, :mod:`.model_parameters`; every
+key of a group takes the same value, e.g. kxx = kyy of both input bearings), searched in
+log10 space within physical bounds:
 
 1. a global stage: a Latin hypercube (scipy.stats.qmc) over the log box,
 2. a local stage: :func:`scipy.optimize.least_squares` (trust-region reflective with
@@ -28,7 +28,6 @@ the same order: a good frequency fit does not prove the mode shapes match.
 """
 from __future__ import annotations
 
-import json
 import math
 import re
 import time
@@ -41,53 +40,23 @@ import scipy.linalg
 import scipy.optimize
 from scipy.stats import qmc
 
-from reducer_fmu.model.schema import Model, parse_model
+from reducer_fmu.model.schema import Model
 from .assembly import build_structure, housing_matrices
 from .gear_train import seat_positions
 from .mesh_stiffness import mean_mesh_stiffness
+from .model_parameters import (BEARING_PARAMETERS, Parameter, _bearing_keys, _split_key, apply_parameters,
+                               parameter_values)
+from .model_parameters import get_raw  # noqa: F401 - calibration.get_raw: read by the tests
+from .reducer_calibration import REDUCER_PARAMETERS, LinearObjective, identifiability
 
 CALIBRATED_MARK = "CALIBRATED by reducer calibrate against the study's modal table"
 
 
-@dataclass(frozen=True)
-class Parameter:
-    """One identified quantity: a group of model-file keys that share its value.
-
-    ``keys`` are dotted paths in file units, ``"table.sub.key"`` or ``"table.key[i]"``
-    for item i of an array; ``lower``/``upper`` are the bounds in the same units.
-    """
-
-    name: str
-    keys: tuple[str, ...]
-    lower: float
-    upper: float
-    unit: str = ""
-
-    def __post_init__(self):
-        if not 0.0 < self.lower < self.upper:
-            raise ValueError(f"parameter {self.name}: need 0 < lower < upper, got {self.lower}, {self.upper}")
-
-
-def _bearing_keys(shaft: str, keys: tuple[str, ...]) -> tuple[str, ...]:
-    return tuple(f"bearings.{shaft}_{side}.{k}" for side in ("left", "right") for k in keys)
-
-
-# Physically plausible bounds (file units). Ball-bearing radial stiffness 1e7-5e9 N/m,
-# tilting 1e3-1e7 N m/rad; axial up to the radial range; the housing's Young's-modulus
-# scales 0.2-5 (equivalent beam sections are uncertain by that much) and its mass
-# 0.5-2 x nominal; bolted-flange mounts 1e6-1e10 N/m and 1e3-1e8 N m/rad per seat.
-# k_rr stands in for the torsional restraint of the driveline (motor rotor, half
+# The study form's further parameters (file units; the bearings': .model_parameters): the
+# housing's Young's-modulus scales 0.2-5 (equivalent beam sections are uncertain by that
+# much) and its mass 0.5-2 x nominal; bolted-flange mounts 1e6-1e10 N/m and 1e3-1e8 N m/rad
+# per seat. k_rr stands in for the torsional restraint of the driveline (motor rotor, half
 # shafts) that the 180-DOF model leaves out; 1e2-1e6 N m/rad.
-BEARING_PARAMETERS = (  # both forms
-    Parameter("input bearing radial", _bearing_keys("input", ("kxx_n_per_m", "kyy_n_per_m")), 1e7, 5e9, "N/m"),
-    Parameter("output bearing radial", _bearing_keys("output", ("kxx_n_per_m", "kyy_n_per_m")), 1e7, 5e9, "N/m"),
-    Parameter("input bearing axial", _bearing_keys("input", ("kzz_n_per_m",)), 1e6, 5e9, "N/m"),
-    Parameter("output bearing axial", _bearing_keys("output", ("kzz_n_per_m",)), 1e6, 5e9, "N/m"),
-    Parameter("input bearing tilting", _bearing_keys("input", ("k_thx_nm_per_rad", "k_thy_nm_per_rad")),
-              1e3, 1e7, "N m/rad"),
-    Parameter("output bearing tilting", _bearing_keys("output", ("k_thx_nm_per_rad", "k_thy_nm_per_rad")),
-              1e3, 1e7, "N m/rad"),
-)
 DEFAULT_PARAMETERS = BEARING_PARAMETERS + (
     Parameter("driveline torsional restraint k_rr",
               _bearing_keys("input", ("k_rr_nm_per_rad",)) + _bearing_keys("output", ("k_rr_nm_per_rad",)),
@@ -102,62 +71,6 @@ DEFAULT_PARAMETERS = BEARING_PARAMETERS + (
                                              "mounts.rotational_stiffness_nm_per_rad[1]",
                                              "mounts.rotational_stiffness_nm_per_rad[2]"), 1e3, 1e8, "N m/rad"),
 )
-
-
-# ------------------------------------------------------------------ raw-model access
-_INDEX = re.compile(r"^(.*)\[(\d+)\]$")
-
-
-def _split_key(dotted: str):
-    m = _INDEX.match(dotted)
-    path, index = (m.group(1), int(m.group(2))) if m else (dotted, None)
-    *tables, key = path.split(".")
-    return tables, key, index
-
-
-def get_raw(raw: dict, dotted: str) -> float:
-    """Value (file units) of ``dotted`` (``"a.b.key"`` or ``"a.key[i]"``) in parsed TOML ``raw``."""
-    tables, key, index = _split_key(dotted)
-    node = raw
-    for t in tables:
-        node = node[t]
-    v = node[key]
-    return float(v[index] if index is not None else v)
-
-
-def set_raw(raw: dict, dotted: str, value: float) -> None:
-    """Set ``dotted`` in ``raw`` in place (file units)."""
-    tables, key, index = _split_key(dotted)
-    node = raw
-    for t in tables:
-        node = node[t]
-    if index is None:
-        node[key] = float(value)
-    else:
-        node[key] = list(node[key])
-        node[key][index] = float(value)
-
-
-def _copy_raw(raw: dict) -> dict:
-    return json.loads(json.dumps(raw))
-
-
-def apply_parameters(model: Model, params, values) -> Model:
-    """The model with each parameter's keys set to its value (file units), re-validated."""
-    raw = _copy_raw(model.raw)
-    for p, v in zip(params, values):
-        for k in p.keys:
-            set_raw(raw, k, v)
-    return parse_model(raw, model.source)
-
-
-def parameter_values(model: Model, params) -> np.ndarray:
-    """Current value of each parameter: the geometric mean over its keys (file units)."""
-    out = []
-    for p in params:
-        vals = np.array([get_raw(model.raw, k) for k in p.keys])
-        out.append(float(np.exp(np.mean(np.log(np.maximum(vals, 1e-300))))))
-    return np.array(out)
 
 
 # ---------------------------------------------------------------------- objective
@@ -176,8 +89,6 @@ def paired_frequencies(model: Model, params=None, n: int = 20) -> np.ndarray:
     targets = np.asarray(model.calibration.target_frequencies)[:n] / (2.0 * math.pi)
     k_mesh = mean_mesh_stiffness(model)
     if model.structure.form == "reducer":
-        from .reducer_calibration import LinearObjective
-
         obj = LinearObjective(model, params, targets, tolerances(model, targets.size), k_mesh)
         return obj.frequencies(np.log10(parameter_values(model, params)))
     return elastic_frequencies(model, k_mesh, n=n)
@@ -268,8 +179,6 @@ def _lhs_starts(lo, hi, n, seed):
 def default_parameters(model: Model) -> tuple:
     """The parameter set of the model's form (study: :data:`DEFAULT_PARAMETERS`)."""
     if model.structure is not None and model.structure.form == "reducer":
-        from .reducer_calibration import REDUCER_PARAMETERS
-
         return REDUCER_PARAMETERS
     return DEFAULT_PARAMETERS
 
@@ -318,8 +227,6 @@ def calibrate(model: Model, params=None, n_global: int = 64, n_local: int = 6,
     tol = tolerances(model, targets.size)
     k_mesh = mean_mesh_stiffness(model) if k_mesh is None else k_mesh
     if model.structure.form == "reducer":
-        from .reducer_calibration import LinearObjective
-
         obj = LinearObjective(model, params, targets, tol, k_mesh)
     else:
         obj = Objective(model, params, targets, tol, k_mesh)
@@ -380,8 +287,6 @@ def calibrate(model: Model, params=None, n_global: int = 64, n_local: int = 6,
     errors = f / targets - 1.0
     at_bounds = tuple(p.name for p, x, a, b in zip(params, best.x, lo, hi)
                       if x - a < 1e-3 or b - x < 1e-3)
-    from .reducer_calibration import identifiability
-
     sv, intervals = identifiability(np.asarray(best.jac), np.asarray(best.fun), best.x)
     return CalibrationResult(params=params, values=values, start_values=10.0 ** x_file,
                              targets_hz=targets, start_hz=start_hz, frequencies_hz=f, errors=errors,

@@ -28,7 +28,7 @@ import numpy as np
 import scipy.linalg
 
 from .assembly import build_structure
-from .calibration import BEARING_PARAMETERS, Parameter, apply_parameters, parameter_values
+from .model_parameters import BEARING_PARAMETERS, Parameter, apply_parameters, parameter_values
 
 REDUCER_PARAMETERS = BEARING_PARAMETERS + (
     Parameter("housing Young's modulus", ("housing.youngs_modulus_pa",), 6.5e10, 7.8e10, "Pa"),
