@@ -14,7 +14,9 @@ force is the scalar ``u(t)`` times a fixed modal vector, the ``m`` sub-steps col
 into one matrix product per communication step (:class:`Propagator`), so the cost is
 independent of the modal count to first order and exact for any ``h``.
 
-Inputs are held constant over a communication step (pinion speed and torque).
+Inputs are held constant over a communication step (pinion speed and torque), in the
+range :mod:`reducer_fmu.dynamics.input_checks` accepts; the tables are read as
+:mod:`reducer_fmu.dynamics.table_lookup` lays them out.
 """
 from __future__ import annotations
 
@@ -34,6 +36,7 @@ from . import mesh_forces  # noqa: F401 - dynamics.mesh_forces.CHANNELS is read 
 from .nonlinear_mesh import sub_step
 from reducer_fmu.structure.global_assembly import SEAT_ORDER
 from .table_lookup import MAX_WINDOW, _all_windows, _axis_weights, _columns, _extra_at, _scalar_at, _table_at
+
 
 @dataclass(frozen=True, eq=False)
 class Propagator:

@@ -1,4 +1,4 @@
-"""The gear train both forms share: the two shafts, the gear bodies and the bearing seats in the global frame.
+"""The gear train both forms share: shafts, gear bodies and bearing seats in the global frame.
 
 Global frame: both shaft axes run along +z; the gear planes of the two shafts coincide
 and are the plane z = 0 (a shaft node at axial position ``z_local`` on its shaft sits at
