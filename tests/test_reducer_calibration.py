@@ -4,7 +4,8 @@ import numpy as np
 from harness.cli import main
 from reducer_fmu.structure import calibration
 from reducer_fmu.structure.assembly import build_structure
-from reducer_fmu.structure.calibration import Parameter, apply_parameters, parameter_values, tolerances
+from reducer_fmu.structure.calibration import tolerances
+from reducer_fmu.structure.model_parameters import Parameter, apply_parameters, parameter_values
 from reducer_fmu.structure.reducer_calibration import REDUCER_PARAMETERS, LinearObjective, identifiability
 
 from conftest import DEFAULT_MODEL
@@ -12,7 +13,7 @@ from conftest import DEFAULT_MODEL
 
 def test_linear_parametrisation_equals_a_rebuilt_model(model):
     """K(p), M(p) from the per-parameter derivatives equal the model rebuilt at p (all enter linearly)."""
-    from reducer_fmu.structure.assembly import mean_mesh_stiffness
+    from reducer_fmu.structure.mesh_stiffness import mean_mesh_stiffness
 
     k_mesh = mean_mesh_stiffness(model)
     targets = np.asarray(model.calibration.target_frequencies) / (2 * np.pi)

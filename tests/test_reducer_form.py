@@ -10,7 +10,7 @@ import scipy.linalg
 
 from reducer_fmu.model.schema import ModelError, parse_model, with_overrides
 from reducer_fmu.structure import assembly
-from reducer_fmu.structure.solid import superelement
+from reducer_fmu.structure.solid import superelement_lookup as superelement
 from reducer_fmu.structure.bearing import Bearing
 from reducer_fmu.structure.damping import modal_ratios
 from reducer_fmu.structure.driveline import TorsionalSpring, chain_frequencies
@@ -115,7 +115,7 @@ def test_driveline_torsion_against_the_closed_form_chain(modes, model, k_mesh):
     # series compliances: input shaft (node 0 -> pinion) and output shaft (gear -> each end)
 
     def shaft_k(shaft, z0, z1):
-        from reducer_fmu.structure.beam import section_properties
+        from reducer_fmu.structure.beam_section import section_properties
 
         G = shaft.E / (2 * (1 + shaft.nu))
         c = 0.0
