@@ -29,7 +29,7 @@ def main(argv=None) -> int:
                         help="build the native FMU (step in C, no Python in the host)")
     args = parser.parse_args(argv)
 
-    from reducer_fmu.model.schema import ModelError
+    from reducer_fmu.model.conversion import ModelError
     from reducer_fmu.fmu.native.binding import CompileError
 
     if args.native:

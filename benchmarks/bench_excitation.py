@@ -49,7 +49,7 @@ def main(path="models/ev_reducer.toml"):
 
     # the channels' cost in the FMU's step: dynamics.step in a loop, 20 kHz, 4400 rpm
     from reducer_fmu.dynamics import forced_response as dynamics
-    from reducer_fmu.model.schema import RPM
+    from reducer_fmu.model.units import RPM
 
     per_step = {}
     for label, ch in (("every channel", None), ("TE channel alone", ("te",))):

@@ -35,7 +35,8 @@ from harness.runup import ramp as runup, job as runup_job  # noqa: E402
 from harness.orders.campbell_diagram import campbell  # noqa: E402
 from reducer_fmu.dynamics import forced_response as dynamics, steady_state
 from reducer_fmu.excitation import tables as excitation  # noqa: E402
-from reducer_fmu.model.schema import RPM, load_model  # noqa: E402
+from reducer_fmu.model.schema import load_model  # noqa: E402
+from reducer_fmu.model.units import RPM  # noqa: E402
 
 FS = runup_job.DEFAULT_SAMPLE_RATE
 

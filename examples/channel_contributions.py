@@ -21,7 +21,8 @@ import numpy as np
 
 from reducer_fmu.dynamics import channel_response, forced_response as dynamics
 from reducer_fmu.excitation import tables as excitation
-from reducer_fmu.model.schema import RPM, load_model, with_overrides
+from reducer_fmu.model.schema import load_model, with_overrides
+from reducer_fmu.model.units import RPM
 from reducer_fmu.structure.assembly import SEAT_ORDER
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -40,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     # imported here, not at module level: spawned worker processes re-import the main
     # module, and a module-level import would put the repository's reducer_fmu in every
     # worker ahead of the copy bundled in the FMU
-    from reducer_fmu.model.schema import ModelError
+    from reducer_fmu.model.conversion import ModelError
 
     try:
         return int(modules[args.command].run(args) or 0)

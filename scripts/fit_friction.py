@@ -58,7 +58,8 @@ if str(ROOT) not in sys.path:
 
 from reducer_fmu.excitation import friction  # noqa: E402
 from reducer_fmu.excitation.geometry import pair_geometry  # noqa: E402
-from reducer_fmu.model.schema import RPM, UM, load_model  # noqa: E402
+from reducer_fmu.model.schema import load_model  # noqa: E402
+from reducer_fmu.model.units import RPM, UM  # noqa: E402
 
 DEFAULT_MODEL = ROOT / "models" / "ev_reducer.toml"
 SR_NEAR_PITCH = 0.05  # quality is also reported without |SR| < this (mu -> 0 there, errors irrelevant)

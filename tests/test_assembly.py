@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from reducer_fmu.model.schema import ModelError, parse_model, with_overrides
+from reducer_fmu.model.conversion import ModelError
+from reducer_fmu.model.schema import parse_model, with_overrides
 from reducer_fmu.structure import assembly
 from reducer_fmu.structure.gear import blank_properties
 from reducer_fmu.structure.housing import parametric_housing

@@ -13,7 +13,8 @@ import pytest
 
 from reducer_fmu.dynamics import channel_response, forced_response as dynamics, mesh_forces
 from reducer_fmu.excitation import tables as excitation, friction, stiffness
-from reducer_fmu.model.schema import RPM, with_overrides
+from reducer_fmu.model.schema import with_overrides
+from reducer_fmu.model.units import RPM
 from reducer_fmu.structure.assembly import build_structure
 
 T, W = 50.0, 4400 * RPM

@@ -18,7 +18,9 @@ from reducer_fmu.excitation import coast_flank, tables as excitation
 from reducer_fmu.dynamics import mesh_forces
 from reducer_fmu.excitation.geometry import contact_grid, inv, pair_geometry
 from reducer_fmu.excitation.waviness import mesh_separation
-from reducer_fmu.model.schema import RPM, ModelError, coast_surface, load_model, with_overrides
+from reducer_fmu.model.conversion import ModelError
+from reducer_fmu.model.schema import coast_surface, load_model, with_overrides
+from reducer_fmu.model.units import RPM
 from reducer_fmu.structure.mesh import coast_contact_normal, coast_mesh_vector, mesh_layout, mesh_vector
 
 W = 4400 * RPM

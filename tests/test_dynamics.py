@@ -7,7 +7,8 @@ import scipy.linalg
 
 from reducer_fmu.dynamics import forced_response as dynamics
 from reducer_fmu.excitation import tables as excitation
-from reducer_fmu.model.schema import RPM, with_overrides
+from reducer_fmu.model.schema import with_overrides
+from reducer_fmu.model.units import RPM
 from reducer_fmu.structure.assembly import build_structure
 from reducer_fmu.dynamics.integrators import exact_coefficients, exact_step
 

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from reducer_fmu.excitation import tables as excitation
-from reducer_fmu.model.schema import RPM, with_overrides
+from reducer_fmu.model.schema import with_overrides
+from reducer_fmu.model.units import RPM
 
 
 @pytest.fixture(scope="module")

@@ -22,7 +22,7 @@ from reducer_fmu.fmu.description import (SCHEMA_ORDER, SI_UNITS, CoSimCapabiliti
                                          DescriptionError, VariableMeta,
                                          annotate_model_description,
                                          set_cosimulation_capabilities, sort_children)
-from reducer_fmu.model.schema import RPM, UM
+from reducer_fmu.model.units import RPM, UM
 
 ROOT = Path(__file__).resolve().parent.parent
 C, V = Fmi2Causality, Fmi2Variability

@@ -10,7 +10,8 @@ import pytest
 
 from reducer_fmu.excitation import friction as fr
 from reducer_fmu.excitation.geometry import contact_grid
-from reducer_fmu.model.schema import RPM, UM, load_model
+from reducer_fmu.model.schema import load_model
+from reducer_fmu.model.units import RPM, UM
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from reducer_fmu.excitation import tables as excitation, measured_flanks as mf, waviness
-from reducer_fmu.model.schema import ModelError, load_model, with_overrides
+from reducer_fmu.model.conversion import ModelError
+from reducer_fmu.model.schema import load_model, with_overrides
 
 from conftest import DEFAULT_MODEL
 

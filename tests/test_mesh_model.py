@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from reducer_fmu.dynamics import forced_response as dynamics
-from reducer_fmu.model.schema import ModelError, parse_model
+from reducer_fmu.model.conversion import ModelError
+from reducer_fmu.model.schema import parse_model
 
 RPM = 2 * math.pi / 60
 

@@ -2,7 +2,9 @@
 import re
 import pytest
 
-from reducer_fmu.model.schema import MM, ModelError, load_model, with_overrides
+from reducer_fmu.model.conversion import ModelError
+from reducer_fmu.model.schema import load_model, with_overrides
+from reducer_fmu.model.units import MM
 
 from conftest import DEFAULT_MODEL as DEFAULT
 

@@ -25,7 +25,7 @@ import pytest
 
 from reducer_fmu.fmu.native import resource as core_resource, binding as native_core
 from reducer_fmu.dynamics import forced_response as dynamics
-from reducer_fmu.model.schema import RPM
+from reducer_fmu.model.units import RPM
 
 from conftest import ROOT
 from test_native_fmu import fmus, rel_diff  # noqa: F401 - fmus: the session's FMUs (a fixture)

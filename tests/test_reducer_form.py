@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from reducer_fmu.model.schema import ModelError, parse_model, with_overrides
+from reducer_fmu.model.conversion import ModelError
+from reducer_fmu.model.schema import parse_model, with_overrides
 from reducer_fmu.structure import assembly
 from reducer_fmu.structure.solid import superelement
 from reducer_fmu.structure.bearing import Bearing

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from harness.runup import ramp as runup
-from reducer_fmu.model.schema import RPM
+from reducer_fmu.model.units import RPM
 
 
 @pytest.mark.parametrize("kwargs,msg", [

@@ -16,7 +16,8 @@ from harness.runup import ramp as runup
 from harness.runup.ramp import CHANNELS
 from reducer_fmu.dynamics import forced_response as dynamics
 from reducer_fmu.dynamics import steady_state as ss
-from reducer_fmu.model.schema import RPM, load_model
+from reducer_fmu.model.schema import load_model
+from reducer_fmu.model.units import RPM
 
 FS = 51200.0
 

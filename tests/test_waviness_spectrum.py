@@ -8,7 +8,9 @@ import pytest
 
 from reducer_fmu.dynamics import forced_response as dynamics
 from reducer_fmu.excitation import tables as excitation, waviness
-from reducer_fmu.model.schema import ModelError, RPM, with_overrides
+from reducer_fmu.model.conversion import ModelError
+from reducer_fmu.model.schema import with_overrides
+from reducer_fmu.model.units import RPM
 
 T, W = 50.0, 4400 * RPM
 COMPONENT = {"pp_um": 2.5, "waves_per_rev": 70, "angle_deg": 20.0, "phase_deg": 0.0}

@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from reducer_fmu.model.schema import DEG, RPM, UM, with_overrides
+from reducer_fmu.model.schema import with_overrides
+from reducer_fmu.model.units import DEG, RPM, UM
 
 from . import metrics as doe_metrics
 from . import records as records

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reducer_fmu.model.schema import RPM
+from reducer_fmu.model.units import RPM
 
 from harness.orders import model_orders, peaks as order_peaks, plots as order_plots
 from harness.runup.ramp import OptionError, format_resonance_table, resonance_table

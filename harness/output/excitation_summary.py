@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from reducer_fmu.excitation import tables as excitation, friction, stiffness, waviness
-from reducer_fmu.model.schema import RPM
+from reducer_fmu.model.units import RPM
 
 from harness.output import plots
 

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from reducer_fmu.model.schema import RPM
+from reducer_fmu.model.units import RPM
 from reducer_fmu.structure.assembly import SEAT_ORDER
 
 AXES = ("ax", "ay", "az")

@@ -36,7 +36,8 @@ from reducer_fmu.excitation import tables as excitation
 from .native import binding as native_core
 from .bundle import BUILD_INFO, CODE_SUFFIXES, CORE_LIBRARY, copy_model_file, package_digest
 from .variables import MODEL_IDENTIFIER
-from reducer_fmu.model.schema import ModelError, load_model
+from reducer_fmu.model.conversion import ModelError
+from reducer_fmu.model.schema import load_model
 
 PACKAGE_DIR = Path(__file__).resolve().parent.parent  # the whole reducer_fmu package
 SLAVE_SOURCE = PACKAGE_DIR / "fmu" / "slave.py"

@@ -19,6 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from reducer_fmu.model import schema as model_file
+from reducer_fmu.model.conversion import ModelError
+from reducer_fmu.model.keys import DYNAMICS_TABLES, STRUCTURE_TABLES
 
 BUILD_INFO = "build_info.json"
 CORE_LIBRARY = "libevr_core.so"
@@ -69,8 +71,8 @@ def _copy_data_file(model_path: Path, name: str, key: str, dest: Path, source: P
     (from ``source`` when given, e.g. the housing cache, else from next to the model)."""
     rel = Path(name)
     if rel.is_absolute() or ".." in rel.parts:
-        raise model_file.ModelError(f"{model_path}: {key} {name!r} must be relative and inside the model's "
-                                    f"folder to be bundled in the FMU")
+        raise ModelError(f"{model_path}: {key} {name!r} must be relative and inside the model's "
+                         f"folder to be bundled in the FMU")
     (dest / rel).parent.mkdir(parents=True, exist_ok=True)
     shutil.copy2(source if source is not None else model_path.parent / rel, dest / rel)
 
@@ -107,12 +109,12 @@ def copy_model_file(m, model_path: Path, dest: Path) -> str:
         from reducer_fmu.structure.solid.superelement import superelement_path
 
         if not h.superelement_file:
-            raise model_file.ModelError(f"{model_path}: [housing].superelement_file: required to bundle the "
-                                        f"housing in the FMU")
+            raise ModelError(f"{model_path}: [housing].superelement_file: required to bundle the "
+                             f"housing in the FMU")
         found = superelement_path(m)
         if found is None:
-            raise model_file.ModelError(f"{model_path}: the housing superelement was not built "
-                                        f"(run reducer housing MODEL)")
+            raise ModelError(f"{model_path}: the housing superelement was not built "
+                             f"(run reducer housing MODEL)")
         _copy_data_file(model_path, h.superelement_file, "[housing].superelement_file", dest, source=found)
     return model_path.name
 
@@ -136,7 +138,7 @@ TABLES = LRU()  # excitation key (+ operating point) -> tables
 MODELS = LRU()  # (model hash, tables key, cutoff, gain, channels) -> DynamicModel
 STRUCTURES = LRU()  # structure key -> assembled Structure (surface errors do not enter it)
 
-_STRUCTURE_KEYS = frozenset(name for name, _ in model_file.STRUCTURE_TABLES + model_file.DYNAMICS_TABLES)
+_STRUCTURE_KEYS = frozenset(name for name, _ in STRUCTURE_TABLES + DYNAMICS_TABLES)
 
 
 def excitation_key(m) -> str:

@@ -45,7 +45,7 @@ from . import variables as iface
 from .description import CoSimCapabilities, annotate_model_description, set_cosimulation_capabilities
 from .build import build_inputs
 from .bundle import BUILD_INFO, copy_model_file, package_digest
-from reducer_fmu.model.schema import ModelError
+from reducer_fmu.model.conversion import ModelError
 from reducer_fmu.fmu.native.binding import FMI_SOURCES, HEADERS, SOURCE_DIR, compile_library
 
 PACKAGE_DIR = Path(__file__).resolve().parent.parent  # the whole reducer_fmu package

@@ -50,7 +50,8 @@ import math
 from dataclasses import dataclass, field
 
 from reducer_fmu.dynamics import forced_response as dynamics
-from reducer_fmu.model import schema as model_file
+from reducer_fmu.model.keys import SCHEMA
+from reducer_fmu.model.units import DEG, UM
 from .description import VariableMeta
 
 MODEL_IDENTIFIER = "EVReducer"
@@ -88,11 +89,11 @@ class Parameter:
 
 
 PARAMETERS = (
-    Parameter("Ra", "surface.ra_um", model_file.UM, "m", "um",
+    Parameter("Ra", "surface.ra_um", UM, "m", "um",
               "arithmetic mean roughness Ra of both flanks (eq. 1)"),
-    Parameter("waviness_pp", "surface.pinion.waviness_pp_um", model_file.UM, "m", "um",
+    Parameter("waviness_pp", "surface.pinion.waviness_pp_um", UM, "m", "um",
               "peak-to-valley amplitude PP of the pinion flank waviness (eq. 7)"),
-    Parameter("waviness_angle", "surface.pinion.waviness_angle_deg", model_file.DEG, "rad", "deg",
+    Parameter("waviness_angle", "surface.pinion.waviness_angle_deg", DEG, "rad", "deg",
               "inclination of the pinion waviness crests to the tooth trace (eq. 5)"),
     Parameter("waviness_waves_per_rev", "surface.pinion.waviness_waves_per_rev", 1.0, None, None,
               "waviness waves around the whole pinion", integer=True),
@@ -128,11 +129,11 @@ CHANNEL_PARAMETERS = tuple(
 assert tuple(p.name.removeprefix("channel_") for p in CHANNEL_PARAMETERS) == dynamics.mesh_forces.CHANNELS
 
 _WAVINESS_FIELDS = (  # (parameter suffix, legacy key, component key, scale, unit, display unit, integer, text)
-    ("pp", "waviness_pp_um", "pp_um", model_file.UM, "m", "um", False, "peak-to-valley amplitude PP"),
-    ("angle", "waviness_angle_deg", "angle_deg", model_file.DEG, "rad", "deg", False,
+    ("pp", "waviness_pp_um", "pp_um", UM, "m", "um", False, "peak-to-valley amplitude PP"),
+    ("angle", "waviness_angle_deg", "angle_deg", DEG, "rad", "deg", False,
      "inclination of the crests to the tooth trace"),
     ("waves_per_rev", "waviness_waves_per_rev", "waves_per_rev", 1.0, None, None, True, "waves around the whole gear"),
-    ("phase", "waviness_phase_deg", "phase_deg", model_file.DEG, "rad", "deg", False, "phase at the reference point"),
+    ("phase", "waviness_phase_deg", "phase_deg", DEG, "rad", "deg", False, "phase at the reference point"),
 )
 
 
@@ -240,7 +241,7 @@ def parameter_default(p: Parameter, model) -> float | int | bool:
 
 
 def _schema_key(dotted: str):
-    table = model_file.SCHEMA
+    table = SCHEMA
     *tables, name = dotted.split(".")
     for t in tables:
         if t.isdigit():  # an item of an array of tables

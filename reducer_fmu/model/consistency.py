@@ -1,0 +1,168 @@
+"""Cross-key checks of a model file: the rules that no single key's bound can express.
+
+E.g. the dedendum exceeds the addendum, the shaft sections run from 0 to the shaft
+length, the structure's form and its housing agree, the data files exist. Run by
+:func:`reducer_fmu.model.schema.parse_model` on the SI values (``m`` a
+:class:`~reducer_fmu.model.schema.Model`); a broken rule raises :class:`ModelError`
+naming the file and the key.
+"""
+from __future__ import annotations
+
+import math
+
+from reducer_fmu.model.conversion import ModelError
+from reducer_fmu.model.data_files import referenced_files
+from reducer_fmu.model.keys import STRUCTURE_TABLES, Table
+from reducer_fmu.model.units import MM
+
+
+def check_consistency(m, src: str) -> None:
+    """Cross-key checks that no single bound can express."""
+    p = m.pair
+    if p.hf <= p.ha:
+        raise ModelError(f"{src}: [pair].dedendum_coefficient: must exceed addendum_coefficient "
+                         f"({p.hf:g} <= {p.ha:g}) or there is no tip clearance")
+    for name, zi, rint, x in (("pinion", p.z1, p.r_int1, p.x1), ("gear", p.z2, p.r_int2, p.x2)):
+        mt = p.mn / math.cos(p.beta)
+        r_root = mt * zi / 2.0 - (p.hf - x) * p.mn
+        if rint >= r_root:
+            raise ModelError(f"{src}: [pair].{name}_body_inner_radius_mm: must be below the root "
+                             f"radius {r_root / MM:.3f} mm, got {rint / MM:g}")
+    if list(m.tables.torque) != sorted(set(m.tables.torque)):
+        raise ModelError(f"{src}: [tables].torque_nm: must be strictly increasing")
+    if list(m.tables.speed) != sorted(set(m.tables.speed)):
+        raise ModelError(f"{src}: [tables].speed_rpm: must be strictly increasing")
+    _check_structure(m, src)
+    for key, path in referenced_files(m).items():
+        if not path.is_file():
+            *table, name = key.split(".")
+            raise ModelError(f"{src}: [{'.'.join(table)}].{name}: no such file {str(path)!r} "
+                             f"(paths are relative to the model file)")
+
+
+def _check_structure(m, src: str) -> None:
+    """Cross-key checks of the structural-model tables (when present)."""
+    if m.shafts is not None:
+        for name in ("input", "output"):
+            sh = getattr(m.shafts, name)
+            where = f"{src}: [shafts.{name}]"
+            b = sh.section_bounds
+            if list(b) != sorted(set(b)):
+                raise ModelError(f"{where}.section_bounds_mm: must be strictly increasing")
+            if abs(b[0]) > 1e-12 or abs(b[-1] - sh.length) > 1e-9:
+                raise ModelError(f"{where}.section_bounds_mm: must run from 0 to length_mm "
+                                 f"({sh.length / MM:g}), got {b[0] / MM:g} .. {b[-1] / MM:g}")
+            for key, vals in (("section_outer_diameter_mm", sh.section_D),
+                              ("section_inner_diameter_mm", sh.section_d)):
+                if len(vals) != len(b) - 1:
+                    raise ModelError(f"{where}.{key}: needs one value per section ({len(b) - 1}), "
+                                     f"got {len(vals)}")
+            for i, (D, d) in enumerate(zip(sh.section_D, sh.section_d)):
+                if not d < D:
+                    raise ModelError(f"{where}.section_inner_diameter_mm: item {i} must be below the "
+                                     f"outer diameter ({D / MM:g}), got {d / MM:g}")
+            zb = sh.bearing_positions
+            if not 0.0 <= zb[0] < zb[1] <= sh.length:
+                raise ModelError(f"{where}.bearing_positions_mm: need 0 <= left < right <= length_mm, "
+                                 f"got {zb[0] / MM:g}, {zb[1] / MM:g}")
+            if not 0.0 <= sh.gear_position <= sh.length:
+                raise ModelError(f"{where}.gear_position_mm: must lie on the shaft (0 .. "
+                                 f"{sh.length / MM:g}), got {sh.gear_position / MM:g}")
+    if m.gear_blanks is not None:
+        mt = m.pair.mn / math.cos(m.pair.beta)
+        for name, z in (("pinion", m.pair.z1), ("gear", m.pair.z2)):
+            gb = getattr(m.gear_blanks, name)
+            radii = (gb.bore_d, gb.hub_outer_d, gb.rim_inner_d, mt * z)
+            if list(radii) != sorted(radii):
+                raise ModelError(f"{src}: [gear_blanks.{name}]: need bore <= hub outer <= rim inner <= "
+                                 f"reference diameter ({mt * z / MM:.3f} mm), got "
+                                 + ", ".join(f"{r / MM:g}" for r in radii[:3]))
+    if m.damping is not None:
+        _check_damping(m.damping, f"{src}: [damping]")
+    if m.housing is not None:
+        _check_housing(m, src)
+    form = m.structure.form if m.structure is not None else "study"
+    names = set()
+    for i, sensor in enumerate(m.sensors):
+        where = f"{src}: [[sensors]][{i}].name"
+        if not sensor.name.isidentifier() or not sensor.name.isascii():
+            raise ModelError(f"{where}: must be a plain identifier (letters, digits, _), got {sensor.name!r}")
+        if sensor.name in names or sensor.name in _SEATS:
+            raise ModelError(f"{where}: {sensor.name!r} is used twice (or is a bearing-seat name)")
+        names.add(sensor.name)
+    if form == "study":
+        if m.sensors:
+            raise ModelError(f"{src}: [[sensors]]: the study form has only the 4 seat nodes on the housing; "
+                             f"sensors need [structure].form = \"reducer\"")
+        if m.driveline is not None:
+            raise ModelError(f"{src}: [driveline]: the study form has no driveline (k_rr stands in for it); "
+                             f"use [structure].form = \"reducer\"")
+    elif m.structure is not None:
+        if m.driveline is None:
+            raise ModelError(f"{src}: [driveline]: missing table (the reducer form needs it)")
+        if m.bearings is not None:
+            for seat in _SEATS:
+                if getattr(m.bearings, seat).k_rr != 0.0:
+                    raise ModelError(f"{src}: [bearings.{seat}].k_rr_nm_per_rad: must be 0 in the reducer form "
+                                     f"(a ball bearing has no torsional stiffness; [driveline] restrains the "
+                                     f"gear train)")
+        if m.housing is not None and m.housing.source == "parametric":
+            raise ModelError(f"{src}: [housing].source: the beam frame belongs to the study form; use "
+                             f"\"solid\" or \"file\" with [structure].form = \"reducer\"")
+
+
+_SEATS = ("input_left", "input_right", "output_left", "output_right")
+_FRAME_KEYS = ("wall_outer_diameter", "wall_inner_diameter", "plate_outer_diameter", "plate_inner_diameter",
+               "plate_margin", "lumped_mass", "wall_stiffness_scale", "plate_stiffness_scale", "mass_scale",
+               "wall_divisions")
+_RAYLEIGH_KEYS = ("rayleigh_from", "alpha", "beta", "ratio_1", "omega_1", "ratio_2", "omega_2")
+
+
+def _file_key(table: Table, attr: str) -> str:
+    return next(k.name for k in table.keys if k.attr == attr)
+
+
+def _check_damping(d, where: str) -> None:
+    table = dict(STRUCTURE_TABLES)["damping"]
+    if d.model == "rayleigh":
+        for attr in _RAYLEIGH_KEYS:
+            if getattr(d, attr) is None:
+                raise ModelError(f"{where}.{_file_key(table, attr)}: missing key (needed with model = \"rayleigh\")")
+        if d.rayleigh_from == "modal_ratios" and d.omega_1 == d.omega_2:
+            raise ModelError(f"{where}.frequency_2_hz: must differ from frequency_1_hz")
+        return
+    if d.modal_ratio is None:
+        raise ModelError(f"{where}.modal_ratio: missing key (needed with model = \"modal\")")
+    if d.bands is not None:
+        up, ratio = d.bands.upper, d.bands.ratio
+        if len(up) != len(ratio):
+            raise ModelError(f"{where}.bands.ratio: needs one ratio per band ({len(up)}), got {len(ratio)}")
+        if list(up) != sorted(set(up)):
+            raise ModelError(f"{where}.bands.upper_frequency_hz: must be strictly increasing")
+
+
+def _check_housing(m, src: str) -> None:
+    h = m.housing
+    table = dict(STRUCTURE_TABLES)["housing"]
+    where = f"{src}: [housing]"
+    frame = h.source == "parametric"
+    for attr in _FRAME_KEYS:
+        given = getattr(h, attr) is not None
+        if frame and not given:
+            raise ModelError(f"{where}.{_file_key(table, attr)}: missing key (needed with source = \"parametric\")")
+        if given and h.source == "solid":
+            raise ModelError(f"{where}.{_file_key(table, attr)}: used only with source = \"parametric\" "
+                             f"(the beam frame); remove it")
+    if frame:
+        for part in ("wall", "plate"):
+            if not getattr(h, f"{part}_inner_diameter") < getattr(h, f"{part}_outer_diameter"):
+                raise ModelError(f"{where}.{part}_inner_diameter_mm: must be below {part}_outer_diameter_mm")
+    if h.source == "file" and not h.stiffness_file:
+        raise ModelError(f"{where}.stiffness_file: required with source = \"file\"")
+    if h.source == "solid":
+        if h.solid is None:
+            raise ModelError(f"{where}.solid: missing table (needed with source = \"solid\")")
+        if h.reduction == "craig_bampton" and h.mode_cutoff is None:
+            raise ModelError(f"{where}.mode_cutoff_hz: missing key (needed with reduction = \"craig_bampton\")")
+    elif h.solid is not None:
+        raise ModelError(f"{where}.solid: used only with source = \"solid\"; remove it")
