@@ -39,7 +39,7 @@ def plot_fit(path, tr, fit) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from reducer_fmu.excitation import measured_flanks as mf
+    from reducer_fmu.excitation import waviness_fit as mf
 
     from harness.output.plots import _save
 

@@ -4,7 +4,8 @@ One module per concept, in the order of the chain:
 
 * :mod:`.geometry`: the involute helical pair, path of contact, contact grid of the slice method;
 * :mod:`.surface`: roughness Ra (eq. 1), the ISO 16610-21 filter, measured profiles;
-* :mod:`.waviness`, :mod:`.measured_flanks`: whole-gear waviness spectra (eqs. 4-7), measured traces and their fit;
+* :mod:`.waviness`, :mod:`.measured_flanks`: whole-gear waviness spectra (eqs. 4-7), measured traces
+  (:mod:`.flank_traces`) and their fit (:mod:`.waviness_fit`);
 * :mod:`.friction`: EHL contact conditions and the friction coefficient (eqs. 2-3);
 * :mod:`.stiffness`: slice stiffness (eqs. 9-17), mesh stiffness km (eq. 20), ISO 6336-1;
 * :mod:`.transmission_error`, :mod:`.contact_law`: load sharing and loaded STE (eqs. 22-26), the per-slice contact law;
@@ -22,7 +23,8 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
               "mesh_context", "operating_state", "MeshContext"],
     "geometry": ["pair_geometry", "PairGeometry", "contact_grid", "ContactGrid"],
     "waviness": ["excitation_period", "mesh_separation"],
-    "measured_flanks": ["read_traces", "fit_waviness", "FlankFileError"],
+    "flank_traces": ["read_traces", "FlankFileError"],
+    "waviness_fit": ["fit_waviness"],
     "friction": ["friction_coefficient", "mesh_efficiency"],
     "stiffness": ["mesh_stiffness", "iso6336_c_gamma_alpha"],
     "transmission_error": ["solve_load_sharing", "mean_relative_error"],

@@ -121,7 +121,7 @@ class Spectrum:
 
     ``components`` hold objects with ``pp``, ``waves_per_rev``, ``theta``, ``phase`` (SI,
     as :func:`waviness` reads them); ``map`` is a :class:`reducer_fmu.excitation.measured_flanks.MeasuredMap`
-    (callable ``map(u, z)``) or None; ``fit`` the :class:`~reducer_fmu.excitation.measured_flanks.FlankFit`
+    (callable ``map(u, z)``) or None; ``fit`` the :class:`~reducer_fmu.excitation.waviness_fit.FlankFit`
     of measured traces, if any.
     """
 
