@@ -7,7 +7,7 @@ One module per concept, in the order of the chain:
 * :mod:`.waviness`, :mod:`.measured_flanks`: whole-gear waviness spectra (eqs. 4-7), measured traces
   (:mod:`.flank_traces`) and their fit (:mod:`.waviness_fit`);
 * :mod:`.friction`: EHL contact conditions and the friction coefficient (eqs. 2-3);
-* :mod:`.stiffness`: slice stiffness (eqs. 9-17), mesh stiffness km (eq. 20), ISO 6336-1;
+* :mod:`.slice_stiffness`: slice stiffness (eqs. 9-17); :mod:`.stiffness`: mesh stiffness km (eq. 20), ISO 6336-1;
 * :mod:`.transmission_error`, :mod:`.contact_law`: load sharing and loaded STE (eqs. 22-26), the per-slice contact law;
 * :mod:`.coast_flank`: the coast flank's grid, phase and waviness mapping;
 * :mod:`.tables`: the look-up tables of both flanks (:func:`build_tables`), :mod:`.validity` their flags.
