@@ -17,11 +17,11 @@ from xml.etree.ElementTree import Element, SubElement, tostring
 import pytest
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
 
-from reducer_fmu.fmu import description as fd
-from reducer_fmu.fmu.description import (SCHEMA_ORDER, SI_UNITS, CoSimCapabilities,
-                                         DescriptionError, VariableMeta,
-                                         annotate_model_description,
-                                         set_cosimulation_capabilities, sort_children)
+from reducer_fmu.fmu import fmi_units as fd
+from reducer_fmu.fmu.cosim_capabilities import CoSimCapabilities, set_cosimulation_capabilities
+from reducer_fmu.fmu.description import VariableMeta, annotate_model_description
+from reducer_fmu.fmu.fmi_schema import SCHEMA_ORDER, DescriptionError, sort_children
+from reducer_fmu.fmu.fmi_units import SI_UNITS
 from reducer_fmu.model.units import RPM, UM
 
 ROOT = Path(__file__).resolve().parent.parent

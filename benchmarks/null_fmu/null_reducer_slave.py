@@ -85,8 +85,8 @@ class NullReducerSlave(Fmi2Slave):
 
     def to_xml(self, model_options=dict()):
         # imported here: to_xml runs at build time only, so the FMU does not need the package
-        from reducer_fmu.fmu.description import (CoSimCapabilities, annotate_model_description,
-                                                 set_cosimulation_capabilities)
+        from reducer_fmu.fmu.cosim_capabilities import CoSimCapabilities, set_cosimulation_capabilities
+        from reducer_fmu.fmu.description import annotate_model_description
         root = super().to_xml(model_options)
         annotate_model_description(root, interface_table())
         return set_cosimulation_capabilities(root, CoSimCapabilities(variable_step=True))

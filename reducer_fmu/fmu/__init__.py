@@ -1,7 +1,8 @@
 """The FMI 2.0 co-simulation FMUs of the reducer: two kinds, one set of variables (docs/fmu.md).
 
 * :mod:`.variables`: parameters, inputs and outputs of both kinds; :mod:`.description`:
-  units, display units and model structure of modelDescription.xml;
+  variable metadata and model structure of modelDescription.xml, with :mod:`.fmi_units`
+  (units, display units), :mod:`.fmi_schema` (element order) and :mod:`.cosim_capabilities`;
 * the pythonfmu FMU: :mod:`.slave` (with :mod:`.state`, :mod:`.bundle`), its build
   :mod:`.build` (:func:`build_fmu`), and :mod:`.pythonfmu_exit`, the guard against
   pythonfmu 0.7.0's exit-time abort;

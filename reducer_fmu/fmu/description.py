@@ -1,48 +1,13 @@
-"""FMI 2.0 model-description completion for pythonfmu slaves: units, variable metadata, ModelStructure.
+"""FMI 2.0 model-description completion for pythonfmu slaves: variable metadata, ModelStructure.
 
 pythonfmu 0.7.0 writes no ``UnitDefinitions``, no ``unit``/``min``/``max``/``nominal``
 on variables and no ``InitialUnknowns``, so ``fmpy.validation.validate_fmu`` reports the
 outputs as missing initial unknowns. A slave overrides ``to_xml()``, calls
 ``super().to_xml()`` and hands the tree to :func:`annotate_model_description` together
 with a declarative table ``{variable name: VariableMeta}``; capabilities are declared
-with :func:`set_cosimulation_capabilities`. This module knows nothing about gears.
-
-Units (FMI 2.0 section 2.2.2, ``fmi2Unit.xsd``)
--------------------------------------------------
-Every value exchanged through ``fmi2GetReal``/``fmi2SetReal`` is in the variable's
-``unit``; this project uses SI units only there. Each ``<Unit>`` carries a ``<BaseUnit>``
-with the integer exponents of the SI base units ``kg m s A K mol cd rad`` and
-
-    BaseUnit_value = factor * Unit_value + offset
-
-and any number of ``<DisplayUnit>`` with
-
-    DisplayUnit_value = factor * Unit_value + offset
-
-so rpm as a display unit of rad/s has ``factor = 60 / (2 pi)``, ``offset = 0``, and um
-as a display unit of m has ``factor = 1e6``. Display units are for tools' plots and
-dialogs; the FMU never sees them.
-
-Element order (FMI 2.0 ``fmi2ModelDescription.xsd``; an XSD sequence, so order matters)
-------------------------------------------------------------------------------------------
-``<fmiModelDescription>`` children, each at most once unless stated:
-
-1. ``ModelExchange`` and/or ``CoSimulation`` (at least one);
-2. ``UnitDefinitions`` (``Unit`` 1..n; inside a ``Unit``: ``BaseUnit`` 0..1, then
-   ``DisplayUnit`` 0..n);
-3. ``TypeDefinitions``;
-4. ``LogCategories``;
-5. ``DefaultExperiment``;
-6. ``VendorAnnotations``;
-7. ``ModelVariables`` (required; ``ScalarVariable`` 1..n, each with exactly one of
-   ``Real``/``Integer``/``Boolean``/``String``/``Enumeration``, then ``Annotations``);
-8. ``ModelStructure`` (required; children in the order ``Outputs``, ``Derivatives``,
-   ``InitialUnknowns``, each with ``Unknown`` 1..n).
-
-``Unknown/@index`` and ``@dependencies`` are 1-based ``ScalarVariable`` indices (the
-position in ``ModelVariables``, not the value reference); dependencies are listed in
-increasing order. A missing ``dependencies`` attribute means "depends on all knowns", an
-empty one "depends on none".
+with :func:`reducer_fmu.fmu.cosim_capabilities.set_cosimulation_capabilities`. This module
+knows nothing about gears. The unit table is :mod:`.fmi_units`'s, the element order
+:mod:`.fmi_schema`'s.
 
 Variable rules enforced here (FMI 2.0 section 2.2.7, table of causality x variability x
 initial)
@@ -66,35 +31,15 @@ initial)
 * Knowns an output may depend on at a co-simulation communication point: inputs (states
   are not exposed by a co-simulation FMU). Knowns of an initial unknown: inputs and
   variables with ``initial="exact"`` (parameters).
-
-``rad`` is one of FMI's base units, so torque (N.m) times speed (rad/s) has ``rad=1`` while
-W has none; SI treats the radian as dimensionless (fmpy and fmutool check no unit
-consistency between variables, so nothing flags it).
-
-Capabilities (``<CoSimulation>`` attributes)
----------------------------------------------
-pythonfmu 0.7.0 writes ``canGetAndSetFMUstate="false"`` and ``canSerializeFMUstate="false"``
-unless told otherwise, although its binary does implement the six state functions by
-calling the slave's ``_get_fmu_state``, ``_set_fmu_state``, ``_fmu_state_to_bytes`` and
-``_fmu_state_from_bytes`` (the last two as class-level/static methods). Its builder
-applies ``FmuBuilder.build_FMU(..., canGetAndSetFMUstate=True, canSerializeFMUstate=True)``
-(command line ``--handle-state --serialize-state``; ``--no-variable-step`` clears
-``canHandleVariableCommunicationStepSize``) *after* calling ``to_xml()``, so builder
-options override what :func:`set_cosimulation_capabilities` wrote; without builder
-options the slave's own declaration stands.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 from xml.etree.ElementTree import Element, SubElement
 
-BASE_UNIT_NAMES = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
-
-SCHEMA_ORDER = ("ModelExchange", "CoSimulation", "UnitDefinitions", "TypeDefinitions",
-                "LogCategories", "DefaultExperiment", "VendorAnnotations", "ModelVariables",
-                "ModelStructure")
+from .fmi_schema import DescriptionError, sort_children, xml_float
+from .fmi_units import SI_UNITS, Unit, unit_definitions
 
 _TYPE_TAGS = ("Real", "Integer", "Boolean", "String", "Enumeration")
 
@@ -119,63 +64,6 @@ _INITIAL_RULES: dict[tuple[str, str], tuple[str, ...]] = {
 }
 
 
-class DescriptionError(ValueError):
-    """The metadata table and the variables pythonfmu declared break an FMI 2.0 rule."""
-
-
-@dataclass(frozen=True)
-class DisplayUnit:
-    """A display unit of a :class:`Unit`: ``display = factor * value + offset``."""
-
-    name: str
-    factor: float = 1.0
-    offset: float = 0.0
-
-
-@dataclass(frozen=True)
-class Unit:
-    """An FMI 2.0 unit: SI base-unit exponents and display units.
-
-    ``exponents`` maps names of :data:`BASE_UNIT_NAMES` to integer powers (zeros may be
-    omitted); ``factor``/``offset`` give ``BaseUnit_value = factor * value + offset``
-    (1 and 0 for the SI units this project exchanges).
-    """
-
-    name: str
-    exponents: Mapping[str, int]
-    factor: float = 1.0
-    offset: float = 0.0
-    display_units: tuple[DisplayUnit, ...] = ()
-
-    def __post_init__(self):
-        unknown = set(self.exponents) - set(BASE_UNIT_NAMES)
-        if unknown:
-            raise DescriptionError(f"unit {self.name!r}: unknown base units {sorted(unknown)}")
-        if any(int(e) != e for e in self.exponents.values()):
-            raise DescriptionError(f"unit {self.name!r}: base-unit exponents must be integers")
-
-
-def _units(*units: Unit) -> dict[str, Unit]:
-    return {u.name: u for u in units}
-
-
-SI_UNITS: Mapping[str, Unit] = _units(
-    Unit("m", {"m": 1}, display_units=(DisplayUnit("mm", 1e3), DisplayUnit("um", 1e6))),
-    Unit("s", {"s": 1}),
-    Unit("kg", {"kg": 1}),
-    Unit("rad", {"rad": 1}, display_units=(DisplayUnit("deg", 180.0 / math.pi),)),
-    Unit("rad/s", {"rad": 1, "s": -1}, display_units=(DisplayUnit("rpm", 60.0 / (2.0 * math.pi)),)),
-    Unit("m/s2", {"m": 1, "s": -2}),
-    Unit("N", {"kg": 1, "m": 1, "s": -2}),
-    Unit("N.m", {"kg": 1, "m": 2, "s": -2}),
-    Unit("N/m", {"kg": 1, "s": -2}),
-    Unit("W", {"kg": 1, "m": 2, "s": -3}),
-    Unit("Pa", {"kg": 1, "m": -1, "s": -2}),
-    Unit("Hz", {"s": -1}),
-)
-"""The SI units this project exchanges, with the edge units (mm, um, deg, rpm) as display units."""
-
-
 @dataclass(frozen=True)
 class VariableMeta:
     """Metadata of one variable, written on its ``<ScalarVariable>``/``<Real>``.
@@ -197,103 +85,6 @@ class VariableMeta:
     quantity: str | None = None
     dependencies: tuple[str, ...] | None = None
     initial_dependencies: tuple[str, ...] | None = None
-
-
-@dataclass(frozen=True)
-class CoSimCapabilities:
-    """What a co-simulation slave supports, as FMI 2.0 ``<CoSimulation>`` flags.
-
-    Declare state support only if the slave's ``_get_fmu_state``/``_set_fmu_state``
-    capture and restore its whole internal state, and serialisation only if it also has
-    a safe ``_fmu_state_to_bytes``/``_fmu_state_from_bytes``.
-    """
-
-    variable_step: bool = True
-    get_set_state: bool = False
-    serialize_state: bool = False
-
-    def __post_init__(self):
-        if self.serialize_state and not self.get_set_state:
-            raise DescriptionError("canSerializeFMUstate requires canGetAndSetFMUstate")
-
-    def attributes(self) -> dict[str, str]:
-        """The ``<CoSimulation>`` attributes, as FMI's lower-case booleans."""
-        return {
-            "canHandleVariableCommunicationStepSize": _xml_bool(self.variable_step),
-            "canGetAndSetFMUstate": _xml_bool(self.get_set_state),
-            "canSerializeFMUstate": _xml_bool(self.serialize_state),
-        }
-
-    def builder_options(self) -> dict[str, bool]:
-        """Keyword options for ``pythonfmu.FmuBuilder.build_FMU(..., **options)``."""
-        return {
-            "canHandleVariableCommunicationStepSize": self.variable_step,
-            "canGetAndSetFMUstate": self.get_set_state,
-            "canSerializeFMUstate": self.serialize_state,
-        }
-
-    def cli_flags(self) -> list[str]:
-        """The same for ``pythonfmu build``: pythonfmu's flags only flip its defaults."""
-        flags = []
-        if not self.variable_step:
-            flags.append("--no-variable-step")
-        if self.get_set_state:
-            flags.append("--handle-state")
-        if self.serialize_state:
-            flags.append("--serialize-state")
-        return flags
-
-
-def _xml_bool(value: bool) -> str:
-    return "true" if value else "false"
-
-
-def _xml_float(value: float) -> str:
-    # repr is the shortest string that reads back to the same double
-    return repr(float(value))
-
-
-def sort_children(root: Element) -> Element:
-    """Reorder the children of ``<fmiModelDescription>`` into the FMI 2.0 schema order.
-
-    The sort is stable, so the relative order of ``ModelExchange``/``CoSimulation`` is
-    kept. Raises :class:`DescriptionError` for an element the schema does not know.
-    """
-    rank = {tag: i for i, tag in enumerate(SCHEMA_ORDER)}
-    # the XSD repeats the (ModelExchange?, CoSimulation?) sequence twice: either order is valid
-    rank["ModelExchange"] = rank["CoSimulation"]
-    children = list(root)
-    unknown = [c.tag for c in children if c.tag not in rank]
-    if unknown:
-        raise DescriptionError(f"unknown top-level elements {unknown}")
-    root[:] = sorted(children, key=lambda c: rank[c.tag])
-    return root
-
-
-def unit_definitions(names: Sequence[str], units: Mapping[str, Unit] = SI_UNITS) -> Element:
-    """Build ``<UnitDefinitions>`` for the named units, in the given order.
-
-    Base-unit exponents equal to zero, ``factor = 1`` and ``offset = 0`` are left out
-    (they are the schema defaults).
-    """
-    node = Element("UnitDefinitions")
-    for name in names:
-        if name not in units:
-            raise DescriptionError(f"unit {name!r} is not in the unit table")
-        u = units[name]
-        unit_node = SubElement(node, "Unit", {"name": u.name})
-        base = {k: str(int(u.exponents[k])) for k in BASE_UNIT_NAMES if u.exponents.get(k, 0)}
-        if u.factor != 1.0:
-            base["factor"] = _xml_float(u.factor)
-        if u.offset != 0.0:
-            base["offset"] = _xml_float(u.offset)
-        SubElement(unit_node, "BaseUnit", base)
-        for d in u.display_units:
-            attrib = {"name": d.name, "factor": _xml_float(d.factor)}
-            if d.offset != 0.0:
-                attrib["offset"] = _xml_float(d.offset)
-            SubElement(unit_node, "DisplayUnit", attrib)
-    return node
 
 
 @dataclass(frozen=True)
@@ -375,7 +166,7 @@ def _apply_meta(v: _Var, meta: VariableMeta, units: Mapping[str, Unit]) -> None:
             v.type_node.set(attr, value)
     for attr, value in (("min", meta.min), ("max", meta.max), ("nominal", meta.nominal)):
         if value is not None:
-            v.type_node.set(attr, _xml_float(value))
+            v.type_node.set(attr, xml_float(value))
 
 
 def _dependency_list(owner: str, names: Sequence[str], variables: Mapping[str, _Var],
@@ -490,13 +281,3 @@ def annotate_model_description(root: Element, table: Mapping[str, VariableMeta],
         root.remove(old_structure)
     root.append(structure)
     return sort_children(root)
-
-
-def set_cosimulation_capabilities(root: Element, capabilities: CoSimCapabilities) -> Element:
-    """Write the capability flags on ``<CoSimulation>`` in place and return ``root``."""
-    cs = root.find("CoSimulation")
-    if cs is None:
-        raise DescriptionError("no <CoSimulation> element")
-    for attr, value in capabilities.attributes().items():
-        cs.set(attr, value)
-    return root

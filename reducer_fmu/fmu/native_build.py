@@ -42,7 +42,8 @@ from .native import resource as core_resource
 from reducer_fmu.dynamics import forced_response as dynamics, mesh_forces
 from reducer_fmu.excitation import tables as excitation
 from . import variables as iface
-from .description import CoSimCapabilities, annotate_model_description, set_cosimulation_capabilities
+from .cosim_capabilities import CoSimCapabilities, set_cosimulation_capabilities
+from .description import annotate_model_description
 from .build import build_inputs
 from .bundle import BUILD_INFO, copy_model_file, package_digest
 from reducer_fmu.model.conversion import ModelError

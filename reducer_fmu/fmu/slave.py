@@ -209,8 +209,8 @@ class EVReducer(Fmi2Slave):
 
     # ---------------------------------------------------------------- model description
     def to_xml(self, model_options=dict()):
-        from reducer_fmu.fmu.description import (CoSimCapabilities, annotate_model_description,
-                                                 set_cosimulation_capabilities)
+        from reducer_fmu.fmu.cosim_capabilities import CoSimCapabilities, set_cosimulation_capabilities
+        from reducer_fmu.fmu.description import annotate_model_description
         root = super().to_xml(model_options)
         # pythonfmu writes start values with 16 digits; repr reads back to the same double
         for sv in root.iter("ScalarVariable"):
