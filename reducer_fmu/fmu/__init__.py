@@ -3,7 +3,8 @@
 * :mod:`.variables`: parameters, inputs and outputs of both kinds; :mod:`.description`:
   variable metadata and model structure of modelDescription.xml, with :mod:`.fmi_units`
   (units, display units), :mod:`.fmi_schema` (element order) and :mod:`.cosim_capabilities`;
-* the pythonfmu FMU: :mod:`.slave` (with :mod:`.state`, :mod:`.bundle`), its build
+* the pythonfmu FMU: :mod:`.slave` (with :mod:`.configuration`, :mod:`.propagators`,
+  :mod:`.compiled_core`, :mod:`.state`, :mod:`.bundle`), its build
   :mod:`.build` (:func:`build_fmu`), and :mod:`.pythonfmu_exit`, the guard against
   pythonfmu 0.7.0's exit-time abort;
 * the native FMU: the C core and FMI layer with their ctypes binding and resource writer in

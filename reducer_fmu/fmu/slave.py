@@ -23,9 +23,10 @@ model (:func:`reducer_fmu.dynamics.forced_response.validity_message`), one warni
 
 Initialisation
 --------------
-At ``exit_initialization_mode`` the changed parameters become file-unit overrides of the
-bundled model (:func:`reducer_fmu.model.schema.with_overrides`; values within 1e-12 relative of
-the file's are "unchanged" so a start value that went through XML does not count). The
+At ``exit_initialization_mode`` (:mod:`reducer_fmu.fmu.configuration`) the changed
+parameters become file-unit overrides of the bundled model
+(:func:`reducer_fmu.model.schema.with_overrides`; values within 1e-12 relative of the
+file's are "unchanged" so a start value that went through XML does not count). The
 bundled tables are used when the overridden model's excitation inputs hash like the
 bundled model's; otherwise the preprocessor recomputes them (about 1 s). The log says
 which, and which numerical core steps. With ``operating_point_tables`` true the
@@ -71,11 +72,8 @@ exit-time fault is guarded at the first instantiation (:mod:`reducer_fmu.fmu.pyt
 """
 from __future__ import annotations
 
-import math
 import os
 import sys
-import time
-from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np
@@ -93,47 +91,20 @@ import reducer_fmu  # noqa: E402
 from reducer_fmu.fmu.native import resource as core_resource
 from reducer_fmu.dynamics import forced_response as dynamics
 from reducer_fmu.fmu import bundle as fmu_bundle, state as fmu_state, pythonfmu_exit  # noqa: E402
+from reducer_fmu.fmu import compiled_core, configuration  # noqa: E402
 from reducer_fmu.fmu import variables as iface  # noqa: E402
+from reducer_fmu.fmu.propagators import StepPropagators  # noqa: E402
 from reducer_fmu.model import schema as model_file  # noqa: E402
+from reducer_fmu.model.conversion import ModelError  # noqa: E402
 
 MODEL_IDENTIFIER = iface.MODEL_IDENTIFIER
 MAX_STEP_S = core_resource.MAX_STEP_S
-MAX_SUBSTEPS = core_resource.MAX_SUBSTEPS
-UNCHANGED_RTOL = 1e-12
 TIME_TOLERANCE = 1e-3  # of the step: a larger gap between host and FMU time is a jump
 STDERR_REFUSALS = 10
 STDERR_ENV = "REDUCER_FMU_STDERR"
 PARAMETERS = iface.PARAMETERS
 OPERATING_POINT_TABLES = iface.OPERATING_POINT_TABLES
 STATUS_OK, STATUS_WARNING, STATUS_DISCARD = 0, 1, 2
-
-
-def _canonical_step(h: float) -> float:
-    # fmpy's steps jitter in the last bits ((n+1)h - nh); 12 digits make the propagator
-    # (and so a replay after a state restore) independent of that history
-    return float(f"{h:.12g}")
-
-
-def _load_core(resources: Path):
-    """The compiled core's ctypes library bundled in the FMU, or (None, why not)."""
-    path = resources / fmu_bundle.CORE_LIBRARY
-    if not path.is_file():
-        return None, "no compiled core in the FMU"
-    try:
-        from reducer_fmu.fmu.native import binding as native_core
-
-        return native_core.load_library(path), None
-    except OSError as exc:
-        return None, f"the compiled core does not load here ({exc})"
-
-
-def _structure(m):
-    from threadpoolctl import threadpool_limits
-
-    from reducer_fmu.structure.assembly import build_structure
-
-    with threadpool_limits(limits=1, user_api="blas"):  # as dynamics.build_dynamic_model: bit-stable
-        return build_structure(m)
 
 
 class EVReducer(Fmi2Slave):
@@ -154,8 +125,7 @@ class EVReducer(Fmi2Slave):
         self._y = np.zeros(len(iface.model_outputs(base)))  # seats, sensors, the fixed outputs
         self._x = np.zeros(dynamics.STATE_SIZE_FIXED)  # pinion_angle is x[0]
         self._dm = self._core = None
-        self._props = OrderedDict()  # canonical step -> (propagator, chunks)
-        self._by_step = {}  # step size as received -> the same entry (skips canonicalising)
+        self._propagators = None  # StepPropagators of self._dm
         self._config = self._failure = None
         self._start_time = 0.0
         self._initialized = self._refused_state = False
@@ -254,25 +224,8 @@ class EVReducer(Fmi2Slave):
             self.status = STATUS_DISCARD
             self._refuse(f"{msg}; every do_step will be discarded", Fmi2Status.error)
 
-    def _overrides(self) -> tuple[dict, list]:
-        overrides, changed = {}, []
-        for p in self._parameters:
-            value = getattr(self, p.name)
-            if p.integer or p.boolean:
-                value = type(self._defaults[p.name])(value)
-            elif not math.isfinite(value):
-                raise ValueError(f"parameter {p.name} is not finite ({value})")
-            if p.key is None:
-                continue
-            default = self._defaults[p.name]
-            same = value == default if p.integer else abs(value - default) <= UNCHANGED_RTOL * abs(default)
-            if not same:
-                overrides[p.key] = iface.file_value(p, value)
-                changed.append(f"{p.name}={iface.plain(value) if not p.integer else value}")
-        return overrides, changed
-
     def _configure(self):
-        overrides, changed = self._overrides()
+        overrides, changed = configuration.parameter_overrides(self, self._parameters, self._defaults)
         cutoff, gain = float(self.cutoff_frequency), float(self.excitation_gain)
         if not cutoff > 0.0:
             raise ValueError(f"parameter cutoff_frequency must be > 0 Hz, got {iface.plain(cutoff)}")
@@ -281,58 +234,25 @@ class EVReducer(Fmi2Slave):
         base = self._base
         try:
             m = model_file.with_overrides(base, **overrides) if overrides else base
-        except model_file.ModelError as exc:
+        except ModelError as exc:
             raise ValueError(f"invalid parameter value ({', '.join(changed)}): {exc}") from None
         if any(k.startswith("damping.ratio") for k in overrides) and m.damping.rayleigh_from != "modal_ratios":
             self.log("modal_damping_ratio_1/2 have no effect: the model's [damping] uses "
                      "rayleigh_from = coefficients", Fmi2Status.warning)
-        bundled = fmu_bundle.bundled_tables(self._res)
-        reuse = (fmu_bundle.excitation_key(m) == fmu_bundle.excitation_key(base)
-                 and str(bundled["model_hash"]) == base.hash)
         speed0, torque0 = float(self.motor_speed), float(self.motor_torque)
         self._bracket = None
-        if reuse:
-            tables, tables_key = bundled, "bundled"
-            self.log(f"excitation tables: bundled (model {base.hash})"
-                     + (f"; changed parameters {', '.join(changed)} do not enter the excitation" if changed else ""))
-        else:
-            # imported here: the preprocessor's imports cost ~0.7 s, needed only to recompute
-            from reducer_fmu.excitation import tables as excitation
-
-            t0 = time.perf_counter()
-            if self.operating_point_tables:
-                if not (math.isfinite(speed0) and math.isfinite(torque0)):
-                    raise ValueError(f"{OPERATING_POINT_TABLES}: the inputs at initialisation are not finite")
-                tables_key = f"{fmu_bundle.excitation_key(m)}@{torque0!r},{speed0!r}"
-                tables, hit = fmu_bundle.TABLES.get_or(tables_key,
-                                                       lambda: excitation.build_tables_at(m, torque0, speed0))
-                c = tables["computed"]
-                tq, sp = np.asarray(tables["torque"])[c.any(axis=1)], np.asarray(tables["speed"])[c.any(axis=0)]
-                self._bracket = (float(tq.min()), float(tq.max()), float(sp.min()), float(sp.max()))
-                scope = (f"at the operating point {iface.plain(torque0)} N.m, {iface.plain(speed0)} rad/s "
-                         f"({int(c.sum())} column(s))")
-            else:
-                tables_key = fmu_bundle.excitation_key(m)
-                tables, hit = fmu_bundle.TABLES.get_or(tables_key, lambda: excitation.build_tables(m))
-                scope = "on the whole grid"
-            self.log(f"excitation tables: {'recomputed earlier in this process' if hit else 'recomputed'} {scope} "
-                     f"for {', '.join(changed) or 'the model'} (model {m.hash}, bundled tables are for "
-                     f"{bundled['model_hash']}) in {time.perf_counter() - t0:.2f} s")
+        tables, tables_key, self._bracket = configuration.excitation_tables(
+            m, base, self._res, changed, self.operating_point_tables, torque0, speed0, self.log)
         channels = tuple(c for c in dynamics.mesh_forces.CHANNELS if getattr(self, f"channel_{c}"))
         mesh_model = "nonlinear" if self.nonlinear_mesh else "linear"
-        structure, _ = fmu_bundle.STRUCTURES.get_or(fmu_bundle.structure_key(m), lambda: _structure(m))
-        dm, _ = fmu_bundle.MODELS.get_or((m.hash, tables_key, repr(cutoff), repr(gain), channels, mesh_model),
-                                         lambda: dynamics.build_dynamic_model(m, tables, cutoff, gain, structure,
-                                                                              channels=channels,
-                                                                              mesh_model=mesh_model))
+        dm = configuration.dynamic_model(m, tables, tables_key, cutoff, gain, channels, mesh_model)
         speed, torque = float(self.motor_speed), float(self.motor_torque)
         try:
             x = dynamics.initial_state(dm, speed, torque, 0.0, self._start_time)
         except dynamics.InputError as exc:
             raise ValueError(f"inputs at initialisation: {exc}") from None
         self._dm = dm
-        self._props.clear()
-        self._by_step.clear()
+        self._propagators = StepPropagators(dm)
         self._config = (f"{self._info.get('module', '?')}|{m.hash}|{cutoff!r}|{gain!r}|{'+'.join(channels)}"
                         f"|{mesh_model}")
         core_text = self._start_core(dm, speed, torque)
@@ -360,41 +280,11 @@ class EVReducer(Fmi2Slave):
 
     def _start_core(self, dm, speed, torque) -> str:
         """Step in the compiled core when it loads (same numbers as numpy to 1e-12); say which."""
-        self._core = None
-        lib, why = _load_core(self._res)
-        if lib is None:
-            return f"numerical core: numpy ({why})"
-        from reducer_fmu.fmu.native import binding as native_core
-
-        core = native_core.Core(lib, core_resource.write_core_resource(dm))
-        core.init(speed, torque, 0.0, self._start_time)
-        self._core = core
-        self._x, self._y = core.state, core.outputs
-        return "numerical core: compiled C (libevr_core.so)"
-
-    def _propagators(self, h: float):
-        """(propagator, chunks): ``chunks`` equal steps of ``prop.h`` make the step ``h``."""
-        entry = self._by_step.get(h)
-        if entry is None:
-            entry = self._propagator_for(_canonical_step(h))
-            if len(self._by_step) >= 64:
-                self._by_step.clear()
-            self._by_step[h] = entry
-        return entry
-
-    def _propagator_for(self, hc: float):
-        if hc in self._props:
-            self._props.move_to_end(hc)
-            return self._props[hc]
-        dm = self._dm
-        m_max = min(MAX_SUBSTEPS, len(dm.sub_steps) - 2)
-        m_total = math.ceil(float(dm.speed[-1]) * hc / dm.d_angle - 1e-9)
-        chunks = max(1, math.ceil(m_total / m_max))
-        entry = (dynamics.propagator(dm, hc / chunks), chunks)
-        self._props[hc] = entry
-        while len(self._props) > 8:
-            self._props.popitem(last=False)
-        return entry
+        self._core = None  # a core that fails to start leaves none
+        self._core, text = compiled_core.start_core(self._res, dm, speed, torque, self._start_time)
+        if self._core is not None:
+            self._x, self._y = self._core.state, self._core.outputs
+        return text
 
     def _refuse(self, msg: str, status=Fmi2Status.discard) -> bool:
         """Say a refusal every way pythonfmu allows (module docstring); returns False (fmi2Discard)."""

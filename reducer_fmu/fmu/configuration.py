@@ -1,0 +1,115 @@
+"""What a pythonfmu slave instance sets up at initialisation: its model, excitation tables, modal model.
+
+At ``exit_initialization_mode`` the changed parameters become file-unit overrides of the
+bundled model (:func:`parameter_overrides`); the excitation tables are the bundled ones
+when the overridden model's excitation inputs hash like the bundled model's, else
+recomputed on the whole grid or, with ``operating_point_tables``, only at the columns the
+inputs at that moment interpolate from (:func:`excitation_tables`); the structure and
+the modal model come from the process caches of :mod:`reducer_fmu.fmu.bundle`
+(:func:`dynamic_model`).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from reducer_fmu.dynamics import forced_response as dynamics
+from reducer_fmu.fmu import bundle as fmu_bundle
+from reducer_fmu.fmu import variables as iface
+
+UNCHANGED_RTOL = 1e-12
+OPERATING_POINT_TABLES = iface.OPERATING_POINT_TABLES
+
+
+def parameter_overrides(slave, parameters, defaults: dict) -> tuple[dict, list]:
+    """``(overrides, changed)`` of the parameters' values on ``slave`` against their ``defaults``.
+
+    ``overrides``: ``{"table.key": value in file units}`` of the bundled model for the
+    changed parameters (within :data:`UNCHANGED_RTOL` relative of the default is
+    unchanged, so a start value that went through XML does not count); ``changed``:
+    ``"name=value"`` of each. Raises ValueError for a value that is not finite.
+    """
+    overrides, changed = {}, []
+    for p in parameters:
+        value = getattr(slave, p.name)
+        if p.integer or p.boolean:
+            value = type(defaults[p.name])(value)
+        elif not math.isfinite(value):
+            raise ValueError(f"parameter {p.name} is not finite ({value})")
+        if p.key is None:
+            continue
+        default = defaults[p.name]
+        same = value == default if p.integer else abs(value - default) <= UNCHANGED_RTOL * abs(default)
+        if not same:
+            overrides[p.key] = iface.file_value(p, value)
+            changed.append(f"{p.name}={iface.plain(value) if not p.integer else value}")
+    return overrides, changed
+
+
+def excitation_tables(m, base, resources, changed: list, operating_point: bool, torque0: float,
+                      speed0: float, log):
+    """``(tables, tables key, bracket)`` of model ``m`` for an FMU whose bundled model is ``base``.
+
+    The bundled tables when ``m``'s excitation inputs hash like ``base``'s, else tables
+    recomputed (process cache) on the whole grid or, with ``operating_point``, at the
+    inputs ``torque0`` (N.m), ``speed0`` (rad/s); ``bracket`` is then (torque lo, hi, speed
+    lo, hi) of the columns computed, else None. Says which through ``log(message)``.
+    """
+    bundled = fmu_bundle.bundled_tables(resources)
+    reuse = (fmu_bundle.excitation_key(m) == fmu_bundle.excitation_key(base)
+             and str(bundled["model_hash"]) == base.hash)
+    bracket = None
+    if reuse:
+        tables, tables_key = bundled, "bundled"
+        log(f"excitation tables: bundled (model {base.hash})"
+            + (f"; changed parameters {', '.join(changed)} do not enter the excitation" if changed else ""))
+    else:
+        # imported here: the preprocessor's imports cost ~0.7 s, needed only to recompute
+        from reducer_fmu.excitation import tables as excitation
+
+        t0 = time.perf_counter()
+        if operating_point:
+            if not (math.isfinite(speed0) and math.isfinite(torque0)):
+                raise ValueError(f"{OPERATING_POINT_TABLES}: the inputs at initialisation are not finite")
+            tables_key = f"{fmu_bundle.excitation_key(m)}@{torque0!r},{speed0!r}"
+            tables, hit = fmu_bundle.TABLES.get_or(tables_key,
+                                                   lambda: excitation.build_tables_at(m, torque0, speed0))
+            c = tables["computed"]
+            tq, sp = np.asarray(tables["torque"])[c.any(axis=1)], np.asarray(tables["speed"])[c.any(axis=0)]
+            bracket = (float(tq.min()), float(tq.max()), float(sp.min()), float(sp.max()))
+            scope = (f"at the operating point {iface.plain(torque0)} N.m, {iface.plain(speed0)} rad/s "
+                     f"({int(c.sum())} column(s))")
+        else:
+            tables_key = fmu_bundle.excitation_key(m)
+            tables, hit = fmu_bundle.TABLES.get_or(tables_key, lambda: excitation.build_tables(m))
+            scope = "on the whole grid"
+        log(f"excitation tables: {'recomputed earlier in this process' if hit else 'recomputed'} {scope} "
+            f"for {', '.join(changed) or 'the model'} (model {m.hash}, bundled tables are for "
+            f"{bundled['model_hash']}) in {time.perf_counter() - t0:.2f} s")
+    return tables, tables_key, bracket
+
+
+def _structure(m):
+    from threadpoolctl import threadpool_limits
+
+    from reducer_fmu.structure.assembly import build_structure
+
+    with threadpool_limits(limits=1, user_api="blas"):  # as dynamics.build_dynamic_model: bit-stable
+        return build_structure(m)
+
+
+def dynamic_model(m, tables, tables_key: str, cutoff: float, gain: float, channels: tuple, mesh_model: str):
+    """The DynamicModel of ``m`` on ``tables`` (cut-off in Hz, excitation gain, channels, mesh model).
+
+    Its structure is assembled once per structural model in the process (surface errors
+    do not enter it), the modal model once per model, tables, cut-off, gain, channels and
+    mesh model (:mod:`reducer_fmu.fmu.bundle`'s caches).
+    """
+    structure, _ = fmu_bundle.STRUCTURES.get_or(fmu_bundle.structure_key(m), lambda: _structure(m))
+    dm, _ = fmu_bundle.MODELS.get_or((m.hash, tables_key, repr(cutoff), repr(gain), channels, mesh_model),
+                                     lambda: dynamics.build_dynamic_model(m, tables, cutoff, gain, structure,
+                                                                          channels=channels,
+                                                                          mesh_model=mesh_model))
+    return dm
