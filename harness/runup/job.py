@@ -41,8 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reducer_fmu.model.schema import DEFAULT_MODEL, load_model, parse_model
-from reducer_fmu.model.units import RPM
+from reducer_fmu.model.schema import DEFAULT_MODEL, RPM, load_model, parse_model
 
 from harness.orders import model_orders, peaks as order_peaks, spectra as order_spectra
 from harness.orders.campbell_diagram import campbell
