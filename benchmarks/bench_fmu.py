@@ -47,7 +47,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 # the run-up's rate = the FMUs' DefaultExperiment step (20 us); libcosim at it and at 51.2 kHz
-from harness.runup.job import DEFAULT_SAMPLE_RATE as RATE_HZ  # noqa: E402
+from harness.runup.settings import DEFAULT_SAMPLE_RATE as RATE_HZ  # noqa: E402
 DURATION_S = 2.0
 RPM_START, RPM_END, TORQUE_NM = 600.0, 6000.0, 50.0
 LIBCOSIM_STEPS_NS = (round(1e9 / RATE_HZ), 19_531)

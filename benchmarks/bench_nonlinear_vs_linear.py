@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from harness.doe.metrics import sampling_plan  # noqa: E402
-from harness.runup.job import DEFAULT_SAMPLE_RATE  # noqa: E402
+from harness.runup.settings import DEFAULT_SAMPLE_RATE  # noqa: E402
 from reducer_fmu.dynamics import forced_response as dynamics
 from reducer_fmu.excitation import tables as excitation, transmission_error  # noqa: E402
 from reducer_fmu.model.schema import load_model  # noqa: E402

@@ -32,12 +32,11 @@ from timing import best_of  # noqa: E402
 from harness.orders import model_orders, peaks as order_peaks, spectra as order_spectra
 from harness.output import nvh_files
 from harness.runup import ramp as runup, job as runup_job  # noqa: E402
+from harness.runup.settings import DEFAULT_SAMPLE_RATE as FS  # noqa: E402
 from harness.orders.campbell_diagram import campbell  # noqa: E402
 from reducer_fmu.dynamics import forced_response as dynamics, steady_state
 from reducer_fmu.excitation import tables as excitation  # noqa: E402
 from reducer_fmu.model.schema import RPM, load_model  # noqa: E402
-
-FS = runup_job.DEFAULT_SAMPLE_RATE
 
 
 def main(sweeps: bool) -> None:

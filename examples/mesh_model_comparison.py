@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from harness.doe.metrics import order_amplitudes, sampling_plan  # noqa: E402
-from harness.runup.job import DEFAULT_SAMPLE_RATE  # noqa: E402
+from harness.runup.settings import DEFAULT_SAMPLE_RATE  # noqa: E402
 from reducer_fmu.dynamics import forced_response as dynamics
 from reducer_fmu.excitation import tables as excitation  # noqa: E402
 from reducer_fmu.model.schema import load_model, with_overrides  # noqa: E402

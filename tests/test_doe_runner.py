@@ -30,7 +30,7 @@ from harness.doe.worker import RunSpec
 from harness.doe.adaptive import adaptive_study
 from harness.doe.study import FACTOR_PARAMETERS, HEADLINE_SEAT, assemble_study
 from harness.doe.report import write_outputs
-from harness.runup.job import DEFAULT_SAMPLE_RATE
+from harness.runup.settings import DEFAULT_SAMPLE_RATE
 from reducer_fmu.model.schema import DEG, RPM, UM
 
 from conftest import DEFAULT_MODEL, ROOT

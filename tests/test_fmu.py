@@ -521,7 +521,7 @@ def test_model_description_is_complete(fmu_path, default_model, built):
     assert float(de.get("stepSize")) == 2e-5 and float(de.get("stopTime")) == 1.0
     assert (float(de.get("stepSize")) * 1e9).is_integer()
     # the run-up and the DOE sample at the FMU's default step (one constant, harness.runup.job)
-    from harness.runup.job import DEFAULT_SAMPLE_RATE
+    from harness.runup.settings import DEFAULT_SAMPLE_RATE
 
     assert 1.0 / DEFAULT_SAMPLE_RATE == float(de.get("stepSize"))
     units = {u.get("name"): u for u in root.find("UnitDefinitions")}

@@ -301,7 +301,7 @@ def test_native_equals_pythonfmu_over_the_default_runup(fmus, model, tmp_path):
     whole 17 s would take minutes on that path) agree to 1e-12; the sensors' outputs are there
     and filled."""
     from harness.runup.ramp import default_duration
-    from harness.runup.job import modal_table
+    from harness.runup.fmu_model import modal_table
 
     _, nat = _variables(fmus["native"])
     assert all(nat[f"channel_{c}"][1] == "parameter" for c in dynamics.mesh_forces.CHANNELS)

@@ -254,7 +254,7 @@ def test_order_off_the_bins_is_read_at_its_own_frequency():
 def test_ghost_orders_23_47_70_tracked_within_2_percent_beside_their_neighbours():
     """The run-up's settings (2-revolution Hann blocks every half revolution) separate orders one apart:
     a weak order 69 beside a 15x stronger order 70 and order 46 beside 47 read their own amplitude."""
-    from harness.runup.job import CUT_HOP_REVS, CUT_REVS
+    from harness.runup.settings import CUT_HOP_REVS, CUT_REVS
 
     t, speed, theta = ramp(duration=3.0)
     amps = {23: 1.0, 46: 0.3, 47: 0.5, 69: 0.2, 70: 3.0}
@@ -371,7 +371,7 @@ def test_order_plots_write_pngs(tmp_path, run_up):
 
 def test_campbell_frequency_axis_ends_within_the_band(tmp_path, monkeypatch, run_up):
     from harness.orders.model_orders import derive_orders
-    from harness.runup.job import analysis_band_hz
+    from harness.runup.analysis import analysis_band_hz
 
     t, speed, _, x = run_up
     figs = []

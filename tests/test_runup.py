@@ -54,7 +54,8 @@ def test_default_duration_also_bounds_the_block_speed_smear():
     assert T > runup.default_duration(fn, zeta, order, 600, 6000)  # here the tighter condition
     # the study form (the figures issue 11 measured on the then default model): 9.36 s (the
     # physical condition alone gave 4.05 s)
-    from harness.runup.job import CUT_REVS, modal_table
+    from harness.runup.fmu_model import modal_table
+    from harness.runup.settings import CUT_REVS
     from reducer_fmu.model.schema import load_model
 
     from conftest import DEFAULT_MODEL, STUDY_MODEL
@@ -84,7 +85,7 @@ def test_progress_counts_seconds_simulated_and_estimates_from_the_rate():
 
 
 def test_map_channel_and_db_range_options():
-    from harness.runup.job import parse_channel, parse_db_range
+    from harness.runup.options import parse_channel, parse_db_range
 
     assert parse_channel("output_right.y") == "housing.output_right.ay"
     assert parse_channel("input_left Z") == "housing.input_left.az"

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from harness.cli import main
-from harness.runup.job import modal_table
+from harness.runup.fmu_model import modal_table
 
 from conftest import DEFAULT_MODEL
 

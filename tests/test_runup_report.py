@@ -4,7 +4,7 @@ import numpy as np
 
 
 def test_reading_limits_flag_floor_leakage_and_readings_far_above_the_steady_state():
-    from harness.runup.job import reading_limit
+    from harness.runup.analysis import reading_limit
 
     orders = [22.0, 23.0, 70.0]
     a = np.zeros((1, 3, 1))

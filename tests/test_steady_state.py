@@ -159,7 +159,7 @@ def test_slow_sweep_converges_to_the_steady_state(default_dm):
     transient (the run starts quasi-static, not in the steady state) has died before the flank,
     which a range starting on the flank would read as a sweep error."""
     from harness.orders.model_orders import TrackedOrder
-    from harness.runup.job import analyse
+    from harness.runup.analysis import analyse
 
     dm = default_dm
     centre = _strongest_crossing_rpm(dm, 23.0, 2000.0, 3000.0)

@@ -41,8 +41,11 @@ from . import analysis as ca
 from . import trace as drive_trace
 from harness.output.progress import Progress
 from harness.runup.ramp import OptionError, model_channels
-from harness.runup.job import CUT_HOP_REVS, CUT_REVS, DEFAULT_SAMPLE_RATE, SCALAR_CHANNELS, add_model_options, \
-    cached_fmu, model_and_fmu, unit_of
+from harness.runup.fmu_cache import cached_fmu
+from harness.runup.fmu_model import model_and_fmu
+from harness.runup.options import add_model_options
+from harness.runup.settings import CUT_HOP_REVS, CUT_REVS, DEFAULT_SAMPLE_RATE
+from harness.runup.simulation import SCALAR_CHANNELS, unit_of
 
 MESH_MODELS = ("linear", "nonlinear")
 FMI_DISCARD = 2  # fmi2Status: the FMU's refusals are logged at this status or above

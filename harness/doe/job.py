@@ -62,7 +62,8 @@ from .study import (DEFAULT_MAX_SAMPLES, DEFAULT_SAMPLES, Study, check_sample_co
                         prepare_study)
 from .worker import STATUS_FAILED
 from harness.runup.ramp import OptionError
-from harness.runup.job import DEFAULT_SAMPLE_RATE, add_model_options
+from harness.runup.options import add_model_options
+from harness.runup.settings import DEFAULT_SAMPLE_RATE
 
 
 def add_arguments(p) -> None:

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from reducer_fmu.model.schema import DEG, RPM, UM, with_overrides
+from reducer_fmu.model.schema import DEFAULT_MODEL, DEG, RPM, UM, with_overrides
 
 from . import metrics as doe_metrics
 from . import records as records
@@ -23,7 +23,9 @@ from .metrics import SamplingPlan, metric_columns, sampling_plan
 from .worker import FmuSource, build_specs
 from harness.orders.model_orders import tracked_orders
 from harness.runup.ramp import CHANNELS, OptionError
-from harness.runup.job import DEFAULT_MODEL, DEFAULT_SAMPLE_RATE, cached_fmu, modal_table, model_and_fmu
+from harness.runup.fmu_cache import cached_fmu
+from harness.runup.fmu_model import modal_table, model_and_fmu
+from harness.runup.settings import DEFAULT_SAMPLE_RATE
 
 HEADLINE_SEAT = "output_right"
 EXTRA_CHANNELS = ("dte", "mesh_force")

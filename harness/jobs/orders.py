@@ -23,7 +23,8 @@ from reducer_fmu.model.schema import RPM
 
 from harness.orders import model_orders, peaks as order_peaks, plots as order_plots
 from harness.runup.ramp import OptionError, format_resonance_table, resonance_table
-from harness.runup.job import _parse_orders, add_model_options, fmu_dynamic_model, model_and_fmu
+from harness.runup.fmu_model import fmu_dynamic_model, model_and_fmu
+from harness.runup.options import _parse_orders, add_model_options
 
 
 def add_arguments(p) -> None:

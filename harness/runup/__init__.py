@@ -2,7 +2,14 @@
 
 * :mod:`.ramp`: options and their checks, the default duration, the input signal, the
   in-process run-up, the resonance table;
-* :mod:`.job`: the job: FMU cache, simulation through fmpy, order analysis, result files;
+* :mod:`.settings`: the sampling and processing settings (sample rate, block lengths);
+* :mod:`.options`: the command-line options and their parsing;
+* :mod:`.fmu_cache`: the FMU built once per model and code;
+* :mod:`.fmu_model`: the model bundled in an FMU, the FMU's dynamic model, the modal table;
+* :mod:`.simulation`: the FMU run through fmpy in a worker process, its outputs and units;
+* :mod:`.analysis`: order cuts, peaks, steady state, map, Campbell, resonances.json's sections;
+* :mod:`.result_files`: runup.npz, runup.csv and runup.mf4;
+* :mod:`.job`: the job (``reducer runup``) over all of them;
 * :mod:`.channel_shares`: each excitation channel's share of the response;
 * :mod:`.report`: plots, UFF files and ``report.html``.
 """
@@ -13,5 +20,9 @@ import lazy_loader
 __getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
     "ramp": ["CHANNELS", "OptionError", "check_options", "default_duration", "input_signal",
             "simulate_in_process", "resonance_table", "format_resonance_table", "model_channels"],
-    "job": ["DEFAULT_SAMPLE_RATE", "cached_fmu", "simulate", "analyse", "run"],
+    "settings": ["DEFAULT_SAMPLE_RATE"],
+    "fmu_cache": ["cached_fmu"],
+    "simulation": ["simulate"],
+    "analysis": ["analyse"],
+    "job": ["run"],
 })

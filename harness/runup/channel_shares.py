@@ -57,7 +57,7 @@ def analyse_channels(fmu_path, signal: np.ndarray, orders, scaling: str, with_se
     from reducer_fmu.dynamics import channel_response, forced_response as dynamics
 
     from harness.orders.spectra import track_orders
-    from .job import fmu_dynamic_model, model_from_fmu
+    from .fmu_model import fmu_dynamic_model, model_from_fmu
 
     dm, _ = fmu_dynamic_model(fmu_path, model_from_fmu(fmu_path)[0])  # the FMU's tables and parameter defaults
     speed, torque = signal["motor_speed"][:-1], signal["motor_torque"][:-1]

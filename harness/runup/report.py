@@ -1,4 +1,4 @@
-"""The run-up's plots, UFF files and report.html, from one :class:`harness.runup.job.RunupAnalysis`.
+"""The run-up's plots, UFF files and report.html, from one :class:`harness.runup.analysis.RunupAnalysis`.
 
 Every number in the report comes from the same computation as resonances.json and the
 plot annotations (:mod:`harness.orders.peaks`). The report opens with what the run found
@@ -266,7 +266,7 @@ def _ordered_sections(summary: dict, z1: int) -> list[dict]:
 def write_report(out: Path, model, summary: dict, figures: list[tuple[Path, str]], fmu=None) -> Path:
     """report.html (see the module docstring)."""
     from harness.output.report import write_report as write_html
-    from .job import model_from_fmu
+    from .fmu_model import model_from_fmu
 
     p = model.pair
     sc = summary["scaling"].upper()
