@@ -1,6 +1,7 @@
 """Shared fixtures: the default model file, loaded model and its gear-pair geometry; the study-form
 model; a coarse-mesh reducer-form model for the housing tests; and, built once per session (per
-xdist worker) for the FMU test modules, the default model's excitation tables and its pythonfmu FMU.
+xdist worker) for the FMU test modules, the default model's excitation tables, its pythonfmu FMU,
+its modal model, the compiled core and its native FMU.
 
 Built housings go to a per-session cache folder (REDUCER_FMU_CACHE), never to the user's.
 """
@@ -67,3 +68,64 @@ def default_dm(model, default_tables):
     from reducer_fmu.dynamics import forced_response as dynamics
 
     return dynamics.build_dynamic_model(model, default_tables)
+
+
+# ----------------------------------------------------------------- the FMU tests (tests/test_fmu_*.py)
+@pytest.fixture(scope="session")
+def default_model():
+    return load_model(DEFAULT_MODEL)
+
+
+@pytest.fixture(scope="session")
+def built(pythonfmu_fmu, default_tables):
+    return {"path": pythonfmu_fmu, "tables": default_tables}
+
+
+@pytest.fixture(scope="session")
+def fmu_path(built):
+    return built["path"]
+
+
+@pytest.fixture(scope="session")
+def dm(default_dm):
+    """``default_dm`` under the name the FMU and native-FMU tests give it."""
+    return default_dm
+
+
+# ----------------------------------------------------------------- the native FMU tests (tests/test_native_*.py)
+@pytest.fixture(scope="session")
+def core_lib(tmp_path_factory):
+    """The compiled core (the native FMU's step, reducer_fmu/fmu/native) as a shared library."""
+    from reducer_fmu.fmu.native import binding as native_core
+
+    return native_core.compile_library(tmp_path_factory.mktemp("core") / native_core.LIBRARY_NAME)
+
+
+@pytest.fixture(scope="session")
+def fmus(tmp_path_factory, default_tables, pythonfmu_fmu):
+    """The default model's FMUs: ``native``, ``python`` (pythonfmu) and ``numpy`` (pythonfmu without its core)."""
+    import zipfile
+
+    from reducer_fmu.fmu.native_build import build_native_fmu
+
+    d = tmp_path_factory.mktemp("fmus")
+    native = build_native_fmu(DEFAULT_MODEL, d / "native", tables=default_tables)
+    # the pythonfmu FMU without its compiled core: the slave's numpy path
+    numpy_fmu = d / "numpy" / "EVReducer.fmu"
+    numpy_fmu.parent.mkdir()
+    with zipfile.ZipFile(pythonfmu_fmu) as zin, zipfile.ZipFile(numpy_fmu, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            if item.filename != "resources/libevr_core.so":
+                zout.writestr(item, zin.read(item.filename))
+    return {"native": native, "python": pythonfmu_fmu, "numpy": numpy_fmu}
+
+
+@pytest.fixture(scope="session")
+def unzipped_native(fmus, tmp_path_factory):
+    """The native FMU extracted to a folder (tests copy it, never change it)."""
+    import zipfile
+
+    d = tmp_path_factory.mktemp("native_unzipped")
+    with zipfile.ZipFile(fmus["native"]) as z:
+        z.extractall(d)
+    return d

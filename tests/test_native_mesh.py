@@ -28,7 +28,7 @@ from reducer_fmu.dynamics import forced_response as dynamics
 from reducer_fmu.model.schema import RPM
 
 from conftest import ROOT
-from test_native_fmu import fmus, rel_diff  # noqa: F401 - fmus: the session's FMUs (a fixture)
+from native_fmu_helpers import rel_diff
 
 H = 2e-5  # the FMUs' default communication step (50 kHz)
 SPEED = 3000.0 * RPM

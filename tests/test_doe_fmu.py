@@ -1,0 +1,317 @@
+"""DOE study runner on the real FMU (slow): dask against the serial path, the steady-state
+window and the fast paths (fmi2Reset, the operating-point tables, settling in mesh cycles),
+a killed study resumed, failing runs recorded, a real cluster with killed workers.
+
+The FMU is built once per module; its simulations run in spawned worker processes, never in
+pytest's.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from harness.doe import backends as backends
+from harness.doe import records as records
+from harness.doe import worker as worker
+from harness.doe.study import HEADLINE_SEAT
+
+from conftest import DEFAULT_MODEL, ROOT
+
+
+# ------------------------------------------------------------------ the real FMU (slow)
+@pytest.fixture(scope="module")
+def fmu_file(tmp_path_factory):
+    from reducer_fmu.fmu.build import build_fmu
+
+    return build_fmu(DEFAULT_MODEL, tmp_path_factory.mktemp("doe_fmu"))
+
+
+def _study(fmu_file, samples, seed=1, **kw):
+    from harness.doe.study import prepare_study
+
+    return prepare_study(fmu_path=fmu_file, samples=samples, seed=seed, **kw)
+
+
+def _sorted_rows(path, study):
+    return sorted(records.read_runs(path, study.columns).rows, key=lambda r: r["run_id"])
+
+
+@pytest.mark.slow
+def test_dask_two_workers_give_the_serial_values(fmu_file, tmp_path):
+    """Serial worker process against a 2-worker dask cluster reached by its scheduler address
+    (the --scheduler path; the CLI's own LocalCluster path runs in the kill test)."""
+    from distributed import LocalCluster
+
+    study = _study(fmu_file, 8, settling_time=0.01, max_samples=8)
+    out = {}
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        for name, make in (("serial", backends.ProcessBackend),
+                           ("dask", lambda: backends.DaskBackend(scheduler=cluster.scheduler_address))):
+            path = tmp_path / name / "runs.csv"
+            path.parent.mkdir()
+            res = records.run_study(study.specs, study.fmu, path, study.columns, study.metric_names, make)
+            assert res.ran == 8 and res.failed == 0
+            out[name] = _sorted_rows(path, study)
+    assert [r["run_id"] for r in out["serial"]] == [r["run_id"] for r in out["dask"]] == sorted(
+        s.run_id for s in study.specs)
+    a = np.array([[r[m] for m in study.metric_names] for r in out["serial"]])
+    b = np.array([[r[m] for m in study.metric_names] for r in out["dask"]])
+    assert np.all(np.isfinite(a)) and np.all(a > 0)
+    # same FMU, same inputs, same BLAS threads: equal up to round-off; any mix-up of runs,
+    # parameters or state left over by fmi2Reset is orders of magnitude larger
+    np.testing.assert_allclose(b, a, rtol=1e-9, atol=0)
+    assert len({r["worker"] for r in out["dask"]}) == 2 and len({r["worker"] for r in out["serial"]}) == 1
+    # the runs differ from each other: the factors reach the FMU
+    assert np.ptp(a[:, study.metric_names.index(f"housing.{HEADLINE_SEAT}.ax.rms_m_s2")]) > 0
+
+
+def _metrics(res):
+    return np.array(res["metrics"])
+
+
+def _close_per_channel(got, ref, n_per_channel, tol):
+    """|got - ref| <= tol x the channel's RMS, for every metric of every channel: order
+    amplitudes far below the channel's RMS are at the simulation's periodicity floor
+    (measured 3e-5 - 7e-5 of the RMS between one and two revolutions, whatever the
+    settling), so a relative check on them would test round-off, not the physics."""
+    g, r = got.reshape(-1, n_per_channel), ref.reshape(-1, n_per_channel)
+    err = np.abs(g - r) / r[:, 1:2]
+    assert np.max(err) <= tol, np.max(err)
+
+
+def step_outside_the_tables(fmu, spec):
+    """Worker task: initialise as ``spec`` does, then step at 50 % more speed."""
+    from fmpy.fmi1 import FMICallException
+
+    inst = worker._instance(fmu, None)
+    short = spec.replace(n_settle=1, n_window=1)
+    inst.run(short)
+    s = inst.slave
+    s.setReal([inst.vr["motor_speed"]], [spec.motor_speed * 1.5])  # 6600 rpm: above the 4000-6000 rpm columns
+    try:
+        s.doStep(spec.step_s * 3, spec.step_s)
+    except FMICallException as exc:
+        return {"status": int(exc.status), "log": inst.problems(1)}
+    return {"status": 0, "log": inst.problems(1)}
+
+
+@pytest.mark.slow
+def test_window_holds_the_periodic_steady_state_and_the_fast_paths_change_nothing(fmu_file):
+    """Settled per the model (5 time constants), 2 revolutions: the 2nd revolution alone has the
+    same p2p/RMS/orders (periodicity; the residual transient is ~e^-5 of the start's); a run
+    repeated after another one in the same instance (fmi2Reset) is bit-identical; the FMU's
+    operating-point tables give bit-identical metrics to its full tables; settling in steps of
+    one mesh cycle agrees with settling at the output rate; the tables refuse other inputs."""
+    study = _study(fmu_file, 2, max_samples=2)
+    a = study.specs[0]
+    assert ("operating_point_tables", True) in a.parameters
+    m = study.plan.samples_per_mesh_cycle
+    half = a.n_window // 2
+    b = a.replace(n_settle=a.n_settle + half // m, n_window=half)  # skip one revolution of settle steps
+    unsettled = a.replace(n_settle=0)
+    full = a.replace(parameters=tuple(p for p in a.parameters if p[0] != "operating_point_tables"))
+    fine = a.replace(settle_step_s=a.step_s, n_settle=a.n_settle * m)
+    backend = backends.ProcessBackend()
+    try:
+        res = [r for _, r in backend.results(worker.simulate_run, study.fmu,
+                                             [a, study.specs[1], a, b, unsettled, full, fine])]
+        outside = next(backend.results(step_outside_the_tables, study.fmu, [a]))[1]
+    finally:
+        backend.close()
+    assert all(r["status"] == "ok" for r in res), [r["error"] for r in res]
+    ra = _metrics(res[0])
+    np.testing.assert_array_equal(_metrics(res[2]), ra)
+    assert not np.allclose(_metrics(res[1]), ra)  # another point differs
+    k = 2 + len(study.orders)
+    _close_per_channel(_metrics(res[3]), ra, k, 1e-3)  # measured: 3e-5
+    # without the settling the start transient is in the window: the check can see it, i.e. it
+    # moves a metric by several times the periodicity tolerance above (measured: 96 % with the
+    # transmission-error channel alone, 5.6 % of p2p/RMS with the load-centre and friction channels
+    # on: the transient is as large pointwise, but it moves the window's p2p and RMS less)
+    assert np.max(np.abs(_metrics(res[4]) / ra - 1)) > 3e-2
+    np.testing.assert_array_equal(_metrics(res[5]), ra)  # full tables: the same numbers
+    assert res[0]["fmu_init_s"] < res[5]["fmu_init_s"]
+    _close_per_channel(_metrics(res[6]), ra, k, 1e-3)
+    assert outside["status"] == 2 and "operating_point_tables" in outside["log"], outside
+
+
+def _cli(args, **kw):
+    return subprocess.Popen([sys.executable, "-m", "harness.cli", "doe", *map(str, args)], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True, **kw)
+
+
+@pytest.mark.slow
+def test_killed_study_resumes_with_every_run_once(fmu_file, tmp_path):
+    from harness.cli import main
+
+    out = tmp_path / "study"
+    args = ["--fmu", fmu_file, "--samples", 11, "--max-samples", 11, "--seed", 4, "--out", out, "--settling-time",
+            0.005, "--quiet", "--no-charts"]
+    proc = _cli([*args, "--workers", 2])
+    csv_path, t0 = out / "runs.csv", time.monotonic()
+    try:
+        while time.monotonic() - t0 < 180:
+            if csv_path.exists() and csv_path.read_bytes().count(b"\n") >= 3:  # header + 2 runs
+                break
+            if proc.poll() is not None:
+                pytest.fail(f"the study ended before it was killed: {proc.communicate()[1].decode()[-2000:]}")
+            time.sleep(0.02)
+        os.killpg(proc.pid, signal.SIGKILL)  # the study, its scheduler and dask workers
+    finally:
+        proc.wait(timeout=30)
+    before = csv_path.read_text().splitlines()
+    assert 3 <= len(before) < 12, "the kill must come mid-study"
+    assert main(["doe", *map(str, args), "--workers", "0", "--no-analysis"]) == 0
+    after = csv_path.read_text().splitlines()
+    assert after[:len(before)] == before  # finished runs are kept as they were
+    study = _study(fmu_file, 11, seed=4, settling_time=0.005, max_samples=11)
+    rows = records.read_runs(csv_path, study.columns).rows
+    assert len(rows) == len(after) - 1 == 11
+    assert sorted(r["run_id"] for r in rows) == sorted(s.run_id for s in study.specs)
+    assert all(r["status"] == "ok" for r in rows)
+
+
+@pytest.mark.slow
+def test_failing_runs_are_recorded_and_the_study_completes(fmu_file, tmp_path, capsys):
+    """mesh_damping_ratio over 0-0.06 with 16 runs (a stratified batch, the fewest a 4-factor study
+    takes): the 8 strata below the model's minimum 0.03 (eq. 32 range) fail at initialisation, the
+    other 8 run."""
+    from harness.cli import main
+
+    out = tmp_path / "fail"
+    args = ["doe", "--fmu", str(fmu_file), "--samples", "16", "--max-samples", "16", "--out", str(out), "--workers", "0",
+            "--settling-time", "0.005", "--factor", "mesh_damping_ratio=0.0:0.06", "--quiet", "--no-charts"]
+    assert main(args) == 0
+    assert "runs outside it will fail" in capsys.readouterr().err
+    study = _study(fmu_file, 16, seed=0, settling_time=0.005, factor_specs=["mesh_damping_ratio=0.0:0.06"],
+                   max_samples=16)
+    rows = records.read_runs(out / "runs.csv", study.columns).rows
+    assert len(rows) == 16
+    for r in rows:
+        if r["mesh_damping_ratio"] < 0.03:
+            assert r["status"] == "failed" and "mesh_damping_ratio" in r["error"], r
+            assert math.isnan(r[study.metric_names[0]])
+        else:
+            assert r["status"] == "ok" and all(math.isfinite(r[m]) for m in study.metric_names)
+    assert sum(r["status"] == "failed" for r in rows) == 8
+    res = json.loads((out / "contributions.json").read_text())
+    # 8 ok runs: no quadratic (15 terms), a GP that does not validate; nothing headlined
+    assert all(("error" in m or not m["validated"]) and m["definition"] for m in res["metrics"].values())
+    assert json.loads((out / "study.json").read_text())["adaptive"]["stopped"] == "budget"
+    assert (out / "doe_report.html").exists()
+    # resume: failed runs are kept, not re-run; --retry-failed runs them again (they fail again)
+    before = (out / "runs.csv").read_text()
+    assert main(args + ["--no-analysis"]) == 0 and (out / "runs.csv").read_text() == before
+    assert main(args + ["--retry-failed", "--no-analysis"]) == 0
+    rows = records.read_runs(out / "runs.csv", study.columns).rows
+    assert sorted(r["run_id"] for r in rows) == sorted(s.run_id for s in study.specs)
+    assert sum(r["status"] == "failed" for r in rows) == 8
+
+
+def _wait_for(predicate, timeout, what, procs=()):
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if predicate():
+            return
+        for p in procs:
+            if p.poll() is not None:
+                pytest.fail(f"{what}: a process ended early: {p.args} -> {p.returncode}")
+        time.sleep(0.05)
+    pytest.fail(f"timed out waiting for {what}")
+
+
+@pytest.mark.slow
+def test_real_cluster_with_killed_workers(fmu_file, tmp_path):
+    """`dask scheduler` and two `dask worker` processes from the command line on localhost tcp
+    (OS-assigned ports), a study through --scheduler. Mid-study one worker is SIGKILLed (the
+    scheduler reschedules its run on the other), then the other one too, and a third worker
+    joins the empty cluster: every run is recorded exactly once and ok. The third worker gets
+    the FMU from the scheduler's worker plugin; data held only by the killed workers (a
+    scattered FMU) would be lost and its runs cancelled."""
+    dask_cli = str(Path(sys.executable).with_name("dask"))
+    env = {**os.environ, **backends.WORKER_ENVIRON}
+    env.pop("MALLOC_TRIM_THRESHOLD_", None)
+    sched_file = tmp_path / "scheduler.json"
+    logs = []
+
+    def start(args, name):
+        log = open(tmp_path / f"{name}.log", "wb")
+        logs.append(log)
+        return subprocess.Popen([dask_cli, *args], cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
+                                start_new_session=True)
+
+    def start_worker(k):
+        return start(["worker", "--scheduler-file", str(sched_file), "--nthreads", "1", "--no-nanny",
+                      "--no-dashboard", "--name", f"w{k}", "--local-directory", str(tmp_path / f"w{k}")],
+                     f"worker{k}")
+
+    def kill(victim):
+        os.kill(victim.pid, signal.SIGKILL)
+        victim.wait(timeout=30)
+
+    n = 12
+    csv_path = tmp_path / "study" / "runs.csv"
+
+    def recorded():
+        return csv_path.read_bytes().count(b"\n") - 1 if csv_path.exists() else 0
+
+    procs = [start(["scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                    "--scheduler-file", str(sched_file)], "scheduler")]
+    try:
+        _wait_for(lambda: sched_file.exists() and sched_file.stat().st_size > 0, 60, "the scheduler file", procs)
+        time.sleep(0.2)
+        address = json.loads(sched_file.read_text())["address"]
+        assert address.startswith("tcp://127.0.0.1:") and not address.endswith(":8786")
+        procs += [start_worker(0), start_worker(1)]
+        from distributed import Client
+
+        with Client(address, timeout=60) as client:
+            client.wait_for_workers(2, timeout=120)
+            names = {a: w["name"] for a, w in client.scheduler_info()["workers"].items()}
+            pids = {names[a]: pid for a, pid in client.run(os.getpid).items()}
+        assert sorted(pids) == ["w0", "w1"] and sorted(pids.values()) == sorted(p.pid for p in procs[1:])
+        study = _study(fmu_file, n, seed=5, settling_time=0.005, max_samples=n)
+        cli = _cli(["--fmu", fmu_file, "--samples", n, "--max-samples", n, "--seed", 5, "--out", csv_path.parent,
+                    "--settling-time", 0.005, "--scheduler", address, "--quiet", "--no-analysis"], env=env)
+        _wait_for(lambda: recorded() >= 2, 300, "two finished runs", [cli])
+        kill(procs[1])  # w0, whatever it was doing
+        at_first_kill = recorded()
+        _wait_for(lambda: recorded() > at_first_kill, 300, "a run after the first kill", [cli])
+        kill(procs[2])  # w1: no worker left
+        at_second_kill = recorded()
+        assert at_second_kill < n, "the second kill must come mid-study"
+        procs.append(start_worker(2))
+        stdout, stderr = cli.communicate(timeout=600)
+        assert cli.returncode == 0, stderr.decode()[-3000:]
+        rows = records.read_runs(csv_path, study.columns).rows
+        ids = [r["run_id"] for r in rows]
+        assert len(ids) == len(set(ids)) == n and set(ids) == {s.run_id for s in study.specs}
+        assert all(r["status"] == "ok" for r in rows), [r["error"] for r in rows if r["error"]]
+        host = os.uname().nodename
+        late = {f"{host}:{procs[3].pid}"}
+        assert {r["worker"] for r in rows} <= {f"{host}:{p.pid}" for p in procs[1:]}
+        # the runs recorded after the second kill ran on the late worker, but for at most one
+        # result each killed worker had already sent
+        on_late = sum(r["worker"] in late for r in rows)
+        assert n - at_second_kill - 2 <= on_late <= n - at_second_kill, (on_late, at_second_kill)
+        assert {r["worker"] for r in rows[at_second_kill + 2:]} <= late
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGTERM)
+        for p in procs:
+            try:
+                p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+        for log in logs:
+            log.close()

@@ -1,0 +1,170 @@
+"""The product FMU (issue 4): the build (bundle, package digest, build script, refusals), its
+validation (fmpy, fmutool) and the model description (units, causality, start values,
+outputs, model structure).
+
+The FMU is built once per session (tests/conftest.py ``pythonfmu_fmu``).
+"""
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+import sys
+import zipfile
+import xml.etree.ElementTree as ET
+from io import BytesIO
+
+import numpy as np
+import pytest
+
+from reducer_fmu.dynamics import forced_response as dynamics
+from reducer_fmu.excitation import tables as excitation
+from reducer_fmu.fmu.build import build_fmu, read_build_info
+from reducer_fmu.fmu.bundle import package_digest
+from reducer_fmu.fmu.variables import STATUS_OUTPUTS, parameters_for
+
+from conftest import DEFAULT_MODEL, ROOT
+from fmu_helpers import OUTPUTS
+
+
+def test_package_digest_sees_every_python_file(tmp_path):
+    (tmp_path / "pkg" / "sub").mkdir(parents=True)
+    (tmp_path / "pkg" / "a.py").write_text("x = 1\n")
+    (tmp_path / "pkg" / "sub" / "b.py").write_text("y = 2\n")
+    d0 = package_digest(tmp_path / "pkg")
+    (tmp_path / "pkg" / "notes.txt").write_text("not code")
+    assert package_digest(tmp_path / "pkg") == d0
+    (tmp_path / "pkg" / "sub" / "b.py").write_text("y = 3\n")
+    assert package_digest(tmp_path / "pkg") != d0
+
+
+def test_build_refuses_tables_of_another_model(tmp_path, built):
+    tables = dict(built["tables"], model_hash=np.str_("0123456789abcdef"))
+    with pytest.raises(ValueError, match="tables are for model 0123456789abcdef"):
+        build_fmu(DEFAULT_MODEL, tmp_path, tables=tables)
+
+
+# ----------------------------------------------------------------- build and description
+def test_fmu_contents(built, default_model):
+    path = built["path"]
+    assert path.name == "EVReducer.fmu" and path.is_file()
+    info = read_build_info(path)
+    assert info["model_hash"] == default_model.hash
+    assert info["package_digest"] == package_digest(ROOT / "reducer_fmu")
+    with zipfile.ZipFile(path) as z:
+        names = z.namelist()
+        assert z.read("resources/slavemodule.txt").decode() == info["module"]
+        tables = excitation.load_tables(BytesIO(z.read("resources/tables.npz")))
+    assert info["module"].startswith(f"evreducer_{default_model.hash}_")
+    assert f"resources/{info['module']}.py" in names
+    assert "resources/model/ev_reducer.toml" in names and "binaries/linux64/EVReducer.so" in names
+    assert "resources/libevr_core.so" in names  # the compiled step the slave uses
+    package = [n for n in names if n.startswith("resources/reducer_fmu/")]
+    assert "resources/reducer_fmu/dynamics/forced_response.py" in package
+    assert "resources/reducer_fmu/structure/modal.py" in package
+    code = (".py", ".c", ".h")
+    assert all(n.endswith(code) for n in package), [n for n in package if not n.endswith(code)]
+    assert "resources/reducer_fmu/fmu/native/evr_core.c" in package
+    assert str(tables["model_hash"]) == default_model.hash
+    assert np.array_equal(tables["ste"], built["tables"]["ste"])
+
+
+def test_build_script_prints_the_fmu_path(tmp_path):
+    proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), str(DEFAULT_MODEL), "--out",
+                           str(tmp_path / "dist")], capture_output=True, text=True, timeout=240, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == str(tmp_path / "dist" / "EVReducer.fmu")
+    assert (tmp_path / "dist" / "EVReducer.fmu").is_file()
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[meta]\nname = 1\n")
+    proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), str(bad), "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert proc.returncode == 2 and "bad.toml" in proc.stderr
+
+
+def test_fmpy_validation_finds_no_problem(fmu_path):
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(fmu_path)) == []
+
+
+def test_fmutool_check_passes(fmu_path):
+    tool = shutil.which("fmutool")
+    if tool is None:
+        pytest.skip("fmutool not installed (pip install fmu-manipulation-toolbox)")
+    proc = subprocess.run([tool, "-input", str(fmu_path), "-check"], capture_output=True, text=True, timeout=120)
+    text = proc.stdout + proc.stderr
+    assert proc.returncode == 0, text
+    assert "ERROR" not in text.upper().replace("NO SEMANTIC ERROR", ""), text
+
+
+def test_model_description_is_complete(fmu_path, default_model, built):
+    with zipfile.ZipFile(fmu_path) as z:
+        root = ET.fromstring(z.read("modelDescription.xml"))
+    cs = root.find("CoSimulation")
+    assert cs.get("modelIdentifier") == "EVReducer"
+    for flag in ("canGetAndSetFMUstate", "canSerializeFMUstate", "canHandleVariableCommunicationStepSize"):
+        assert cs.get(flag) == "true"
+    de = root.find("DefaultExperiment")
+    # a whole number of nanoseconds (libcosim's clock): 20 us, 50 kHz
+    assert float(de.get("stepSize")) == 2e-5 and float(de.get("stopTime")) == 1.0
+    assert (float(de.get("stepSize")) * 1e9).is_integer()
+    # the run-up and the DOE sample at the FMU's default step (one constant, harness.runup.job)
+    from harness.runup.settings import DEFAULT_SAMPLE_RATE
+
+    assert 1.0 / DEFAULT_SAMPLE_RATE == float(de.get("stepSize"))
+    units = {u.get("name"): u for u in root.find("UnitDefinitions")}
+    assert all(u.find("BaseUnit") is not None for u in units.values())
+    rpm = units["rad/s"].find("DisplayUnit")
+    assert rpm.get("name") == "rpm" and float(rpm.get("factor")) == pytest.approx(60.0 / (2.0 * math.pi), rel=1e-15)
+    assert units["rad/s"].find("BaseUnit").attrib == {"rad": "1", "s": "-1"}
+    svs = root.find("ModelVariables").findall("ScalarVariable")
+    by_name = {sv.get("name"): (i + 1, sv) for i, sv in enumerate(svs)}
+    for sv in svs:
+        assert sv.get("variability") and sv.get("description"), sv.get("name")
+    expected_units = {"motor_speed": ("rad/s", "rpm"), "motor_torque": ("N.m", None), "Ra": ("m", "um"),
+                      "waviness_pp": ("m", "um"), "waviness_angle": ("rad", "deg"), "cutoff_frequency": ("Hz", None),
+                      "dte": ("m", "um"), "mesh_force": ("N", None), "output_speed": ("rad/s", "rpm"),
+                      "output_torque": ("N.m", None), "mesh_power_loss": ("W", None), "ste": ("m", "um"),
+                      "pinion_angle": ("rad", "deg"), "waviness_phase": ("rad", "deg"),
+                      "gear_waviness_pp": ("m", "um"), "gear_waviness_angle": ("rad", "deg")}
+    expected_units |= {n: ("m/s2", None) for n in dynamics.acc_output_names(default_model)}
+    assert "housing.output_bearing.ay" in expected_units  # the model's sensors are outputs too
+    for name, (unit, display) in expected_units.items():
+        real = by_name[name][1].find("Real")
+        assert (real.get("unit"), real.get("displayUnit")) == (unit, display), name
+    # causality / variability
+    params = [p.name for p in parameters_for(default_model)]
+    assert params[:8] == ["Ra", "waviness_pp", "waviness_angle", "waviness_waves_per_rev", "mesh_damping_ratio",
+                          "modal_damping_ratio", "cutoff_frequency", "excitation_gain"]
+    # the Rayleigh targets are not offered: the default model has modal damping
+    assert "modal_damping_ratio_1" not in by_name
+    assert {"channel_te", "channel_load_centre", "channel_friction", "waviness_phase", "gear_waviness_pp",
+            "gear_waviness_waves_per_rev"} <= set(params)
+    for p in params:
+        assert (by_name[p][1].get("causality"), by_name[p][1].get("variability")) == ("parameter", "fixed")
+    assert by_name["waviness_waves_per_rev"][1].find("Integer").get("start") == "70"
+    for c in ("te", "load_centre", "friction"):  # the shipped model has every channel on
+        assert by_name[f"channel_{c}"][1].find("Boolean").get("start") == "true"
+    # start values are the model file's, exactly
+    m = default_model
+    starts = {"Ra": m.surface.ra, "waviness_pp": m.surface.pinion.pp, "waviness_angle": m.surface.pinion.theta,
+              "mesh_damping_ratio": m.damping.zeta_m, "modal_damping_ratio": m.damping.modal_ratio,
+              "cutoff_frequency": dynamics.DEFAULT_CUTOFF_HZ,
+              "excitation_gain": 1.0, "motor_speed": m.operating.speed, "motor_torque": m.operating.torque}
+    for name, value in starts.items():
+        assert float(by_name[name][1].find("Real").get("start")) == value, name
+    speed = by_name["motor_speed"][1].find("Real")
+    assert float(speed.get("min")) == 0.0 and float(speed.get("max")) == built["tables"]["speed"][-1]
+    outputs = [n for n, (_, sv) in by_name.items() if sv.get("causality") == "output"]
+    assert tuple(outputs) == OUTPUTS + STATUS_OUTPUTS
+    for name in STATUS_OUTPUTS:
+        assert by_name[name][1].find("Integer") is not None and by_name[name][1].get("variability") == "discrete"
+    structure = root.find("ModelStructure")
+    listed = [int(u.get("index")) for u in structure.find("Outputs")]
+    assert listed == [by_name[n][0] for n in outputs]
+    initial = {int(u.get("index")): u.get("dependencies") for u in structure.find("InitialUnknowns")}
+    knowns = sorted(by_name[n][0] for n in ["motor_speed", "motor_torque"] + params)
+    assert sorted(initial) == listed
+    assert all(d == " ".join(map(str, knowns)) for d in initial.values())
+    assert all(u.get("dependencies") == "" for u in structure.find("Outputs"))

@@ -1,0 +1,141 @@
+"""The product FMU's (issue 4) parameters: they select the tables (bundled or recomputed) and
+the modal model, switch excitation channels and flag the linear model's validity; every
+waviness component is a parameter. Each case equals the in-process model.
+"""
+from __future__ import annotations
+
+import json
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+from reducer_fmu.dynamics import forced_response as dynamics
+from reducer_fmu.excitation import tables as excitation
+from reducer_fmu.fmu.build import build_fmu
+from reducer_fmu.fmu.variables import parameters_for
+from reducer_fmu.excitation.geometry import pair_geometry
+from reducer_fmu.model.schema import RPM, load_model, with_overrides
+
+from conftest import DEFAULT_MODEL
+from fmu_helpers import H, OUTPUTS, PARAMETER_RUN, rel_diff, run_script
+
+
+def _constant(speed, torque, n):
+    return {"speed": [speed] * n, "torque": [torque] * n}
+
+
+@pytest.mark.slow
+def test_parameters_select_tables_and_model(fmu_path, tmp_path, default_model, built):
+    """Ideal surfaces: recomputed tables, mesh-order spectrum; gain 0: static mesh force;
+    a damping change: bundled tables, another modal model. Each equals the in-process model."""
+    f_mesh = 1000.0  # Hz: a mesh period of exactly 20 communication steps
+    speed = f_mesh / default_model.pair.z1 * 2.0 * math.pi
+    n_ideal = 3000
+    ramp_t = list(np.linspace(30.0, 280.0, 200))
+    spec = {"ideal": {"params": {"waviness_pp": 0.0}} | _constant(speed, 50.0, n_ideal),
+            "no_excitation": {"params": {"excitation_gain": 0.0}, "speed": [speed] * 200, "torque": ramp_t},
+            "damping": {"params": {"mesh_damping_ratio": 0.1}} | _constant(speed, 50.0, 200),
+            # issue 10: the load-centre and friction channels off = the single TE channel
+            "te_only": {"params": {"channel_load_centre": False, "channel_friction": False},
+                        "speed": list(np.linspace(speed, 3 * speed, 300)), "torque": list(np.linspace(40, 90, 300))},
+            "no_friction": {"params": {"channel_friction": False}} | _constant(speed, 50.0, 200),
+            # 10 N.m is flagged in the default tables (contact opens): one warning per instance
+            "flagged": {"params": {}, "speed": [speed] * 300, "torque": list(np.linspace(50.0, 10.0, 300))}}
+    (tmp_path / "spec.json").write_text(json.dumps(spec))
+    info = json.loads(run_script(PARAMETER_RUN, fmu_path, tmp_path / "p.npz", tmp_path / "spec.json"))
+    got = dict(np.load(tmp_path / "p.npz"))
+    for name in spec:
+        assert info[name]["init_status"] == 0, info[name]["messages"]
+    logs = {k: "\n".join(m for _, m in v["messages"]) for k, v in info.items()}
+    assert "excitation tables: recomputed" in logs["ideal"]
+    assert "excitation tables: bundled" in logs["damping"] and "mesh_damping_ratio" in logs["damping"]
+    assert "excitation tables: bundled" in logs["te_only"] and "channels te, linear mesh, model" in logs["te_only"]
+
+    # channels off: the single-channel model (to 1e-12: the FMU steps in the compiled core), and
+    # in process bit for bit the one of tables without channel arrays
+    te_tables = excitation.build_tables(default_model, channels=False)
+    y_te = []
+    for tabs in (built["tables"], te_tables):
+        dm_te = dynamics.build_dynamic_model(default_model, tabs, channels=("te",))
+        y_te.append(dynamics.simulate(dm_te, spec["te_only"]["speed"], spec["te_only"]["torque"], H)[1])
+    assert np.array_equal(y_te[0], y_te[1])
+    assert rel_diff(got["te_only"][:, :-1], y_te[0]) <= 1e-12
+    dm_nf = dynamics.build_dynamic_model(default_model, built["tables"], channels=("te", "load_centre"))
+    _, y_nf, _ = dynamics.simulate(dm_nf, spec["no_friction"]["speed"], spec["no_friction"]["torque"], H)
+    assert rel_diff(got["no_friction"][:, :-1], y_nf) <= 1e-12
+    # validity: one warning per instance, naming the point and the reason; none at the default point
+    warned = [m for s_, m in info["flagged"]["messages"] if s_ == 1 and "outside the linear model" in m]
+    assert len(warned) == 1 and "contact loss" in warned[0], info["flagged"]["messages"]
+    assert not any("outside the linear model" in m for v in info.values() if v is not info["flagged"]
+                   for _, m in v["messages"])
+
+    # ideal surfaces == in-process model with the same override and freshly built tables
+    m_ideal = with_overrides(default_model, **{"surface.pinion.waviness_pp_um": 0.0})
+    dm_ideal = dynamics.build_dynamic_model(m_ideal, excitation.build_tables(m_ideal))
+    _, y_ideal, _ = dynamics.simulate(dm_ideal, spec["ideal"]["speed"], spec["ideal"]["torque"], H)
+    assert rel_diff(got["ideal"][:, :-1], y_ideal) <= 1e-12
+    m_damp = with_overrides(default_model, **{"damping.mesh_damping_ratio": 0.1})
+    dm_damp = dynamics.build_dynamic_model(m_damp, built["tables"])
+    _, y_damp, _ = dynamics.simulate(dm_damp, spec["damping"]["speed"], spec["damping"]["torque"], H)
+    assert rel_diff(got["damping"][:, :-1], y_damp) <= 1e-12
+    dm_default = dynamics.build_dynamic_model(default_model, built["tables"])
+    _, y_default, _ = dynamics.simulate(dm_default, spec["damping"]["speed"], spec["damping"]["torque"], H)
+    assert rel_diff(got["damping"][:, :12], y_default[:, :12]) > 1e-6  # the damping did change
+
+    # spectrum after the transient: 0.1 s = 100 mesh periods, lines on bins of 10 Hz
+    acc = got["ideal"][-2000:, :12]
+    spectrum = (np.abs(np.fft.rfft(acc - acc.mean(axis=0), axis=0)) ** 2).sum(axis=1)
+    freqs = np.fft.rfftfreq(acc.shape[0], H)
+    top = freqs[np.argsort(spectrum)[::-1][:5]]
+    assert np.allclose(top / f_mesh, np.round(top / f_mesh)) and np.all(top > 0), top
+    harmonics = np.isclose(freqs / f_mesh, np.round(freqs / f_mesh)) & (freqs > 0)
+    assert spectrum[harmonics].sum() > 0.999 * spectrum.sum()
+
+    # no excitation: the mesh force is the static load, nothing vibrates
+    g = pair_geometry(default_model.pair)
+    static = np.array(ramp_t) / (g.rb1 * math.cos(g.beta_b))
+    y0 = got["no_excitation"]
+    assert np.allclose(y0[1:, OUTPUTS.index("mesh_force")], static, rtol=1e-12, atol=0.0)
+    assert np.all(y0[:, :12] == 0.0)
+
+
+@pytest.mark.slow
+def test_every_waviness_component_is_a_parameter(tmp_path, default_model):
+    """A model with a waviness spectrum on both members: each component's fields are FMU parameters,
+    and setting them gives the in-process model with the same overrides."""
+    text = DEFAULT_MODEL.read_text()
+    text = text.replace("[surface.gear]", "[[surface.pinion.components]]\npp_um = 1.0\nwaves_per_rev = 46\n"
+                                          "angle_deg = -10.0\nphase_deg = 30.0\n\n[surface.gear]", 1)
+    text = text.replace("waviness_pp_um = 0.0                # ASSUMPTION: the study puts waviness on the pinion only",
+                        "waviness_pp_um = 0.5", 1).replace("waviness_waves_per_rev = 0\n", "waviness_waves_per_rev = 31\n", 1)
+    text = text.replace("torque_nm = [10.0, 25.0, 50.0, 100.0, 150.0, 200.0, 300.0]", "torque_nm = [25.0, 50.0, 100.0]")
+    text = text.replace("speed_rpm = [500.0, 1000.0, 2000.0, 4000.0, 6000.0, 8000.0, 10000.0]",
+                        "speed_rpm = [1000.0, 4000.0, 6000.0]")
+    path = tmp_path / "spectrum.toml"
+    path.write_text(text)
+    shutil.copy(DEFAULT_MODEL.parent / "ev_reducer.housing.npz", tmp_path)  # the shipped housing superelement
+    m = load_model(path)
+    assert len(m.surface.pinion.components) == 1 and m.surface.gear.waves_per_rev == 31
+    names = {p.name: p for p in parameters_for(m)}
+    assert names["waviness_2_pp"].key == "surface.pinion.components.0.pp_um"
+    assert names["waviness_2_waves_per_rev"].integer and names["gear_waviness_pp"].key == "surface.gear.waviness_pp_um"
+    fmu = build_fmu(path, tmp_path / "fmu")
+    speed = 3000 * RPM
+    spec = {"base": {"params": {}} | _constant(speed, 50.0, 150),
+            "changed": {"params": {"waviness_2_pp": 2.0e-6, "waviness_2_angle": math.radians(15.0),
+                                   "gear_waviness_pp": 1.0e-6, "channel_friction": False}} | _constant(speed, 50.0, 150)}
+    (tmp_path / "spec.json").write_text(json.dumps(spec))
+    info = json.loads(run_script(PARAMETER_RUN, fmu, tmp_path / "p.npz", tmp_path / "spec.json"))
+    got = dict(np.load(tmp_path / "p.npz"))
+    assert "excitation tables: recomputed" in "\n".join(msg for _, msg in info["changed"]["messages"])
+    for name, over, channels in (("base", {}, None), ("changed", {"surface.pinion.components.0.pp_um": 2.0,
+                                                                  "surface.pinion.components.0.angle_deg": 15.0,
+                                                                  "surface.gear.waviness_pp_um": 1.0},
+                                                      ("te", "load_centre"))):
+        mm = with_overrides(m, **over) if over else m
+        d = dynamics.build_dynamic_model(mm, excitation.build_tables(mm), channels=channels)
+        _, y, _ = dynamics.simulate(d, spec[name]["speed"], spec[name]["torque"], H)
+        assert rel_diff(got[name][:, :-1], y) <= 1e-12, name
+    assert rel_diff(got["changed"][:, :12], got["base"][:, :12]) > 1e-3

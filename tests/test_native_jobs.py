@@ -1,0 +1,103 @@
+"""The native FMU (issue 13) in the jobs: the DOE's resource rewrite (no recompiling),
+``reducer doe`` and ``reducer runup`` on the native kind.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from reducer_fmu.fmu.native import binding as native_core
+from reducer_fmu.dynamics import forced_response as dynamics
+from reducer_fmu.excitation import tables as excitation
+from reducer_fmu.fmu.native_build import rewrite_resource
+from reducer_fmu.model.schema import with_overrides
+
+from conftest import DEFAULT_MODEL
+from native_fmu_helpers import _ramp, rel_diff
+
+
+# ----------------------------------------------------------------- DOE: new resource, no recompiling
+def test_rewritten_resource_equals_the_pythonfmu_recomputation(fmus, model, unzipped_native, tmp_path, core_lib):
+    """A DOE run on the native kind rewrites resources/evreducer.core for its surface errors:
+    its outputs equal the in-process model of the same parameters, and the binary is untouched."""
+    d = tmp_path / "run"
+    shutil.copytree(unzipped_native, d)
+    so = (d / "binaries" / "linux64" / "EVReducer.so").read_bytes()
+    m_run = with_overrides(model, **{"surface.ra_um": 1.3, "surface.pinion.waviness_pp_um": 4.0})
+    t_run = excitation.build_tables(m_run)
+    target = rewrite_resource(d, m_run, t_run)
+    assert (d / "binaries" / "linux64" / "EVReducer.so").read_bytes() == so
+    core = native_core.Core(core_lib, target.read_bytes())
+    n = 200
+    speed, torque = _ramp(n)
+    _, yc, _ = native_core.simulate(core, speed[:n], torque[:n], 2e-5)
+    _, y, _ = dynamics.simulate(dynamics.build_dynamic_model(m_run, t_run), speed[:n], torque[:n], 2e-5)
+    assert rel_diff(yc[:, :-1], y) <= 1e-12
+    # the build constants the C layer serves are the run's
+    text = target.read_bytes()
+    assert b"Ra" in text and text[40:104].rstrip(b"\0").decode() == ET.parse(
+        d / "modelDescription.xml").getroot().get("guid")
+
+
+@pytest.mark.slow
+def test_doe_on_the_native_kind_equals_the_python_kind(tmp_path):
+    """``reducer doe --fmu-kind native`` (resource file rewritten per run, no recompiling) gives the
+    metrics of ``--fmu-kind python`` for the same design, to 1e-12. Run in ``tmp_path``: the FMU cache
+    (``build/fmu-cache`` of the working directory) is this test's own."""
+    import csv
+
+    procs = {k: subprocess.Popen([sys.executable, "-m", "harness.cli", "doe", str(DEFAULT_MODEL), "--fmu-kind", k,
+                                  "--samples", "11", "--max-runs", "2", "--no-analysis", "--workers", "0", "--out", str(tmp_path / k), "--quiet"],
+                                 cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for k in ("native", "python")}
+    for k, p in procs.items():
+        out, err = p.communicate(timeout=600)
+        assert p.returncode == 0, (k, err[-3000:])
+    assert len(list((tmp_path / "build" / "fmu-cache").glob("*-native/EVReducer.fmu"))) == 1
+    rows = {}
+    for k in procs:
+        with open(tmp_path / k / "runs.csv", newline="") as f:
+            rows[k] = list(csv.DictReader(f))
+    assert len(rows["native"]) == len(rows["python"]) == 2
+    metrics = [c for c in rows["python"][0] if c.endswith("_m_s2") or c.endswith("_m")]
+    assert metrics
+    worst = 0.0
+    for a, b in zip(rows["native"], rows["python"]):
+        assert a["run_id"] == b["run_id"] and a["status"] == b["status"] == "ok", (a["error"], b["error"])
+        assert all(a[f] == b[f] for f in ("ra_um", "waviness_pp_um", "waviness_angle_deg")), (a, b)
+        for col in metrics:
+            worst = max(worst, abs(float(a[col]) - float(b[col])) / abs(float(b[col])))
+    print(f"DOE native vs python kind: largest relative difference of a metric {worst:.3g}")
+    assert worst <= 1e-12
+    # the runs' surface errors differ, and so do their metrics: each native run got its own resource file
+    assert rows["native"][0]["ra_um"] != rows["native"][1]["ra_um"]
+    assert rows["native"][0][metrics[0]] != rows["native"][1][metrics[0]]
+
+
+@pytest.mark.slow
+def test_runup_job_on_the_native_kind(tmp_path, model, default_tables):
+    """``reducer runup --fmu-kind native`` builds the native FMU (its own cache entry), runs it through
+    fmpy and writes the run-up: its accelerations are the in-process model's (runup.npz keeps float32)."""
+    from harness.runup import ramp as runup
+
+    out = tmp_path / "runup"
+    cmd = [sys.executable, "-m", "harness.cli", "runup", str(DEFAULT_MODEL), "--fmu-kind", "native", "--out", str(out),
+           "--rpm-from", "2400", "--rpm-to", "2600", "--duration", "0.25", "--no-uff", "--quiet"]
+    p = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert [f.name for f in (tmp_path / "build" / "fmu-cache").glob("*-native/*.fmu")] == ["EVReducer.fmu"]
+    npz = np.load(out / "runup.npz")
+    ref = runup.simulate_in_process(dynamics.build_dynamic_model(model, default_tables),
+                                    runup.input_signal(2400.0, 2600.0, 0.25, 50.0, 50000.0))
+    n = ref.size
+    assert npz["time"].size == n
+    for c in runup.CHANNELS:
+        scale = np.abs(ref[c]).max()
+        assert scale > 0 and np.abs(npz[c] - ref[c]).max() <= 1e-6 * scale, c
+    assert json.loads((out / "resonances.json").read_text())["sample_rate_hz"] == 50000.0

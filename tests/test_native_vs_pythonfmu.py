@@ -1,0 +1,232 @@
+"""The native FMU (issue 13) against the pythonfmu FMU: it validates, has the same interface,
+and gives the same outputs over the default run-up, with tunable parameters, and with the
+channel switches and the validity warning.
+
+FMU simulations run in fresh interpreters (as in tests/test_fmu_runs.py) and exit normally.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import textwrap
+import zipfile
+
+import numpy as np
+import pytest
+
+from reducer_fmu.dynamics import forced_response as dynamics
+from reducer_fmu.fmu import variables as iface
+from reducer_fmu.model.schema import RPM
+
+from native_fmu_helpers import _variables, finish, rel_diff, start
+
+
+# ----------------------------------------------------------------- the two FMUs
+def test_native_fmu_validates(fmus):
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(fmus["native"])) == []
+    tool = shutil.which("fmutool")
+    if tool is None:
+        pytest.skip("fmutool not installed (pip install fmu-manipulation-toolbox)")
+    proc = subprocess.run([tool, "-input", str(fmus["native"]), "-check"], capture_output=True, text=True,
+                          timeout=120)
+    text = proc.stdout + proc.stderr
+    assert proc.returncode == 0, text
+    assert "ERROR" not in text.upper().replace("NO SEMANTIC ERROR", ""), text
+
+
+def test_same_interface_as_the_pythonfmu_fmu(fmus, model):
+    root_n, nat = _variables(fmus["native"])
+    root_p, py = _variables(fmus["python"])
+    assert list(nat) == list(py)
+    params = {p.name: p for p in iface.parameters_for(model)}
+    for c in dynamics.mesh_forces.CHANNELS:  # the channel switches stay tunable in the native FMU
+        assert nat[f"channel_{c}"][1:3] == ("parameter", "fixed") and nat[f"channel_{c}"][3] == "Boolean"
+    for name in nat:
+        vr, caus, var, *rest = nat[name]
+        assert (vr, *rest) == (py[name][0], *py[name][3:]), name
+        p = params.get(name)
+        if (p is not None and p.native == "constant") or name == iface.OPERATING_POINT_TABLES:
+            assert (caus, var) == ("local", "constant"), name
+            assert "fixed when the native FMU was built" in root_n.find(
+                f"ModelVariables/ScalarVariable[@name='{name}']").get("description")
+        else:
+            assert (caus, var) == py[name][1:3], name
+    cs = root_n.find("CoSimulation")
+    assert cs.get("needsExecutionTool") == "false" and cs.get("canSerializeFMUstate") == "true"
+    assert [f.get("name") for f in cs.find("SourceFiles")] == ["evr_model.c", "evr_core.c", "evr_mesh.c", "evr_fmi2.c",
+                                                               "evr_state.c"]
+    outs_n = [u.get("index") for u in root_n.find("ModelStructure/Outputs")]
+    outs_p = [u.get("index") for u in root_p.find("ModelStructure/Outputs")]
+    assert outs_n == outs_p
+    step = float(root_n.find("DefaultExperiment").get("stepSize"))
+    assert step == float(root_p.find("DefaultExperiment").get("stepSize")) and (step * 1e9).is_integer()
+    with zipfile.ZipFile(fmus["native"]) as z:
+        names = z.namelist()
+    assert {"sources/evr_model.c", "sources/evr_core.c", "sources/evr_fmi2.c", "sources/evr_state.c",
+            "sources/evr_core.h", "sources/evr_fmi2.h", "sources/fmi2_api.h",
+            "binaries/linux64/EVReducer.so", "resources/evreducer.core"} <= set(names)
+    assert not any(n.endswith(".py") for n in names)  # no Python in the native FMU
+
+
+# the opening of the scripts below: an instance in initialisation mode, its value references
+# and its Real outputs' value references
+OPEN_FMU = textwrap.dedent('''
+    import json, sys, numpy as np
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave, fmi2Integer, fmi2Real, fmi2True, fmi2ValueReference
+    def open_fmu(fmu, name):
+        md = read_model_description(fmu)
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+        f = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier="EVReducer", instanceName=name)
+        f.instantiate(loggingOn=False)
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        return f, vr, outs
+''')
+
+# the run-up job's input (harness.runup.ramp.input_signal), the FMI calls fmpy.simulate_fmu makes
+# (inputs at t_k, doStep(t_k, h), outputs) through fmpy's FMI functions on preallocated
+# arrays: half of the host's time per step with FMU2Slave's list arguments
+RUNUP = OPEN_FMU + textwrap.dedent('''
+    from harness.runup.ramp import input_signal
+    fmu, out, rate = sys.argv[1], sys.argv[2], 50000.0
+    sig = input_signal(600.0, 6000.0, float(sys.argv[3]), 50.0, rate)
+    f, vr, outs = open_fmu(fmu, "runup")
+    f.setReal([vr["motor_speed"], vr["motor_torque"]], [float(sig["motor_speed"][0]), float(sig["motor_torque"][0])])
+    f.exitInitializationMode()
+    h, n = 1.0 / rate, min(len(sig) - 1, int(sys.argv[4]) if len(sys.argv) > 4 else len(sig))
+    vr_in, u = (fmi2ValueReference * 2)(vr["motor_speed"], vr["motor_torque"]), (fmi2Real * 2)()
+    vr_out, y_k = (fmi2ValueReference * len(outs))(*outs), (fmi2Real * len(outs))()
+    vr_status, status = (fmi2ValueReference * 1)(vr["status"]), (fmi2Integer * 1)()
+    c, set_real, do_step, get_real, get_int = f.component, f.fmi2SetReal, f.fmi2DoStep, f.fmi2GetReal, f.fmi2GetInteger
+    y, worst = np.empty((n + 1, len(outs))), 0
+    get_real(c, vr_out, len(outs), y_k)
+    y[0] = y_k
+    for k in range(n):
+        u[0], u[1] = sig["motor_speed"][k], sig["motor_torque"][k]
+        set_real(c, vr_in, 2, u)
+        do_step(c, k * h, h, fmi2True)  # fmpy raises on a refusal
+        get_real(c, vr_out, len(outs), y_k)
+        y[k + 1] = y_k
+        get_int(c, vr_status, 1, status)
+        worst = max(worst, status[0])
+    refused = f.getInteger([vr["refused_steps"]])[0]
+    f.terminate(); f.freeInstance()
+    np.savez(out, y=y, worst_status=worst, refused=refused)
+''')
+
+
+@pytest.mark.slow
+def test_native_equals_pythonfmu_over_the_default_runup(fmus, model, tmp_path):
+    """The run-up job's default (600 -> 6000 rpm at 50 N.m, default duration, 50 kHz) with every
+    excitation channel on (the default model's): the native FMU, the pythonfmu FMU (compiled core)
+    and the pythonfmu FMU without its core (numpy; over the run-up's first NUMPY_STEPS steps, the
+    whole 17 s would take minutes on that path) agree to 1e-12; the sensors' outputs are there
+    and filled."""
+    from harness.runup.ramp import default_duration
+    from harness.runup.fmu_model import modal_table
+
+    _, nat = _variables(fmus["native"])
+    assert all(nat[f"channel_{c}"][1] == "parameter" for c in dynamics.mesh_forces.CHANNELS)
+    assert dynamics.enabled_channels(model) == dynamics.mesh_forces.CHANNELS
+
+    nat_hz, _, zeta = modal_table(model)
+    duration = default_duration(nat_hz, zeta, 23.0, 600.0, 6000.0)
+    procs = {k: start(RUNUP, fmus[k], tmp_path / f"{k}.npz", duration) for k in ("native", "python")}
+    procs["numpy"] = start(RUNUP, fmus["numpy"], tmp_path / "numpy.npz", duration, NUMPY_STEPS)
+    for p in procs.values():
+        finish(p, timeout=900)
+    r = {k: np.load(tmp_path / f"{k}.npz") for k in procs}
+    n = int(round(duration * 50000.0))
+    for k in r:
+        assert r[k]["y"].shape[0] == (n if k != "numpy" else NUMPY_STEPS) + 1, k  # ran to the end
+        assert r[k]["worst_status"] == 0 and r[k]["refused"] == 0, k
+    assert rel_diff(r["native"]["y"], r["python"]["y"]) <= 1e-12
+    d = rel_diff(r["native"]["y"][:NUMPY_STEPS + 1], r["numpy"]["y"])
+    print(f"native vs pythonfmu (numpy path) over the default run-up: {d:.3g}")
+    assert d <= 1e-12
+    assert np.any(r["native"]["y"][:, :12] != 0.0)
+    # the sensors' rows follow the seats' in both FMUs, and the native FMU fills them
+    names = [name for name, v in nat.items() if v[1] == "output" and v[3] == "Real"]
+    sensors = [f"housing.{s.name}.{ax}" for s in model.sensors for ax in ("ax", "ay", "az")]
+    assert len(sensors) == 6 and names[12:18] == sensors
+    assert [u for u in names if u.startswith("housing.")] == list(dynamics.acc_output_names(model))
+    for k in (12, 15):  # each sensor's x row: nonzero and not a copy of a seat's
+        col = r["native"]["y"][:, k]
+        assert np.max(np.abs(col)) > 1e-3 * np.max(np.abs(r["native"]["y"][:, :12]))
+        assert all(rel_diff(col, r["native"]["y"][:, j]) > 1e-3 for j in range(12))
+
+
+NUMPY_STEPS = 100_000  # 2 s of the run-up
+
+
+PARAMS_RUN = OPEN_FMU + textwrap.dedent('''
+    fmu, out, params = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
+    f, vr, outs = open_fmu(fmu, "p")
+    f.setReal([vr[k] for k in params], list(params.values()))
+    f.exitInitializationMode()
+    rows, h = [f.getReal(outs)], 2e-5
+    for k in range(300):
+        f.setReal([vr["motor_speed"], vr["motor_torque"]], [300.0 + 0.5 * k, 60.0])
+        f.doStep(k * h, h)
+        rows.append(f.getReal(outs))
+    f.terminate(); f.freeInstance()
+    np.save(out, np.array(rows))
+''')
+
+
+@pytest.mark.slow
+def test_tunable_parameters_equal_the_pythonfmu_fmu(fmus, tmp_path):
+    """Damping ratios and the excitation gain, changed before initialisation: the native FMU's
+    affine damping update equals the pythonfmu FMU's rebuilt modal model."""
+    params = {"mesh_damping_ratio": 0.12, "modal_damping_ratio": 0.035, "excitation_gain": 0.6}  # modal damping
+    procs = [start(PARAMS_RUN, fmus[k], tmp_path / f"{k}.npy", json.dumps(params)) for k in ("native", "python")]
+    procs.append(start(PARAMS_RUN, fmus["native"], tmp_path / "default.npy", "{}"))
+    for p in procs:
+        finish(p)
+    a, b, c = (np.load(tmp_path / f"{k}.npy") for k in ("native", "python", "default"))
+    assert rel_diff(a, b) <= 1e-12
+    assert rel_diff(a[:, :12], c[:, :12]) > 1e-3  # the parameters did change the response
+
+
+@pytest.mark.slow
+def test_channel_switches_and_validity_warning_equal_the_pythonfmu_fmu(fmus, model, default_tables, tmp_path):
+    """The channel switches are tunable in the native FMU: every channel on (the default), the
+    load-centre and friction channels off, friction off; native equals pythonfmu to 1e-12, and
+    with the extra channels off both equal the model built with the TE channel alone. A torque
+    ramp into the flagged 10 N.m column gives the same single validity warning in both FMUs."""
+    from fmu_helpers import PARAMETER_RUN, run_script
+
+    H = 5e-5
+    speed = list(np.linspace(2000 * RPM, 4000 * RPM, 250))
+    ramp = {"speed": speed, "torque": list(np.linspace(40.0, 90.0, 250))}
+    spec = {"all": {"params": {}} | ramp,
+            "te_only": {"params": {"channel_load_centre": False, "channel_friction": False}} | ramp,
+            "no_friction": {"params": {"channel_friction": False}} | ramp,
+            "flagged": {"params": {}, "speed": [3000 * RPM] * 250, "torque": list(np.linspace(50.0, 10.0, 250))}}
+    assert dynamics.build_dynamic_model(model, default_tables).channel_names == dynamics.mesh_forces.CHANNELS
+    (tmp_path / "spec.json").write_text(json.dumps(spec))
+    got, info = {}, {}
+    for k in ("native", "python"):
+        info[k] = json.loads(run_script(PARAMETER_RUN, fmus[k], tmp_path / f"{k}.npz", tmp_path / "spec.json"))
+        got[k] = dict(np.load(tmp_path / f"{k}.npz"))
+    for case in spec:
+        assert rel_diff(got["native"][case], got["python"][case]) <= 1e-12, case
+    for case, channels in (("all", None), ("te_only", ("te",)), ("no_friction", ("te", "load_centre"))):
+        d = dynamics.build_dynamic_model(model, default_tables, channels=channels)
+        _, y, _ = dynamics.simulate(d, ramp["speed"], ramp["torque"], H)
+        assert rel_diff(got["native"][case][:, :-1], y) <= 1e-12, case
+    assert rel_diff(got["native"]["te_only"][:, :12], got["native"]["all"][:, :12]) > 1e-3
+    assert rel_diff(got["native"]["no_friction"][:, :12], got["native"]["all"][:, :12]) > 1e-6
+    warned = {k: [m for s_, m in info[k]["flagged"]["messages"] if s_ == 1 and "outside the linear model" in m]
+              for k in info}
+    assert len(warned["native"]) == 1 and "contact loss" in warned["native"][0], info["native"]["flagged"]
+    # the same words (the native logger doubles '%': its message is also a printf format, evr_fmi2.c)
+    assert [m.replace("%%", "%") for m in warned["native"]] == warned["python"]
+    for k in info:
+        assert not any("outside the linear model" in m for case in ("all", "te_only", "no_friction")
+                       for _, m in info[k][case]["messages"]), k
