@@ -24,6 +24,7 @@ from types import SimpleNamespace as NS
 import numpy as np
 
 from reducer_fmu.excitation import tables as excitation, measured_flanks as mf, waviness
+from reducer_fmu.excitation import flank_traces
 from reducer_fmu.excitation.geometry import pair_geometry
 from reducer_fmu.model.schema import load_model, with_overrides
 
@@ -38,8 +39,8 @@ def main(out: Path) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     model = load_model(ROOT / "models" / "ev_reducer.toml")
     g = pair_geometry(model.pair)
-    geo = mf.member_geometry(g, 1)
-    pts = mf.trace_points(geo, [t for t in range(1, g.z1 + 1) if t not in MISSING])
+    geo = flank_traces.member_geometry(g, 1)
+    pts = flank_traces.trace_points(geo, [t for t in range(1, g.z1 + 1) if t not in MISSING])
     u = (pts["tooth"] - 1) * g.pbt + pts["rho"]
     eps = sum(waviness.waviness(u, pts["z"], c, g.pbt, g.z1, 1) for c in TRUE)
     rng = np.random.default_rng(2026)
@@ -47,8 +48,8 @@ def main(out: Path) -> dict:
     _, trace = np.unique(pts["tooth"] * 2 + (pts["trace"] == "lead"), return_inverse=True)
     dev += rng.normal(size=trace.max() + 1)[trace] * 2e-6 + rng.normal(size=trace.max() + 1)[trace] * 1e-4 * (
         pts["position"] - pts["position"].mean())
-    csv = mf.write_traces(out / "pinion_traces.csv", pts, dev, header="synthetic traces, examples/measured_flanks.py")
-    tr = mf.read_traces(csv, geo, "left")
+    csv = flank_traces.write_traces(out / "pinion_traces.csv", pts, dev, header="synthetic traces, examples/measured_flanks.py")
+    tr = flank_traces.read_traces(csv, geo, "left")
     fit = mf.fit_waviness(tr)
     print(f"fit of {csv} ({fit.n_points} points, teeth missing {list(fit.teeth_missing)}): "
           f"R2 {fit.r2:.5f}, residual RMS {fit.rms_residual * 1e6:.4f} um")

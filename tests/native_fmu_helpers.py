@@ -13,7 +13,7 @@ import zipfile
 
 import numpy as np
 
-from reducer_fmu.model.schema import RPM
+from reducer_fmu.model.units import RPM
 
 from conftest import ROOT
 

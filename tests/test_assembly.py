@@ -9,6 +9,8 @@ import scipy.linalg
 from reducer_fmu.model.conversion import ModelError
 from reducer_fmu.model.schema import parse_model, with_overrides
 from reducer_fmu.structure import assembly
+from reducer_fmu.structure import mesh_stiffness
+from reducer_fmu.structure import damping
 from reducer_fmu.structure.gear import blank_properties
 from reducer_fmu.structure.frame_housing import parametric_housing
 
@@ -149,7 +151,7 @@ def test_damping_is_rayleigh_on_the_structure_plus_mesh(model, structure):
     np.testing.assert_allclose(structure.C, C_expected, rtol=0, atol=1e-9 * np.abs(C_expected).max())
     assert np.abs(structure.C_mesh).max() > 0
     # equal ratios: the textbook closed form alpha = 2 z w1 w2 / (w1 + w2), beta = 2 z / (w1 + w2)
-    a2, b2 = assembly.rayleigh_coefficients(0.02, 300.0, 0.02, 5000.0)
+    a2, b2 = damping.rayleigh_coefficients(0.02, 300.0, 0.02, 5000.0)
     assert a2 == pytest.approx(2 * 0.02 * 300.0 * 5000.0 / 5300.0, rel=1e-12)
     assert b2 == pytest.approx(2 * 0.02 / 5300.0, rel=1e-12)
 
@@ -159,9 +161,9 @@ def test_mean_mesh_stiffness_is_in_the_expected_range(k_mesh, model, geometry):
     from reducer_fmu.excitation import stiffness
 
     assert 2.8e8 < k_mesh < 5.1e8
-    phi = assembly.mesh_cycle_angles(geometry, 8)
+    phi = mesh_stiffness.mesh_cycle_angles(geometry, 8)
     assert phi[-1] < geometry.mesh_angle and phi[1] == pytest.approx(geometry.mesh_angle / 8)
-    km, _, _ = stiffness.mesh_stiffness(geometry, model.material, assembly.mesh_cycle_angles(
+    km, _, _ = stiffness.mesh_stiffness(geometry, model.material, mesh_stiffness.mesh_cycle_angles(
         geometry, model.numerics.positions_per_mesh_cycle), model.numerics.slices,
         n_quad=model.numerics.quadrature_points)
     assert k_mesh == pytest.approx(km.mean(), rel=1e-12)

@@ -8,6 +8,7 @@ import pytest
 from harness.cli import main
 from reducer_fmu.model.schema import load_model
 from reducer_fmu.structure import assembly, calibration
+from reducer_fmu.structure import model_parameters
 from reducer_fmu.structure.calibration import CALIBRATED_MARK, DEFAULT_PARAMETERS, rewrite_values
 
 from conftest import STUDY_MODEL
@@ -52,7 +53,7 @@ def test_every_parameter_key_is_in_the_default_model(model):
     values = calibration.parameter_values(model, DEFAULT_PARAMETERS)
     for p, v in zip(DEFAULT_PARAMETERS, values):
         for k in p.keys:
-            assert calibration.get_raw(model.raw, k) == pytest.approx(v, rel=1e-12), k  # tied keys agree
+            assert model_parameters.get_raw(model.raw, k) == pytest.approx(v, rel=1e-12), k  # tied keys agree
         assert p.lower <= v <= p.upper, p.name
 
 

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from reducer_fmu.dynamics import channel_response, forced_response as dynamics, mesh_forces
-from reducer_fmu.excitation import tables as excitation, friction, stiffness
+from reducer_fmu.excitation import tables as excitation, friction
+from reducer_fmu.excitation import slice_stiffness
 from reducer_fmu.model.schema import with_overrides
 from reducer_fmu.model.units import RPM
 from reducer_fmu.structure.assembly import build_structure
@@ -153,7 +154,7 @@ def _fine_grid_centroids(model, phi, n_points=4000):
     for p in phi:
         k0 = math.floor(g.rb1 * p / g.pbt)
         s = g.s_start + g.rb1 * p - (k0 - np.arange(n_pairs))[:, None] * g.pbt - z[None, :] * math.tan(g.beta_b)
-        k = stiffness.slice_pair_stiffness(g, model.material, s, 1.0, n_quad=48)
+        k = slice_stiffness.slice_pair_stiffness(g, model.material, s, 1.0, n_quad=48)
         zc.append(np.sum(k * z) / np.sum(k))
         sc.append(np.sum(k * s) / np.sum(k))
     return np.array(zc), np.array(sc)

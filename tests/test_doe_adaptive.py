@@ -18,7 +18,7 @@ from harness.doe.adaptive import adaptive_study
 from harness.doe.study import FACTOR_PARAMETERS, HEADLINE_SEAT, assemble_study
 from harness.doe.report import write_outputs
 from harness.runup.settings import DEFAULT_SAMPLE_RATE
-from reducer_fmu.model.schema import RPM
+from reducer_fmu.model.units import RPM
 
 from doe_helpers import FMU_PARAMS, MESH_ANGLE
 

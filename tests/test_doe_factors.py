@@ -11,7 +11,7 @@ from harness.doe import metrics as metrics
 from harness.doe import worker as worker
 from harness.doe.design import StudyError, resolve_factors
 from harness.doe.study import FACTOR_PARAMETERS
-from reducer_fmu.model.schema import DEG, UM
+from reducer_fmu.model.units import DEG, UM
 
 from conftest import DEFAULT_MODEL
 from doe_helpers import FMU_PARAMS
@@ -79,7 +79,7 @@ def test_every_waviness_component_and_ra_are_factors_and_the_orders_follow_them(
     from harness.orders.model_orders import tracked_orders
     from reducer_fmu.fmu.variables import parameters_for
     from reducer_fmu.model.schema import load_model, with_overrides
-    from reducer_fmu.excitation.surface import excitation_period
+    from reducer_fmu.excitation.waviness import excitation_period
     from reducer_fmu.excitation.geometry import pair_geometry
 
     base = load_model(DEFAULT_MODEL)

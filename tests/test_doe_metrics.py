@@ -13,7 +13,7 @@ import pytest
 
 from harness.doe import metrics as metrics
 from harness.runup.settings import DEFAULT_SAMPLE_RATE
-from reducer_fmu.model.schema import RPM
+from reducer_fmu.model.units import RPM
 
 from doe_helpers import MESH_ANGLE, Z1
 

@@ -16,7 +16,8 @@ from reducer_fmu.excitation import tables as excitation
 from reducer_fmu.fmu.build import build_fmu
 from reducer_fmu.fmu.variables import parameters_for
 from reducer_fmu.excitation.geometry import pair_geometry
-from reducer_fmu.model.schema import RPM, load_model, with_overrides
+from reducer_fmu.model.units import RPM
+from reducer_fmu.model.schema import load_model, with_overrides
 
 from conftest import DEFAULT_MODEL
 from fmu_helpers import H, OUTPUTS, PARAMETER_RUN, rel_diff, run_script

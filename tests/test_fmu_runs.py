@@ -18,7 +18,7 @@ import pytest
 from reducer_fmu.dynamics import forced_response as dynamics
 from reducer_fmu.fmu.slave import EVReducer
 from reducer_fmu.fmu.state import STATE_SCHEMA
-from reducer_fmu.model.schema import RPM
+from reducer_fmu.model.units import RPM
 
 from conftest import ROOT
 from fmu_helpers import H, OUTPUTS, PRELUDE, finish, rel_diff, run_script, start_script

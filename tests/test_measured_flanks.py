@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from reducer_fmu.excitation import tables as excitation, measured_flanks as mf, waviness
+from reducer_fmu.excitation import flank_traces
 from reducer_fmu.model.conversion import ModelError
 from reducer_fmu.model.schema import load_model, with_overrides
 
@@ -23,9 +24,9 @@ MISSING = (4, 11, 12)
 
 
 def _synthetic(geometry, path, member=1, noise=0.05, seed=1, flank="left", comps=TRUE, offsets=True):
-    geo = mf.member_geometry(geometry, member)
+    geo = flank_traces.member_geometry(geometry, member)
     teeth = [t for t in range(1, geo.z_teeth + 1) if t not in MISSING]
-    pts = mf.trace_points(geo, teeth)
+    pts = flank_traces.trace_points(geo, teeth)
     u = (pts["tooth"] - 1) * geometry.pbt + pts["rho"]
     zt = geometry.z1 if member == 1 else geometry.z2
     eps = sum(waviness.waviness(u, pts["z"], c, geometry.pbt, zt, member) for c in comps)
@@ -36,13 +37,13 @@ def _synthetic(geometry, path, member=1, noise=0.05, seed=1, flank="left", comps
         _, idx = np.unique(keys, return_inverse=True)
         off, slope = rng.normal(size=idx.max() + 1) * 2e-6, rng.normal(size=idx.max() + 1) * 1e-4
         dev = dev + off[idx] + slope[idx] * (pts["position"] - pts["position"].mean())
-    return mf.write_traces(path, pts, dev, flank=flank, header="synthetic test traces"), geo
+    return flank_traces.write_traces(path, pts, dev, flank=flank, header="synthetic test traces"), geo
 
 
 @pytest.fixture(scope="module")
 def fitted(geometry, tmp_path_factory):
     path, geo = _synthetic(geometry, tmp_path_factory.mktemp("flanks") / "pinion.csv")
-    tr = mf.read_traces(path, geo, "left")
+    tr = flank_traces.read_traces(path, geo, "left")
     return tr, mf.fit_waviness(tr)
 
 
@@ -80,7 +81,7 @@ def test_fit_recovers_amplitudes_and_angles_from_noisy_traces_with_missing_teeth
 def test_gear_traces_fit_with_the_gear_convention(geometry, tmp_path):
     comps = (NS(pp=2.0e-6, waves_per_rev=93, theta=math.radians(25.0), phase=0.3),)
     path, geo = _synthetic(geometry, tmp_path / "gear.csv", member=2, comps=comps, flank="right")
-    fit = mf.fit_waviness(mf.read_traces(path, geo, "right"), max_components=1)
+    fit = mf.fit_waviness(flank_traces.read_traces(path, geo, "right"), max_components=1)
     got = fit.components[0]
     assert got.waves_per_rev == 93 and got.pp == pytest.approx(2.0e-6, rel=0.02)
     assert abs(math.degrees(got.theta) - 25.0) < 0.5
@@ -100,8 +101,8 @@ def test_malformed_csv_names_the_file_and_the_line(geometry, tmp_path, edit, mes
     path, geo = _synthetic(geometry, tmp_path / "good.csv", noise=0.0, offsets=False)
     bad = tmp_path / "bad.csv"
     bad.write_text(edit(path.read_text()))
-    with pytest.raises(mf.FlankFileError, match=r"bad\.csv: " + message):
-        mf.read_traces(bad, geo, "left")
+    with pytest.raises(flank_traces.FlankFileError, match=r"bad\.csv: " + message):
+        flank_traces.read_traces(bad, geo, "left")
 
 
 def test_malformed_csv_line_number_is_the_editors(geometry, tmp_path):
@@ -110,10 +111,10 @@ def test_malformed_csv_line_number_is_the_editors(geometry, tmp_path):
     lines[57] = lines[57].replace("profile", "profil")
     bad = tmp_path / "bad.csv"
     bad.write_text("\n".join(lines) + "\n")
-    with pytest.raises(mf.FlankFileError, match=r"bad\.csv: line 58: column trace"):
-        mf.read_traces(bad, geo, "left")
-    with pytest.raises(mf.FlankFileError, match="no point on the drive flank"):
-        mf.read_traces(path, geo, "right")
+    with pytest.raises(flank_traces.FlankFileError, match=r"bad\.csv: line 58: column trace"):
+        flank_traces.read_traces(bad, geo, "left")
+    with pytest.raises(flank_traces.FlankFileError, match="no point on the drive flank"):
+        flank_traces.read_traces(path, geo, "right")
 
 
 def _measured_model(tmp_path, csv_path, use):
@@ -142,7 +143,7 @@ def test_fitted_components_and_the_measured_map_drive_the_ste(model, geometry, t
         err = np.max(np.abs(fluct(results[use]) - fluct(st_true))) / np.ptp(st_true)
         assert err < 0.03, (use, err)
     # the map holds what the sinusoids do not: a local defect on one tooth shows in the map only
-    pts = mf.read_traces(path, mf.member_geometry(geometry, 1), "left")
+    pts = flank_traces.read_traces(path, flank_traces.member_geometry(geometry, 1), "left")
     text = path.read_text().splitlines()
     bump = []
     for line in text:

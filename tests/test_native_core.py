@@ -13,7 +13,7 @@ import pytest
 
 from reducer_fmu.fmu.native import resource as core_resource, binding as native_core
 from reducer_fmu.dynamics import forced_response as dynamics
-from reducer_fmu.model.schema import RPM
+from reducer_fmu.model.units import RPM
 
 from native_fmu_helpers import _ramp, rel_diff
 

@@ -17,7 +17,7 @@ import pytest
 
 from reducer_fmu.dynamics import forced_response as dynamics
 from reducer_fmu.fmu import variables as iface
-from reducer_fmu.model.schema import RPM
+from reducer_fmu.model.units import RPM
 
 from native_fmu_helpers import _variables, finish, rel_diff, start
 

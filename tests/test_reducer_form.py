@@ -167,7 +167,7 @@ def test_modal_damping_ratios_of_the_assembled_model_are_the_requested_ones(mode
     np.testing.assert_allclose(zeta, wanted, atol=1e-8)
     assert set(np.round(wanted, 6)) == {0.06, 0.02, 0.03}
     # the time integration's ratios: the requested ones plus the mesh damper's diagonal share
-    from reducer_fmu.dynamics.forced_response import modal_damping_ratios
+    from reducer_fmu.dynamics.modal_model import modal_damping_ratios
 
     res = modal_analysis(st)
     z_all = modal_damping_ratios(st, res)

@@ -11,6 +11,7 @@ from scipy.integrate import quad
 from scipy.optimize import brentq
 
 from reducer_fmu.excitation import stiffness as st
+from reducer_fmu.excitation import slice_stiffness as sst
 from reducer_fmu.excitation.geometry import contact_grid, load_angle, roll_distances
 
 
@@ -65,9 +66,9 @@ def test_hertz_closed_form(mat):
     L = 0.5e-3
     expected = math.pi * 2.06e11 * L / (4 * (1 - 0.3**2))  # 8.8897e7 N/m for 0.5 mm
     assert mat.E == 2.06e11 and mat.nu == 0.3
-    assert st.hertz_stiffness(mat, L) == pytest.approx(expected, rel=1e-14)
-    assert st.hertz_stiffness(mat, L) == pytest.approx(8.88967e7, rel=1e-5)
-    assert st.hertz_stiffness(mat, 2 * L) == pytest.approx(2 * expected, rel=1e-14)
+    assert sst.hertz_stiffness(mat, L) == pytest.approx(expected, rel=1e-14)
+    assert sst.hertz_stiffness(mat, L) == pytest.approx(8.88967e7, rel=1e-5)
+    assert sst.hertz_stiffness(mat, 2 * L) == pytest.approx(2 * expected, rel=1e-14)
 
 
 # ------------------------------------------------ reference 1: printed eqs. 10-12 in alpha
@@ -195,7 +196,7 @@ def test_pem_mu0_reduces_to_printed_eqs_10_12(g, mat, nq, member):
     """The code has only the friction form; at mu = 0 it must give eqs. 10-12 as printed."""
     L = 0.5e-3
     s = _sample_s(g)
-    got = st.tooth_compliances(g, mat, s, member, L, mu=0.0, n_quad=nq)
+    got = sst.tooth_compliances(g, mat, s, member, L, mu=0.0, n_quad=nq)
     for i, si in enumerate(s):
         kb, ks, ka = _printed_eqs(g, mat, si, member, L)
         assert got["bending"][i] == pytest.approx(kb, rel=1e-9)
@@ -208,7 +209,7 @@ def test_pem_mu0_reduces_to_printed_eqs_10_12(g, mat, nq, member):
 def test_pem_with_friction_against_quad_in_alpha(g, mat, nq, member, mu):
     L = 0.5e-3
     s = _sample_s(g)
-    got = st.tooth_compliances(g, mat, s, member, L, mu=mu, n_quad=nq)
+    got = sst.tooth_compliances(g, mat, s, member, L, mu=mu, n_quad=nq)
     for i, si in enumerate(s):
         kb, ks, ka = _friction_eqs_in_alpha(g, mat, si, member, L, mu)
         assert got["bending"][i] == pytest.approx(kb, rel=1e-9)
@@ -223,7 +224,7 @@ def test_pem_against_beam_in_physical_coordinate(g, mat, nq, member, mu):
     load direction and friction from the flank tangent; beam energies integrated in y."""
     L = 0.5e-3
     s = _sample_s(g)[[0, 3]]
-    got = st.tooth_compliances(g, mat, s, member, L, mu=mu, n_quad=nq)
+    got = sst.tooth_compliances(g, mat, s, member, L, mu=mu, n_quad=nq)
     for i, si in enumerate(s):
         kb, ks, ka = _beam_in_y(g, mat, si, member, L, mu)
         assert got["bending"][i] == pytest.approx(kb, rel=1e-7)
@@ -250,8 +251,8 @@ def test_friction_scales_shear_and_axial_exactly(g, mat, member):
     L, mu = 0.5e-3, 0.07
     s = np.linspace(g.s_start, g.s_end, 23)
     s = s[s != 0.0]
-    c0 = st.tooth_compliances(g, mat, s, member, L, mu=0.0)
-    c1 = st.tooth_compliances(g, mat, s, member, L, mu=mu)
+    c0 = sst.tooth_compliances(g, mat, s, member, L, mu=0.0)
+    c1 = sst.tooth_compliances(g, mat, s, member, L, mu=mu)
     a1 = load_angle(g, s, member)
     zeta = np.where(s < 0, 1.0, -1.0)
     np.testing.assert_allclose(c1["shear"] / c0["shear"], (1 - zeta * mu * np.tan(a1)) ** 2,
@@ -275,19 +276,19 @@ def test_friction_direction_from_kinematics(g):
     v_rel = w1 * rho1 - w2 * rho2  # along e
     pinion_towards_root = -np.sign(v_rel)  # friction on pinion along -sign(v_rel) e
     gear_towards_root = -np.sign(v_rel)  # reaction +sign(v_rel) e, and e points to the gear tip
-    np.testing.assert_array_equal(st.friction_sign(s), pinion_towards_root)
-    np.testing.assert_array_equal(st.friction_sign(s), gear_towards_root)
+    np.testing.assert_array_equal(sst.friction_sign(s), pinion_towards_root)
+    np.testing.assert_array_equal(sst.friction_sign(s), gear_towards_root)
 
 
 def test_mu_array_like_s_and_pitch_point(g, mat):
     s = np.array([-2e-3, -1e-3, 0.0, 1e-3, 2e-3])
     mu = np.array([0.03, 0.01, 0.2, 0.02, 0.04])
-    got = st.tooth_compliances(g, mat, s, 1, 1e-3, mu=mu)
+    got = sst.tooth_compliances(g, mat, s, 1, 1e-3, mu=mu)
     for i in range(len(s)):
-        one = st.tooth_compliances(g, mat, s[i:i + 1], 1, 1e-3, mu=mu[i])
+        one = sst.tooth_compliances(g, mat, s[i:i + 1], 1, 1e-3, mu=mu[i])
         assert got["bending"][i] == pytest.approx(one["bending"][0], rel=1e-14)
     # at the pitch point sliding vanishes: zeta = 0, friction has no effect
-    zero = st.tooth_compliances(g, mat, s[2:3], 1, 1e-3, mu=0.0)
+    zero = sst.tooth_compliances(g, mat, s[2:3], 1, 1e-3, mu=0.0)
     assert got["bending"][2] == pytest.approx(zero["bending"][0], rel=1e-14)
 
 
@@ -298,7 +299,7 @@ def test_sainsot_polynomial_by_hand():
     #    = -0.022296 - 0.0079944 - 0.009206 + 0.095404 + 0.0542 + 6.8045 = 6.9146076
     # Q* = -6.2042e-5*400 + 9.0889e-3*4 - 4.0964e-4*40 + 7.8297e-3*20 - 0.1472*2 + 0.6904
     #    = -0.0248168 + 0.0363556 - 0.0163856 + 0.156594 - 0.2944 + 0.6904 = 0.5477472
-    lq = st.sainsot_coefficients(2.0, 0.05)
+    lq = sst.sainsot_coefficients(2.0, 0.05)
     assert lq[0] == pytest.approx(6.9146076, rel=1e-12)
     assert lq[3] == pytest.approx(0.5477472, rel=1e-12)
 
@@ -307,7 +308,7 @@ def test_sainsot_polynomial_by_hand():
 def test_body_parameters_geometry(g, member):
     rb, a2, rf = _member(g, member)
     s = _sample_s(g)
-    p = st.body_parameters(g, s, member)
+    p = sst.body_parameters(g, s, member)
     assert p["in_range"]
     # u_f: where the load line through the contact point crosses the centre line (x = 0)
     for i, si in enumerate(s):
@@ -329,38 +330,38 @@ def test_body_parameters_geometry(g, member):
 @pytest.mark.parametrize("member", [1, 2])
 def test_body_compliance_eq16(g, mat, member):
     s = _sample_s(g)
-    p = st.body_parameters(g, s, member)
+    p = sst.body_parameters(g, s, member)
     a1 = load_angle(g, s, member)
     L = 1e-3
     u = p["u_f"] / p["S_f"]
     expected = (np.cos(a1) ** 2 / (mat.E * L)
                 * (p["L"] * u**2 + p["M"] * u + p["P"] * (1 + p["Q"] * np.tan(a1) ** 2)))
-    np.testing.assert_allclose(st.body_compliance(g, mat, s, member, L), expected, rtol=1e-13)
+    np.testing.assert_allclose(sst.body_compliance(g, mat, s, member, L), expected, rtol=1e-13)
     # the body softens as the load moves away from the root (u_f grows with the arm)
-    c = st.body_compliance(g, mat, np.linspace(g.s_start, g.s_end, 50), member, L)
+    c = sst.body_compliance(g, mat, np.linspace(g.s_start, g.s_end, 50), member, L)
     assert np.all(np.diff(c) > 0) if member == 1 else np.all(np.diff(c) < 0)
 
 
 def test_body_outside_fitted_range_warns(g, mat):
     thin = replace(g, r_int1=g.rf1 / 10.0)  # h_f = 10 > 7
     with pytest.warns(RuntimeWarning, match="outside the range"):
-        st.body_compliance(thin, mat, np.array([0.0]), 1, 1e-3)
+        sst.body_compliance(thin, mat, np.array([0.0]), 1, 1e-3)
 
 
 # ------------------------------------------------------------------------- eq. 17
 def test_pair_stiffness_is_eq17_and_zero_outside_path(g, mat):
     L, mu = 0.5e-3, 0.04
     s = np.array([g.s_start - 1e-4, g.s_start, -1e-3, 1e-3, g.s_end - 1e-9, g.s_end, 1.0])
-    k = st.slice_pair_stiffness(g, mat, s, L, mu=mu)
+    k = sst.slice_pair_stiffness(g, mat, s, L, mu=mu)
     assert k[0] == 0.0 and k[-2] == 0.0 and k[-1] == 0.0
     on = slice(1, 5)
-    comp = 1.0 / st.hertz_stiffness(mat, L)
+    comp = 1.0 / sst.hertz_stiffness(mat, L)
     for member in (1, 2):
-        c = st.tooth_compliances(g, mat, s[on], member, L, mu=mu)
-        comp = comp + c["bending"] + c["shear"] + c["axial"] + st.body_compliance(g, mat, s[on], member, L)
+        c = sst.tooth_compliances(g, mat, s[on], member, L, mu=mu)
+        comp = comp + c["bending"] + c["shear"] + c["axial"] + sst.body_compliance(g, mat, s[on], member, L)
     np.testing.assert_allclose(k[on], 1.0 / comp, rtol=1e-13)
     # proportional to the slice width (every term of eq. 17 is 1/L)
-    np.testing.assert_allclose(st.slice_pair_stiffness(g, mat, s, 2 * L, mu=mu), 2 * k, rtol=1e-12)
+    np.testing.assert_allclose(sst.slice_pair_stiffness(g, mat, s, 2 * L, mu=mu), 2 * k, rtol=1e-12)
 
 
 def test_interpolated_grid_matches_direct(g, mat, phi_rev, n_slices):
@@ -380,7 +381,7 @@ def test_interpolated_grid_matches_direct(g, mat, phi_rev, n_slices):
         k = st.slice_stiffness_on_grid(g, mat, grid, mu_arg)
         assert np.all(k[~on] == 0.0)
         for j in sample:
-            f = lambda s: float(st.slice_pair_stiffness(g, mat, np.array([s]), grid.width,
+            f = lambda s: float(sst.slice_pair_stiffness(g, mat, np.array([s]), grid.width,
                                                         mu=np.array([mu_direct(s)]))[0])
             ref = quad(f, lo.ravel()[j], hi.ravel()[j], points=[0.0] if lo.ravel()[j] < 0 < hi.ravel()[j] else None,
                        epsrel=1e-10)[0] / (2 * half)
@@ -398,7 +399,7 @@ def test_mean_km_is_slice_curve_integral(g, mat):
     (n_slices / pbt) int k_slice(s) ds, whatever the helix (conservation of the slice sum)."""
     n = 8
     L = g.b / n
-    ref = n / g.pbt * quad(lambda s: float(st.slice_pair_stiffness(g, mat, np.array([s]), L)[0]),
+    ref = n / g.pbt * quad(lambda s: float(sst.slice_pair_stiffness(g, mat, np.array([s]), L)[0]),
                            g.s_start, g.s_end, epsabs=0, epsrel=1e-10)[0]
     phi = (np.arange(4096) + 0.5) * g.mesh_angle / 4096
     for gg in (g, _spur_equivalent(g)):
@@ -452,8 +453,8 @@ def test_friction_effect_direction(g, mat, phi_rev, n_slices):
     L = g.b / n_slices
     s = np.linspace(g.s_start, g.s_end, 201)[:-1]
     s = s[s != 0.0]
-    k0 = st.slice_pair_stiffness(g, mat, s, L)
-    k1 = st.slice_pair_stiffness(g, mat, s, L, mu=0.05)
+    k0 = sst.slice_pair_stiffness(g, mat, s, L)
+    k1 = sst.slice_pair_stiffness(g, mat, s, L, mu=0.05)
     assert np.all(k1[s < 0] > k0[s < 0]) and np.all(k1[s > 0] < k0[s > 0])
     for gg in (g, _spur_equivalent(g)):
         km0, _, _ = st.mesh_stiffness(gg, mat, phi_rev, n_slices)

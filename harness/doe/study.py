@@ -201,7 +201,7 @@ def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, 
     """
     from reducer_fmu.fmu.build import read_build_info
     from reducer_fmu.excitation.geometry import pair_geometry
-    from reducer_fmu.excitation.surface import excitation_period
+    from reducer_fmu.excitation.waviness import excitation_period
 
     max_samples = max(int(samples), DEFAULT_MAX_SAMPLES) if max_samples is None else max_samples
     if int(samples) != samples or samples < 2:

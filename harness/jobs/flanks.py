@@ -88,17 +88,17 @@ def components_toml(fit, member: str) -> str:
 def run(args) -> int:
     import sys
 
-    from reducer_fmu.excitation import measured_flanks as mf
+    from reducer_fmu.excitation import flank_traces, measured_flanks as mf
     from reducer_fmu.excitation.geometry import pair_geometry
     from reducer_fmu.model.schema import load_model
 
     model = load_model(args.model)
     member = 1 if args.member == "pinion" else 2
-    geo = mf.member_geometry(pair_geometry(model.pair), member)
+    geo = flank_traces.member_geometry(pair_geometry(model.pair), member)
     try:
-        tr = mf.read_traces(args.traces, geo, args.drive_flank)
+        tr = flank_traces.read_traces(args.traces, geo, args.drive_flank)
         fit = mf.fit_waviness(tr, max_components=args.max_components)
-    except mf.FlankFileError as exc:
+    except flank_traces.FlankFileError as exc:
         print(f"reducer flanks: error: {exc}", file=sys.stderr)
         return 2
     out = Path(args.out)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from reducer_fmu.model.schema import RPM
+from reducer_fmu.model.units import RPM
 
 from harness.orders import peaks as order_peaks, spectra as order_spectra
 from harness.orders.campbell_diagram import campbell

@@ -88,7 +88,7 @@ def fmu_dynamic_model(fmu_path, model):
 
 def modal_table(model):
     """Natural frequencies (Hz), descriptions and modal damping ratios of the model's structure."""
-    from reducer_fmu.dynamics.forced_response import modal_damping_ratios
+    from reducer_fmu.dynamics.modal_model import modal_damping_ratios
     from reducer_fmu.structure.assembly import build_structure
     from reducer_fmu.structure.modal import modal_analysis
 

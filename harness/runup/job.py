@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reducer_fmu.model.schema import RPM
+from reducer_fmu.model.units import RPM
 
 from harness.orders import model_orders
 from .analysis import analyse, analysis_band_hz, order_sections, processing_settings

@@ -16,10 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-# FlankFileError, trace_points and write_traces are not used here: importable from this
-# module as before the split (the flanks job, the example and the tests call them as mf.*)
-from .flank_traces import (FlankFileError, MemberGeometry, Traces, member_geometry,  # noqa: F401
-                           profile_spacing, read_traces, trace_points, write_traces)
+from .flank_traces import MemberGeometry, Traces, member_geometry, profile_spacing, read_traces
 from .geometry import PairGeometry
 from .waviness_fit import FlankFit, fit_waviness, fitted_values
 

@@ -20,10 +20,6 @@ import numpy as np
 
 from .geometry import PairGeometry, contact_grid
 from .slice_stiffness import pair_stiffness_signed
-# not used here: the slice stiffness's public names, importable from this module as before
-# the split (the tests call them as stiffness.*)
-from .slice_stiffness import (body_compliance, body_parameters, friction_sign, hertz_stiffness,  # noqa: F401
-                              sainsot_coefficients, slice_pair_stiffness, tooth_compliances)
 
 # ISO 6336-1 method B, q' coefficients C1..C9 (method.md section 1).
 ISO_C = (0.04723, 0.15551, 0.25791, -0.00635, -0.11654, -0.00193, -0.24188, 0.00529, 0.00182)

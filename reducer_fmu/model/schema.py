@@ -24,9 +24,6 @@ from reducer_fmu.model.consistency import check_consistency
 from reducer_fmu.model.conversion import ModelError, build_table, type_name
 from reducer_fmu.model.data_files import file_digest, referenced_files, resolve_files
 from reducer_fmu.model.keys import SCHEMA
-# the display units stay importable from here, where tests/test_fmu.py, test_native_fmu.py
-# and test_doe_runner.py import them (their home is .units)
-from reducer_fmu.model.units import DEG, MM, RPM, UM  # noqa: F401
 
 DEFAULT_MODEL = "models/ev_reducer.toml"  # the model every job defaults to, relative to the repository root
 

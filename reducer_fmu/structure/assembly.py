@@ -51,7 +51,7 @@ from pathlib import Path
 import numpy as np
 
 from reducer_fmu.excitation.geometry import pair_geometry
-from reducer_fmu.model.schema import ModelError
+from reducer_fmu.model.conversion import ModelError
 from .bearing import Bearing
 from .beam import ShaftElement
 from .damping import structural_damping
@@ -63,9 +63,6 @@ from .housing_files import load_housing_matrices
 from .mesh import mesh_element
 from .mesh_stiffness import mean_mesh_stiffness
 from .reducer_assembly import build_reducer_structure
-# the study form's pieces, read as assembly.<name> (tests/test_assembly.py)
-from .damping import rayleigh_coefficients  # noqa: F401
-from .mesh_stiffness import mesh_cycle_angles  # noqa: F401
 
 
 def housing_params(housing) -> HousingParams:

@@ -46,7 +46,6 @@ from .gear_train import seat_positions
 from .mesh_stiffness import mean_mesh_stiffness
 from .model_parameters import (BEARING_PARAMETERS, Parameter, _bearing_keys, _split_key, apply_parameters,
                                parameter_values)
-from .model_parameters import get_raw  # noqa: F401 - calibration.get_raw: read by the tests
 from .reducer_calibration import REDUCER_PARAMETERS, LinearObjective, identifiability
 
 CALIBRATED_MARK = "CALIBRATED by reducer calibrate against the study's modal table"

@@ -36,7 +36,7 @@ from __future__ import annotations
 import numpy as np
 
 from reducer_fmu.excitation.geometry import pair_geometry
-from reducer_fmu.model.schema import ModelError
+from reducer_fmu.model.conversion import ModelError
 from .bearing import Bearing
 from .beam import ShaftElement
 from .beam_section import section_properties

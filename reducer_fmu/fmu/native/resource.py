@@ -131,7 +131,7 @@ def damping_basis(model, dm, structure=None) -> DampingBasis:
     """
     from threadpoolctl import threadpool_limits
 
-    from reducer_fmu.dynamics.forced_response import modal_damping_ratios
+    from reducer_fmu.dynamics.modal_model import modal_damping_ratios
     from reducer_fmu.model.schema import with_overrides
     from reducer_fmu.structure.assembly import build_structure
     from reducer_fmu.structure.modal import modal_analysis
