@@ -63,6 +63,8 @@ def _copy_tree(dest: Path) -> None:
     ("reducer_fmu/dynamics/steady_state.py", "import harness.orders.spectra", "harness-over-reducer_fmu"),
     # one job package importing another
     ("harness/cycle/trace.py", "import harness.doe.design", "harness-chain"),
+    # inside a package: the table reads reaching up to the step that uses them
+    ("reducer_fmu/dynamics/table_lookup.py", "from reducer_fmu.dynamics import forced_response", "reducer_fmu.dynamics"),
 ])
 def test_a_planted_upward_import_breaks_a_contract(tmp_path, module, planted, contract):
     _copy_tree(tmp_path)
