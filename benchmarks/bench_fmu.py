@@ -86,7 +86,7 @@ one = {k: min(run(d, h)[0] for _ in range(repeats)) for k, d in dirs.items()}
 per = {k: (best[k] - one[k]) / (steps - 1) for k in dirs}
 
 # where the time goes without FMI: the C core through ctypes, the pythonfmu slave directly
-from reducer_fmu import core_resource, native_core
+from reducer_fmu.fmu.native import binding as native_core, resource as core_resource
 from reducer_fmu.fmu.slave import EVReducer
 n = steps
 speed = np.interp(np.arange(n) * h, [0.0, duration], [rpm0 * rpm, rpm1 * rpm])

@@ -68,7 +68,8 @@ for _ in range(repeats):
 per = {k: (best[k] - one[k]) / (steps - 1) for k in best}
 
 # without FMI: numpy's step and the C core's step in a Python loop
-from reducer_fmu import core_resource, dynamics, excitation, native_core
+from reducer_fmu import dynamics, excitation
+from reducer_fmu.fmu.native import binding as native_core, resource as core_resource
 from reducer_fmu.model.schema import load_model
 res_dir = dirs["python"] + "/resources"
 info = json.load(open(res_dir + "/build_info.json"))

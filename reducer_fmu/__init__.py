@@ -17,7 +17,7 @@ in pyproject.toml, checked by tests/test_layout.py):
 The fmpy harness (order tracking, the jobs, the ``reducer`` command) is :mod:`harness`, above
 all of these. Units are SI inside; mm, um and rpm only at the edges, always labelled.
 """
-# Enters the FMU caches' keys (harness.runup.job.cached_fmu): an FMU built under another
+# Enters the FMU caches' keys (harness.runup.fmu_cache.cached_fmu): an FMU built under another
 # layout of the package is never reused.
 LAYOUT_VERSION = 2
 

@@ -1,6 +1,6 @@
 """The pythonfmu FMU with the nonlinear mesh and on the coast flank, through fmpy (issue 12).
 
-Runs in a fresh interpreter (as tests/test_fmu.py does): a torque reversal +50 -> -50 N.m
+Runs in a fresh interpreter (as tests/test_fmu_runs.py does): a torque reversal +50 -> -50 N.m
 at 3000 rpm with ``nonlinear_mesh = true`` must reach its stop time with finite outputs and
 count the impact; the linear mesh must take the coast flank and refuse |T| below the tables
 with a message that names the nonlinear mesh.

@@ -48,7 +48,7 @@ def dm_nl(model, default_tables):
 @pytest.fixture(scope="module")
 def dm_lin(dm_nl):
     # the linear mesh model of the same build: its coast flank uses the mesh input's vectors
-    # and not the contact law (reducer_fmu.dynamics.mesh_step.with_flanks builds the same mesh input)
+    # and not the contact law (reducer_fmu.dynamics.both_flanks.with_flanks builds the same mesh input)
     return dataclasses.replace(dm_nl, mesh_model="linear")
 
 

@@ -2,8 +2,8 @@
 
 ``reducer cycle [MODEL | --fmu PATH] --input trace.csv --out DIR`` reads the trace
 (:mod:`harness.cycle.trace`: layout, checks, resampling), builds or loads the FMU as the
-run-up does (:func:`harness.runup.job.model_and_fmu`, ``--fmu-kind``), drives it with
-fmpy on a uniform communication grid (default :data:`harness.runup.job.DEFAULT_SAMPLE_RATE`,
+run-up does (:func:`harness.runup.fmu_model.model_and_fmu`, ``--fmu-kind``), drives it with
+fmpy on a uniform communication grid (default :data:`harness.runup.settings.DEFAULT_SAMPLE_RATE`,
 50 kHz) and writes to DIR:
 
 * ``cycle.npz``: every recorded FMU output over time (the speed and torque inputs, the

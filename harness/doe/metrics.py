@@ -117,7 +117,7 @@ def sampling_plan(speed: float, mesh_angle: float, period: float, settling_s: fl
     min_mesh_cycles : the window holds at least this many mesh cycles (and whole periods).
     min_sample_rate : the sample rate is the lowest one >= this (Hz) with an integer
         number of samples per mesh cycle (at least 2); ``reducer doe`` passes the run-up's
-        (:data:`harness.runup.job.DEFAULT_SAMPLE_RATE`, the one place it is set).
+        (:data:`harness.runup.settings.DEFAULT_SAMPLE_RATE`, the one place it is set).
     coarse_settling : settle with steps of one mesh cycle (module docstring); False:
         at the window step.
 

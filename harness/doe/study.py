@@ -196,7 +196,7 @@ def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, 
     Parameters are the command's options (rpm, N.m, s, Hz). ``design_size``: runs of the
     nested design to generate (default ``max_samples``; more when runs.csv holds an
     earlier, larger budget's runs). ``fmu_kind``: the FMU built from the model when no
-    ``fmu_path`` is given (:data:`harness.runup.job.FMU_KINDS`). Raises OptionError or
+    ``fmu_path`` is given (:data:`harness.runup.fmu_cache.FMU_KINDS`). Raises OptionError or
     :class:`harness.doe.design.StudyError` for options that cannot work.
     """
     from reducer_fmu.fmu.build import read_build_info

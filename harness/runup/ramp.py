@@ -227,7 +227,7 @@ def simulate_in_process(dm, signal: np.ndarray, outputs=None) -> np.ndarray:
     structured array like fmpy's (``time``, ``motor_speed`` and ``outputs``), one row per
     communication point; ``outputs`` default to the model's acceleration channels (seats, then
     sensors). Each step holds the inputs of its start, as the FMU does; the
-    FMU equals this in-process model bit for bit (tests/test_fmu.py), so tests and
+    FMU equals this in-process model bit for bit (tests/test_fmu_runs.py), so tests and
     studies that need many run-ups can skip the FMI layer.
     """
     from reducer_fmu.dynamics import forced_response as dynamics

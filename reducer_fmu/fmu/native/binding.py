@@ -4,7 +4,7 @@
 the native FMU's binary links it with the FMI layer, and the pythonfmu FMU carries it
 as ``resources/libevr_core.so`` so that its slave steps in C (:class:`Core`) with the
 numpy path of :mod:`reducer_fmu.dynamics.forced_response` as the fallback when no compiled core loads.
-Both paths agree to 1e-12 (tests/test_native_fmu.py); they are not bit-identical
+Both paths agree to 1e-12 (tests/test_native_core.py); they are not bit-identical
 (summation order differs).
 
 :class:`Core` owns one C model (parsed from resource bytes, :mod:`reducer_fmu.fmu.native.resource`)

@@ -72,7 +72,7 @@ mesh block    int32 x 8: mesh model at build (0 linear, 1 nonlinear), has_law, h
               has_coast: ste_mean (n_torque*n_speed), loss (n_torque*n_speed, n_angle),
                        STE fluctuation (n_torque*n_speed, n_angle), r_cx (2, n_cx),
                        per coast column (n_cx): gamma (n), switch group (1), table (n_torque*n_speed, n_angle)
-                                                                          (mesh_step.CoastTables)
+                                                                          (both_flanks.CoastTables)
 bytes         end marker "EVREND01"
 """
 
