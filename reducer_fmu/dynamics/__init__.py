@@ -14,11 +14,11 @@
 
 Nothing here knows about FMI. SI throughout; accelerations m/s2.
 """
-import lazy_loader
+from reducer_fmu import _lazy
 
 # public name -> its module, imported on first use: importing a package costs nothing,
 # and no __init__ imports its own modules (the import contracts see the real edges)
-__getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
+__getattr__, __dir__, __all__ = _lazy.attach(__name__, submod_attrs={
     "modal_model": ["build_dynamic_model", "DynamicModel", "InputError", "modal_damping_ratios",
                    "DEFAULT_CUTOFF_HZ", "SCALAR_OUTPUTS", "STATE_SIZE_FIXED"],
     "forced_response": ["step", "simulate", "initial_state", "propagator", "outputs",

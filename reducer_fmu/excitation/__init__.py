@@ -14,11 +14,11 @@ One module per concept, in the order of the chain:
 
 Units SI (m, N, rad, rad/s); the tables' arrays and axes are documented in :mod:`.tables`.
 """
-import lazy_loader
+from reducer_fmu import _lazy
 
 # public name -> its module, imported on first use: importing a package costs nothing,
 # and no __init__ imports its own modules (the import contracts see the real edges)
-__getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
+__getattr__, __dir__, __all__ = _lazy.attach(__name__, submod_attrs={
     "tables": ["build_tables", "build_tables_at", "load_tables", "save_tables", "TABLE_FORMAT",
               "mesh_context", "operating_state", "MeshContext"],
     "geometry": ["pair_geometry", "PairGeometry", "contact_grid", "ContactGrid"],

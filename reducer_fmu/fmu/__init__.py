@@ -10,11 +10,11 @@
 * the native FMU: the C core and FMI layer with their ctypes binding and resource writer in
   :mod:`.native`, its build :mod:`.native_build` (:func:`build_native_fmu`).
 """
-import lazy_loader
+from reducer_fmu import _lazy
 
 # public name -> its module, imported on first use: importing a package costs nothing,
 # and no __init__ imports its own modules (the import contracts see the real edges)
-__getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
+__getattr__, __dir__, __all__ = _lazy.attach(__name__, submod_attrs={
     "build": ["build_fmu", "read_build_info"],
     "native_build": ["build_native_fmu", "rewrite_resource"],
     "variables": ["parameters_for", "model_outputs"],

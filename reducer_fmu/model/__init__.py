@@ -9,11 +9,11 @@ Every other layer reads a :class:`Model`; nothing here imports the rest of the p
 * :data:`MM`, :data:`UM`, :data:`DEG`, :data:`RPM`: the display units of the file's keys in SI (:mod:`.units`);
 * :mod:`.csv_data`: the convention of the measured-data CSV files (comments, header, line numbers).
 """
-import lazy_loader
+from reducer_fmu import _lazy
 
 # public name -> its module, imported on first use: importing a package costs nothing,
 # and no __init__ imports its own modules (the import contracts see the real edges)
-__getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
+__getattr__, __dir__, __all__ = _lazy.attach(__name__, submod_attrs={
     "schema": ["DEFAULT_MODEL", "Model", "load_model", "parse_model", "with_overrides", "model_hash",
               "coast_surface"],
     "conversion": ["ModelError"],

@@ -13,11 +13,11 @@ forms: :mod:`.assembly` (the study form, and :func:`build_structure` for either)
 study's modal table: :mod:`.model_parameters` (what is identified), :mod:`.reducer_calibration`
 (the reducer form's objective) and :mod:`.calibration` (the search). SI throughout.
 """
-import lazy_loader
+from reducer_fmu import _lazy
 
 # public name -> its module, imported on first use: importing a package costs nothing,
 # and no __init__ imports its own modules (the import contracts see the real edges)
-__getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
+__getattr__, __dir__, __all__ = _lazy.attach(__name__, submod_attrs={
     "assembly": ["build_structure"],
     "global_assembly": ["Structure", "SEAT_ORDER"],
     "mesh_stiffness": ["mean_mesh_stiffness"],

@@ -11,11 +11,11 @@ the superelement and its files (method.md eq. 36, docs/structure.md).
 The file names of the four build modules enter the stored superelements' input hash
 (:func:`.superelement.code_digest`): renaming one invalidates the shipped superelement.
 """
-import lazy_loader
+from reducer_fmu import _lazy
 
 # public name -> its module, imported on first use: importing a package costs nothing,
 # and no __init__ imports its own modules (the import contracts see the real edges)
-__getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
+__getattr__, __dir__, __all__ = _lazy.attach(__name__, submod_attrs={
     "superelement": ["Superelement"],
     "superelement_lookup": ["housing_superelement", "superelement_path"],
     "superelement_io": ["read_superelement", "write_superelement", "SuperelementError"],
