@@ -63,7 +63,11 @@ def _emit(text: str) -> None:
 
 def cheap(name: str, fn, *args, **kwargs) -> None:
     """A block that takes seconds: always evaluated. ``name`` names it in reports."""
+    import time
+
+    t0 = time.process_time()
     _emit(fn(*args, **kwargs))
+    _say(f"{name}: {time.process_time() - t0:.1f} s CPU")
 
 
 def slow(name: str, fn, *args, **kwargs) -> None:

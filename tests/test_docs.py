@@ -1,0 +1,51 @@
+"""The figures in the docs stay true: scripts/refresh_docs.py regenerates them, its check mode catches a stale one.
+
+Every number table of README.md and docs/*.md sits between cog markers whose generator
+calls scripts/doc_tables.py; ``--check --cheap`` reruns the cheap blocks (seconds) and
+compares. Slow blocks (run-ups, DOEs, sweeps: minutes) are left to
+``python scripts/refresh_docs.py`` itself.
+"""
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+SCRIPT = ROOT / "scripts" / "refresh_docs.py"
+
+
+def _refresh(*args, cwd=ROOT):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+    return subprocess.run([sys.executable, str(SCRIPT), *map(str, args)], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=600)
+
+
+def test_cheap_blocks_of_the_repository_are_current():
+    """Every cheap block of README.md and docs/*.md equals what its generator prints today."""
+    r = _refresh("--check", "--cheap")
+    assert r.returncode == 0, f"stale or failing doc blocks (run python scripts/refresh_docs.py --cheap):\n{r.stdout}\n{r.stderr}"
+
+
+def test_check_names_the_file_and_block_of_a_changed_number(tmp_path):
+    """One number of a cheap table changed in a copy of a doc: check mode exits 1, names file and block, writes nothing."""
+    doc = (ROOT / "docs" / "usage.md").read_text()
+    row = "| 70 | waviness pinion q=70 | waviness |"
+    assert row in doc, "the tracked-orders table of docs/usage.md no longer has the row this test edits"
+    copy = tmp_path / "usage.md"
+    edited = doc.replace(row, "| 71 | waviness pinion q=70 | waviness |", 1)
+    copy.write_text(edited)
+    r = _refresh("--check", "--cheap", copy, cwd=tmp_path)
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "usage.md" in r.stdout and "block 'tracked-orders' (cheap) differs" in r.stdout, r.stdout
+    assert "-| 71 |" in r.stdout and "+| 70 |" in r.stdout, r.stdout  # the diff shows the number
+    assert copy.read_text() == edited  # check mode rewrites nothing
+    # and without --check the same call puts the generated number back
+    r = _refresh("--cheap", copy, cwd=tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert copy.read_text() == doc
+
+
+def test_readme_is_short():
+    n = len((ROOT / "README.md").read_text().splitlines())
+    assert n <= 160, f"README.md has {n} lines; keep it to ~150 and move reference material to docs/usage.md"
