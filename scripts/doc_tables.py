@@ -7,9 +7,11 @@ module through :func:`cheap` or :func:`slow`::
     ...the table, as the function printed it...
     <!-- [[[end]]] -->
 
-``cheap`` blocks take seconds (they run the project's code in this process); ``slow`` blocks
-run a real command for minutes (a run-up, a DOE, a sweep) in a subprocess, timed with
-``/usr/bin/time -v`` when it exists, with its files kept under ``build/docs-runs/<key>/``.
+``cheap`` blocks take seconds (they run the project's code in this process: a command's
+function with the command's arguments, or a test's helper); ``slow`` blocks run the real
+command in a subprocess (a run-up, a DOE, a sweep: minutes; a benchmark that needs its own
+thread settings), timed with ``/usr/bin/time -v`` when it exists, its files kept under
+``build/docs-runs/<key>/``. Timings, dates and load averages appear only in slow blocks.
 ``python scripts/refresh_docs.py`` reruns them all and rewrites the blocks;
 ``--cheap`` evaluates only the cheap ones (a slow block then gives back its previous text
 unchanged), ``--reuse`` takes a slow command's files from an earlier run in
@@ -343,8 +345,7 @@ def modes_table() -> str:
             + table(("mode", "Hz", "description", "mode", "Hz", "description"), rows)
             + f"\nModes 21-40: {rest[0][1] / 1e3:.1f} - {rest[-1][1] / 1e3:.1f} kHz, {n_wall} of the 20 "
               f"\"housing wall\". The housing alone on its mounts: "
-            + ", ".join(f"{f:.0f}" for _, f, _ in housing[:7]) + " Hz (" + "; ".join(
-                f"{k}: {d}" for k, _, d in housing[:7]) + ").\n")
+            + ", ".join(f"{f:.0f} Hz ({d})" for _, f, d in housing[:7]) + ".\n")
 
 
 def plate_table() -> str:
@@ -504,26 +505,26 @@ def runup_maxima_table() -> str:
     res, st = _resonances(r), _resonances(rs)
     cur, old = _maxima(res), _maxima(st)
     locs = list(dict.fromkeys(loc for loc, _ in cur))
+    modes = {}
 
     def cell(v):
         amp, rpm, top = v
-        txt = f"{amp:.2f} ({rpm:.0f} rpm"
         if top is not None and abs(top["rpm"] - rpm) < 30:
-            txt += f", {top['natural_frequency_hz']:.0f} Hz {top['mode_description']}"
-        elif top is None or abs(top["rpm"] - rpm) >= 30:
-            txt += ", ramp end" if rpm > res["rpm_to"] - 100 else ""
-        return txt + ")"
+            modes[top["mode"]] = (top["natural_frequency_hz"], top["mode_description"])
+            return f"{amp:.2f} ({rpm:.0f} rpm, mode {top['mode']})"
+        return f"{amp:.2f} ({rpm:.0f} rpm, ramp end)" if rpm > res["rpm_to"] - 100 else f"{amp:.2f} ({rpm:.0f} rpm)"
 
     rows = []
     for loc in locs:
         before = " / ".join(f"{old[(loc, d)][0]:.2f}" for d in "XYZ") if (loc, "X") in old else "-"
         rows.append((loc, *(cell(cur[(loc, d)]) for d in "XYZ"), before))
-    return (made_by(f"{_runup_cmd(out='DIR')}, then `resonances.json` (`channels`: `max_amplitude_m_per_s2`, "
-                    f"`rpm_at_max`, `peaks`)", r)
-            + f"Ramp {res['duration_s']:.1f} s (study form: {st['duration_s']:.2f} s); the mode is the one the "
-              "largest peak sits on, named where the maximum is that peak. Last column: the study form "
-              f"`{STUDY_MODEL}` (`{_runup_cmd(STUDY_MODEL, 'DIR')}`, {rs.when}).\n\n"
-            + table(("location", "X", "Y", "Z", "study form (X / Y / Z)"), rows))
+    legend = "; ".join(f"{k}: {f:.0f} Hz, {d}" for k, (f, d) in sorted(modes.items()))
+    return (made_by(_runup_cmd(out="DIR"), r, note="; `resonances.json`, `channels`: `max_amplitude_m_per_s2`, "
+                    "`rpm_at_max` and the peak at the maximum")
+            + f"Ramp {res['duration_s']:.1f} s. Last column: the study form, `{_runup_cmd(STUDY_MODEL, 'DIR')}` "
+              f"(run {rs.when}; ramp {st['duration_s']:.2f} s).\n\n"
+            + table(("location", "X", "Y", "Z", "study form (X / Y / Z)"), rows)
+            + f"\nModes (the peak at the maximum): {legend}.\n")
 
 
 MOUNT_LINE = "translational_stiffness_n_per_m = [5.0e8, 5.0e8, 5.0e8]"

@@ -76,8 +76,10 @@ def blocks(text: str) -> list[Block]:
 
 def process(path: Path, text: str) -> str:
     """The file with every block regenerated (cog in this process)."""
-    from cogapp import Cog
-
+    try:
+        from cogapp import Cog
+    except ImportError:
+        raise SystemExit("refresh_docs: needs cogapp (pip install cogapp, or pip install \".[test]\")")
     cog = Cog()
     cog.options.include_path = [str(HERE)]
     return cog.process_string(text, fname=str(path))
