@@ -463,7 +463,11 @@ def runup_job_table() -> str:
                      f"{len(res['orders_tracked'])} orders x {len(res['channels'])} channels"),
             ("FMU build", f"{res['fmu_build_seconds']:.0f} s (cached by model hash after the first)"),
             ("FMU simulation", f"{res['simulation_seconds']:.0f} s"),
-            ("analysis", f"{res['analysis_seconds']:.0f} s (then plots, UFF/npz files and report)")]
+            ("analysis", f"{res['analysis_seconds']:.0f} s")]
+    m = re.search(r"total ([\d.]+) s", r.stdout)
+    if m:
+        rest = float(m.group(1)) - res["fmu_build_seconds"] - res["simulation_seconds"] - res["analysis_seconds"]
+        rows.append(("plots, UFF/npz files, report", f"{rest:.0f} s (the job's own total: {float(m.group(1)):.0f} s)"))
     if tv:
         rows += [("wall, whole command", minsec(tv["wall_s"])),
                  ("CPU (user + system)", f"{tv['user_s'] + tv['sys_s']:.0f} s"),
