@@ -546,16 +546,19 @@ def mounts_table() -> str:
     locs = list(dict.fromkeys(loc for loc, _ in first))
     rows = [(loc, *(" / ".join(f"{mx[k][(loc, d)][0]:.2f}" for d in "XYZ") for k in mx)) for loc in locs]
     seats = ("input_left", "input_right", "output_left", "output_right")
-    big = []
+    big, ref = [], None
     for k in mx:
         (loc, d), (amp, rpm, top) = max(((key, v) for key, v in mx[k].items() if key[0] in seats),
                                         key=lambda kv: kv[1][0])
         where = f", {top['natural_frequency_hz']:.0f} Hz" if top is not None and abs(top["rpm"] - rpm) < 30 else ""
-        big.append(f"{amp:.2f} {loc} {d}, {rpm:.0f} rpm{where}")
+        ref = amp if ref is None else ref
+        change = f" ({100 * (amp / ref - 1):+.0f} %)" if amp != ref else ""
+        big.append(f"{amp:.2f}{change} {loc} {d}, {rpm:.0f} rpm{where}")
     rows.append(("largest seat peak", *big))
     ramps = " / ".join(f"{v['duration_s']:.1f}" for v in res.values())
-    return (made_by(f"{_runup_cmd(out='DIR')} on the model and on copies with `[mounts] "
-                    "translational_stiffness_n_per_m` halved and doubled", runs["default mounts 5e8 N/m"])
+    return (made_by(_runup_cmd(out="DIR"), runs["default mounts 5e8 N/m"],
+                    note=", on the model and on copies with `[mounts] translational_stiffness_n_per_m` halved and "
+                         "doubled")
             + f"Largest order-23 amplitude (m/s2 RMS) per location, X / Y / Z; default duration rule each time "
               f"({ramps} s ramps).\n\n"
             + table(("location", *mx), rows))
