@@ -760,6 +760,16 @@ def _short(metric: str) -> str:
     return f"{axis} {stat}"
 
 
+def _stat_key(stat: str) -> float:
+    """Sort key of a metric's statistic: p2p, rms, then the orders by number."""
+    if stat in ("p2p", "rms"):
+        return -2.0 if stat == "p2p" else -1.0
+    try:
+        return float(stat[1:])
+    except ValueError:
+        return 1e9
+
+
 def _metric_row(name: str, m: dict, factors) -> tuple:
     """One contributions.json metric: surrogate and Q2, 100 S1 [95 %] per factor, interactions, CV."""
     ok = bool(m.get("validated"))
@@ -794,9 +804,7 @@ def doe_contributions_table(rpm: float) -> str:
         axis, stat = _short(m).split()
         if axis == "X" or stat == "o23":
             chosen.append(m)
-    order = {"p2p": -2, "rms": -1}
-    chosen.sort(key=lambda m: (_short(m).split()[0] != "X", order.get(_short(m).split()[1],
-                                                                      float(_short(m).split()[1][1:]))))
+    chosen.sort(key=lambda m: (_short(m).split()[0] != "X", _stat_key(_short(m).split()[1])))
     rows = [_metric_row(m, c["metrics"][m], factors) for m in chosen]
     a = c.get("adaptive") or {}
     stop = (f"stopped: {a.get('stopped')} after {a.get('n_runs')} runs" if a else "")
@@ -822,9 +830,8 @@ def doe_batches_table() -> str:
             n = next((b["n"] for k, b in enumerate(batches) if all(bb["n"] in ok for bb in batches[k:])), None)
             first.setdefault(_short(m).split()[1], {}).setdefault(rpm, {})[_short(m).split()[0]] = (
                 str(n) if n else "not reached")
-    order = {"p2p": -2, "rms": -1}
     rows = []
-    for stat in sorted(first, key=lambda s: order.get(s, float(s[1:]) if s[1:].replace(".", "").isdigit() else 1e9)):
+    for stat in sorted(first, key=_stat_key):
         cells = []
         for rpm in runs:
             v = first[stat].get(rpm, {})

@@ -49,6 +49,7 @@ class Block:
     name: str
     cost: str
     output: str
+    end: int = 0  # 1-based line of the end marker
 
 
 def blocks(text: str) -> list[Block]:
@@ -69,7 +70,7 @@ def blocks(text: str) -> list[Block]:
             body.append(lines[i])
             i += 1
         m = NAME.search("".join(code))
-        out.append(Block(start + 1, m.group(2) if m else "?", m.group(1) if m else "?", "".join(body)))
+        out.append(Block(start + 1, m.group(2) if m else "?", m.group(1) if m else "?", "".join(body), i + 1))
         i += 1
     return out
 
@@ -110,8 +111,9 @@ def main(argv=None) -> int:
         try:
             new = process(path, text)
         except Exception as exc:  # a generator failed: name the block
-            m = re.search(r"<cog [^:>]+:(\d+)>", str(exc))
-            where = next((b for b in blocks(text) if m and b.line == int(m.group(1))), None)
+            lines = [int(n) for n in re.findall(r"<cog [^>]*:(\d+)>", str(exc))]
+            lines += [int(n) for n in re.findall(r'File "' + re.escape(str(path)) + r'", line (\d+)', str(exc))]
+            where = next((b for b in blocks(text) for n in lines if b.line <= n <= b.end), None)
             what = f"block '{where.name}' ({where.cost}, line {where.line})" if where else "a block"
             print(f"{shown}: {what} failed:\n{exc}", file=sys.stderr)
             failed = True
