@@ -51,6 +51,7 @@ class Settings:
     kept_only: bool = False  # slow blocks: only those whose runs are kept; the others unchanged
     runs: Path = ROOT / "build" / "docs-runs"
     verbose: bool = False
+    env: dict | None = None  # the environment slow commands run in (default: this process's)
 
 
 SETTINGS = Settings()
@@ -213,7 +214,7 @@ def run(key: str, argv, env: dict | None = None) -> Run:
     full = list(argv)
     if Path("/usr/bin/time").exists():
         full = ["/usr/bin/time", "-v", "-o", str(d / "time.txt")] + full
-    e = dict(os.environ)
+    e = dict(SETTINGS.env if SETTINGS.env is not None else os.environ)
     e["PYTHONPATH"] = os.pathsep.join([str(ROOT)] + [p for p in e.get("PYTHONPATH", "").split(os.pathsep) if p])
     e.update(env or {})
     info = {"command": display, "argv": argv, "env": env or {},

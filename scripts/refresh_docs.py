@@ -27,6 +27,12 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+# The cheap blocks run in this process: one BLAS thread makes them as fast on a shared
+# machine and their last digits the same on any; slow commands get the caller's environment.
+CALLER_ENV = dict(os.environ)
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
@@ -97,6 +103,7 @@ def main(argv=None) -> int:
                     help="with --reuse: slow blocks without a kept run stay as they are (nothing is run)")
     ap.add_argument("-v", "--verbose", action="store_true", help="say which command runs")
     a = ap.parse_args(argv)
+    doc_tables.SETTINGS.env = CALLER_ENV
     doc_tables.SETTINGS.cheap_only = a.cheap
     doc_tables.SETTINGS.reuse = a.reuse or a.kept_only
     doc_tables.SETTINGS.kept_only = a.kept_only
