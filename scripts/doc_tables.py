@@ -191,17 +191,18 @@ def shown(argv) -> str:
     return " ".join(words)
 
 
-def run(key: str, argv, env: dict | None = None) -> Run:
+def run(key: str, argv, env: dict | None = None, ok=(0,)) -> Run:
     """Run a command once per refresh (``{dir}`` in ARGV is its folder), or reuse it with ``--reuse``.
 
     The command runs from the repository root with the repository first on ``PYTHONPATH``,
     under ``/usr/bin/time -v`` when that exists; standard output and error, the timing and a
     ``run.json`` (command, date, cores, load average, exit status) stay in
-    ``build/docs-runs/<key>/``.
+    ``build/docs-runs/<key>/``. ``ok``: the exit statuses that are a result (``reducer
+    calibrate`` exits 1 when the fit fails, and its report is then the figure).
     """
     d = SETTINGS.runs / key
     done = d / "run.json"
-    if done.exists() and (SETTINGS.reuse or key in _DONE) and json.loads(done.read_text()).get("returncode") == 0:
+    if done.exists() and (SETTINGS.reuse or key in _DONE) and json.loads(done.read_text()).get("returncode") in ok:
         _say(f"{key}: reusing {d}")
         return Run(d)
     if SETTINGS.kept_only:
@@ -225,7 +226,7 @@ def run(key: str, argv, env: dict | None = None) -> Run:
         rc = subprocess.call(full, cwd=ROOT, env=e, stdout=out, stderr=err)
     info["returncode"] = rc
     done.write_text(json.dumps(info, indent=1) + "\n")
-    if rc:
+    if rc not in ok:
         tail = "\n".join((d / "stderr.txt").read_text().splitlines()[-15:])
         raise RuntimeError(f"{info['command']} exited {rc} (files in {d}):\n{tail}")
     _DONE.add(key)
@@ -873,7 +874,7 @@ def calibrate_table() -> str:
     out = r.stdout
     params, modes = [], []
     for ln in out.splitlines():
-        m = re.match(r"^  (\S.*?)\s{2,}(\S+)\s+(\S+)\s+\[\s*(\S+?)\s*,\s*(\S+?)\s*\]\s+\[(\S+), (\S+)\]\s*(\S*)"
+        m = re.match(r"^  (\S.*?)\s{2,}(\S+)\s+(\S+)\s+\[\s*(\S+?)\s*,\s*(\S+?)\s*\]\s+\[(\S+), (\S+)\]\s*([^(]*?)"
                      r"(\s+\(AT BOUND\))?\s*$", ln)
         if m:
             params.append(m.groups())
@@ -886,11 +887,13 @@ def calibrate_table() -> str:
     rows = [(name, f"{start} {unit}".strip(), best + (" (at bound)" if flag else ""), f"{lo} - {hi}",
              f"{blo} - {bhi}") for name, start, best, lo, hi, blo, bhi, unit, flag in params]
     err = [f"{float(e):+.1f}" for *_, e, _ in modes]
+    first = (f" At the start values mode 1 is at {float(modes[0][2]):.1f} Hz against {float(modes[0][1]):.1f} Hz."
+             if modes else "")
     text = (made_by(f"reducer calibrate {MODEL} --out FILE --rounds 1", r)
             + table(("parameter", "start", "best fit", "95 % interval", "bounds"), rows)
             + f"\nErrors, model vs study (%): modes 1-8 {', '.join(err[:8])}; modes 9-{len(err)} "
               f"{', '.join(err[8:])}. {sv.replace('Jacobian singular values (d residual / d log10 parameter): ', 'Jacobian singular values (per log10 of each parameter): ')}. "
-              f"{tail[0].upper() + tail[1:] if tail else ''}.\n")
+              f"{tail[0].upper() + tail[1:] if tail else ''}.{first}\n")
     return text
 
 
@@ -911,10 +914,11 @@ def doe_study_runs() -> dict[float, Run]:
 
 
 def calibrate_run() -> Run:
-    return run("calibrate", reducer("calibrate", MODEL, "--out", "{dir}/calibrated.toml", "--rounds", "1"))
+    return run("calibrate", reducer("calibrate", MODEL, "--out", "{dir}/calibrated.toml", "--rounds", "1"), ok=(0, 1))
 
 
-#: every slow command, in the order scripts/refresh_docs.py --runs-only would run them
+#: every slow command by key: ``SLOW_RUNS[key]()`` runs it (or finds it kept) ahead of a refresh,
+#: e.g. one at a time in the background, so that ``refresh_docs.py --kept-only`` then only reads
 SLOW_RUNS = {
     "runup": runup_run,
     "runup_study": lambda: runup_run(STUDY_MODEL, "runup_study"),
