@@ -24,7 +24,6 @@ from __future__ import annotations
 import contextlib
 import csv
 import datetime
-import functools
 import io
 import json
 import math
