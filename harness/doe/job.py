@@ -96,8 +96,8 @@ def add_arguments(p) -> None:
                    help=f"lowest sample rate, Hz; raised to an integer number of samples per mesh cycle "
                         f"(default {DEFAULT_SAMPLE_RATE:g}, the run-up's)")
     p.add_argument("--max-order", type=float, default=None,
-                   help="highest derived order, as reducer runup (default: 3 mesh harmonics and every waviness "
-                        "order with its first sideband)")
+                   help="highest derived order, as reducer runup (default: the higher of 3 x the mesh order and every waviness order "
+                        "plus the mesh order, i.e. its first sideband; every mesh harmonic below it is tracked)")
     p.add_argument("--retry-failed", action="store_true",
                    help="on resume, run the failed runs again (default: they count as finished)")
     p.add_argument("--max-runs", type=int, default=None,

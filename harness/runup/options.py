@@ -28,8 +28,8 @@ def add_arguments(p) -> None:
                    help="orders to track besides those derived from the model (mesh, waviness, sidebands), "
                         "comma separated, e.g. 11.5,35")
     p.add_argument("--max-order", type=float, default=None,
-                   help="highest derived order (default: 3 mesh harmonics and every waviness order with its "
-                        "first sideband)")
+                   help="highest derived order (default: the higher of 3 x the mesh order and every waviness order "
+                        "plus the mesh order, i.e. its first sideband; every mesh harmonic below it is tracked)")
     p.add_argument("--scaling", choices=("rms", "peak"), default="rms", help="order amplitude: RMS (default) or peak")
     p.add_argument("--sensor-band", action="store_true",
                    help="apply the study's accelerometer band (2 - 15000 Hz, Table 6) to the accelerations")
