@@ -1,7 +1,7 @@
 """Outputs of a DOE study: contributions.json, the Pareto/Sobol charts and doe_report.html.
 
 :func:`analyse` runs :func:`harness.doe.contributions.analyse_metric` on every analysed
-metric (:func:`harness.doe.job.analysed_metrics`) over the finished runs of the first
+metric (:func:`harness.doe.study.analysed_metrics`) over the finished runs of the first
 ``n`` design points; :func:`write_outputs` writes the files. Every chart and table says
 which surrogate the numbers come from, its cross-validated Q2, whether it is validated
 (Q2 >= 0.9), and the adaptive study's stop reason when the run budget ended first.
