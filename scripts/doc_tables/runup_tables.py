@@ -146,7 +146,7 @@ def quick_commands_table() -> str:
                       ("orders", reducer("orders", MODEL, "--out", "{dir}/out", "--quiet"))):
         r = run(key, argv)
         files = [p for p in (r.dir / "out").iterdir() if p.is_file()]
-        cmd = r.info["command"].replace(str(r.dir / "out"), f"results/{key}").replace(" --quiet", "")
+        cmd = r.info["command"].replace("DIR/out", f"results/{key}").replace(" --quiet", "")  # as a user types it
         rows.append((f"`{cmd}`", minsec(r.time.get("wall_s", math.nan)) if r.time else "-",
                      f"{len(files)} files, {mb(sum(p.stat().st_size for p in files))}"))
     return made_by("/usr/bin/time -v COMMAND", r) + table(("command", "wall", "writes"), rows)
