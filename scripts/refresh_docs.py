@@ -11,7 +11,7 @@ Run from the repository root:
     python scripts/refresh_docs.py docs/excitation.md   # only these files
 
 Each table sits between cog markers (cogapp) whose generator code calls a function of
-``scripts/doc_tables.py`` through ``cheap("name", ...)`` or ``slow("name", ...)``; the
+``scripts/doc_tables/`` through ``cheap("name", ...)`` or ``slow("name", ...)``; the
 generated text begins with the command that made it. With ``--cheap`` a slow block gives back
 its previous text. ``--check`` names each block that differs (file, line, name, cost) with a
 diff, and exits 1; a generator that fails exits 2. Slow blocks that report timings differ

@@ -1,7 +1,7 @@
 """The figures in the docs stay true: scripts/refresh_docs.py regenerates them, its check mode catches a stale one.
 
 Every number table of README.md and docs/*.md sits between cog markers whose generator
-calls scripts/doc_tables.py; ``--check --cheap`` reruns the cheap blocks (seconds) and
+calls scripts/doc_tables/; ``--check --cheap`` reruns the cheap blocks (seconds) and
 compares. Slow blocks (run-ups, DOEs, sweeps: minutes) are left to
 ``python scripts/refresh_docs.py`` itself.
 """
