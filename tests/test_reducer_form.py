@@ -225,13 +225,30 @@ def test_mount_stiffness_moves_no_seat_directly(model, k_mesh, structure):
 
 
 # --------------------------------------------------------------------- superelement
+def _mesh_mass_properties(points, tets, rho):
+    """(mass, centre, inertia about it) of a straight-tet mesh, each tet of density ``rho[t]``:
+    per tet, int dV = V, int x dV = V mean(x_a), int x x^T dV = V/20 (sum x_a x_a^T + s s^T)
+    with s = sum x_a (the exact moments of a tetrahedron)."""
+    X = np.asarray(points)[np.asarray(tets)]  # (T, 4, 3)
+    V = np.abs(np.linalg.det(X[:, 1:] - X[:, :1])) / 6.0
+    w = rho * V
+    s = X.sum(axis=1)
+    mass = w.sum()
+    cg = (w[:, None] * s).sum(axis=0) / 4.0 / mass
+    second = np.einsum("t,tai,taj->ij", w, X, X) / 20.0 + np.einsum("t,ti,tj->ij", w, s, s) / 20.0
+    second_c = second - mass * np.outer(cg, cg)  # int rho (x - c)(x - c)^T dV
+    return mass, cg, np.trace(second_c) * np.eye(3) - second_c
+
+
 @pytest.mark.slow
 def test_shipped_superelement_is_what_the_builder_makes(model):
     """The shipped file's hash is the default model's input hash (geometry, mesh size, couplings,
     sensors, reduction, and the build code), and a spot check: the mass properties of its
-    rigid-body motion equal the FE mesh's (gmsh re-meshes the geometry here, ~1 s)."""
+    rigid-body motion equal the mesh's, integrated in closed form over its straight tetrahedra
+    (the consistent quadratic-tet mass matrix integrates a rigid motion's kinetic energy exactly;
+    gmsh re-meshes the geometry here)."""
     from reducer_fmu.structure.solid import solid_fe
-    from reducer_fmu.structure.solid.housing_solid import mesh_housing
+    from reducer_fmu.structure.solid.housing_solid import HOUSING, mesh_housing
 
     path = ROOT / "models" / model.housing.superelement_file
     se = read_superelement(path)
@@ -240,10 +257,8 @@ def test_shipped_superelement_is_what_the_builder_makes(model):
     geom = superelement.solid_geometry(model)
     points, tets, material = mesh_housing(geom)
     assert (points.shape[0], tets.shape[0]) == (se.info["n_vertices"], se.info["n_tetrahedra"])
-    s = model.housing.solid
-    fe = solid_fe.solid_fe(points, tets, se.E_ref, model.housing.nu, se.rho_ref, material=material,
-                           others=[(s.ring_E, s.ring_nu, s.ring_rho)])
-    mass, cg, inertia = fe.mass_properties()
+    mass, cg, inertia = _mesh_mass_properties(points, tets, np.where(material == HOUSING, se.rho_ref,
+                                                                           model.housing.solid.ring_rho))
     R = np.zeros((se.n_dof, 6))
     row = 0
     for nd in se.nodes:

@@ -43,24 +43,34 @@ def test_seat_stiffness_of_springs_in_series_is_the_closed_form():
 
 
 @pytest.mark.slow
-def test_reduced_seat_stiffness_matches_a_static_solve_of_the_full_fe_housing(model):
-    """The shipped kind of superelement (here Guyan on a 30 mm mesh: the claim is the reduction's,
-    not the mesh's) against the full coupled FE housing (every FE DOF) on the same mount springs,
-    solved by a sparse direct solve with a unit load on each seat master DOF: equal to solver
-    precision, since a static interface load is exactly what the constraint modes represent."""
+def test_reduced_seat_stiffness_matches_a_static_solve_of_the_full_fe_housing(model, monkeypatch, tmp_path):
+    """The shipped kind of superelement (here Guyan on a 60 mm mesh, the coarsest whose interface
+    still holds every rigid-body motion: the claim is the reduction's, not the mesh's) against the
+    full coupled FE housing (every FE DOF) on the same mount springs, solved by a sparse direct
+    solve with a unit load on each seat master DOF: equal to solver precision, since a static
+    interface load is exactly what the constraint modes represent. The full system is the one
+    the superelement was reduced from (caught on its way to the reduction, not meshed twice)."""
     from reducer_fmu.model.schema import with_overrides
-    from reducer_fmu.structure.solid.housing_build import coupled_housing
-    from reducer_fmu.structure.solid.superelement_lookup import housing_superelement, solid_geometry
+    from reducer_fmu.structure.solid import housing_build, superelement_lookup
+    from reducer_fmu.structure.solid.superelement_lookup import housing_superelement
 
-    m = with_overrides(model, **{"housing.solid.element_size_mm": 30.0, "housing.reduction": "static",
+    m = with_overrides(model, **{"housing.solid.element_size_mm": 60.0, "housing.reduction": "static",
                                  "housing.superelement_file": ""})
-    se = housing_superelement(m)
-    h = m.housing
+    built = []
+
+    def coupled_housing(*args, **kwargs):
+        built.append(real(*args, **kwargs))
+        return built[-1]
+
+    real = housing_build.coupled_housing
+    monkeypatch.setattr(housing_build, "coupled_housing", coupled_housing)
+    monkeypatch.setattr(superelement_lookup, "_MEMO", {})  # a build, not a look-up
+    monkeypatch.setenv("REDUCER_FMU_CACHE", str(tmp_path))
+    se = housing_superelement(m, use_cache=False)
+    assert len(built) == 1
+    _, system, _, _ = built[0]
     km = np.concatenate([m.mounts.translational, m.mounts.rotational])
     reduced = seat_point_stiffness(se, km[:3], km[3:])
-    _, system, _, _ = coupled_housing(solid_geometry(m), h.E, h.nu, h.rho, h.seat_coupling,
-                                      [(s.name, s.position, s.patch_diameter) for s in m.sensors],
-                                      (h.solid.ring_E, h.solid.ring_nu, h.solid.ring_rho))
     n = system.K.shape[0]
     d = np.zeros(n)
     row = n - system.n_boundary
@@ -75,8 +85,10 @@ def test_reduced_seat_stiffness_matches_a_static_solve_of_the_full_fe_housing(mo
     rows = [seat_rows[name] + j for name in seat_rows for _, j in DIRECTIONS]
     F = np.zeros((n, len(rows)))
     F[rows, np.arange(len(rows))] = 1.0
-    U = spla.spsolve(K, sp.csc_matrix(F)).toarray()
+    # SuperLU in its symmetric mode (K is SPD): 5x cheaper than spsolve's general LU, same result
+    lu = spla.splu(K, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+    U = lu.solve(F)
     full = 1.0 / U[rows, np.arange(len(rows))]
     got = np.array([reduced[name][d_] for name in seat_rows for d_, _ in DIRECTIONS])
-    print("seat stiffness full FE vs reduced, max rel diff", np.abs(got / full - 1).max())
+    print(f"{n} FE DOF; seat stiffness full FE vs reduced, max rel diff", np.abs(got / full - 1).max())
     np.testing.assert_allclose(got, full, rtol=1e-6)

@@ -54,9 +54,11 @@ def test_quadratic_tets_do_not_lock_in_plate_bending_linear_ones_do():
 
 @pytest.fixture(scope="module")
 def housing_fe(model):
+    """The housing's FE on a 60 mm mesh: the coarsest whose bolted interface still holds every
+    rigid-body motion (rigid-body content and couplings are the claims, not the mesh's accuracy)."""
     from reducer_fmu.model.schema import with_overrides
 
-    m = with_overrides(model, **{"housing.solid.element_size_mm": 30.0})
+    m = with_overrides(model, **{"housing.solid.element_size_mm": 60.0})
     geom = solid_geometry(m)
     points, tets, material = mesh_housing(geom)
     s = m.housing.solid
