@@ -103,6 +103,39 @@ def default_tables(model, tmp_path_factory):
     return pickle.loads((folder / "tables.pickle").read_bytes())  # bit for bit the built arrays
 
 
+@pytest.fixture(scope="session")
+def housing_60mm(model, tmp_path_factory):
+    """``(model, geometry, fe, system, material)``: the default model on a 60 mm housing mesh (the
+    coarsest whose bolted interface still holds every rigid-body motion), its full FE housing with
+    the couplings (:func:`reducer_fmu.structure.solid.housing_build.coupled_housing`) and each tet's
+    material, built once per run (~6 CPU-s) for the tests of the FE housing's own properties."""
+    from reducer_fmu.model.schema import with_overrides
+    from reducer_fmu.structure.solid import housing_solid
+    from reducer_fmu.structure.solid.housing_build import coupled_housing
+    from reducer_fmu.structure.solid.superelement_lookup import solid_geometry
+
+    m = with_overrides(model, **{"housing.solid.element_size_mm": 60.0})
+
+    def make(folder):
+        h = m.housing
+        meshed = []
+
+        def mesh_housing(geometry):
+            meshed.append(real(geometry))
+            return meshed[-1]
+
+        real = housing_solid.mesh_housing
+        with pytest.MonkeyPatch.context() as mp:  # the build's own mesh, for its tets' materials
+            mp.setattr(housing_solid, "mesh_housing", mesh_housing)
+            fe, system, _, _ = coupled_housing(solid_geometry(m), h.E, h.nu, h.rho, h.seat_coupling,
+                                               [(s.name, s.position, s.patch_diameter) for s in m.sensors],
+                                               (h.solid.ring_E, h.solid.ring_nu, h.solid.ring_rho))
+        (folder / "housing.pickle").write_bytes(pickle.dumps((fe, system, meshed[0][2])))
+
+    fe, system, material = pickle.loads((shared(tmp_path_factory, "housing-60mm", make) / "housing.pickle").read_bytes())
+    return m, solid_geometry(m), fe, system, material
+
+
 def _cache_fmu(cache, kind, tables):
     """``harness.runup.fmu_cache.cached_fmu`` of the default model into ``cache``, built with ``tables``."""
     from functools import partial

@@ -321,10 +321,9 @@ def test_channels_superpose_linearly(model, small_tables, structure):
     np.testing.assert_allclose(y2[:, :12], 2 * parts["friction"], rtol=0, atol=1e-12 * scale)
 
 
-def test_extra_channels_off_give_the_single_channel_model_bit_for_bit(model, structure):
-    speeds, torques = [2000 * RPM, 4000 * RPM, 6000 * RPM], [25.0, 50.0, 100.0]
-    full = excitation.build_tables(model, torques=torques, speeds=speeds)
-    te_only = excitation.build_tables(model, torques=torques, speeds=speeds, channels=False)
+def test_extra_channels_off_give_the_single_channel_model_bit_for_bit(model, small_tables, structure):
+    full = small_tables  # every channel's tables
+    te_only = excitation.build_tables(model, torques=full["torque"], speeds=full["speed"], channels=False)
     assert not any(k in te_only for k in excitation.CHANNEL_TABLES)
     off = with_overrides(model, **{"channels.load_centre": False, "channels.friction": False})
     a = dynamics.build_dynamic_model(off, full, structure=structure, mesh_model="linear")

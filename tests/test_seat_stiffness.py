@@ -43,32 +43,31 @@ def test_seat_stiffness_of_springs_in_series_is_the_closed_form():
 
 
 @pytest.mark.slow
-def test_reduced_seat_stiffness_matches_a_static_solve_of_the_full_fe_housing(model, monkeypatch, tmp_path):
+def test_reduced_seat_stiffness_matches_a_static_solve_of_the_full_fe_housing(housing_60mm, monkeypatch, tmp_path):
     """The shipped kind of superelement (here Guyan on a 60 mm mesh, the coarsest whose interface
     still holds every rigid-body motion: the claim is the reduction's, not the mesh's) against the
     full coupled FE housing (every FE DOF) on the same mount springs, solved by a sparse direct
     solve with a unit load on each seat master DOF: equal to solver precision, since a static
-    interface load is exactly what the constraint modes represent. The full system is the one
-    the superelement was reduced from (caught on its way to the reduction, not meshed twice)."""
+    interface load is exactly what the constraint modes represent. The superelement is built by
+    the look-up from the session's full FE housing (conftest.housing_60mm), not meshed again."""
     from reducer_fmu.model.schema import with_overrides
     from reducer_fmu.structure.solid import housing_build, superelement_lookup
     from reducer_fmu.structure.solid.superelement_lookup import housing_superelement
 
-    m = with_overrides(model, **{"housing.solid.element_size_mm": 60.0, "housing.reduction": "static",
-                                 "housing.superelement_file": ""})
+    model, geometry, fe, system, _ = housing_60mm
+    m = with_overrides(model, **{"housing.reduction": "static", "housing.superelement_file": ""})
     built = []
 
-    def coupled_housing(*args, **kwargs):
-        built.append(real(*args, **kwargs))
-        return built[-1]
+    def coupled_housing(geom, *args, **kwargs):  # the build's full housing: the session's
+        assert geom == geometry
+        built.append(geom)
+        return fe, system, {"mesh": 0.0, "assembly": 0.0}, int(fe.mesh.t.shape[1])
 
-    real = housing_build.coupled_housing
     monkeypatch.setattr(housing_build, "coupled_housing", coupled_housing)
     monkeypatch.setattr(superelement_lookup, "_MEMO", {})  # a build, not a look-up
     monkeypatch.setenv("REDUCER_FMU_CACHE", str(tmp_path))
     se = housing_superelement(m, use_cache=False)
     assert len(built) == 1
-    _, system, _, _ = built[0]
     km = np.concatenate([m.mounts.translational, m.mounts.rotational])
     reduced = seat_point_stiffness(se, km[:3], km[3:])
     n = system.K.shape[0]

@@ -6,8 +6,7 @@ import pytest
 import scipy.sparse.linalg as spla
 
 from reducer_fmu.structure.solid import solid_fe
-from reducer_fmu.structure.solid.housing_solid import RING, SEAT_NAMES, mesh_housing
-from reducer_fmu.structure.solid.superelement_lookup import solid_geometry
+from reducer_fmu.structure.solid.housing_solid import RING, SEAT_NAMES
 
 LEISSA_CLAMPED_SQUARE = 35.985  # lambda^2 of the clamped square Kirchhoff plate (Leissa 1969, Table 4.23)
 
@@ -53,17 +52,11 @@ def test_quadratic_tets_do_not_lock_in_plate_bending_linear_ones_do():
 
 
 @pytest.fixture(scope="module")
-def housing_fe(model):
-    """The housing's FE on a 60 mm mesh: the coarsest whose bolted interface still holds every
-    rigid-body motion (rigid-body content and couplings are the claims, not the mesh's accuracy)."""
-    from reducer_fmu.model.schema import with_overrides
-
-    m = with_overrides(model, **{"housing.solid.element_size_mm": 60.0})
-    geom = solid_geometry(m)
-    points, tets, material = mesh_housing(geom)
-    s = m.housing.solid
-    fe = solid_fe.solid_fe(points, tets, m.housing.E, m.housing.nu, m.housing.rho, material=material,
-                           others=[(s.ring_E, s.ring_nu, s.ring_rho)])
+def housing_fe(housing_60mm):
+    """The housing's FE on a 60 mm mesh (conftest.housing_60mm: the coarsest whose bolted interface
+    still holds every rigid-body motion; rigid-body content and couplings are the claims here,
+    not the mesh's accuracy)."""
+    _, geom, fe, _, material = housing_60mm
     return geom, fe, material
 
 
