@@ -55,7 +55,31 @@ def box():
     return _box()
 
 
-def test_craig_bampton_reproduces_the_full_mounted_frequencies(box):
+@pytest.fixture(scope="module")
+def mounted(box):
+    """``(springs, f_full, red)``: the feet's springs, the 12 lowest mounted frequencies of the full
+    FE box (springs inside it, Hz) and its Craig-Bampton reduction with fixed-interface modes to 4x
+    the highest of them. A lower cut-off's Craig-Bampton model is exactly its leading block (the
+    same constraint modes, the fixed-interface modes below that cut-off: eigenvectors of
+    (K_ii, M_ii), whatever the cut-off), so the tests slice it rather than reduce again."""
+    nb = box.n_boundary
+    N = box.K.shape[0]
+    springs = _mount_springs(nb)
+    K_full = (box.K + sp.diags(np.concatenate([np.zeros(N - nb), springs]))).tocsr()
+    lu = craig_bampton._factor(K_full)
+    op = spla.LinearOperator(K_full.shape, matvec=lu.solve, dtype=float)
+    f_full = np.sort(np.sqrt(spla.eigsh(K_full, k=12, M=box.M, sigma=0.0, which="LM", OPinv=op,
+                                        tol=1e-10)[0])) / (2 * math.pi)
+    return springs, f_full, craig_bampton.reduce(box.K, box.M, nb, "craig_bampton", 2 * math.pi * 4 * f_full[-1])
+
+
+def _leading(red, nb, f_c):
+    """The Craig-Bampton model of cut-off ``f_c`` (Hz) inside ``red``: ``(K, M, omega_fixed)``."""
+    keep = nb + int(np.sum(red.omega_fixed <= 2 * math.pi * f_c))
+    return red.K[:keep, :keep], red.M[:keep, :keep], red.omega_fixed[:keep - nb]
+
+
+def test_craig_bampton_reproduces_the_full_mounted_frequencies(box, mounted):
     """Full FE (springs at the feet inside it) vs CB and Guyan (springs added after reduction).
 
     Measured on this box (12 lowest mounted modes, up to 4.6 kHz), CB with fixed-interface
@@ -66,28 +90,18 @@ def test_craig_bampton_reproduces_the_full_mounted_frequencies(box):
     modes to 32 kHz for the FMU's 20 kHz.
     """
     nb = box.n_boundary
-    N = box.K.shape[0]
-    springs = _mount_springs(nb)
-    K_full = (box.K + sp.diags(np.concatenate([np.zeros(N - nb), springs]))).tocsr()
-    lu = craig_bampton._factor(K_full)
-    op = spla.LinearOperator(K_full.shape, matvec=lu.solve, dtype=float)
     n = 12
-    f_full = np.sort(np.sqrt(spla.eigsh(K_full, k=n, M=box.M, sigma=0.0, which="LM", OPinv=op,
-                                        tol=1e-10)[0])) / (2 * math.pi)
+    springs, f_full, red = mounted
     top = f_full[-1]
-    # one reduction at the highest cut-off; a lower cut-off's Craig-Bampton model is exactly its
-    # leading block (the same constraint modes, the fixed-interface modes below that cut-off:
-    # eigenvectors of (K_ii, M_ii), whatever the cut-off), so it is sliced, not recomputed
-    red = craig_bampton.reduce(box.K, box.M, nb, "craig_bampton", 2 * math.pi * 4 * top)
     assert np.all(np.diff(red.omega_fixed) >= 0)
     guyan = craig_bampton.reduce(box.K, box.M, nb, "static")
     np.testing.assert_allclose(guyan.K, red.K[:nb, :nb], rtol=1e-9, atol=1e-9 * np.abs(guyan.K).max())
     errors = {}
     for label, f_c in (("CB 4x", 4 * top), ("CB 2x", 2 * top), ("CB 1.5x", 1.5 * top), ("Guyan", 0.0)):
-        keep = nb + int(np.sum(red.omega_fixed <= 2 * math.pi * f_c))
-        Kr = red.K[:keep, :keep].copy()
+        Kr, Mr, _ = _leading(red, nb, f_c)
+        Kr = Kr.copy()
         Kr[np.arange(nb), np.arange(nb)] += springs
-        f = np.sqrt(sla.eigvalsh(Kr, red.M[:keep, :keep])[:n]) / (2 * math.pi)
+        f = np.sqrt(sla.eigvalsh(Kr, Mr)[:n]) / (2 * math.pi)
         errors[label] = f / f_full - 1
         assert np.all(errors[label] > -1e-9), label  # Ritz: upper bounds
     print({k: f"{np.abs(v).max():.2%}" for k, v in errors.items()}, f"modes up to {top:.0f} Hz")
@@ -98,20 +112,20 @@ def test_craig_bampton_reproduces_the_full_mounted_frequencies(box):
     assert np.all(np.abs(errors["CB 2x"]) <= np.abs(errors["Guyan"]) + 1e-12)
 
 
-def test_reduced_housing_is_free_free_with_six_rigid_modes_and_rescales_exactly(box):
+def test_reduced_housing_is_free_free_with_six_rigid_modes_and_rescales_exactly(box, mounted):
     nb = box.n_boundary
-    red = craig_bampton.reduce(box.K, box.M, nb, "craig_bampton", 2 * math.pi * 3000.0)
-    w2 = sla.eigvalsh(red.K, red.M)
+    K, M, omega_fixed = _leading(mounted[2], nb, 3000.0)  # Craig-Bampton to 3 kHz
+    w2 = sla.eigvalsh(K, M)
     assert np.sum(np.abs(w2) < 1e-8 * w2.max()) == 6
     # fixed-interface block: diag(w^2) and the identity (mass-normalised modes)
-    nq = red.omega_fixed.size
-    np.testing.assert_allclose(np.diag(red.K)[nb:], red.omega_fixed**2, rtol=1e-9)
-    np.testing.assert_allclose(red.M[nb:, nb:], np.eye(nq), atol=1e-9)
+    nq = omega_fixed.size
+    np.testing.assert_allclose(np.diag(K)[nb:], omega_fixed**2, rtol=1e-9)
+    np.testing.assert_allclose(M[nb:, nb:], np.eye(nq), atol=1e-9)
     # doubling E and halving rho: the reduction of the rebuilt model equals 2 K_r and M_r / 2
     box2 = _box(E=2 * 7.1e10, rho=1350.0)
     red2 = craig_bampton.reduce(box2.K, box2.M, nb, "craig_bampton", 2 * math.pi * 3000.0 * 2.0)
     k = min(nq, red2.omega_fixed.size)
-    np.testing.assert_allclose(red2.omega_fixed[:k], 2 * red.omega_fixed[:k], rtol=1e-8)
-    np.testing.assert_allclose(red2.K[:nb, :nb], 2 * red.K[:nb, :nb], rtol=1e-8, atol=1e-8 * np.abs(red.K).max())
-    np.testing.assert_allclose(red2.M[:nb, :nb], 0.5 * red.M[:nb, :nb], rtol=1e-8,
-                               atol=1e-8 * np.abs(red.M).max())
+    np.testing.assert_allclose(red2.omega_fixed[:k], 2 * omega_fixed[:k], rtol=1e-8)
+    np.testing.assert_allclose(red2.K[:nb, :nb], 2 * K[:nb, :nb], rtol=1e-8, atol=1e-8 * np.abs(K).max())
+    np.testing.assert_allclose(red2.M[:nb, :nb], 0.5 * M[:nb, :nb], rtol=1e-8,
+                               atol=1e-8 * np.abs(M).max())
