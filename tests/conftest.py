@@ -104,17 +104,19 @@ def default_tables(model, tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def housing_60mm(model, tmp_path_factory):
-    """``(model, geometry, fe, system, material)``: the default model on a 60 mm housing mesh (the
-    coarsest whose bolted interface still holds every rigid-body motion), its full FE housing with
-    the couplings (:func:`reducer_fmu.structure.solid.housing_build.coupled_housing`) and each tet's
-    material, built once per run (~6 CPU-s) for the tests of the FE housing's own properties."""
+def housing_60mm(tmp_path_factory):
+    """``(model, geometry, fe, system, material)``: the default model on a 60 mm housing mesh (33k FE
+    DOF: the mesh stays finer at the seats and bolts; at 90 mm the bolt patches no longer hold every
+    rigid-body motion), its full FE housing with the couplings
+    (:func:`reducer_fmu.structure.solid.housing_build.coupled_housing`) and each tet's material,
+    built once per run (~6 CPU-s) for the tests of the FE housing's own properties."""
     from reducer_fmu.model.schema import with_overrides
     from reducer_fmu.structure.solid import housing_solid
     from reducer_fmu.structure.solid.housing_build import coupled_housing
     from reducer_fmu.structure.solid.superelement_lookup import solid_geometry
 
-    m = with_overrides(model, **{"housing.solid.element_size_mm": 60.0})
+    # the model file's, not the fixture ``model`` (which a test module may override)
+    m = with_overrides(load_model(DEFAULT_MODEL), **{"housing.solid.element_size_mm": 60.0})
 
     def make(folder):
         h = m.housing

@@ -44,12 +44,12 @@ def test_seat_stiffness_of_springs_in_series_is_the_closed_form():
 
 @pytest.mark.slow
 def test_reduced_seat_stiffness_matches_a_static_solve_of_the_full_fe_housing(housing_60mm, monkeypatch, tmp_path):
-    """The shipped kind of superelement (here Guyan on a 60 mm mesh, the coarsest whose interface
-    still holds every rigid-body motion: the claim is the reduction's, not the mesh's) against the
-    full coupled FE housing (every FE DOF) on the same mount springs, solved by a sparse direct
-    solve with a unit load on each seat master DOF: equal to solver precision, since a static
-    interface load is exactly what the constraint modes represent. The superelement is built by
-    the look-up from the session's full FE housing (conftest.housing_60mm), not meshed again."""
+    """The shipped kind of superelement (here Guyan on a 60 mm mesh: the claim is the reduction's,
+    not the mesh's) against the full coupled FE housing (every FE DOF) on the same mount springs,
+    solved by a sparse direct solve with a unit load on each seat master DOF: equal to solver
+    precision, since a static interface load is exactly what the constraint modes represent. The
+    superelement is built by the look-up from the session's full FE housing (conftest.housing_60mm),
+    not meshed again."""
     from reducer_fmu.model.schema import with_overrides
     from reducer_fmu.structure.solid import housing_build, superelement_lookup
     from reducer_fmu.structure.solid.superelement_lookup import housing_superelement

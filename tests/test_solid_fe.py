@@ -53,9 +53,8 @@ def test_quadratic_tets_do_not_lock_in_plate_bending_linear_ones_do():
 
 @pytest.fixture(scope="module")
 def housing_fe(housing_60mm):
-    """The housing's FE on a 60 mm mesh (conftest.housing_60mm: the coarsest whose bolted interface
-    still holds every rigid-body motion; rigid-body content and couplings are the claims here,
-    not the mesh's accuracy)."""
+    """The housing's FE on a 60 mm mesh (conftest.housing_60mm; rigid-body content, couplings and
+    materials are the claims here, not the mesh's accuracy)."""
     _, geom, fe, _, material = housing_60mm
     return geom, fe, material
 
