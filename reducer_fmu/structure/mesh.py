@@ -111,9 +111,13 @@ def coast_mesh_vector(g, mounting_angle: float, hand: str = "right", pinion_cent
 
 
 def mesh_vector(n, r1, r2) -> np.ndarray:
-    """V = [n, r1 x n, -n, -(r2 x n)] (12,) of eqs. 30-31; delta = V q (m)."""
+    """V = [n, r1 x n, -n, -(r2 x n)] (12,) of eqs. 30-31; delta = V q (m).
+
+    Arms (or normals) given as rows (k, 3): one V per row, (k, 12), each the same numbers as
+    the single-row call gives."""
     n, r1, r2 = (np.asarray(v, dtype=float) for v in (n, r1, r2))
-    return np.concatenate([n, np.cross(r1, n), -n, -np.cross(r2, n)])
+    n = np.broadcast_to(n, np.broadcast_shapes(n.shape, r1.shape, r2.shape))
+    return np.concatenate([n, np.cross(r1, n), -n, -np.cross(r2, n)], axis=-1)
 
 
 @dataclass(frozen=True)

@@ -44,7 +44,7 @@ def _slices(g: PairGeometry, k_slices: np.ndarray, grid, layout, hand: str):
     on = k_slices > 0.0
     d = grid.s[on][:, None] * n_t + h * zeta[on][:, None] * e_z
     X = layout.point + d
-    V = np.stack([mesh_vector(n, x - layout.pinion_centre, x - layout.gear_centre) for x in X])
+    V = mesh_vector(n, X - layout.pinion_centre, X - layout.gear_centre)
     return k_slices[on] / np.cos(g.beta_b) ** 2 / k_slices.shape[0], d, V
 
 
