@@ -153,7 +153,10 @@ def rotation_matrix(axis, reference=None):
     if not n1 > 1e-6 * max(np.linalg.norm(ref), 1e-300):
         raise ValueError(f"reference {reference!r} is parallel to the beam axis {axis!r}")
     e1 = e1 / n1
-    return np.vstack([e1, np.cross(e3, e1), e3])
+    # e2 = e3 x e1 written out: np.cross's own products and differences, without its per-call
+    # axis handling (a parametric housing makes ~250 of these per build)
+    e2 = np.array([e3[1] * e1[2] - e3[2] * e1[1], e3[2] * e1[0] - e3[0] * e1[2], e3[0] * e1[1] - e3[1] * e1[0]])
+    return np.array([e1, e2, e3])
 
 
 def _transform(R):
