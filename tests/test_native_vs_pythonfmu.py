@@ -126,35 +126,39 @@ RUNUP = OPEN_FMU + textwrap.dedent('''
 
 
 RUNUP_STEPS = 100_000  # a 2 s sweep at 50 kHz
+NUMPY_STEPS = 10_000  # the same speed range in 0.2 s, for the numpy path (~0.6 ms a step)
 
 
 @pytest.mark.slow
 def test_native_equals_pythonfmu_over_the_runup_speed_range(fmus, model, tmp_path):
     """The run-up job's speed range and load (600 -> 6000 rpm at 50 N.m, 50 kHz) with every excitation
-    channel on (the default model's): the native FMU, the pythonfmu FMU (compiled core) and the
-    pythonfmu FMU without its core (numpy path) agree to 1e-12 over the whole sweep; the sensors'
-    outputs are there and filled.
+    channel on (the default model's): the native FMU and the pythonfmu FMU (compiled core) agree to
+    1e-12 over a 2 s sweep; the native FMU and the pythonfmu FMU without its core (numpy path) agree
+    to 1e-12 over a 0.2 s sweep of the same range; the sensors' outputs are there and filled.
 
-    The sweep lasts 2 s (RUNUP_STEPS), not the job's default duration (~17 s, 0.85 M steps: minutes
-    on the pythonfmu FMU): the two kinds step the same equations, so a difference between them shows
-    in the first steps that reach it. What a sweep can reach that a few steps cannot is its speed
-    range (every speed column of the tables, 500-6000 rpm: interpolation, the column switches) and
-    hundreds of pinion revolutions (the mesh phase wrapped ~110 times); a 2 s sweep has both, and the
-    numpy path now runs all of it (it ran the first 2 s of the default sweep, to 1235 rpm)."""
+    The sweeps are short (RUNUP_STEPS, NUMPY_STEPS), not the job's default duration (~17 s, 0.85 M
+    steps: minutes on the pythonfmu FMU): the kinds step the same equations, so a difference between
+    them shows in the first steps that reach it. What a sweep can reach that a few steps cannot is
+    its speed range (every speed column of the tables, 500-6000 rpm: interpolation, the column
+    switches) and many pinion revolutions (the mesh phase wrapped ~110 times in 2 s, ~11 in 0.2 s).
+    The numpy path (~0.6 ms a step) runs the faster sweep: each interval between the speed columns
+    (600-1000-2000-4000-6000 rpm) still gets >= 700 steps (a 1e-6 speed error planted in the numpy
+    path above 4000 rpm moved the outputs by 2e-3)."""
     _, nat = _variables(fmus["native"])
     assert all(nat[f"channel_{c}"][1] == "parameter" for c in dynamics.mesh_forces.CHANNELS)
     assert dynamics.enabled_channels(model) == dynamics.mesh_forces.CHANNELS
 
-    duration = RUNUP_STEPS / 50000.0
-    procs = {k: start(RUNUP, fmus[k], tmp_path / f"{k}.npz", duration) for k in ("native", "python", "numpy")}
+    runs = {"native": ("native", RUNUP_STEPS), "python": ("python", RUNUP_STEPS),
+            "native_fast": ("native", NUMPY_STEPS), "numpy": ("numpy", NUMPY_STEPS)}
+    procs = {k: start(RUNUP, fmus[kind], tmp_path / f"{k}.npz", n / 50000.0) for k, (kind, n) in runs.items()}
     for p in procs.values():
         finish(p, timeout=900)
     r = {k: np.load(tmp_path / f"{k}.npz") for k in procs}
-    for k in r:
-        assert r[k]["y"].shape[0] == RUNUP_STEPS + 1, k  # ran to the end
+    for k, (_, n) in runs.items():
+        assert r[k]["y"].shape[0] == n + 1, k  # ran to the end
         assert r[k]["worst_status"] == 0 and r[k]["refused"] == 0, k
     assert rel_diff(r["native"]["y"], r["python"]["y"]) <= 1e-12
-    d = rel_diff(r["native"]["y"], r["numpy"]["y"])
+    d = rel_diff(r["native_fast"]["y"], r["numpy"]["y"])
     print(f"native vs pythonfmu (numpy path) over the run-up's speed range: {d:.3g}")
     assert d <= 1e-12
     assert np.any(r["native"]["y"][:, :12] != 0.0)
@@ -169,63 +173,55 @@ def test_native_equals_pythonfmu_over_the_runup_speed_range(fmus, model, tmp_pat
         assert all(rel_diff(col, r["native"]["y"][:, j]) > 1e-3 for j in range(12))
 
 
-PARAMS_RUN = OPEN_FMU + textwrap.dedent('''
-    fmu, out, params = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
-    f, vr, outs = open_fmu(fmu, "p")
-    f.setReal([vr[k] for k in params], list(params.values()))
-    f.exitInitializationMode()
-    rows, h = [f.getReal(outs)], 2e-5
-    for k in range(300):
-        f.setReal([vr["motor_speed"], vr["motor_torque"]], [300.0 + 0.5 * k, 60.0])
-        f.doStep(k * h, h)
-        rows.append(f.getReal(outs))
-    f.terminate(); f.freeInstance()
-    np.save(out, np.array(rows))
-''')
+H = 5e-5
+RAMP = {"speed": list(np.linspace(2000 * RPM, 4000 * RPM, 250)), "torque": list(np.linspace(50.0, 90.0, 250))}  # 25 N.m and below are flagged
+TUNED = {"mesh_damping_ratio": 0.12, "modal_damping_ratio": 0.035, "excitation_gain": 0.6}  # modal damping
+# every channel on (the default), the load-centre and friction channels off, friction off, tuned
+# parameters, and a torque ramp into the flagged 10 N.m column
+CASES = {"all": {"params": {}} | RAMP,
+         "te_only": {"params": {"channel_load_centre": False, "channel_friction": False}} | RAMP,
+         "no_friction": {"params": {"channel_friction": False}} | RAMP,
+         "tuned": {"params": TUNED} | RAMP,
+         # the warning is the linear mesh's (the default model runs the nonlinear mesh, which models the loss)
+         "flagged": {"params": {"nonlinear_mesh": False}, "speed": [3000 * RPM] * 250,
+                     "torque": list(np.linspace(50.0, 10.0, 250))}}
+
+
+@pytest.fixture(scope="module")
+def case_runs(fmus, tmp_path_factory):
+    """CASES through both kinds, one interpreter per kind: ``(outputs, info)`` per kind and case."""
+    from fmu_helpers import PARAMETER_RUN, start_script
+    from fmu_helpers import finish as finish_script
+
+    d = tmp_path_factory.mktemp("cases")
+    (d / "spec.json").write_text(json.dumps(CASES))
+    procs = {k: start_script(PARAMETER_RUN, fmus[k], d / f"{k}.npz", d / "spec.json") for k in ("native", "python")}
+    info = {k: json.loads(finish_script(p)) for k, p in procs.items()}
+    return {k: dict(np.load(d / f"{k}.npz")) for k in procs}, info
 
 
 @pytest.mark.slow
-def test_tunable_parameters_equal_the_pythonfmu_fmu(fmus, tmp_path):
+def test_tunable_parameters_equal_the_pythonfmu_fmu(case_runs):
     """Damping ratios and the excitation gain, changed before initialisation: the native FMU's
     affine damping update equals the pythonfmu FMU's rebuilt modal model."""
-    params = {"mesh_damping_ratio": 0.12, "modal_damping_ratio": 0.035, "excitation_gain": 0.6}  # modal damping
-    procs = [start(PARAMS_RUN, fmus[k], tmp_path / f"{k}.npy", json.dumps(params)) for k in ("native", "python")]
-    procs.append(start(PARAMS_RUN, fmus["native"], tmp_path / "default.npy", "{}"))
-    for p in procs:
-        finish(p)
-    a, b, c = (np.load(tmp_path / f"{k}.npy") for k in ("native", "python", "default"))
-    assert rel_diff(a, b) <= 1e-12
-    assert rel_diff(a[:, :12], c[:, :12]) > 1e-3  # the parameters did change the response
+    got, _ = case_runs
+    assert rel_diff(got["native"]["tuned"], got["python"]["tuned"]) <= 1e-12
+    assert rel_diff(got["native"]["tuned"][:, :12], got["native"]["all"][:, :12]) > 1e-3  # they did change it
 
 
 @pytest.mark.slow
-def test_channel_switches_and_validity_warning_equal_the_pythonfmu_fmu(fmus, model, default_tables, tmp_path):
+def test_channel_switches_and_validity_warning_equal_the_pythonfmu_fmu(case_runs, model, default_tables):
     """The channel switches are tunable in the native FMU: every channel on (the default), the
     load-centre and friction channels off, friction off; native equals pythonfmu to 1e-12, and
     with the extra channels off both equal the model built with the TE channel alone. A torque
     ramp into the flagged 10 N.m column gives the same single validity warning in both FMUs."""
-    from fmu_helpers import PARAMETER_RUN, run_script
-
-    H = 5e-5
-    speed = list(np.linspace(2000 * RPM, 4000 * RPM, 250))
-    ramp = {"speed": speed, "torque": list(np.linspace(50.0, 90.0, 250))}  # 25 N.m and below are flagged
-    spec = {"all": {"params": {}} | ramp,
-            "te_only": {"params": {"channel_load_centre": False, "channel_friction": False}} | ramp,
-            "no_friction": {"params": {"channel_friction": False}} | ramp,
-            # the warning is the linear mesh's (the default model runs the nonlinear mesh, which models the loss)
-            "flagged": {"params": {"nonlinear_mesh": False}, "speed": [3000 * RPM] * 250,
-                        "torque": list(np.linspace(50.0, 10.0, 250))}}
     assert dynamics.build_dynamic_model(model, default_tables).channel_names == dynamics.mesh_forces.CHANNELS
-    (tmp_path / "spec.json").write_text(json.dumps(spec))
-    got, info = {}, {}
-    for k in ("native", "python"):
-        info[k] = json.loads(run_script(PARAMETER_RUN, fmus[k], tmp_path / f"{k}.npz", tmp_path / "spec.json"))
-        got[k] = dict(np.load(tmp_path / f"{k}.npz"))
-    for case in spec:
+    got, info = case_runs
+    for case in CASES:
         assert rel_diff(got["native"][case], got["python"][case]) <= 1e-12, case
     for case, channels in (("all", None), ("te_only", ("te",)), ("no_friction", ("te", "load_centre"))):
         d = dynamics.build_dynamic_model(model, default_tables, channels=channels)
-        _, y, _ = dynamics.simulate(d, ramp["speed"], ramp["torque"], H)
+        _, y, _ = dynamics.simulate(d, RAMP["speed"], RAMP["torque"], H)
         assert rel_diff(got["native"][case][:, :-1], y) <= 1e-12, case
     assert rel_diff(got["native"]["te_only"][:, :12], got["native"]["all"][:, :12]) > 1e-3
     assert rel_diff(got["native"]["no_friction"][:, :12], got["native"]["all"][:, :12]) > 1e-6
@@ -235,5 +231,5 @@ def test_channel_switches_and_validity_warning_equal_the_pythonfmu_fmu(fmus, mod
     # the same words, each '%' doubled by both kinds (FMI 2.0: the message is also a printf format)
     assert warned["native"] == warned["python"]
     for k in info:
-        assert not any("outside the linear model" in m for case in ("all", "te_only", "no_friction")
+        assert not any("outside the linear model" in m for case in ("all", "te_only", "no_friction", "tuned")
                        for _, m in info[k][case]["messages"]), k
