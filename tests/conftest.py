@@ -191,12 +191,23 @@ def pythonfmu_fmu(fmu_cache):
 
 
 @pytest.fixture(scope="session")
-def default_dm(model, default_tables):
+def default_modes(model):
+    """The default model's structure and its modes, built once: ``build_dynamic_model(model, tables,
+    **default_modes, ...)`` computes what it would compute from ``model`` itself."""
+    from reducer_fmu.dynamics.modal_model import structure_modes
+    from reducer_fmu.structure.assembly import build_structure
+
+    st = build_structure(model)
+    return {"structure": st, "modes": structure_modes(st)}
+
+
+@pytest.fixture(scope="session")
+def default_dm(model, default_tables, default_modes):
     """The FMU's modal model of the default model (default cut-off and gain) with the linear mesh: the
     model the linear-model tests are about (the default model file runs the nonlinear mesh, issue 21)."""
     from reducer_fmu.dynamics import forced_response as dynamics
 
-    return dynamics.build_dynamic_model(model, default_tables, mesh_model="linear")
+    return dynamics.build_dynamic_model(model, default_tables, mesh_model="linear", **default_modes)
 
 
 # ----------------------------------------------------------------- the FMU tests (tests/test_fmu_*.py)

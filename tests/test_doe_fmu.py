@@ -34,6 +34,28 @@ def fmu_file(pythonfmu_fmu):
     return pythonfmu_fmu
 
 
+@pytest.fixture(scope="module", autouse=True)
+def modal_tables_once():
+    """prepare_study's modal table (the settling bound: a structure build and modal analysis of
+    the least damped model, ~9 CPU-s) once per model content in this process: the tests here
+    prepare 9 studies in-process on 2 models (the CLI's own call and the test's check of it).
+    The table is a function of the model alone (keyed by :attr:`Model.hash`, which the damping
+    overrides change); the first call of each model runs the real code."""
+    from harness.doe import study
+
+    memo = {}
+
+    def modal_table(model):
+        if model.hash not in memo:
+            memo[model.hash] = real(model)
+        return tuple(v.copy() if isinstance(v, np.ndarray) else list(v) for v in memo[model.hash])
+
+    real = study.modal_table
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(study, "modal_table", modal_table)
+        yield
+
+
 def _study(fmu_file, samples, seed=1, **kw):
     from harness.doe.study import prepare_study
 
@@ -188,16 +210,19 @@ def test_killed_study_resumes_with_every_run_once(fmu_file, tmp_path):
 def test_failing_runs_are_recorded_and_the_study_completes(fmu_file, tmp_path, capsys):
     """mesh_damping_ratio over 0-0.06 with 16 runs (a stratified batch, the fewest a 4-factor study
     takes): the 8 strata below the model's minimum 0.03 (eq. 32 range) fail at initialisation, the
-    other 8 run."""
+    other 8 run. The mesh order alone is tracked (--max-order 23: 12 analysed metrics, not 48): what
+    is checked of the analysis is that it copes with the failed runs, in every metric."""
     from harness.cli import main
 
     out = tmp_path / "fail"
     args = ["doe", "--fmu", str(fmu_file), "--samples", "16", "--max-samples", "16", "--out", str(out), "--workers", "0",
-            "--settling-time", "0.005", "--factor", "mesh_damping_ratio=0.0:0.06", "--quiet", "--no-charts"]
+            "--settling-time", "0.005", "--factor", "mesh_damping_ratio=0.0:0.06", "--max-order", "23", "--quiet",
+            "--no-charts"]
     assert main(args) == 0
     assert "runs outside it will fail" in capsys.readouterr().err
     study = _study(fmu_file, 16, seed=0, settling_time=0.005, factor_specs=["mesh_damping_ratio=0.0:0.06"],
-                   max_samples=16)
+                   max_samples=16, max_order=23)
+    assert study.orders and all(o.order == 23 for o in study.orders)
     rows = records.read_runs(out / "runs.csv", study.columns).rows
     assert len(rows) == 16
     for r in rows:

@@ -227,11 +227,12 @@ def test_modal_model_is_bit_identical_whatever_the_blas_thread_count(model, smal
             "from reducer_fmu import excitation, dynamics; "
             f"d = dynamics.build_dynamic_model(load_model({str(DEFAULT_MODEL)!r}), excitation.load_tables({str(tabs)!r}), mesh_model='linear'); "
             f"np.savez({str(tmp_path / 'd.npz')!r}, phi=d.phi_out, w=d.omega, g=d.gamma, r=d.r_mesh, x=d.x_gamma)")
-    for threads in ("1", "2"):
-        env = dict(os.environ, OPENBLAS_NUM_THREADS=threads, OMP_NUM_THREADS=threads)
-        subprocess.run([sys.executable, "-c", code], check=True, env=env)
-        with np.load(tmp_path / "d.npz") as other:
-            assert np.array_equal(other["phi"], mine.phi_out)
-            assert np.array_equal(other["w"], mine.omega) and np.array_equal(other["g"], mine.gamma)
-            assert float(other["r"]) == mine.r_mesh
-            assert np.array_equal(other["x"], mine.x_gamma)
+    # the other process runs another BLAS thread count than this one (one: tests/conftest.py)
+    threads = "2" if os.environ.get("OPENBLAS_NUM_THREADS") == "1" else "1"
+    env = dict(os.environ, OPENBLAS_NUM_THREADS=threads, OMP_NUM_THREADS=threads)
+    subprocess.run([sys.executable, "-c", code], check=True, env=env)
+    with np.load(tmp_path / "d.npz") as other:
+        assert np.array_equal(other["phi"], mine.phi_out)
+        assert np.array_equal(other["w"], mine.omega) and np.array_equal(other["g"], mine.gamma)
+        assert float(other["r"]) == mine.r_mesh
+        assert np.array_equal(other["x"], mine.x_gamma)

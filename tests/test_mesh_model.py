@@ -95,8 +95,8 @@ def test_nonlinear_mesh_at_constant_torque_starts_static(nonlinear_dm):
     assert y[_col(dm, "dte")] == pytest.approx(y[_col(dm, "ste")], rel=0.05)
 
 
-def test_linear_mesh_refuses_the_gap_around_zero_torque_and_says_what_to_do(model, default_tables):
-    dm = dynamics.build_dynamic_model(model, default_tables, channels=("te",), mesh_model="linear")
+def test_linear_mesh_refuses_the_gap_around_zero_torque_and_says_what_to_do(model, default_tables, default_modes):
+    dm = dynamics.build_dynamic_model(model, default_tables, channels=("te",), mesh_model="linear", **default_modes)
     with pytest.raises(dynamics.InputError, match="nonlinear"):
         dynamics.check_inputs(dm, 3000 * RPM, 2.0)
     with pytest.raises(dynamics.InputError, match="nonlinear"):
@@ -106,9 +106,9 @@ def test_linear_mesh_refuses_the_gap_around_zero_torque_and_says_what_to_do(mode
         dynamics.check_inputs(dm, 3000 * RPM, -400.0)
 
 
-def test_linear_mesh_without_coast_tables_refuses_negative_torque(model, default_tables):
+def test_linear_mesh_without_coast_tables_refuses_negative_torque(model, default_tables, default_modes):
     tables = {k: v for k, v in default_tables.items() if not k.startswith("coast_")}
-    dm = dynamics.build_dynamic_model(model, tables, channels=("te",), mesh_model="linear")
+    dm = dynamics.build_dynamic_model(model, tables, channels=("te",), mesh_model="linear", **default_modes)
     with pytest.raises(dynamics.InputError, match="coast"):
         dynamics.check_inputs(dm, 3000 * RPM, -50.0)
 
@@ -144,10 +144,10 @@ def test_static_start_balances_the_torque_on_the_loaded_flank(nonlinear_dm, torq
         assert -dm.backlash_t - 20e-6 < y[_col(dm, "dte")] < -dm.backlash_t + 5e-6
 
 
-def test_every_channel_through_a_reversal_uses_each_flanks_own_columns(model, default_tables):
+def test_every_channel_through_a_reversal_uses_each_flanks_own_columns(model, default_tables, default_modes):
     """The coast flank carries its own load-centre and friction columns (the coast frame's vectors);
     they act per unit normal force of the table torque (at least T_min), scaled by the flank's force."""
-    dm = dynamics.build_dynamic_model(model, default_tables, mesh_model="nonlinear")
+    dm = dynamics.build_dynamic_model(model, default_tables, mesh_model="nonlinear", **default_modes)
     assert dm.coast.x_names == tuple(n + "_coast" for n in dm.x_names)
     assert not np.allclose(dm.coast.x_gamma, dm.x_gamma)
     T = np.concatenate([np.linspace(30.0, -30.0, 1500), np.full(500, -30.0)])

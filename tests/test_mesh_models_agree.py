@@ -20,9 +20,11 @@ import pytest
 
 from harness.doe.metrics import order_amplitudes, sampling_plan
 from reducer_fmu.dynamics import forced_response as dynamics
+from reducer_fmu.dynamics.modal_model import structure_modes
 from reducer_fmu.excitation import tables as excitation
 from reducer_fmu.model.schema import with_overrides
 from reducer_fmu.structure import loaded_tables
+from reducer_fmu.structure.assembly import build_structure
 
 RPM = 2 * math.pi / 60
 TORQUE, SPEED = 50.0, 2990.0 * RPM  # order 23 at 1146 Hz: the mode of the finding
@@ -39,8 +41,12 @@ def _order23(dm, plan):
 def test_nonlinear_mesh_equals_linear_at_the_1146_hz_resonance(model):
     dry = with_overrides(model, **{"friction.model": "constant", "friction.constant_mu": 0.0})
     tables = loaded_tables.build_tables_at(dry, TORQUE, SPEED)
-    lin = dynamics.build_dynamic_model(dry, tables, mesh_model="linear", channels=("te", "load_centre"))
-    nl = dynamics.build_dynamic_model(dry, tables, mesh_model="nonlinear", channels=("te", "load_centre"))
+    st = build_structure(dry)
+    modes = structure_modes(st)  # one structure and modal analysis for both mesh models
+    lin = dynamics.build_dynamic_model(dry, tables, mesh_model="linear", channels=("te", "load_centre"),
+                                       structure=st, modes=modes)
+    nl = dynamics.build_dynamic_model(dry, tables, mesh_model="nonlinear", channels=("te", "load_centre"),
+                                      structure=st, modes=modes)
     assert dynamics.validity_message(lin, TORQUE, SPEED) is None
     f = lin.natural_frequencies_hz
     mode = f[np.argmin(np.abs(f - 23 * SPEED / (2 * math.pi)))]

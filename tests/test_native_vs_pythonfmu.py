@@ -174,7 +174,8 @@ def test_native_equals_pythonfmu_over_the_runup_speed_range(fmus, model, tmp_pat
 
 
 H = 5e-5
-RAMP = {"speed": list(np.linspace(2000 * RPM, 4000 * RPM, 250)), "torque": list(np.linspace(50.0, 90.0, 250))}  # 25 N.m and below are flagged
+# 25 N.m and below are flagged
+RAMP = {"speed": list(np.linspace(2000 * RPM, 4000 * RPM, 250)), "torque": list(np.linspace(50.0, 90.0, 250))}
 TUNED = {"mesh_damping_ratio": 0.12, "modal_damping_ratio": 0.035, "excitation_gain": 0.6}  # modal damping
 # every channel on (the default), the load-centre and friction channels off, friction off, tuned
 # parameters, and a torque ramp into the flagged 10 N.m column

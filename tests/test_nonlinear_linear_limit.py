@@ -47,13 +47,13 @@ def test_real_law_stiffness_varies_with_angle(default_tables, default_dm):
 
 
 @pytest.mark.parametrize("channels,bound", [(("te",), 1e-6), (None, 0.05)])
-def test_nonlinear_equals_linear_at_high_torque(model, constant_stiffness_tables, channels, bound):
+def test_nonlinear_equals_linear_at_high_torque(model, constant_stiffness_tables, default_modes, channels, bound):
     """TE alone: equal to rounding. With the load-centre and friction columns the nonlinear mesh scales
     them with the instantaneous flank force (issue 21), the linear model with the commanded torque: they
     differ by the columns times the force fluctuation over the mean force, a few per cent (measured 2.7 %)."""
     tables = constant_stiffness_tables
-    lin = dynamics.build_dynamic_model(model, tables, mesh_model="linear", channels=channels)
-    nl = dynamics.build_dynamic_model(model, tables, mesh_model="nonlinear", channels=channels)
+    lin = dynamics.build_dynamic_model(model, tables, mesh_model="linear", channels=channels, **default_modes)
+    nl = dynamics.build_dynamic_model(model, tables, mesh_model="nonlinear", channels=channels, **default_modes)
     torque, speed, h, n = 200.0, 3000.0 * 2.0 * math.pi / 60.0, 2e-5, 1000  # 20 ms, one pinion revolution
     # no contact loss anywhere: the loaded approach is above every closed contact's separation
     x = tables["ste"][:, list(tables["torque"]).index(torque), 0]

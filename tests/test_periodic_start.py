@@ -41,8 +41,8 @@ def _period_change(ys, n) -> float:
 
 
 @pytest.fixture(scope="module")
-def nonlinear_dm(model, default_tables):
-    return dynamics.build_dynamic_model(model, default_tables, mesh_model="nonlinear")
+def nonlinear_dm(model, default_tables, default_modes):
+    return dynamics.build_dynamic_model(model, default_tables, mesh_model="nonlinear", **default_modes)
 
 
 def test_a_linear_run_started_periodic_has_no_transient(dm):
