@@ -34,12 +34,17 @@ def _settled(spec, study, n_time_constants=5.0, fine=False):
                         n_settle=math.ceil(n_time_constants * tau / h - 1e-9), settle_step_s=h)
 
 
-def _run(fmu, specs):
+@pytest.fixture(scope="module")
+def backend():
+    """One spawned worker for the module, as a study's: each FMU kind is instantiated (its process
+    caches built) once, and reused with fmi2Reset (bit-identical: tests/test_doe_fmu.py)."""
     be = backends.ProcessBackend()
-    try:
-        res = [r for _, r in be.results(worker.simulate_run, fmu, specs)]
-    finally:
-        be.close()
+    yield be
+    be.close()
+
+
+def _run(backend, fmu, specs):
+    res = [r for _, r in backend.results(worker.simulate_run, fmu, specs)]
     bad = [r if not isinstance(r, dict) else r["error"] for r in res if not isinstance(r, dict) or r["status"] != "ok"]
     assert not bad, bad
     return res
@@ -52,11 +57,11 @@ def _per_channel(a, b, study) -> float:
     return float(np.max(np.abs(a - b) / b[:, 1:2]))
 
 
-def test_periodic_runs_give_the_settled_metrics(study):
+def test_periodic_runs_give_the_settled_metrics(study, backend):
     a = study.specs[0]
     assert (PERIODIC_START_STEP, study.plan.step_s) in a.parameters and a.n_settle == 0
     assert ("nonlinear_mesh", True) in a.parameters and study.info["start"] == "periodic"
-    res = _run(study.fmu, [a, _settled(a, study, 5.0), _settled(a, study, 10.0, fine=True)])
+    res = _run(backend, study.fmu, [a, _settled(a, study, 5.0), _settled(a, study, 10.0, fine=True)])
     periodic, before, long = res
     # the DOE's settled metrics (5 time constants in mesh-cycle steps): measured 5e-5 of the channel RMS at most
     assert _per_channel(periodic, before, study) < 1e-3
@@ -66,24 +71,24 @@ def test_periodic_runs_give_the_settled_metrics(study):
     assert _per_channel(periodic, long, study) < 1e-5
 
 
-def test_a_periodic_run_has_no_transient_in_its_window(study):
+def test_a_periodic_run_has_no_transient_in_its_window(study, backend):
     a = study.specs[1]
     half = a.n_window // 2  # the window is 2 revolutions: the first revolution alone
     quasi_static = a.replace(parameters=tuple(p for p in a.parameters if p[0] != PERIODIC_START_STEP))
-    res = _run(study.fmu, [a, a.replace(n_window=half), quasi_static, quasi_static.replace(n_window=half)])
+    res = _run(backend, study.fmu, [a, a.replace(n_window=half), quasi_static, quasi_static.replace(n_window=half)])
     assert _per_channel(res[1], res[0], study) < 1e-6  # measured ~1e-9
     # the check sees a start transient: unsettled from the quasi-static start the revolutions differ
     assert _per_channel(res[3], res[2], study) > 1e-2
 
 
-def test_both_fmu_kinds_give_the_same_periodic_metrics(study, fmus):
+def test_both_fmu_kinds_give_the_same_periodic_metrics(study, fmus, backend):
     # the bundled surface (a native FMU rewrites its resource for other surface errors) and two damping values
     base = study.specs[0]
     keep = ("nonlinear_mesh", PERIODIC_START_STEP)
     specs = [base.replace(run_id=f"kinds{i}", parameters=tuple(p for p in base.parameters if p[0] in keep)
                           + extra) for i, extra in enumerate(((), (("mesh_damping_ratio", 0.08),)))]
-    python = _run(worker.FmuSource.of(fmus["python"]), specs)
-    native = _run(worker.FmuSource.of(fmus["native"]), specs)
+    python = _run(backend, worker.FmuSource.of(fmus["python"]), specs)
+    native = _run(backend, worker.FmuSource.of(fmus["native"]), specs)
     for p, n in zip(python, native):
         assert _per_channel(n, p, study) < 1e-9  # the compiled core in both: measured ~1e-12
     assert _per_channel(python[1], python[0], study) > 1e-3  # the damping moves the metrics
