@@ -37,8 +37,8 @@ def fmu_file(pythonfmu_fmu):
 @pytest.fixture(scope="module", autouse=True)
 def modal_tables_once():
     """prepare_study's modal table (the settling bound: a structure build and modal analysis of
-    the least damped model, ~9 CPU-s) once per model content in this process: the tests here
-    prepare 9 studies in-process on 2 models (the CLI's own call and the test's check of it).
+    the least damped model, 9 CPU-s measured at load 11) once per model content in this process:
+    the tests here prepare 9 studies in-process on 2 models (the CLI's calls and the tests' own).
     The table is a function of the model alone (keyed by :attr:`Model.hash`, which the damping
     overrides change); the first call of each model runs the real code."""
     from harness.doe import study
