@@ -257,3 +257,23 @@ def unzipped_native(fmus, tmp_path_factory):
     with zipfile.ZipFile(fmus["native"]) as z:
         z.extractall(d)
     return d
+
+
+@pytest.fixture
+def no_figures(monkeypatch):
+    """Jobs run in this process (and the workers they fork) close their figures instead of drawing them:
+    each PNG is an empty file. For tests of a job's numbers, not its figures (a short run-up's PNGs cost
+    ~60 % of its CPU)."""
+    import matplotlib.pyplot as plt
+
+    import harness.cycle.plots
+    import harness.orders.plots
+    import harness.output.plots
+
+    def closed(fig, path, *args, **kwargs):
+        plt.close(fig)
+        Path(path).write_bytes(b"")
+        return Path(path)
+
+    for module in (harness.output.plots, harness.orders.plots, harness.cycle.plots):
+        monkeypatch.setattr(module, "_save", closed)

@@ -75,7 +75,7 @@ def _synthetic_runup(fs=51200.0, duration=1.5, rpm0=2000.0, rpm1=3200.0):
     return res
 
 
-def test_table_json_and_plot_peaks_agree_exactly(tmp_path, monkeypatch):
+def test_table_json_and_plot_peaks_agree_exactly(tmp_path, monkeypatch, no_figures):
     import matplotlib.axes
 
     from harness.runup import job as runup_job, report as runup_report
@@ -151,11 +151,12 @@ def test_steady_state_pairing_is_by_mode_not_by_nearest_rpm():
     assert old["peaks"][1]["steady_state"]["rpm"] == pytest.approx(rpm(1025.0))
 
 
-def test_an_order_at_the_floor_gives_no_resonance_peaks(tmp_path, monkeypatch):
+def test_an_order_at_the_floor_gives_no_resonance_peaks(tmp_path, monkeypatch, no_figures):
     """Orders 1 and 22 of a run-up that carries order 23 alone: their cuts are the tracker's floor
     and order 23's leakage; every peak there has a reading limit, none is drawn as a resonance
     (no red triangle), and the plot says so; order 23 keeps its resonances."""
     import matplotlib.lines
+    import matplotlib.pyplot
 
     import harness.orders.plots as order_plots
     from harness.runup import job as runup_job, report as runup_report
@@ -170,12 +171,12 @@ def test_an_order_at_the_floor_gives_no_resonance_peaks(tmp_path, monkeypatch):
     assert all(p["reading_limit"] for r in floor["channels"] for p in r["peaks"])  # ... all of it limited
     assert runup_report.order_note(floor) and not runup_report.order_note(sections[1])
     triangles = {}
-    real = order_plots._save
 
-    def spy(fig, path, *a, **kw):
+    def spy(fig, path, *a, **kw):  # the figure's artists, as saved; not drawn (the claim is what it holds)
         triangles[path.name] = sum(len(ln.get_xdata()) for ax in fig.axes for ln in ax.get_lines()
                                    if isinstance(ln, matplotlib.lines.Line2D) and ln.get_marker() == "v")
-        return real(fig, path, *a, **kw)
+        matplotlib.pyplot.close(fig)
+        return path
 
     monkeypatch.setattr(order_plots, "_save", spy)
     summary = {"scaling": "rms", "sensor_band_hz": None, "orders": sections,

@@ -24,16 +24,22 @@ def _shaded(fig) -> int:
 
 @pytest.fixture
 def saved(monkeypatch):
-    """Every figure a plot function saves: {file name: number of validity-shading artists}."""
+    """Every figure a plot function saves: {file name: number of validity-shading artists}. The figure
+    is counted, closed and left an empty PNG, not drawn: the claim is the artists it holds."""
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+
     import harness.orders.plots as order_plots
     import harness.output.plots as out_plots
 
     seen = {}
-    real = out_plots._save
 
     def spy(fig, path, *a, **kw):
         seen[str(path).rsplit("/", 1)[-1]] = _shaded(fig)
-        return real(fig, path, *a, **kw)
+        plt.close(fig)
+        Path(path).write_bytes(b"")
+        return Path(path)
 
     monkeypatch.setattr(out_plots, "_save", spy)
     monkeypatch.setattr(order_plots, "_save", spy)
