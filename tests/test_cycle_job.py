@@ -201,12 +201,13 @@ def test_a_flagged_cycle_names_every_order_and_shades_every_plot(tmp_path, pytho
     from harness.output import validity
 
     shaded, named = {}, {}
-    real = out_plots._save
 
-    def spy(fig, path, *a, **kw):
+    def spy(fig, path, *a, **kw):  # the figure's artists; closed, not drawn (left an empty PNG)
         shaded[path.name] = sum(p.get_gid() == validity.GID for ax in fig.axes for p in ax.patches)
         named[path.name] = [t.get_text() for ax in fig.axes for t in ax.texts if t.get_gid() == "order-label"]
-        return real(fig, path, *a, **kw)
+        out_plots.plt.close(fig)
+        path.write_bytes(b"")
+        return path
 
     monkeypatch.setattr(out_plots, "_save", spy)
     monkeypatch.setattr("harness.cycle.plots._save", spy)
@@ -233,8 +234,9 @@ def test_a_flagged_cycle_names_every_order_and_shades_every_plot(tmp_path, pytho
 
 
 @pytest.mark.slow
-def test_shipped_trace_by_default(tmp_path, pythonfmu_fmu):
-    # the default FMU's parameters: the default model's nonlinear mesh, no --mesh-model (issue 21)
+def test_shipped_trace_by_default(tmp_path, pythonfmu_fmu, no_figures):
+    # the default FMU's parameters: the default model's nonlinear mesh, no --mesh-model (issue 21); the
+    # claim is the events and the contact, not the figures (conftest.no_figures)
     out = tmp_path / "cycle"
     assert main(["cycle", "--fmu", str(pythonfmu_fmu), "--input", str(ROOT / "models" / "drive_cycle.csv"),
                  "--out", str(out), "--quiet"]) == 0

@@ -58,10 +58,10 @@ def test_a_refused_input_stops_the_run_where_it_was_refused(fmus, model, loop):
 
 
 @pytest.mark.slow
-def test_a_short_main_job_gives_the_same_results_through_both_fmu_kinds(fmus, tmp_path):
+def test_a_short_main_job_gives_the_same_results_through_both_fmu_kinds(fmus, tmp_path, no_figures):
     """``reducer runup --fmu`` with the native and the pythonfmu FMU of the default model, through the
     same host loop: every order cut's maxima and peaks agree to 1e-12 and the files hold the same samples
-    (float32: to its rounding)."""
+    (float32: to its rounding). The figures are not drawn (conftest.no_figures): the claim is the numbers."""
     summaries, npz = {}, {}
     for kind in ("native", "python"):
         out = tmp_path / kind

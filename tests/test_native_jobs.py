@@ -53,11 +53,14 @@ def test_doe_on_the_native_kind_equals_the_python_kind(tmp_path, fmu_cache):
     ``RESIDUAL_TOLERANCE`` (1e-9) of the quasi-static start's, and the two kinds' last-bit differences move
     where it stops (4.2e-12 measured on a fresh clone; 1e-12 when the runs settled). A resource file
     mixed up between runs gives differences of order 1 (the last assertions). Run in ``tmp_path``: the FMU cache
-    (``build/fmu-cache`` of the working directory) is this test's own, seeded with the session's
-    pythonfmu FMU; the native job builds its FMU through the cache."""
+    (``build/fmu-cache`` of the working directory) is this test's own, seeded with the session's FMUs of
+    both kinds (built through that cache, conftest.fmu_cache): each job takes its kind's entry and builds
+    none (a native build with its tables cost this test ~30 CPU-s)."""
     import csv
 
-    seed_fmu_cache(fmu_cache, tmp_path / "build" / "fmu-cache", kinds=("python",))
+    cache = tmp_path / "build" / "fmu-cache"
+    seed_fmu_cache(fmu_cache, cache)
+    entries = sorted(e.name for e in cache.iterdir())
     procs = {k: subprocess.Popen([sys.executable, "-m", "harness.cli", "doe", str(DEFAULT_MODEL), "--fmu-kind", k,
                                   "--samples", "11", "--max-runs", "2", "--no-analysis", "--workers", "0", "--out", str(tmp_path / k), "--quiet"],
                                  cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -65,7 +68,8 @@ def test_doe_on_the_native_kind_equals_the_python_kind(tmp_path, fmu_cache):
     for k, p in procs.items():
         out, err = p.communicate(timeout=600)
         assert p.returncode == 0, (k, err[-3000:])
-    assert len(list((tmp_path / "build" / "fmu-cache").glob("*-native/EVReducer_native.fmu"))) == 1
+    assert len(list(cache.glob("*-native/EVReducer_native.fmu"))) == 1
+    assert sorted(e.name for e in cache.iterdir()) == entries  # nothing built: each kind's entry served
     rows = {}
     for k in procs:
         with open(tmp_path / k / "runs.csv", newline="") as f:
@@ -89,22 +93,24 @@ def test_doe_on_the_native_kind_equals_the_python_kind(tmp_path, fmu_cache):
 
 
 @pytest.mark.slow
-def test_runup_job_on_the_native_kind(tmp_path, model, default_tables, fmu_cache):
+def test_runup_job_on_the_native_kind(tmp_path, model, default_tables, fmu_cache, monkeypatch, no_figures):
     """``reducer runup --fmu-kind native`` takes the native FMU (its own cache entry; the DOE test
     above builds one through the cache, here the cache holds the session's native FMU alone: a job
     that took the python kind would build an entry), runs it through fmpy and writes the run-up:
-    its accelerations are the in-process model's (runup.npz keeps float32)."""
+    its accelerations are the in-process model's (runup.npz keeps float32). The job runs in this
+    process in ``tmp_path`` (its FMU cache is ``build/fmu-cache`` of the working directory), its
+    figures not drawn (conftest.no_figures: the claim is the FMU kind and the numbers)."""
+    from harness.cli import main
     from harness.runup import ramp as runup
 
     cache = tmp_path / "build" / "fmu-cache"
     seed_fmu_cache(fmu_cache, cache, kinds=("native",))
     entries = sorted(e.name for e in cache.iterdir())
     out = tmp_path / "runup"
-    cmd = [sys.executable, "-m", "harness.cli", "runup", str(DEFAULT_MODEL), "--fmu-kind", "native", "--out", str(out),
-           "--rpm-from", "2400", "--rpm-to", "2600", "--duration", "0.25", "--ramp", "linear", "--no-uff", "--quiet",
-           "--record-rate", "0"]  # every step, as the in-process run
-    p = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600)
-    assert p.returncode == 0, p.stderr[-3000:]
+    monkeypatch.chdir(tmp_path)
+    assert main(["runup", str(DEFAULT_MODEL), "--fmu-kind", "native", "--out", str(out),
+                 "--rpm-from", "2400", "--rpm-to", "2600", "--duration", "0.25", "--ramp", "linear", "--no-uff",
+                 "--quiet", "--record-rate", "0"]) == 0  # every step, as the in-process run
     assert [f.name for f in cache.glob("*-native/*.fmu")] == ["EVReducer_native.fmu"]
     assert sorted(e.name for e in cache.iterdir()) == entries  # nothing built: the native entry served
     npz = np.load(out / "runup.npz")

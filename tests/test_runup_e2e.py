@@ -141,11 +141,16 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
 
 
 @pytest.mark.slow
-def test_waviness_raises_the_waviness_orders_not_the_mesh_order(model, default_tables):
+def test_waviness_raises_the_waviness_orders_not_the_mesh_order(model, default_tables, core_lib):
     """Raising the pinion waviness from 2.5 to 10 um (the study's range) raises every tracked waviness
     order that stands above the run-up's floor at least 2x, while order 23 changes less than 20 %:
-    the default run-up's sweep rate and analysis through the FMU's physics in-process, over the
-    2400-3000 rpm part of the ramp (order 23 crosses the 954-1118 Hz modes)."""
+    the default run-up's sweep rate and analysis through the FMU's physics in-process (stepped by the
+    native FMU's compiled core, tests/core_runup.py), over the 2400-3000 rpm part of the ramp (order 23
+    crosses the 954-1118 Hz modes). Both cases at the reducer's own static misalignment (the default
+    tables'): it depends on the structure and torque only, not on the surface errors
+    (reducer_fmu.fmu.configuration._misalignments); without it the pinion's lead-slope correction acts
+    as an uncorrected 3.7 um misalignment on the 10 um case alone."""
+    from core_runup import simulate_on_core
     from harness.orders import model_orders
     from harness.runup import ramp as runup, job as runup_job
     from reducer_fmu.dynamics import forced_response as dynamics
@@ -159,11 +164,13 @@ def test_waviness_raises_the_waviness_orders_not_the_mesh_order(model, default_t
     maxima = {}
     for pp in (2.5, 10.0):
         m = with_overrides(model, **{"surface.pinion.waviness_pp_um": pp})
-        tables = default_tables if pp == 2.5 else excitation.build_tables(m)
+        tables = default_tables if pp == 2.5 else excitation.build_tables(
+            m, misalignment_um=default_tables["misalignment_um"],
+            coast_misalignment_um=default_tables["coast_misalignment_um"])
         # the TE channel alone: the claim is the waviness's path through the transmission error (with
         # the load-centre and friction channels on, order 24 of the reducer form rises 1.7x, not 2x)
         dm = dynamics.build_dynamic_model(m, tables, channels=("te",))
-        ana = runup_job.analyse(runup.simulate_in_process(dm, sig), tracked, "rms", 51200.0, False,
+        ana = runup_job.analyse(simulate_on_core(core_lib, dm, sig), tracked, "rms", 51200.0, False,
                                 band_hz=3000.0)
         sections = runup_job.order_sections(ana, nat[:dm.n_modes], [""] * dm.n_modes)
         maxima[pp] = {s["order"]: max(s["channels"], key=lambda r: r["max_amplitude_m_per_s2"]) for s in sections}

@@ -164,7 +164,7 @@ def _strongest_crossing_rpm(dm, order, rpm_lo, rpm_hi):
 
 
 @pytest.mark.slow
-def test_slow_sweep_converges_to_the_steady_state(default_dm):
+def test_slow_sweep_converges_to_the_steady_state(default_dm, core_lib):
     """A run-up through the strongest order-23 resonance between 2000 and 3000 rpm (default
     model with every excitation channel on: 1118 Hz, output shaft bending, at ~2920 rpm; TE
     alone: 954 Hz, the housing on its mounts, at ~2490 rpm; the study form's 1018 Hz at 2656 rpm)
@@ -175,7 +175,9 @@ def test_slow_sweep_converges_to_the_steady_state(default_dm):
     harness.runup.sweep; here the claim is the run-up's 2 % rule and the convergence.) The sub-range is that
     peak +/- 200 rpm (two half-power bandwidths 2 zeta rpm ~ 100 rpm of a 2 % mode): the start-up
     transient (the run starts quasi-static, not in the steady state) has died before the flank,
-    which a range starting on the flank would read as a sweep error."""
+    which a range starting on the flank would read as a sweep error. The run-ups step the FMU's model on
+    the native FMU's compiled core (tests/core_runup.py: the numpy step's record to 1e-12)."""
+    from core_runup import simulate_on_core
     from harness.orders.model_orders import TrackedOrder
     from harness.runup.analysis import analyse
 
@@ -187,7 +189,7 @@ def test_slow_sweep_converges_to_the_steady_state(default_dm):
     for full_ramp_s in (64.0, 32.0, 4.0):
         duration = full_ramp_s * (hi - lo) / 5400.0
         sig = runup.input_signal(lo, hi, duration, 50.0, FS)
-        res = runup.simulate_in_process(dm, sig, CHANNELS)
+        res = simulate_on_core(core_lib, dm, sig, CHANNELS)
         ana = analyse(res, tracked, "rms", FS, False, dm=dm, torque=50.0, band_hz=3000.0)
         # the comparison starts 50 rpm into the ramp: the run starts quasi-static, not in the steady
         # state, and a crossing next to the start (the default model's 1050 Hz mode at 2738 rpm)
@@ -264,7 +266,9 @@ def test_key_orders_are_the_mesh_orders_and_the_largest_others():
 
 
 @pytest.mark.slow
-def test_orders_job_writes_the_key_pngs_by_default_and_every_png_on_request(tmp_path):
+def test_orders_job_writes_the_key_pngs_by_default_and_every_png_on_request(tmp_path, no_figures):
+    """Which PNGs the job writes (their names; conftest.no_figures leaves each an empty file: what a
+    figure holds is test_orders_job_writes_the_steady_state's)."""
     import json
 
     from harness.cli import main
