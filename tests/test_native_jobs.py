@@ -94,9 +94,8 @@ def test_doe_on_the_native_kind_equals_the_python_kind(tmp_path, fmu_cache):
 
 @pytest.mark.slow
 def test_runup_job_on_the_native_kind(tmp_path, model, default_tables, fmu_cache, monkeypatch, no_figures):
-    """``reducer runup --fmu-kind native`` takes the native FMU (its own cache entry; the DOE test
-    above builds one through the cache, here the cache holds the session's native FMU alone: a job
-    that took the python kind would build an entry), runs it through fmpy and writes the run-up:
+    """``reducer runup --fmu-kind native`` takes the native FMU (its own cache entry; here the cache
+    holds the session's native FMU alone: a job that took the python kind would build an entry), runs it through fmpy and writes the run-up:
     its accelerations are the in-process model's (runup.npz keeps float32). The job runs in this
     process in ``tmp_path`` (its FMU cache is ``build/fmu-cache`` of the working directory), its
     figures not drawn (conftest.no_figures: the claim is the FMU kind and the numbers)."""
