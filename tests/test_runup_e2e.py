@@ -12,7 +12,9 @@ from harness.runup.fmu_model import modal_table
 from conftest import DEFAULT_MODEL
 
 
-def test_bad_options_are_refused_before_any_simulation(tmp_path, capsys):
+def test_bad_options_are_refused_before_any_simulation(tmp_path, capsys, repo_fmu_cache):
+    # repo_fmu_cache: the adaptive-duration message needs the FMU's modes; with the session's FMU in the
+    # jobs' cache no test builds it a second time (on a fresh clone this test built it: ~9 CPU-s)
     out = tmp_path / "r"
     assert main(["runup", str(DEFAULT_MODEL), "--out", str(out), "--rpm-from", "5000", "--rpm-to", "1000"]) == 2
     assert "must be below --rpm-to" in capsys.readouterr().err
