@@ -63,12 +63,10 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from .both_flanks import with_flanks
-from reducer_fmu.excitation import tables as excitation
+from reducer_fmu.excitation.validity import validity as table_validity
 from . import mesh_forces
 from .mesh_forces import flank_columns
-from reducer_fmu.structure.assembly import build_structure
 from reducer_fmu.structure.global_assembly import SEAT_ORDER
-from reducer_fmu.structure.modal import modal_analysis, residual_response
 from .table_lookup import MAX_WINDOW, padded_rows
 
 DEFAULT_CUTOFF_HZ = 20_000.0
@@ -236,6 +234,8 @@ def structure_modes(structure) -> tuple:
     """``(modal analysis, damping ratio of every mode)`` of a structure, as :func:`build_dynamic_model`
     computes them (single-threaded BLAS): a host that builds many models of one structure (a DOE's
     runs differ in their surface errors only) computes them once and passes them as ``modes``."""
+    from reducer_fmu.structure.modal import modal_analysis  # scipy.linalg: not on an FMU's bundled-model path
+
     with threadpool_limits(limits=1, user_api="blas"):
         res = modal_analysis(structure)
         return res, modal_damping_ratios(structure, res)
@@ -265,6 +265,8 @@ def build_dynamic_model(model, tables: dict, cutoff_hz: float = DEFAULT_CUTOFF_H
     mesh_model = (mesh.model if mesh is not None else "linear") if mesh_model is None else mesh_model
     if mesh_model not in ("linear", "nonlinear"):
         raise ValueError(f"mesh model must be 'linear' or 'nonlinear', got {mesh_model!r}")
+    from reducer_fmu.structure.assembly import build_structure  # imported here, as in _build_dynamic_model
+
     with threadpool_limits(limits=1, user_api="blas"):
         st = structure if structure is not None else build_structure(model)
         dm, res, keep, Q = _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, st, on, modes)
@@ -275,6 +277,11 @@ def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, o
     """``(DynamicModel, full modal result, kept-mode mask, the further columns' generalised forces (n_dof, n_x))``."""
     if not (cutoff_hz > 0.0 and math.isfinite(cutoff_hz)):
         raise ValueError(f"cut-off frequency must be finite and > 0 Hz, got {cutoff_hz}")
+    # imported here: the assembly and scipy.linalg cost ~0.5 s at import, and an FMU that loads its
+    # bundled modal model (reducer_fmu.fmu.bundle) never builds one
+    from reducer_fmu.structure.assembly import build_structure
+    from reducer_fmu.structure.modal import modal_analysis, residual_response
+
     st = structure if structure is not None else build_structure(model)
     res, zeta_all = modes if modes is not None else (modal_analysis(st), None)
     keep = res.frequencies_hz <= cutoff_hz
@@ -324,13 +331,13 @@ def _build_dynamic_model(model, tables, cutoff_hz, excitation_gain, structure, o
     # the further columns' residuals as the TE column's: the discarded modes' static modal sum
     extra, Q = _extra_columns(model, st, tables, on, Phi, residual_of=lambda Q: residual_response(res, keep, Q),
                            rows=rows, transposed=transposed, n_angle=n_angle, nts=nts, dste_t=dste_t)
-    val = excitation.validity(tables, km_modal=k_t)
+    val = table_validity(tables, km_modal=k_t)
     # operating-point tables (excitation.build_tables_at): only the computed columns are flagged;
     # the others are never read with a nonzero weight
     flagged = None if val is None else ~val.valid & np.asarray(tables.get("computed", True), dtype=bool)
     invalid = None if val is None else flagged.reshape(nts)
     invalid_torques = () if val is None else tuple(bool(v) for v in flagged.any(axis=1))
-    cval = excitation.validity(tables, km_modal=k_t, flank="coast")
+    cval = table_validity(tables, km_modal=k_t, flank="coast")
     cflag = None if cval is None else (~cval.valid & np.asarray(tables.get("computed", True), dtype=bool)).reshape(nts)
     dm = DynamicModel(
         omega=omega, zeta=zeta, gamma=gamma, v_modes=v_modes, phi_out=Phi[rows], r_mesh=r_mesh, r_out=r_out,

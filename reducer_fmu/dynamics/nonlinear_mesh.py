@@ -55,7 +55,6 @@ import numpy as np
 
 from reducer_fmu.excitation.contact_law import ContactLaw
 from .integrators import exact_coefficients
-from reducer_fmu.structure.modal import residual_response
 
 NEWTON_MAX = 60
 STATE_EXTRA = 3  # nonlinear mode: contact state (+1, 0, -1), contact-loss time (s), impacts
@@ -106,6 +105,8 @@ def mesh_input(structure, modal, keep, V_c, rotor_dof, x_columns, cx_columns, la
     G = np.stack([V, Vc, e_rot], axis=1)  # (n_dof, 3): the inputs' generalised forces
     Phi = modal.Phi[:, keep]
     A2 = np.stack([V, Vc])  # approaches are A2 q
+
+    from reducer_fmu.structure.modal import residual_response  # scipy.linalg: model building only
 
     def resid(Q):
         return A2 @ residual_response(modal, keep, Q)

@@ -6,7 +6,8 @@ pass), stages a clean FMU resources folder and lets ``pythonfmu.FmuBuilder`` zip
 ``resources/``
     ``evreducer_<model hash>_<code digest>.py`` (the slave, :mod:`reducer_fmu.fmu.slave`,
     under a build-unique module name), ``reducer_fmu/`` (only the package's code files), ``model/<model file>`` (plus a file housing's matrices, same relative paths),
-    ``tables.npz`` (:func:`reducer_fmu.excitation.tables.save_tables`) and ``build_info.json``
+    ``tables.npz`` (:func:`reducer_fmu.excitation.tables.save_tables`), ``modal_model.pickle.gz`` (the
+    modal model of the default parameters, :func:`reducer_fmu.fmu.bundle.save_modal_model`) and ``build_info.json``
     (model hash, package digest and version, file names, build times), and
     ``libevr_core.so``, the C step compiled here (:mod:`reducer_fmu.fmu.native.binding`; the
     slave falls back to numpy when it is missing or does not load, e.g. when no C
@@ -34,7 +35,9 @@ from pathlib import Path
 from reducer_fmu.dynamics import forced_response as dynamics
 from reducer_fmu.excitation import tables as excitation
 from .native import binding as native_core
-from .bundle import BUILD_INFO, CODE_SUFFIXES, CORE_LIBRARY, copy_model_file, package_digest
+from . import configuration
+from .bundle import (BUILD_INFO, CODE_SUFFIXES, CORE_LIBRARY, MODAL_MODEL_FILE, copy_model_file, package_digest,
+                     read_tables, save_modal_model)
 from .variables import MODEL_IDENTIFIER
 from reducer_fmu.model.conversion import ModelError
 from reducer_fmu.model.schema import load_model
@@ -61,7 +64,7 @@ def _copy_package(dest: Path) -> None:
 
 
 def build_inputs(model_path, tables: dict | None, say, channels=None, mesh_model=None):
-    """``(resolved model path, model, tables, DynamicModel)`` of an FMU build (both kinds).
+    """``(resolved model path, model, tables, DynamicModel, (structure, modes))`` of an FMU build (both kinds).
 
     Computes the tables when ``tables`` is None; ``channels``: the excitation channels of the
     modal model (default: the model file's switches); ``mesh_model``: the DynamicModel's (default
@@ -81,11 +84,22 @@ def build_inputs(model_path, tables: dict | None, say, channels=None, mesh_model
         raise ValueError(f"tables are for model {tables['model_hash']}, {model_path} is {m.hash}")
     t0 = time.perf_counter()
     try:
-        dm = dynamics.build_dynamic_model(m, tables, channels=channels, mesh_model=mesh_model)
+        structure = configuration.structure_and_modes(m)  # as the slave computes them
+        dm = dynamics.build_dynamic_model(m, tables, channels=channels, mesh_model=mesh_model,
+                                          structure=structure[0], modes=structure[1])
     except (TypeError, AttributeError, ValueError) as exc:  # a model without the structural tables
         raise ModelError(f"{model_path}: cannot build the FMU's modal model: {exc}") from None
     say(f"modal model check: {dm.n_modes} modes up to {dm.cutoff_hz:g} Hz, {time.perf_counter() - t0:.2f} s")
-    return model_path, m, tables, dm
+    return model_path, m, tables, dm, structure
+
+
+def _bundle_modal_model(stage: Path, m, structure) -> dict:
+    """Write the modal model of the slave's default parameters, on the staged tables as the slave reads
+    them, to ``stage``; returns its ``build_info.json`` entries."""
+    args = configuration.default_model_args(m)
+    dm = configuration.build_model(m, read_tables(stage / TABLES_FILE, excitation.TABLE_FORMAT), *args, *structure)
+    key = save_modal_model(stage / MODAL_MODEL_FILE, configuration.model_key(m, "bundled", *args), dm)
+    return {"modal_model_file": MODAL_MODEL_FILE, "modal_model_key": key}
 
 
 def build_fmu(model_path, out_dir="dist", tables: dict | None = None, progress=None) -> Path:
@@ -112,7 +126,7 @@ def build_fmu(model_path, out_dir="dist", tables: dict | None = None, progress=N
     """
     say = progress or (lambda line: None)
     t_start = time.perf_counter()
-    model_path, m, tables, _ = build_inputs(model_path, tables, say)
+    model_path, m, tables, _, structure = build_inputs(model_path, tables, say)
     digest = package_digest(PACKAGE_DIR)
     module = module_name(m.hash, digest)
     out_dir = Path(out_dir)
@@ -132,11 +146,13 @@ def build_fmu(model_path, out_dir="dist", tables: dict | None = None, progress=N
                 "tables_format": excitation.TABLE_FORMAT,
                 "package_digest": digest, "package_version": f"{version}+{digest}",
                 "tables_build_seconds": float(tables.get("build_seconds", float("nan"))),
-                "built_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+                "built_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                **_bundle_modal_model(stage, m, structure)}
         (stage / BUILD_INFO).write_text(json.dumps(info, indent=2), encoding="utf-8")
         script = stage / f"{module}.py"
         shutil.copy2(SLAVE_SOURCE, script)
-        project = [stage / "reducer_fmu", stage / "model", stage / TABLES_FILE, stage / BUILD_INFO]
+        project = [stage / "reducer_fmu", stage / "model", stage / TABLES_FILE, stage / MODAL_MODEL_FILE,
+                   stage / BUILD_INFO]
         try:
             t0 = time.perf_counter()
             project.append(native_core.compile_library(stage / CORE_LIBRARY))

@@ -4,14 +4,17 @@
   sources) and :func:`package_report` (which copy of the package the slave runs).
 * The bundle in ``resources/``: ``build_info.json``, the model file
   (:func:`copy_model_file`), the excitation tables, and for the pythonfmu FMU the
-  compiled core ``libevr_core.so`` (:mod:`reducer_fmu.fmu.native.binding`).
+  compiled core ``libevr_core.so`` (:mod:`reducer_fmu.fmu.native.binding`) and the modal model
+  of the default parameters (:func:`save_modal_model`, :func:`bundled_modal_model`).
 * Process-wide caches of the slave: the bundle per extraction, recomputed tables and
   assembled structures and modal models (small LRU), so instances with equal parameters share them.
 """
 from __future__ import annotations
 
+import gzip
 import hashlib
 import json
+import pickle
 import shutil
 from collections import OrderedDict
 from pathlib import Path
@@ -24,6 +27,7 @@ from reducer_fmu.model.keys import DYNAMICS_TABLES, STRUCTURE_TABLES
 
 BUILD_INFO = "build_info.json"
 CORE_LIBRARY = "libevr_core.so"
+MODAL_MODEL_FILE = "modal_model.pickle.gz"  # the DynamicModel of the default parameters (save_modal_model)
 CACHE_SIZE = 4
 CODE_SUFFIXES = (".py", ".c", ".h")
 
@@ -182,9 +186,53 @@ def bundled_tables(resources: Path):
 
             entry[2] = excitation.load_tables(path)
         else:
-            with np.load(path, allow_pickle=False) as data:
-                tables = {k: data[k] for k in data.files}
-            if str(tables.get("format", "")) != info["tables_format"]:
-                raise ValueError(f"{path}: not the excitation table file this FMU was built with")
-            entry[2] = tables
+            entry[2] = read_tables(path, info["tables_format"])
     return entry[2]
+
+
+def read_tables(path: Path, table_format: str) -> dict:
+    """The excitation tables in ``path`` (an ``.npz`` of format ``table_format``), read with numpy."""
+    with np.load(path, allow_pickle=False) as data:
+        tables = {k: data[k] for k in data.files}
+    if str(tables.get("format", "")) != table_format:
+        raise ValueError(f"{path}: not the excitation table file this FMU was built with")
+    return tables
+
+
+def save_modal_model(path: Path, key: tuple, dm) -> list:
+    """Write the DynamicModel ``dm`` of the model-cache key ``key`` (:data:`MODELS`) to ``path`` for
+    :func:`bundled_modal_model`; returns the key as JSON data (for ``build_info.json``).
+
+    Building it costs every instantiation ~1.5 CPU-s (the structure's assembly and modes: most of
+    an FMU's start-up) and it is the same in every process. A pickle of the bundled package's own
+    classes, read back only by that package, is bit for bit what the slave would compute.
+    """
+    data = pickle.dumps({"key": _json_key(key), "model": dm}, protocol=pickle.HIGHEST_PROTOCOL)
+    Path(path).write_bytes(gzip.compress(data, compresslevel=1))  # 38 MB -> 15 MB, read back in 0.2 s
+    return _json_key(key)
+
+
+def _json_key(key) -> list:
+    return json.loads(json.dumps(list(key)))
+
+
+def bundled_modal_model(resources: Path, key: tuple):
+    """``(DynamicModel, "bundled")`` when the FMU extracted around ``resources`` bundles the modal model
+    of the model-cache key ``key`` and this process runs the bundled package (its classes are the
+    pickle's), else ``(None, why not)``."""
+    info, _ = bundle(resources)
+    name = info.get("modal_model_file")
+    if not name:
+        return None, "this FMU bundles none"
+    if info.get("modal_model_key") != _json_key(key):
+        return None, "the bundled one is for the default parameters"
+    _, same_package = package_report(Path(__file__).resolve().parent.parent / "__init__.py", resources, info)
+    if not same_package:
+        return None, "this process runs another reducer_fmu than the bundled one"
+    try:
+        data = pickle.loads(gzip.decompress((resources / name).read_bytes()))
+    except Exception as exc:  # noqa: BLE001 - e.g. another numpy's pickle: build it instead
+        return None, f"{name} is not readable ({type(exc).__name__}: {exc})"
+    if data.get("key") != _json_key(key):
+        return None, f"{name} is not the one build_info.json names"
+    return data["model"], "bundled"

@@ -140,20 +140,57 @@ def _cached_structure(m):
     return fmu_bundle.STRUCTURES.get_or(fmu_bundle.structure_key(m), lambda: _structure(m))[0]
 
 
-def dynamic_model(m, tables, tables_key: str, cutoff: float, gain: float, channels: tuple, mesh_model: str):
+def model_key(m, tables_key: str, cutoff: float, gain: float, channels: tuple, mesh_model: str) -> tuple:
+    """The key of a DynamicModel in the process cache (:data:`reducer_fmu.fmu.bundle.MODELS`)."""
+    return m.hash, tables_key, repr(cutoff), repr(gain), tuple(channels), mesh_model
+
+
+def default_model_args(base) -> tuple:
+    """``(cut-off, gain, channels, mesh model)`` of the slave's parameters at their start values."""
+    defaults = {p.name: iface.parameter_default(p, base) for p in iface.parameters_for(base)}
+    channels = tuple(c for c in dynamics.mesh_forces.CHANNELS if defaults[f"channel_{c}"])
+    return (float(defaults["cutoff_frequency"]), float(defaults["excitation_gain"]), channels,
+            "nonlinear" if defaults["nonlinear_mesh"] else "linear")
+
+
+def structure_and_modes(m) -> tuple:
+    """``(structure, modes)`` of ``m`` as :func:`dynamic_model` computes them."""
+    from reducer_fmu.dynamics.modal_model import structure_modes
+
+    structure = _structure(m)
+    return structure, structure_modes(structure)
+
+
+def build_model(m, tables, cutoff: float, gain: float, channels: tuple, mesh_model: str, structure, modes):
+    """The DynamicModel as the slave builds it (the FMU build bundles the default parameters' one)."""
+    return dynamics.build_dynamic_model(m, tables, cutoff, gain, structure, channels=channels,
+                                        mesh_model=mesh_model, modes=modes)
+
+
+def dynamic_model(m, tables, tables_key: str, cutoff: float, gain: float, channels: tuple, mesh_model: str,
+                  resources=None, log=None):
     """The DynamicModel of ``m`` on ``tables`` (cut-off in Hz, excitation gain, channels, mesh model).
 
-    Its structure and its modes are computed once per structural model in the process (surface
-    errors do not enter them), the modal model once per model, tables, cut-off, gain, channels and
-    mesh model (:mod:`reducer_fmu.fmu.bundle`'s caches).
+    The one the FMU extracted around ``resources`` bundles when it is for these arguments (the
+    default parameters: :func:`reducer_fmu.fmu.bundle.bundled_modal_model`; ``log(message)`` says
+    whether); else built here. Its structure and its modes are computed once per structural model
+    in the process (surface errors do not enter them), the modal model once per model, tables,
+    cut-off, gain, channels and mesh model (:mod:`reducer_fmu.fmu.bundle`'s caches).
     """
     from reducer_fmu.dynamics.modal_model import structure_modes
 
-    structure = _cached_structure(m)
-    # the modes, once per structural model: a DOE run's surface errors do not enter them (~1.7 s per run before)
-    modes, _ = fmu_bundle.MODES.get_or(fmu_bundle.structure_key(m), lambda: structure_modes(structure))
-    dm, _ = fmu_bundle.MODELS.get_or((m.hash, tables_key, repr(cutoff), repr(gain), channels, mesh_model),
-                                     lambda: dynamics.build_dynamic_model(m, tables, cutoff, gain, structure,
-                                                                          channels=channels,
-                                                                          mesh_model=mesh_model, modes=modes))
-    return dm
+    key = model_key(m, tables_key, cutoff, gain, channels, mesh_model)
+    if key not in fmu_bundle.MODELS and resources is not None and tables_key == "bundled":
+        dm, why = fmu_bundle.bundled_modal_model(resources, key)
+        if log is not None:
+            log("modal model: bundled" if dm is not None else f"modal model: built in this process ({why})")
+        if dm is not None:
+            return fmu_bundle.MODELS.get_or(key, lambda: dm)[0]
+
+    def make():
+        structure = _cached_structure(m)
+        # the modes, once per structural model: a DOE run's surface errors do not enter them (~1.7 s per run before)
+        modes, _ = fmu_bundle.MODES.get_or(fmu_bundle.structure_key(m), lambda: structure_modes(structure))
+        return build_model(m, tables, cutoff, gain, channels, mesh_model, structure, modes)
+
+    return fmu_bundle.MODELS.get_or(key, make)[0]

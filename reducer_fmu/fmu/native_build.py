@@ -141,9 +141,9 @@ def build_native_fmu(model_path, out_dir="dist", tables: dict | None = None, pro
     say = progress or (lambda line: None)
     t_start = time.perf_counter()
     try:  # with the contact law, so that nonlinear_mesh is tunable (native_model)
-        model_path, m, tables, dm = build_inputs(model_path, tables, say, channels=channels, mesh_model="nonlinear")
+        model_path, m, tables, dm, _ = build_inputs(model_path, tables, say, channels=channels, mesh_model="nonlinear")
     except ModelError:
-        model_path, m, tables, dm = build_inputs(model_path, tables, say, channels=channels)
+        model_path, m, tables, dm, _ = build_inputs(model_path, tables, say, channels=channels)
     vs = iface.variables(m, dm, tables["speed"], tables["torque"], kind="native")
     digest = package_digest(PACKAGE_DIR)
     guid = native_guid(m.hash, digest, [v.name for v in vs])

@@ -251,7 +251,8 @@ class EVReducer(Fmi2Slave):
             m, base, self._res, changed, self.operating_point_tables, torque0, speed0, self.log)
         channels = tuple(c for c in dynamics.mesh_forces.CHANNELS if getattr(self, f"channel_{c}"))
         mesh_model = "nonlinear" if self.nonlinear_mesh else "linear"
-        dm = configuration.dynamic_model(m, tables, tables_key, cutoff, gain, channels, mesh_model)
+        dm = configuration.dynamic_model(m, tables, tables_key, cutoff, gain, channels, mesh_model,
+                                         resources=self._res, log=self.log)
         speed, torque = float(self.motor_speed), float(self.motor_torque)
         try:
             x = dynamics.initial_state(dm, speed, torque, 0.0, self._start_time)
