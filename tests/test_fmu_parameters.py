@@ -136,7 +136,10 @@ def test_every_waviness_component_is_a_parameter(tmp_path, default_model):
     (tmp_path / "spec.json").write_text(json.dumps(spec))
     info = json.loads(run_script(PARAMETER_RUN, fmu, tmp_path / "p.npz", tmp_path / "spec.json"))
     got = dict(np.load(tmp_path / "p.npz"))
-    assert "excitation tables: recomputed" in "\n".join(msg for _, msg in info["changed"]["messages"])
+    logs = {k: "\n".join(msg for _, msg in v["messages"]) for k, v in info.items()}
+    assert "excitation tables: recomputed" in logs["changed"]
+    # the default parameters load the modal model the build bundled; others build their own
+    assert "modal model: bundled" in logs["base"] and "modal model: built in this process" in logs["changed"]
     for name, over, channels in (("base", {}, None), ("changed", {"surface.pinion.components.0.pp_um": 2.0,
                                                                   "surface.pinion.components.0.angle_deg": 15.0,
                                                                   "surface.gear.waviness_pp_um": 1.0},

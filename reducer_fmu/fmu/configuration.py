@@ -180,8 +180,9 @@ def dynamic_model(m, tables, tables_key: str, cutoff: float, gain: float, channe
     from reducer_fmu.dynamics.modal_model import structure_modes
 
     key = model_key(m, tables_key, cutoff, gain, channels, mesh_model)
-    if key not in fmu_bundle.MODELS and resources is not None and tables_key == "bundled":
-        dm, why = fmu_bundle.bundled_modal_model(resources, key)
+    if key not in fmu_bundle.MODELS and resources is not None:
+        dm, why = (fmu_bundle.bundled_modal_model(resources, key) if tables_key == "bundled"
+                   else (None, "the tables were recomputed"))
         if log is not None:
             log("modal model: bundled" if dm is not None else f"modal model: built in this process ({why})")
         if dm is not None:
