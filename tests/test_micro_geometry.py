@@ -264,7 +264,8 @@ def test_coast_flank_carries_the_mirror_image_of_the_drive_modifications(model):
 
 @pytest.mark.slow
 def test_fmu_takes_a_crowning_parameter_and_recomputes_its_tables(fmu_path, tmp_path, default_model):
-    # the DOE factor's path through the pythonfmu FMU: the parameter -> recomputed tables -> the in-process model
+    # the DOE factor's path through the pythonfmu FMU: the parameter -> tables recomputed at the operating point
+    # (as a DOE at a fixed point runs it; the whole grid's recomputation: test_fmu_parameters) -> the in-process model
     import json
 
     from reducer_fmu.dynamics import forced_response as dynamics
@@ -273,17 +274,18 @@ def test_fmu_takes_a_crowning_parameter_and_recomputes_its_tables(fmu_path, tmp_
     from fmu_helpers import H, PARAMETER_RUN, rel_diff, run_script
 
     speed, n = 3000 * RPM, 200
-    spec = {"crowned": {"params": {"pinion_lead_crowning": 8e-6}, "speed": [speed] * n, "torque": [50.0] * n}}
+    spec = {"crowned": {"params": {"pinion_lead_crowning": 8e-6, "operating_point_tables": True},
+                        "speed": [speed] * n, "torque": [50.0] * n}}
     (tmp_path / "spec.json").write_text(json.dumps(spec))
     info = json.loads(run_script(PARAMETER_RUN, fmu_path, tmp_path / "p.npz", tmp_path / "spec.json"))
     got = dict(np.load(tmp_path / "p.npz"))["crowned"]
     assert info["crowned"]["init_status"] == 0, info["crowned"]["messages"]
     log = "\n".join(m for _, m in info["crowned"]["messages"])
-    assert "excitation tables: recomputed" in log and "pinion_lead_crowning" in log, log
+    assert "excitation tables: recomputed at the operating point" in log and "pinion_lead_crowning" in log, log
     m = with_overrides(default_model, **{"surface.pinion.modification.lead_crowning_um": 8.0})
     from reducer_fmu.structure import loaded_tables  # as the FMU recomputes them: at the misalignment
 
-    dm = dynamics.build_dynamic_model(m, loaded_tables.build_tables(m))
+    dm = dynamics.build_dynamic_model(m, loaded_tables.build_tables_at(m, 50.0, speed))
     _, y, _ = dynamics.simulate(dm, spec["crowned"]["speed"], spec["crowned"]["torque"], H)
     assert rel_diff(got[:, :-1], y) <= 1e-12
 
