@@ -70,18 +70,28 @@ def test_fmu_contents(built, default_model):
 
 
 @pytest.mark.slow
-def test_build_script_prints_the_fmu_path(tmp_path):
+def test_build_script_prints_the_fmu_path(tmp_path, built, monkeypatch, capsys):
     proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), str(DEFAULT_MODEL), "--out",
                            str(tmp_path / "dist")], capture_output=True, text=True, timeout=240, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == str(tmp_path / "dist" / "EVReducer.fmu")
     assert (tmp_path / "dist" / "EVReducer.fmu").is_file()
-    # the native kind into the same folder: its own file; the pythonfmu FMU is untouched
+    # the native kind into the same folder: its own file; the pythonfmu FMU is untouched. The script's
+    # main in this process, its build given the session's tables (the subprocess above computed its own)
+    import importlib.util
+    from functools import partial
+
+    from reducer_fmu.fmu import native_build
+
+    spec = importlib.util.spec_from_file_location("build_fmu_script", ROOT / "build_fmu.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+
     before = (tmp_path / "dist" / "EVReducer.fmu").read_bytes()
-    proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), str(DEFAULT_MODEL), "--native", "--out",
-                           str(tmp_path / "dist")], capture_output=True, text=True, timeout=240, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip() == str(tmp_path / "dist" / "EVReducer_native.fmu")
+    monkeypatch.setattr(native_build, "build_native_fmu", partial(native_build.build_native_fmu, tables=built["tables"]))
+    capsys.readouterr()
+    assert script.main([str(DEFAULT_MODEL), "--native", "--out", str(tmp_path / "dist")]) == 0
+    assert capsys.readouterr().out.strip() == str(tmp_path / "dist" / "EVReducer_native.fmu")
     assert sorted(p.name for p in (tmp_path / "dist").iterdir()) == ["EVReducer.fmu", "EVReducer_native.fmu"]
     assert (tmp_path / "dist" / "EVReducer.fmu").read_bytes() == before
     assert read_build_info(tmp_path / "dist" / "EVReducer.fmu")["model_identifier"] == "EVReducer"
