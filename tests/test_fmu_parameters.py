@@ -14,6 +14,7 @@ import pytest
 from reducer_fmu.dynamics import forced_response as dynamics
 from reducer_fmu.structure import loaded_tables  # as the FMU builds and recomputes them
 from reducer_fmu.fmu.build import build_fmu
+from reducer_fmu.fmu.configuration import structure_and_modes
 from reducer_fmu.fmu.variables import parameters_for
 from reducer_fmu.excitation.geometry import pair_geometry
 from reducer_fmu.model.units import RPM
@@ -59,17 +60,23 @@ def test_parameters_select_tables_and_model(fmu_path, tmp_path, default_model, b
     assert "excitation tables: bundled" in logs["damping"] and "mesh_damping_ratio" in logs["damping"]
     assert "excitation tables: bundled" in logs["te_only"] and "channels te, linear mesh, model" in logs["te_only"]
 
+    # the in-process models of the default structure share its assembly and modes (surface errors,
+    # channels and gain do not enter them; the FMU shares them the same way, reducer_fmu.fmu.configuration)
+    st, modes = structure_and_modes(default_model)
+
+    def model_of(m, tabs, **kw):
+        return dynamics.build_dynamic_model(m, tabs, structure=st, modes=modes, mesh_model="linear", **kw)
+
     # channels off: the single-channel model (to 1e-12: the FMU steps in the compiled core), and
     # in process bit for bit the one of tables without channel arrays
     te_tables = loaded_tables.build_tables(default_model, channels=False)
     y_te = []
     for tabs in (built["tables"], te_tables):
-        dm_te = dynamics.build_dynamic_model(default_model, tabs, channels=("te",), mesh_model="linear")
+        dm_te = model_of(default_model, tabs, channels=("te",))
         y_te.append(dynamics.simulate(dm_te, spec["te_only"]["speed"], spec["te_only"]["torque"], H)[1])
     assert np.array_equal(y_te[0], y_te[1])
     assert rel_diff(got["te_only"][:, :-1], y_te[0]) <= 1e-12
-    dm_nf = dynamics.build_dynamic_model(default_model, built["tables"], channels=("te", "load_centre"),
-                                         mesh_model="linear")
+    dm_nf = model_of(default_model, built["tables"], channels=("te", "load_centre"))
     _, y_nf, _ = dynamics.simulate(dm_nf, spec["no_friction"]["speed"], spec["no_friction"]["torque"], H)
     assert rel_diff(got["no_friction"][:, :-1], y_nf) <= 1e-12
     # validity: one warning per instance, naming the point and the reason; none at the default point
@@ -80,14 +87,14 @@ def test_parameters_select_tables_and_model(fmu_path, tmp_path, default_model, b
 
     # ideal surfaces == in-process model with the same override and freshly built tables
     m_ideal = with_overrides(default_model, **{"surface.pinion.waviness_pp_um": 0.0})
-    dm_ideal = dynamics.build_dynamic_model(m_ideal, loaded_tables.build_tables(m_ideal), mesh_model="linear")
+    dm_ideal = model_of(m_ideal, loaded_tables.build_tables(m_ideal))
     _, y_ideal, _ = dynamics.simulate(dm_ideal, spec["ideal"]["speed"], spec["ideal"]["torque"], H)
     assert rel_diff(got["ideal"][:, :-1], y_ideal) <= 1e-12
     m_damp = with_overrides(default_model, **{"damping.mesh_damping_ratio": 0.1})
     dm_damp = dynamics.build_dynamic_model(m_damp, built["tables"], mesh_model="linear")
     _, y_damp, _ = dynamics.simulate(dm_damp, spec["damping"]["speed"], spec["damping"]["torque"], H)
     assert rel_diff(got["damping"][:, :-1], y_damp) <= 1e-12
-    dm_default = dynamics.build_dynamic_model(default_model, built["tables"], mesh_model="linear")
+    dm_default = model_of(default_model, built["tables"])
     _, y_default, _ = dynamics.simulate(dm_default, spec["damping"]["speed"], spec["damping"]["torque"], H)
     assert rel_diff(got["damping"][:, :12], y_default[:, :12]) > 1e-6  # the damping did change
 
