@@ -147,12 +147,14 @@ def test_every_waviness_component_is_a_parameter(tmp_path, default_model):
     assert "excitation tables: recomputed" in logs["changed"]
     # the default parameters load the modal model the build bundled; others build their own
     assert "modal model: bundled" in logs["base"] and "modal model: built in this process" in logs["changed"]
+    st, modes = structure_and_modes(m)  # the surface errors do not enter them: one for both models
     for name, over, channels in (("base", {}, None), ("changed", {"surface.pinion.components.0.pp_um": 2.0,
                                                                   "surface.pinion.components.0.angle_deg": 15.0,
                                                                   "surface.gear.waviness_pp_um": 1.0},
                                                       ("te", "load_centre"))):
         mm = with_overrides(m, **over) if over else m
-        d = dynamics.build_dynamic_model(mm, loaded_tables.build_tables(mm), channels=channels)
+        d = dynamics.build_dynamic_model(mm, loaded_tables.build_tables(mm, structure=st), channels=channels,
+                                         structure=st, modes=modes)
         _, y, _ = dynamics.simulate(d, spec[name]["speed"], spec[name]["torque"], H)
         assert rel_diff(got[name][:, :-1], y) <= 1e-12, name
     assert rel_diff(got["changed"][:, :12], got["base"][:, :12]) > 1e-3

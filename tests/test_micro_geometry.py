@@ -285,7 +285,11 @@ def test_fmu_takes_a_crowning_parameter_and_recomputes_its_tables(fmu_path, tmp_
     m = with_overrides(default_model, **{"surface.pinion.modification.lead_crowning_um": 8.0})
     from reducer_fmu.structure import loaded_tables  # as the FMU recomputes them: at the misalignment
 
-    dm = dynamics.build_dynamic_model(m, loaded_tables.build_tables_at(m, 50.0, speed))
+    from reducer_fmu.fmu.configuration import structure_and_modes
+
+    st, modes = structure_and_modes(m)  # one assembly for the tables' misalignment and the modal model
+    dm = dynamics.build_dynamic_model(m, loaded_tables.build_tables_at(m, 50.0, speed, structure=st),
+                                      structure=st, modes=modes)
     _, y, _ = dynamics.simulate(dm, spec["crowned"]["speed"], spec["crowned"]["torque"], H)
     assert rel_diff(got[:, :-1], y) <= 1e-12
 
