@@ -1,10 +1,11 @@
-"""`reducer orders ...` split into its phases: imports, excitation tables, modal model, solve, plots, files.
+"""`reducer orders ...` split into its phases: imports, excitation tables (cached), modal model, solve, PNGs + files.
 
 Command: ``python benchmarks/orders_phases.py orders models/ev_reducer.toml --out DIR`` (any
 ``reducer`` arguments). Runs the command unchanged with wall-clock timers around each phase's
 function and prints ``PHASES {...}`` (seconds) on standard error at the end. With
 ``--cprofile`` first, the same split from :mod:`cProfile`'s cumulative times instead (the
-profiler's overhead inflates the Python-heavy phases, matplotlib most: about 2x).
+profiler's overhead inflates the Python-heavy phases, matplotlib most: about 2x; the PNGs, drawn in forked
+workers, are not in it). The PNGs and the data files overlap: one phase, the wall time of the workers' block.
 Figures: benchmarks/README.md ("reducer orders (issue 24)").
 """
 import cProfile
@@ -17,25 +18,41 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 T0 = time.perf_counter()
-import numpy as np  # noqa: E402
 
 import harness.jobs.orders as job  # noqa: E402
-import harness.orders.plots as plots  # noqa: E402
 from harness.cli import main  # noqa: E402
 from reducer_fmu.dynamics import forced_response  # noqa: E402
-from reducer_fmu.structure import loaded_tables  # noqa: E402
+from harness.runup import fmu_cache  # noqa: E402
 
 from timing import time_phase  # noqa: E402  (benchmarks/timing.py)
 
 PHASES = defaultdict(float)
 PHASES["imports"] = time.perf_counter() - T0
-FUNCTIONS = [(loaded_tables, "build_tables", "excitation tables"), (forced_response, "build_dynamic_model", "modal model"),
-             (job, "steady_state_study", "solve + peaks"), (plots, "plot_order_cuts", "plots (PNG)"),
-             (np, "savez_compressed", "npz")]
+FUNCTIONS = [(fmu_cache, "cached_tables", "excitation tables (cached)"), (forced_response, "build_dynamic_model", "modal model"),
+             (job, "steady_state_study", "solve + peaks"), (job, "savez", "npz")]
 
 
 def _timed(module, name, phase):
     time_phase(module, name, phase, PHASES)
+
+
+def _time_workers():
+    """The PNGs are drawn by forked workers (harness.output.workers) while the job writes its data files:
+    "PNGs + files" is the wall time from the workers' start to the last PNG (the ``with`` block)."""
+    from harness.output import workers
+
+    enter, leave = workers.Workers.__enter__, workers.Workers.__exit__
+
+    def _enter(self):
+        self._t0 = time.perf_counter()
+        return enter(self)
+
+    def _exit(self, *a):
+        try:
+            return leave(self, *a)
+        finally:
+            PHASES["PNGs (workers) + data files"] += time.perf_counter() - self._t0
+    workers.Workers.__enter__, workers.Workers.__exit__ = _enter, _exit
 
 
 if __name__ == "__main__":
@@ -49,12 +66,12 @@ if __name__ == "__main__":
         PHASES["command"] = time.perf_counter() - t0
         stats = pstats.Stats(prof).stats  # {(file, line, name): (cc, nc, tt, ct, callers)}
         for module, name, phase in FUNCTIONS:
-            src = getattr(module, "__file__", "")
-            PHASES[phase] = max((v[3] for (f, _, n), v in stats.items() if n == name and (f == src or module is np)),
-                                default=0.0)
+            src = getattr(getattr(getattr(module, name), "__code__", None), "co_filename", "")
+            PHASES[phase] = max((v[3] for (f, _, n), v in stats.items() if n == name and f == src), default=0.0)
     else:
         for module, name, phase in FUNCTIONS:
             _timed(module, name, phase)
+        _time_workers()
         t0 = time.perf_counter()
         code = main(argv)
         PHASES["command"] = time.perf_counter() - t0

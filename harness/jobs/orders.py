@@ -25,6 +25,7 @@ from reducer_fmu.model.units import RPM
 from harness.orders import model_orders
 from harness.runup.ramp import OptionError, format_resonance_table, resonance_table
 from harness.runup.fmu_model import fmu_dynamic_model, model_and_fmu
+from harness.runup.result_files import savez
 from harness.runup.options import _parse_orders, add_model_options
 
 KEY_EXTRA = model_orders.KEY_EXTRA
@@ -45,6 +46,8 @@ def add_arguments(p) -> None:
                         "response, the ones an engineer opens first (a PNG of 18 panels costs 1.5-3 s, more "
                         "than the solve); 'all' one per tracked order. The data files hold every order either way"
                         % KEY_EXTRA)
+    p.add_argument("--workers", type=int, default=None,
+                   help="processes drawing the PNGs (default: one per core, at most 2; 1: in this process)")
     p.add_argument("--quiet", action="store_true", help="no progress messages")
 
 
@@ -97,36 +100,45 @@ def run(args) -> int:
         dm, _ = fmu_dynamic_model(fmu, model)
     else:
         from reducer_fmu.dynamics import forced_response as dynamics
-        from reducer_fmu.structure import loaded_tables
+        from harness.runup.fmu_cache import cached_tables
 
-        if not args.quiet:
-            print(f"excitation tables for {model.source} ...", file=sys.stderr)
-        dm = dynamics.build_dynamic_model(model, loaded_tables.build_tables(model))
+        dm = dynamics.build_dynamic_model(model, cached_tables(model, quiet=args.quiet))
     res = steady_state_study(model, dm, tracked, args.rpm_from, args.rpm_to, args.rpm_step, args.torque, args.scaling)
     st = res["steady"]
     plotted = list(range(len(tracked))) if args.plots == "all" else key_orders(tracked, st.amplitude)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(out / "steady_state.npz", rpm=st.rpm, orders=st.orders, amplitude=st.amplitude,
-                        complex_amplitude=st.complex_amplitude, outputs=np.array(st.outputs),
-                        labels=np.array([t.label for t in tracked]),
-                        units=np.str_(json.dumps({"rpm": "rpm", "amplitude": f"m/s2 {args.scaling}"})))
-    summary = {"model": model.source, "model_hash": model.hash, "torque_Nm": args.torque, "scaling": args.scaling,
-               "rpm_from": args.rpm_from, "rpm_to": args.rpm_to, "rpm_step": args.rpm_step,
-               "method": "reducer_fmu.dynamics.steady_state: modal frequency response x Fourier coefficient of the tables",
-               "peak_estimator": order_peaks.PEAK_ESTIMATOR, "orders": res["orders"],
-               "natural_frequencies_hz": res["natural_frequencies_hz"], "damping_ratios": res["damping_ratios"],
-               "plots": args.plots, "plotted_orders": [tracked[k].order for k in plotted]}
-    (out / "steady_state.json").write_text(json.dumps(summary, indent=2) + "\n")
+    from harness.output.workers import Workers
+    from harness.runup.report import _plot as draw  # by name: harness.orders.plots.<name>, looked up where it draws
+
     labels = [f"{c.split('.')[1]} {c.split('.')[2][-1].upper()}" for c in st.outputs]
     files = []
-    for k in plotted:
-        tr = tracked[k]
-        a = st.amplitude[:, k, :]
-        files.append(order_plots.plot_order_cuts(
-            out / f"steady_state_{tr.order:g}.png", st.rpm, a, labels, tr.order, scaling=args.scaling,
-            peaks=order_peaks.resonance_peaks(st.rpm, a, tr.order), maxima=order_peaks.cut_maximum(st.rpm, a),
-            curve_label="steady state", title=f"Steady-state order {tr.order:g} ({tr.label}) at {args.torque:g} N.m, {args.scaling.upper()}"))
+    with Workers(args.workers) as workers:  # the PNGs (1-2 s of CPU each) in forked processes, in parallel
+        for k in plotted:
+            tr = tracked[k]
+            a = st.amplitude[:, k, :]
+            path = out / f"steady_state_{tr.order:g}.png"
+            workers.submit(draw, "plot_order_cuts", path, st.rpm, a, labels, tr.order, scaling=args.scaling,
+                           peaks=order_peaks.resonance_peaks(st.rpm, a, tr.order),
+                           maxima=order_peaks.cut_maximum(st.rpm, a), curve_label="steady state",
+                           title=f"Steady-state order {tr.order:g} ({tr.label}) at {args.torque:g} N.m, "
+                                 f"{args.scaling.upper()}")
+            files.append(path)
+        # the data files here while the workers draw; zlib level 1 (harness.runup.result_files.savez): the
+        # curves' float noise deflates no better at numpy's level 6, in 2-6x the time
+        savez(out / "steady_state.npz", rpm=st.rpm, orders=st.orders, amplitude=st.amplitude,
+                            complex_amplitude=st.complex_amplitude, outputs=np.array(st.outputs),
+                            labels=np.array([t.label for t in tracked]),
+                            units=np.str_(json.dumps({"rpm": "rpm", "amplitude": f"m/s2 {args.scaling}"})))
+        summary = {"model": model.source, "model_hash": model.hash, "torque_Nm": args.torque,
+                   "scaling": args.scaling, "rpm_from": args.rpm_from, "rpm_to": args.rpm_to,
+                   "rpm_step": args.rpm_step,
+                   "method": "reducer_fmu.dynamics.steady_state: modal frequency response x Fourier coefficient of "
+                             "the tables",
+                   "peak_estimator": order_peaks.PEAK_ESTIMATOR, "orders": res["orders"],
+                   "natural_frequencies_hz": res["natural_frequencies_hz"], "damping_ratios": res["damping_ratios"],
+                   "plots": args.plots, "plotted_orders": [tracked[k].order for k in plotted]}
+        (out / "steady_state.json").write_text(json.dumps(summary, indent=2) + "\n")
     mesh = next((s for s in res["orders"] if s["order"] == model.pair.z1), res["orders"][0])
     print(format_resonance_table(mesh["channels"], mesh["order"], args.scaling, f"{mesh['label']}, steady state"))
     for p in [out / "steady_state.npz", out / "steady_state.json", *files]:

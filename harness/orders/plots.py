@@ -18,6 +18,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from harness.output.plots import _save  # noqa: E402  (one PNG writer for every harness plot)
 from harness.output import validity as validity_marks  # noqa: E402
@@ -168,6 +169,10 @@ def plot_order_cuts(path, rpm, amplitude, channel_labels, order: float, scaling:
             keep = keep[np.argsort(peaks.rpm[keep])]
             ax.plot(peaks.rpm[keep], peaks.amplitude[keep], "v", color="C3", ms=4, zorder=3)
             _label_peaks(ax, peaks.rpm[keep], peaks.amplitude[keep], peaks.frequency_hz[keep])
+        # fixed tick counts: matplotlib's auto locator gives 8-10 ticks a panel, and creating and
+        # drawing the tick objects and labels is most of an 18-panel PNG's time
+        ax.xaxis.set_major_locator(MaxNLocator(nbins=6, steps=[1, 2, 2.5, 5, 10]))
+        ax.yaxis.set_major_locator(MaxNLocator(nbins=4, steps=[1, 2, 2.5, 5, 10]))
         ax.grid(alpha=0.3)
         if c % ncols == 0:
             ax.set_ylabel(_amp_label(scaling, unit), fontsize=8)

@@ -19,16 +19,14 @@ def cached_fmu(model_path, cache_dir: Path = CACHE_DIR, quiet: bool = False, kin
     and the digest of the ``reducer_fmu`` sources, so a code change rebuilds instead of serving a
     stale FMU.
     """
-    from reducer_fmu import LAYOUT_VERSION
-    from reducer_fmu.fmu.build import PACKAGE_DIR, build_fmu
-    from reducer_fmu.fmu.bundle import package_digest
+    from reducer_fmu.fmu.build import build_fmu
     from reducer_fmu.fmu.native_build import build_native_fmu
 
     if kind not in FMU_KINDS:
         raise OptionError(f"--fmu-kind must be one of {FMU_KINDS}, got {kind!r}")
     model = load_model(model_path)
     suffix = "" if kind == "python" else f"-{kind}"
-    target = Path(cache_dir) / f"{model.hash}-L{LAYOUT_VERSION}-{package_digest(PACKAGE_DIR)}{suffix}"
+    target = Path(cache_dir) / f"{cache_key(model)}{suffix}"
     fmu = next(target.glob("*.fmu"), None) if target.exists() else None
     if fmu is not None:
         return fmu
@@ -42,6 +40,53 @@ def cached_fmu(model_path, cache_dir: Path = CACHE_DIR, quiet: bool = False, kin
     fmu = Path(build_native_fmu(model_path, target, tables=tables))
     _save_beside(fmu, tables)
     return fmu
+
+
+def cache_key(model) -> str:
+    """The cache's name for ``model`` and this code: the model hash, the package layout
+    (:data:`reducer_fmu.LAYOUT_VERSION`) and the digest of the ``reducer_fmu`` sources."""
+    from reducer_fmu import LAYOUT_VERSION
+    from reducer_fmu.fmu.build import PACKAGE_DIR
+    from reducer_fmu.fmu.bundle import package_digest
+
+    return f"{model.hash}-L{LAYOUT_VERSION}-{package_digest(PACKAGE_DIR)}"
+
+
+def cached_tables(model, cache_dir: Path = CACHE_DIR, quiet: bool = True) -> dict:
+    """The excitation tables of ``model`` (``reducer_fmu.structure.loaded_tables.build_tables``) once per
+    model content and code: read from beside the cached native FMU of the same key (:func:`cached_fmu`
+    keeps them there) or from the cache's own ``<key>-tables/tables.npz``; otherwise built with one BLAS
+    thread (the build's time swings 4 - 21 s with the thread count on a shared machine) and kept there.
+
+    Each file is read only if its ``model_hash`` is the model's (the key carries the code digest)."""
+    from threadpoolctl import threadpool_limits
+
+    from reducer_fmu.excitation import tables as excitation
+    from reducer_fmu.structure import loaded_tables
+
+    key = cache_key(model)
+    native = Path(cache_dir) / f"{key}-native"
+    own = Path(cache_dir) / f"{key}-tables" / "tables.npz"
+    candidates = sorted(native.glob("*" + TABLES_SIDECAR)) if native.exists() else []
+    for path in [*candidates, own]:
+        if not path.exists():
+            continue
+        try:
+            tables = excitation.load_tables(path)
+        except (OSError, ValueError):
+            continue  # unreadable or foreign: the next candidate, or built again below
+        tables.pop("fmu_guid", None)
+        if str(tables.get("model_hash", "")) == model.hash:
+            return tables
+    if not quiet:
+        print(f"excitation tables for {model.source} (kept in {own.parent}) ...", file=sys.stderr)
+    with threadpool_limits(limits=1, user_api="blas"):
+        tables = loaded_tables.build_tables(model)
+    try:
+        excitation.save_tables(own, tables)
+    except OSError:
+        pass  # a read-only cache: the next run builds them again
+    return tables
 
 
 TABLES_SIDECAR = ".tables.npz"  # beside a cached native FMU: <fmu>.tables.npz

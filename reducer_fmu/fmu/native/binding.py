@@ -31,7 +31,7 @@ FMI_SOURCES = CORE_SOURCES + ("evr_fmi2.c", "evr_state.c")  # + the FMI 2.0 API,
 HEADERS = ("evr_model.h", "evr_instance.h", "evr_contact.h", "evr_mesh.h", "evr_core.h", "evr_periodic.h", "evr_fmi2.h",
            "evr_state.h", "fmi2_api.h")  # evr_instance.h: the core instance's types, shared by the core and the mesh step
 LIBRARY_NAME = "libevr_core.so"
-CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-fvisibility=hidden")
+CFLAGS = ("-O3", "-std=c99", "-fPIC", "-shared", "-fvisibility=hidden")
 
 
 class CompileError(RuntimeError):

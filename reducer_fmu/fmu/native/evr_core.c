@@ -47,10 +47,14 @@ evr_core *evr_core_new(const evr_model *m) {
     c->y = calloc((size_t)m->na + EVR_N_FIXED_OUT, sizeof(double));
     c->F_end = calloc(m->n, sizeof(double));
     c->u_end = calloc(m->nc, sizeof(double));
-    if (!c->sw || !c->dp || !c->zeta || !c->gg || !c->x || !c->y || !c->F_end || !c->u_end || !c->x_keep || !c->mws) {
+    c->phi_t = malloc(((size_t)m->na * m->n + 1) * sizeof(double));
+    if (!c->sw || !c->dp || !c->zeta || !c->gg || !c->x || !c->y || !c->F_end || !c->u_end || !c->x_keep || !c->mws
+        || !c->phi_t) {
         evr_core_free(c);
         return NULL;
     }
+    for (int i = 0; i < m->n; i++) /* phi_acc transposed: the output sums run along contiguous rows */
+        for (int r = 0; r < m->na; r++) c->phi_t[(size_t)i * m->na + r] = m->phi_acc[(size_t)r * m->n + i];
     for (int k = 0; k < m->nc; k++) c->sw[k] = evr_channel_coef(m, k)[3];
     for (int k = 0; k < m->nd; k++) c->dp[k] = m->damp0[k];
     if (evr_core_configure(c, m->gain0, NULL, NULL) != 0) {
@@ -75,7 +79,7 @@ void evr_core_free(evr_core *c) {
     if (!c) return;
     clear_props(c);
     free(c->sw); free(c->dp); free(c->zeta); free(c->gg); free(c->x); free(c->y); free(c->u); free(c->F);
-    free(c->F_end); free(c->u_end); free(c->mws); free(c->x_keep);
+    free(c->F_end); free(c->u_end); free(c->mws); free(c->x_keep); free(c->phi_t); free(c->Fm);
     free(c);
 }
 
@@ -243,14 +247,14 @@ static evr_prop *propagator(evr_core *c, double h_in) {
             R[2] = A[2] * Q[0] + A[3] * Q[2];
             R[3] = A[2] * Q[1] + A[3] * Q[3];
         }
-        memcpy(Am + 4 * i, P + 4 * ms, 4 * sizeof(double));
-        double *Wi = W + i * 2 * (size_t)(ms + 1);
+        for (int q = 0; q < 4; q++) Am[q * n + i] = P[4 * ms + q];
+        double *Wi = W + i; /* element [s][j] of mode i at Wi[(s (m + 1) + j) n] */
         for (int j = 0; j < ms; j++) { /* sub-step j contributes A^(m-1-j) (b0 u_j + b1 u_{j+1}) */
             const double *Q = P + 4 * (ms - 1 - j);
-            Wi[j] += Q[0] * b0[0] + Q[1] * b0[1];
-            Wi[(ms + 1) + j] += Q[2] * b0[0] + Q[3] * b0[1];
-            Wi[j + 1] += Q[0] * b1[0] + Q[1] * b1[1];
-            Wi[(ms + 1) + j + 1] += Q[2] * b1[0] + Q[3] * b1[1];
+            Wi[j * n] += Q[0] * b0[0] + Q[1] * b0[1];
+            Wi[((ms + 1) + j) * n] += Q[2] * b0[0] + Q[3] * b0[1];
+            Wi[(j + 1) * n] += Q[0] * b1[0] + Q[1] * b1[1];
+            Wi[((ms + 1) + j + 1) * n] += Q[2] * b1[0] + Q[3] * b1[1];
         }
     }
     free(P);
@@ -262,7 +266,9 @@ static evr_prop *propagator(evr_core *c, double h_in) {
         int ncol = m->nc > m->n_cx + 1 ? m->nc : m->n_cx + 1;
         double *ws = realloc(c->mws, ((size_t)(ncol + 1) * (ms + 1) + 5 * n) * sizeof(double));
         if (ws) c->mws = ws;
-        if (!u || !F || !ws) {
+        double *Fm = realloc(c->Fm, (size_t)(ms + 1) * n * sizeof(double));
+        if (Fm) c->Fm = Fm;
+        if (!u || !F || !ws || !Fm) {
             free(Am); free(W); free(sub); free(vb1e);
             snprintf(c->msg, EVR_MSG, "out of memory for a %.6g s step", h);
             return NULL;
@@ -345,7 +351,8 @@ static void fixed_outputs(evr_core *c, const double *x, double speed, double tor
     double approach = 0.0, rate = 0.0;
     for (int i = 0; i < n; i++) {
         double acc = F_end[i] - 2.0 * c->zeta[i] * m->omega[i] * etad[i] - m->omega[i] * m->omega[i] * eta[i];
-        for (int r = 0; r < m->na; r++) y[r] += m->phi_acc[(size_t)r * n + i] * acc;
+        const double *ph = c->phi_t + (size_t)i * m->na;
+        for (int r = 0; r < m->na; r++) y[r] += ph[r] * acc;
         approach += m->v[i] * eta[i];
         rate += m->v[i] * etad[i];
     }
@@ -419,7 +426,7 @@ int evr_core_step(evr_core *c, double h, double speed, double torque) {
     int n = m->n, ms = p->m, nc = m->nc;
     double *x = c->x;
     double *eta = x + 2, *etad = x + 2 + n;
-    double *u = c->u, *F = c->F;
+    double *u = c->u;
     double *F_end = c->F_end, *u_end = c->u_end;
     for (int chunk = 0; chunk < p->chunks; chunk++) {
         double phi0 = x[0];
@@ -438,23 +445,31 @@ int evr_core_step(evr_core *c, double h, double speed, double torque) {
             }
             u_end[k] = u[(size_t)k * (ms + 1) + ms];
         }
-        for (int i = 0; i < n; i++) {
+        /* the loops run along the modes (contiguous, vectorised); each sum keeps its order (k, then j),
+           so the values are those of one mode at a time to the last bit */
+        double *Fm = c->Fm; /* (m + 1, n): modal force at the sub-step ends */
+        for (size_t q = 0; q < (size_t)(ms + 1) * n; q++) Fm[q] = 0.0;
+        for (int k = 0; k < nc; k++) {
+            const double *g = c->gg + (size_t)k * n;
             for (int j = 0; j <= ms; j++) {
-                double f = 0.0;
-                for (int k = 0; k < nc; k++) f += c->gg[(size_t)k * n + i] * u[(size_t)k * (ms + 1) + j];
-                F[j] = f;
+                double ukj = u[(size_t)k * (ms + 1) + j], *Fj = Fm + (size_t)j * n;
+                for (int i = 0; i < n; i++) Fj[i] += g[i] * ukj;
             }
-            const double *A = p->Am + 4 * (size_t)i;
-            const double *W = p->W + (size_t)i * 2 * (ms + 1);
-            double e = A[0] * eta[i] + A[1] * etad[i], ed = A[2] * eta[i] + A[3] * etad[i];
-            for (int j = 0; j <= ms; j++) {
-                e += W[j] * F[j];
-                ed += W[ms + 1 + j] * F[j];
-            }
-            eta[i] = e;
-            etad[i] = ed;
-            F_end[i] = F[ms];
         }
+        const double *A = p->Am, *W = p->W;
+        for (int i = 0; i < n; i++) {
+            double e0 = eta[i], ed0 = etad[i];
+            eta[i] = A[i] * e0 + A[n + i] * ed0;
+            etad[i] = A[2 * n + i] * e0 + A[3 * n + i] * ed0;
+        }
+        for (int j = 0; j <= ms; j++) {
+            const double *Fj = Fm + (size_t)j * n, *Wj = W + (size_t)j * n, *Wdj = W + (size_t)(ms + 1 + j) * n;
+            for (int i = 0; i < n; i++) {
+                eta[i] += Wj[i] * Fj[i];
+                etad[i] += Wdj[i] * Fj[i];
+            }
+        }
+        memcpy(F_end, Fm + (size_t)ms * n, n * sizeof(double));
         x[0] = phi0 + dphi * (double)ms;
         x[1] += p->hsub;
     }

@@ -28,8 +28,8 @@ typedef struct {
     double h_in, h; /* step as received, canonical step */
     int chunks, m;
     double hsub;
-    double *Am; /* (n, 4): per-mode transition of one chunk */
-    double *W;  /* (n, 2, m + 1): exact first-order-hold response to unit modal force at sub-step ends */
+    double *Am; /* (4, n): per-mode transition of one chunk */
+    double *W;  /* (2, m + 1, n): exact first-order-hold response to unit modal force at sub-step ends */
     double *sub; /* mesh input (n, 8): a00 a01 a10 a11 b0e b1e b0v b1v of one sub-step; NULL without */
     double *vb1e; /* (2, n): v * b1e */
     double S[4]; /* the sub-step's 2 x 2 compliance: approaches per unit [a, b] at its end */
@@ -50,6 +50,8 @@ typedef struct {
     double *u;    /* (nc, m_max + 1) workspace */
     double *F;    /* (m_max + 1) workspace */
     double *F_end, *u_end; /* (n), (nc): modal force and table values at the step end */
+    double *Fm;   /* (m_max + 1, n) workspace: modal force at the sub-step ends */
+    double *phi_t; /* (n, na): the model's phi_acc transposed */
     int m_cap;
     evr_prop props[EVR_N_PROPS];
     int n_props, next_prop;
