@@ -18,7 +18,6 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from harness.output.plots import _save  # noqa: E402  (one PNG writer for every harness plot)
 from harness.output import validity as validity_marks  # noqa: E402
@@ -127,6 +126,8 @@ def plot_order_cuts(path, rpm, amplitude, channel_labels, order: float, scaling:
         raise ValueError(f"{n} channels but {len(channel_labels)} labels")
     nrows = int(math.ceil(n / ncols))
     fig, axes = plt.subplots(nrows, ncols, figsize=(4.4 * ncols, 2.7 * nrows), sharex=True, squeeze=False)
+    # the final layout first: the peak labels' leaders are placed in points (_label_peaks)
+    fig.subplots_adjust(left=0.06, right=0.98, bottom=0.07, top=0.9, hspace=0.38, wspace=0.2)
     for c, ax in enumerate(axes.flat):
         if c >= n:
             ax.set_visible(False)
@@ -169,10 +170,6 @@ def plot_order_cuts(path, rpm, amplitude, channel_labels, order: float, scaling:
             keep = keep[np.argsort(peaks.rpm[keep])]
             ax.plot(peaks.rpm[keep], peaks.amplitude[keep], "v", color="C3", ms=4, zorder=3)
             _label_peaks(ax, peaks.rpm[keep], peaks.amplitude[keep], peaks.frequency_hz[keep])
-        # fixed tick counts: matplotlib's auto locator gives 8-10 ticks a panel, and creating and
-        # drawing the tick objects and labels is most of an 18-panel PNG's time
-        ax.xaxis.set_major_locator(MaxNLocator(nbins=6, steps=[1, 2, 2.5, 5, 10]))
-        ax.yaxis.set_major_locator(MaxNLocator(nbins=4, steps=[1, 2, 2.5, 5, 10]))
         ax.grid(alpha=0.3)
         if c % ncols == 0:
             ax.set_ylabel(_amp_label(scaling, unit), fontsize=8)
@@ -197,7 +194,6 @@ def plot_order_cuts(path, rpm, amplitude, channel_labels, order: float, scaling:
     fig.suptitle(title or f"Order {order:g} cut ({'RMS' if scaling == 'rms' else 'peak'})", x=0.02, ha="left")
     if order_note:
         fig.text(0.02, 0.945, order_note, fontsize=9, color="C3", ha="left", va="top")
-    fig.subplots_adjust(left=0.06, right=0.98, bottom=0.07, top=0.9, hspace=0.38, wspace=0.2)
     return _save(fig, path, tight=False, dpi=110)
 
 
@@ -210,18 +206,39 @@ def _limit_word(reason: str) -> str:
     return "far above its steady state: not its own response"
 
 
+LABEL_PT = 6.5  # peak labels' font size
+LEADER_GAP_PT = (3 * 1.2 * LABEL_PT + 1.0, 2.0)  # a leader starts below the 3-line label and ends short of the peak
+
+
 def _label_peaks(ax, rpm, amp, freq):
-    """Peak labels in a band above the curves, spread so they do not overlap, with leaders."""
+    """Peak labels in a band above the curves, spread so they do not overlap, with leaders.
+
+    The labels are plain texts and the leaders one line per panel, placed in points from the axes'
+    final position (the figure's layout is set before): an annotation's arrow costs a patch and a
+    path clip per label, a third of an 18-panel PNG's time."""
     if len(rpm) == 0:
         return
     x0, x1 = ax.get_xlim()
     width = 0.16 * (x1 - x0)  # a little more than a label "5065 rpm" at 6.5 pt on a 4.4 in panel
     x_lab = spread(rpm, width, x0 + 0.5 * width, x1 - 0.5 * width)
     y0, y1 = ax.get_ylim()
+    pos = ax.get_position()
+    w_in, h_in = ax.figure.get_size_inches()
+    per_pt = np.array([(x1 - x0) / (pos.width * w_in * 72.0), (y1 - y0) / (pos.height * h_in * 72.0)])
+    top = y0 + 0.98 * (y1 - y0)
+    xs, ys = [], []
     for xl, r, v, f in zip(x_lab, rpm, amp, freq):
-        ax.annotate(f"{r:.0f} rpm\n{f:.0f} Hz\n{v:.3g}", xy=(r, v), xytext=(xl, y0 + 0.98 * (y1 - y0)),
-                    textcoords="data", fontsize=6.5, ha="center", va="top",
-                    arrowprops=dict(arrowstyle="-", lw=0.5, color="0.4", shrinkA=0, shrinkB=2), zorder=5)
+        ax.text(xl, top, f"{r:.0f} rpm\n{f:.0f} Hz\n{v:.3g}", fontsize=LABEL_PT, ha="center", va="top", zorder=5)
+        start = np.array([xl, top - LEADER_GAP_PT[0] * per_pt[1]])
+        d_pt = (np.array([r, v]) - start) / per_pt
+        length = float(np.hypot(*d_pt))
+        if length <= LEADER_GAP_PT[1]:
+            continue  # the peak touches its label: no leader
+        end = start + d_pt * (1.0 - LEADER_GAP_PT[1] / length) * per_pt
+        xs += [start[0], end[0], np.nan]
+        ys += [start[1], end[1], np.nan]
+    if xs:
+        ax.plot(xs, ys, lw=0.5, color="0.4", zorder=5)
 
 
 def plot_order_map(path, orders, rpm, amplitude, scaling: str = "rms", unit: str = "m/s2", db: bool = True,
