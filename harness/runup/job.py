@@ -273,13 +273,15 @@ def _analyse_and_write(args, out, res, chan, early, excitation, workers, model, 
         "mesh": mesh_choice[1],
         "fmu_build_seconds": t_build, "simulation_seconds": t_sim, "analysis_seconds": t_ana,
     }
-    # the figures in the workers while this process writes the data files
-    files = runup_report.write_plots(out, ana, summary, db_range, shared_y=args.cut_scale == "shared",
-                                     plots=args.plots, workers=workers)
+    # the figures in the workers while this process writes the data files; the channel cuts (the
+    # costliest figure: 2.1 CPU-s of 14 in benchmarks/runup_timeline.py) first, so that the workers end together
     if chan is not None:
         path = out / f"channel_cuts_{mesh['order']:g}.png"
         workers.submit(channel_shares.plot_cumulative_cuts, path, chan, mesh["order"], k_mesh,
                        [runup_report.channel_label(c) for c in shared], args.scaling, outside["spans"])
+    files = runup_report.write_plots(out, ana, summary, db_range, shared_y=args.cut_scale == "shared",
+                                     plots=args.plots, workers=workers)
+    if chan is not None:
         files.append((path,
                       f"Order {mesh['order']:g} by excitation channel: its {args.scaling.upper()} amplitude at every "
                       f"location (seats, then sensors; X, Y, Z) for the channels added one at a time (TE alone, + "
