@@ -2,8 +2,9 @@
 
 Command: ``python benchmarks/runup_timeline.py runup models/ev_reducer.toml --out DIR --quiet``
 (any ``reducer`` arguments; the command runs unchanged). It wraps the main process' phases
-(model, FMU cache, modal model, ramp, simulation, analysis, the figures' submission, the result
-files, the UFF files, waiting for the workers, the report) and every piece a forked worker
+(model, FMU cache, modal model, ramp, simulation, analysis and its order tracking, order map and
+Campbell pieces, the figures' submission, the result files, the UFF files, waiting for the
+workers, the report) and every piece a forked worker
 runs (:mod:`harness.output.workers`: the excitation figures, the steady-state reference, each
 PNG) with wall-clock and CPU timers (``time.process_time``: that process' own CPU), and prints,
 on standard error at the end, one line per piece sorted by start: process, start and end (s
@@ -21,7 +22,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 T0 = time.perf_counter()
+import harness.orders.spectra as spectra  # noqa: E402
 import harness.output.workers as workers  # noqa: E402
+import harness.runup.analysis as analysis  # noqa: E402
 import harness.runup.job as job  # noqa: E402
 import harness.runup.report as report  # noqa: E402
 from harness.cli import main  # noqa: E402
@@ -84,6 +87,10 @@ if __name__ == "__main__":
                          (report, "write_plots"), (report, "write_uff"), (report, "write_report"),
                          (workers.Workers, "wait")]:
         _wrap(module, name, f"{name} (submit)" if name == "write_plots" else None)
+    # inside the analysis (nested rows: their time is also in "analyse")
+    for module, name in [(spectra, "track_orders"), (spectra, "order_map"), (analysis, "campbell"),
+                         (analysis, "sensor_band")]:
+        _wrap(module, name, f"  analyse: {name}")
     load0 = os.getloadavg()
     c0 = time.process_time()
     ROWS.append({"pid": MAIN, "start": 0.0, "end": time.perf_counter() - T0, "cpu": time.process_time(),

@@ -81,16 +81,30 @@ def steady_reference(dm, orders, grid_rpm, torque: float, scaling: str, sample_r
                                step_size=1.0 / sample_rate, outputs=channels)
 
 
+def _tracked_group(res, names, keep, with_sensor: bool, sample_rate: float, orders, scaling: str, max_order: float):
+    """The order cuts of the channels ``names`` of ``res`` (speed > 0 rows ``keep``, or None: all)."""
+    t, speed = (res["time"], res["motor_speed"]) if keep is None else (res["time"][keep], res["motor_speed"][keep])
+    a = np.column_stack([res[c] if keep is None else res[c][keep] for c in names])
+    a = sensor_band(a, sample_rate) if with_sensor else a
+    return order_spectra.track_orders(t, a, speed, orders, revs_per_block=CUT_REVS, hop_revs=CUT_HOP_REVS,
+                                      scaling=scaling, max_order=max_order)
+
+
 def analyse(res: np.ndarray, tracked, scaling: str, sample_rate: float, with_sensor: bool,
             map_channel: str = DEFAULT_MAP_CHANNEL, dm=None, torque: float | None = None,
-            band_hz: float | None = None, channels=None, spectra: bool = True, steady=None) -> RunupAnalysis:
+            band_hz: float | None = None, channels=None, spectra: bool = True, steady=None,
+            workers=None, shared_record: str | None = None) -> RunupAnalysis:
     """Order cuts, peaks, steady state, map, Campbell and spectra of a run-up result (structured array).
 
     ``channels``: the housing channels to analyse (default: every ``housing.*`` field of ``res``,
     in its order: the seats, then the sensors). ``spectra=False`` leaves the spectra of every
     channel (spectra.uff) out: ``RunupAnalysis.spectra`` is then None. ``steady``: the steady-state
     reference computed beforehand (the job computes it beside the FMU run, on the grid of
-    :func:`record_rpm_of`); used when its speeds are this record's :func:`steady_grid`, else computed."""
+    :func:`record_rpm_of`); used when its speeds are this record's :func:`steady_grid`, else computed.
+    ``workers`` (:class:`harness.output.workers.Workers`) whose ``shared`` object ``shared_record`` is
+    ``res`` itself (shared memory allocated before their fork, :func:`harness.runup.simulation.shared_record`):
+    the channel groups after the first are order-tracked there, beside this process, with no copy of the
+    record; the same values."""
     if channels is None:
         channels = tuple(n for n in res.dtype.names if n.startswith("housing."))
     t = res["time"]
@@ -109,8 +123,14 @@ def analyse(res: np.ndarray, tracked, scaling: str, sample_rate: float, with_sen
     # a few channels at a time: each group's copy, anti-alias filtered and resampled signals are all
     # that is held besides the record (every channel at once: ~330 MB more on the default run-up)
     groups = [channels[i:i + CHANNEL_GROUP] for i in range(0, len(channels), CHANNEL_GROUP)]
-    cuts = [order_spectra.track_orders(t, stacked(g), speed, orders, revs_per_block=CUT_REVS, hop_revs=CUT_HOP_REVS,
-                                       scaling=scaling, max_order=max_order) for g in groups]
+    piece = (None if not trim else keep, with_sensor, sample_rate, orders, scaling, max_order)
+    if workers is not None and workers.parallel and shared_record is not None:
+        from harness.output.workers import Shared
+
+        others = [workers.submit(_tracked_group, Shared(shared_record), g, *piece) for g in groups[1:]]
+        cuts = [_tracked_group(res, groups[0], *piece)] + [f.result() for f in others]
+    else:
+        cuts = [_tracked_group(res, g, *piece) for g in groups]
     cut = replace(cuts[0], amplitude=np.concatenate([c.amplitude for c in cuts], axis=2))
     del cuts
     peaks = [order_peaks.resonance_peaks(cut.rpm, cut.amplitude[:, k, :], o) for k, o in enumerate(orders)]

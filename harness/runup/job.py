@@ -169,7 +169,12 @@ def run(args) -> int:
                     if "misalignment_um" in tables else None)
     # what needs no FMU result runs in the workers beside the FMU run (one core): the excitation
     # figures and the steady-state reference with its channel shares (on the grid the record will have)
-    workers = Workers(args.workers, shared={"model": model, "dm": dm})
+    from .host_loop import is_pythonfmu
+    from .simulation import shared_record
+
+    # the native FMU writes its record into shared memory that the workers, forked below, read in the analysis
+    record = None if is_pythonfmu(fmu) else shared_record(len(signal), fmu_outputs(channels))
+    workers = Workers(args.workers, shared={"model": model, "dm": dm, "record": record})
     excitation = workers.submit(runup_report.excitation_figures, out, Shared("model"), args.torque,
                                 runup_report.excitation_rpms(vars(args)), misalignment)
     early = None if coast else workers.submit(
@@ -178,7 +183,7 @@ def run(args) -> int:
     try:
         if coast:
             res, chan = simulate(fmu, signal, 1.0 / args.sample_rate, show_progress=not args.quiet,
-                                 outputs=fmu_outputs(channels), booleans=mesh_choice[0]), None
+                                 outputs=fmu_outputs(channels), booleans=mesh_choice[0], record=record), None
         elif args.channel_shares == "time":
             cut_settings = {"revs_per_block": CUT_REVS, "hop_revs": CUT_HOP_REVS,
                             "max_order": 1.1 * max(t.order for t in tracked)}  # as analyse(): the same blocks
@@ -186,10 +191,10 @@ def run(args) -> int:
                                  outputs=fmu_outputs(channels), alongside=(channel_shares.analyse_channels,
                                             (str(fmu), signal, [t.order for t in tracked], args.scaling,
                                              args.sensor_band, args.sample_rate, cut_settings)),
-                                 booleans=mesh_choice[0])
+                                 booleans=mesh_choice[0], record=record)
         else:
             res, chan = simulate(fmu, signal, 1.0 / args.sample_rate, show_progress=not args.quiet,
-                                 outputs=fmu_outputs(channels), booleans=mesh_choice[0]), None
+                                 outputs=fmu_outputs(channels), booleans=mesh_choice[0], record=record), None
     except RuntimeError as exc:  # the FMU stopped early (fmi2Discard): its reason is on stderr above
         workers.close(cancel=True)
         print(f"reducer runup: error: {exc}", file=sys.stderr)
@@ -198,7 +203,8 @@ def run(args) -> int:
     with workers:
         return _analyse_and_write(args, out, res, chan, early, excitation, workers, model, fmu, dm, tables, tracked,
                                   channels, map_channel, db_range, duration, mesh_choice, misalignment,
-                                  t0, t_build, time.perf_counter() - t1)
+                                  t0, t_build, time.perf_counter() - t1,
+                                  shared_record="record" if record is not None and res is record else None)
 
 
 def _steady_piece(dm, orders, grid, torque: float, scaling: str, sample_rate: float, channels, shares: bool):
@@ -212,7 +218,8 @@ def _steady_piece(dm, orders, grid, torque: float, scaling: str, sample_rate: fl
 
 
 def _analyse_and_write(args, out, res, chan, early, excitation, workers, model, fmu, dm, tables, tracked, channels,
-                       map_channel, db_range, duration, mesh_choice, misalignment, t0, t_build, t_sim) -> int:
+                       map_channel, db_range, duration, mesh_choice, misalignment, t0, t_build, t_sim,
+                       shared_record=None) -> int:
     """The analysis of the FMU result, the figures (drawn by ``workers``), the files and the report."""
     from harness.output import nvh_files, validity as run_validity
     from . import channel_shares, report as runup_report, sweep
@@ -222,7 +229,8 @@ def _analyse_and_write(args, out, res, chan, early, excitation, workers, model, 
     t2 = time.perf_counter()
     band = analysis_band_hz(tracked, args.rpm_to, args.sample_rate, dm.cutoff_hz)
     ana = analyse(res, tracked, args.scaling, args.sample_rate, args.sensor_band, map_channel,
-                  None if coast else dm, args.torque, band, channels, spectra=args.spectra, steady=steady)
+                  None if coast else dm, args.torque, band, channels, spectra=args.spectra, steady=steady,
+                  workers=workers, shared_record=shared_record)
     modes = runup_report.mode_rows(dm, model.pair.z1, args.rpm_from, args.rpm_to)
     integrated = [m for m in modes if m["integrated"]]
     nat_int = np.array([m["frequency_hz"] for m in integrated])

@@ -25,7 +25,23 @@ def unit_of(name: str) -> str:
     return "m/s2" if name.startswith("housing.") else UNITS.get(name, "")
 
 
-def _simulate_worker(fmu_path: str, signal: np.ndarray, show_progress: bool, outputs=OUTPUTS, booleans=None):
+def record_dtype(outputs=OUTPUTS) -> np.dtype:
+    """The record's fields: ``time``, then ``outputs`` (float64)."""
+    return np.dtype([("time", float)] + [(n, float) for n in outputs])
+
+
+def shared_record(n: int, outputs=OUTPUTS) -> np.ndarray:
+    """An empty record of ``n`` rows in shared anonymous memory: processes forked after this call see what
+    the FMU run writes into it (:func:`harness.runup.analysis.analyse`'s workers track channels from it)."""
+    import mmap
+
+    dtype = record_dtype(outputs)
+    buf = mmap.mmap(-1, max(1, n * dtype.itemsize))  # MAP_SHARED | MAP_ANONYMOUS
+    return np.frombuffer(buf, dtype=dtype, count=n)
+
+
+def _simulate_worker(fmu_path: str, signal: np.ndarray, show_progress: bool, outputs=OUTPUTS, booleans=None,
+                     record=None):
     """The run through :func:`harness.runup.host_loop.run_fmu`: a structured array like fmpy's
     (``time``, then ``outputs`` as the FMU returns them after each step: ``motor_speed`` is the
     input the step that ended at the row held, as fmpy records it) and the time reached."""
@@ -34,7 +50,7 @@ def _simulate_worker(fmu_path: str, signal: np.ndarray, show_progress: bool, out
     t = signal["time"]
     h = float(t[1] - t[0])
     bar = Progress("run-up", "s simulated", enabled=show_progress, fmt=".2f")
-    res = np.empty(t.size, dtype=[("time", float)] + [(n, float) for n in outputs])
+    res = np.empty(t.size, dtype=record_dtype(outputs)) if record is None else record
     # the FMU writes each row's outputs straight into the record (its fields after time are adjacent)
     rows = res.view(np.float64).reshape(t.size, 1 + len(outputs))[:, 1:]
     _, reached = run_fmu(fmu_path, signal["motor_speed"], signal["motor_torque"], h, list(outputs),
@@ -44,7 +60,7 @@ def _simulate_worker(fmu_path: str, signal: np.ndarray, show_progress: bool, out
 
 
 def simulate(fmu_path, signal: np.ndarray, output_interval: float, show_progress: bool = True,
-             outputs=OUTPUTS, alongside=None, booleans=None):
+             outputs=OUTPUTS, alongside=None, booleans=None, record=None):
     """Run ``fmu_path`` on ``signal`` (time, motor_speed, motor_torque at the communication points,
     ``output_interval`` apart) through the tight host loop (:mod:`harness.runup.host_loop`),
     recording ``outputs`` (:func:`fmu_outputs`); checks it ran to the end.
@@ -52,7 +68,9 @@ def simulate(fmu_path, signal: np.ndarray, output_interval: float, show_progress
     A pythonfmu FMU runs in a worker process (it must not share the module cache of a builder),
     the native one in this process. ``alongside``: ``(function, args)`` run in a second worker
     process at the same time; then ``(result, its result)`` is returned. ``booleans``: Boolean
-    parameters set before initialisation (:func:`harness.runup.host_loop.run_fmu`).
+    parameters set before initialisation (:func:`harness.runup.host_loop.run_fmu`). ``record``: the
+    array to fill (:func:`shared_record`, of ``len(signal)`` rows and these ``outputs``) when the FMU
+    runs in this process; ignored for a pythonfmu FMU (its record comes back from its process).
     """
     from .host_loop import is_pythonfmu
 
@@ -70,10 +88,11 @@ def simulate(fmu_path, signal: np.ndarray, output_interval: float, show_progress
                 res, reached = pool.submit(_simulate_worker, str(fmu_path), signal, show_progress,
                                            tuple(outputs), booleans).result()
             else:
-                res, reached = _simulate_worker(str(fmu_path), signal, show_progress, tuple(outputs), booleans)
+                res, reached = _simulate_worker(str(fmu_path), signal, show_progress, tuple(outputs), booleans,
+                                                record)
             extra = other.result() if other else None
     else:
-        res, reached = _simulate_worker(str(fmu_path), signal, show_progress, tuple(outputs), booleans)
+        res, reached = _simulate_worker(str(fmu_path), signal, show_progress, tuple(outputs), booleans, record)
     if reached < stop - 0.5 * output_interval:
         raise RuntimeError(f"the FMU stopped at t = {reached:.6g} s of {stop:.6g} s "
                            f"(fmi2Discard: see the FMU log; an input left the model's range?)")
