@@ -183,7 +183,8 @@ static void mesh_outputs(evr_core *c, const flank_tables *ft, const double *f, c
     for (int r = 0; r < m->na; r++) y[r] = 0.0;
     for (int i = 0; i < n; i++) {
         double acc = f[i] - 2.0 * c->zeta[i] * m->omega[i] * etad[i] - m->omega[i] * m->omega[i] * eta[i];
-        for (int r = 0; r < m->na; r++) y[r] += m->phi_acc[(size_t)r * n + i] * acc;
+        const double *ph = c->phi_t + (size_t)i * m->na; /* phi_acc transposed: the same sums, contiguous */
+        for (int r = 0; r < m->na; r++) y[r] += ph[r] * acc;
     }
     double cb = m->cb, jt = m->backlash_t;
     const int *rows = ft->rows;
