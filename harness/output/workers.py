@@ -93,6 +93,7 @@ class Workers:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=cancel)
             self._pool = None
+        _SHARED.clear()  # no reference kept to the shared objects (e.g. a run-up's record) past the job
 
     def __enter__(self):
         return self
