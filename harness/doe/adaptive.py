@@ -39,23 +39,27 @@ def negligible_metrics(study: Study, rows: list[dict]) -> dict:
 
 
 def _check_one(job):
-    """(best surrogate, its Q2, whether the metric lets the study stop) of one headline metric."""
+    """(best surrogate, its Q2, whether the metric lets the study stop, the GP fits made) of one
+    headline metric."""
     from .contributions import analyse_metric
+    from .gp_fit import shared_fits
 
     unit, y, names, seed = job
-    try:
-        res = analyse_metric(unit, y, names, seed=seed, indices=False)
-        return res["surrogate"], res["Q2"], bool(res["validated"])
-    except ValueError as exc:  # no variance: nothing to explain, does not hold the study back
-        return None, math.nan, "no variance" in str(exc)
+    with shared_fits() as made:
+        try:
+            res = analyse_metric(unit, y, names, seed=seed, indices=False)
+            return res["surrogate"], res["Q2"], bool(res["validated"]), made
+        except ValueError as exc:  # no variance: nothing to explain, does not hold the study back
+            return None, math.nan, "no variance" in str(exc), made
 
 
-def batch_check(study: Study, rows: list[dict], n: int, pool=None) -> dict:
+def batch_check(study: Study, rows: list[dict], n: int, pool=None, fits: dict | None = None) -> dict:
     """Q2 of the best surrogate of each headline metric over the finished runs of the first
     ``n`` design points: ``{"n": n, "n_ok": ..., "best": {metric: (name, Q2)},
     "validated": bool}`` (no Sobol indices: the adaptive loop needs only the fit); the
     metrics are fitted in ``pool``'s processes (:class:`harness.doe.analysis_pool.AnalysisPool`)
-    if given."""
+    if given. ``fits``: a dict that gets the GP fits made (:func:`harness.doe.gp_fit.shared_fits`),
+    for the final analysis of the same runs."""
     ids = {s.run_id: i for i, s in enumerate(study.specs[:n])}
     ok = sorted((r for r in rows if r["run_id"] in ids and r["status"] == STATUS_OK), key=lambda r: ids[r["run_id"]])
     unit = study.unit_samples[[ids[r["run_id"]] for r in ok]] if ok else np.zeros((0, len(study.factors)))
@@ -69,7 +73,9 @@ def batch_check(study: Study, rows: list[dict], n: int, pool=None) -> dict:
         if m in negligible:
             best[m] = ("negligible", math.nan)
             continue
-        name, q2, good = checks[m]
+        name, q2, good, made = checks[m]
+        if fits is not None:
+            fits.update(made)
         best[m] = (name, q2)
         all_ok &= good
     return {"n": n, "n_ok": len(ok), "best": best, "validated": bool(all_ok and ok)}
@@ -86,7 +92,7 @@ def budget_message(study: Study, last: dict) -> str:
 
 def adaptive_study(study: Study, out: Path, backend, *, run_fn=None, retry_failed: bool = False,
                    max_runs: int | None = None, quiet: bool = True, analysis: bool = True,
-                   pool=None) -> tuple[dict, object]:
+                   pool=None, fits: dict | None = None, phases=None) -> tuple[dict, object]:
     """Run the study's batches (module docstring) into ``out/runs.csv`` until every headline
     metric has a validated surrogate or the budget is spent.
 
@@ -96,8 +102,11 @@ def adaptive_study(study: Study, out: Path, backend, *, run_fn=None, retry_faile
     message (in words; for "budget" the text every chart carries); ``last_call`` the
     :class:`harness.doe.records.StudyRun` of the last batch. ``analysis=False`` runs the
     first batch only (stopped = "no_analysis"). ``pool``: the processes of the batch checks
-    (:class:`harness.doe.analysis_pool.AnalysisPool`; default this process).
+    (:class:`harness.doe.analysis_pool.AnalysisPool`; default this process); ``fits``: a dict
+    that gets their GP fits (:func:`batch_check`); ``phases``: a :class:`harness.doe.phases.Phases`
+    that gets the phases "runs" and "batch checks".
     """
+    from contextlib import nullcontext
     from .worker import simulate_run
 
     sizes = study.info["design"]["batches"]
@@ -105,9 +114,10 @@ def adaptive_study(study: Study, out: Path, backend, *, run_fn=None, retry_faile
     history, stop, res, left = [], "budget", None, max_runs
     for n in sizes:
         bar = Progress(f"doe {study.rpm:g} rpm, batch of {n}", "runs", enabled=not quiet)
-        res = records.run_study(study.specs[:n], study.fmu, out / "runs.csv", study.columns, study.metric_names,
-                                backend, retry_failed=retry_failed, max_runs=left, progress=bar,
-                                design_ids=all_ids, run_fn=run_fn or simulate_run)
+        with phases.phase("runs") if phases else nullcontext():
+            res = records.run_study(study.specs[:n], study.fmu, out / "runs.csv", study.columns, study.metric_names,
+                                    backend, retry_failed=retry_failed, max_runs=left, progress=bar,
+                                    design_ids=all_ids, run_fn=run_fn or simulate_run)
         if left is not None:
             left -= res.ran
         if res.pending:
@@ -116,7 +126,8 @@ def adaptive_study(study: Study, out: Path, backend, *, run_fn=None, retry_faile
         if not analysis:
             stop = "no_analysis"
             break
-        check = batch_check(study, records.read_runs(out / "runs.csv", study.columns).rows, n, pool)
+        with phases.phase("batch checks") if phases else nullcontext():
+            check = batch_check(study, records.read_runs(out / "runs.csv", study.columns).rows, n, pool, fits)
         history.append(check)
         if not quiet:
             worst = min((q for _, q in check["best"].values() if np.isfinite(q)), default=math.nan)

@@ -22,10 +22,18 @@ Matern 5/2 with ``s = sum_j d_j^2 / l_j^2``, ``r = sqrt(s)``:
 :func:`delete_group_weights` is the exact GP of the same hyperparameters fitted without a
 group of runs, from the full fit's ``K^-1`` (block inverse; no refit): the jackknife of
 :mod:`harness.doe.contributions`.
+
+:func:`shared_fits` lets a DOE study fit each GP once: inside it, :func:`fit` answers a call it
+has seen (the same runs, targets, start, bounds, restarts, seed and jitter: the same
+deterministic optimisation) with the stored optimum, and the context collects the new ones, so
+the batch check's fits travel to the final analysis of the same runs (which fits every
+candidate again) in another process.
 """
 from __future__ import annotations
 
+import hashlib
 import math
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -79,9 +87,13 @@ def fit(x, y, theta0, bounds, n_restarts: int, seed: int, alpha: float = 1e-10):
     """
     from scipy.optimize import minimize
 
-    d2 = squared_differences(x)
     y = np.asarray(y, dtype=float)
     bounds = np.asarray(bounds, dtype=float)
+    key = fit_key(x, y, theta0, bounds, n_restarts, seed, alpha) if _SHARED else None
+    if key is not None and key in _SHARED[-1]:
+        theta, lml = _SHARED[-1][key]
+        return np.array(theta, dtype=float), lml
+    d2 = squared_differences(x)
 
     def objective(th):
         lml, grad = log_marginal_likelihood(th, d2, y, alpha)
@@ -94,7 +106,38 @@ def fit(x, y, theta0, bounds, n_restarts: int, seed: int, alpha: float = 1e-10):
         res = minimize(objective, start, method="L-BFGS-B", jac=True, bounds=bounds)
         if best is None or res.fun < best.fun:
             best = res
+    if key is not None:
+        _SHARED[-1][key] = _NEW[-1][key] = (best.x.tolist(), -float(best.fun))
     return best.x, -float(best.fun)
+
+
+def fit_key(x, y, theta0, bounds, n_restarts: int, seed: int, alpha: float) -> str:
+    """Digest of everything :func:`fit`'s result depends on (arrays by their float64 bytes)."""
+    h = hashlib.sha256()
+    for a in (x, y, theta0, bounds):
+        a = np.ascontiguousarray(a, dtype=float)
+        h.update(repr(a.shape).encode())
+        h.update(a.tobytes())
+    h.update(repr((int(n_restarts), int(seed), float(alpha))).encode())
+    return h.hexdigest()
+
+
+_SHARED: list[dict] = []  # the fits known inside the innermost shared_fits()
+_NEW: list[dict] = []  # ... and those made inside it
+
+
+@contextmanager
+def shared_fits(known: dict | None = None):
+    """Inside: :func:`fit` reuses the optima in ``known`` (``{fit_key: (theta, lml)}``) and those
+    it makes; yields the dict that collects the fits made inside (to pass on as ``known``)."""
+    new: dict = {}
+    _SHARED.append(dict(known or {}))
+    _NEW.append(new)
+    try:
+        yield new
+    finally:
+        _SHARED.pop()
+        _NEW.pop()
 
 
 def at_bounds(theta, bounds, names) -> list[str]:

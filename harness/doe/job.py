@@ -40,7 +40,10 @@ Writes to DIR: ``study.json`` (settings, design, sampling, batches, stop reason)
 ``contributions.json`` (per analysed metric: candidates and their Q2, the chosen
 surrogate, contributions and Sobol indices with 95 % intervals, the study's quadratic
 ANOVA with R2/Q2, :mod:`harness.doe.contributions`), the charts (PNG) and
-``doe_report.html`` (:mod:`harness.doe.report`; ``--no-charts`` skips the PNGs).
+``doe_report.html`` (:mod:`harness.doe.report`; ``--charts key``, the default, draws the
+Pareto/Sobol PNGs of the headline channel's peak-to-peak, RMS and mesh order, ``--charts all``
+one per headline metric, ``--no-charts`` none). At the end it prints its phase split
+(:mod:`harness.doe.phases`: wall time per phase, CPU per kind of process).
 
 Faults: a killed study loses at most the runs in flight; the same command resumes it
 (runs matched by run id: factor values and seed; a folder holding another study is
@@ -58,6 +61,7 @@ from . import records as records
 from .adaptive import adaptive_study
 from .analysis_pool import AnalysisPool
 from .backends import LazyBackend, make_backend
+from .phases import Phases
 from .design import StudyError
 from .study import (DEFAULT_MAX_SAMPLES, DEFAULT_SAMPLES, Study, check_sample_count, factor_count,
                         prepare_study)
@@ -112,8 +116,12 @@ def add_arguments(p) -> None:
     p.add_argument("--no-analysis", action="store_true",
                    help="run and record the first batch (--samples) only: no surrogate fits, no extension, no "
                         "contributions (run the command again without it to analyse and extend)")
+    p.add_argument("--charts", choices=("key", "all"), default="key",
+                   help="Pareto/Sobol PNGs of the headline channel: 'key' (default) per direction the peak-to-peak, "
+                        "the RMS and the mesh order, 'all' one per headline metric (~1 CPU-s each); the "
+                        "contribution map, contributions.json and the report hold every metric either way")
     p.add_argument("--no-charts", action="store_true",
-                   help="write contributions.json and the report without the PNG charts (faster)")
+                   help="write contributions.json and the report without any PNG (faster)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -139,15 +147,18 @@ def _earlier_design_size(path: Path) -> int:
 
 def run(args) -> int:
     t0 = time.perf_counter()
+    phases = Phases()
     out = Path(args.out)
     try:
         check_sample_count(args.samples, factor_count(args.factor))  # before the FMU is even built
+        t_prep = time.perf_counter()
         study = prepare_study(args.model, args.fmu, args.rpm, args.torque, args.samples, args.seed, args.factor,
                               args.settling_time_constants, args.settling_time, args.mesh_cycles,
                               args.sample_rate, quiet=args.quiet, max_samples=args.max_samples,
                               design_size=_earlier_design_size(out / "study.json"), max_order=args.max_order,
                               fmu_kind=args.fmu_kind, start=args.start,
-                              mesh=args.mesh)
+                              mesh=args.mesh, phases=phases)
+        phases.add("preparation", time.perf_counter() - t_prep - phases.wall.get("FMU", 0.0))
         check_sample_count(args.samples, len(study.factors))
         out.mkdir(parents=True, exist_ok=True)
         records.check_study_file(out / "study.json", study.identity)
@@ -172,9 +183,11 @@ def run(args) -> int:
     backend = LazyBackend(lambda: make_backend(args.workers, args.scheduler))
     # the batch checks and the contributions share one pool of analysis processes
     pool = AnalysisPool(max(1, args.workers))
+    fits = {}  # the batch checks' GP fits, reused by the final analysis of the same runs
     try:
         adaptive, res = adaptive_study(study, out, backend, retry_failed=args.retry_failed, max_runs=args.max_runs,
-                                       quiet=args.quiet, analysis=not args.no_analysis, pool=pool)
+                                       quiet=args.quiet, analysis=not args.no_analysis, pool=pool, fits=fits,
+                                       phases=phases)
     except StudyError as exc:
         pool.close()
         print(f"reducer doe: error: {exc}", file=sys.stderr)
@@ -189,6 +202,7 @@ def run(args) -> int:
         raise
     finally:
         backend.close()
+        phases.children_done("compilers and run workers")
     for rep in res.package_reports if res else ():
         if "WARNING" in rep:
             print(f"reducer doe: warning: {rep}", file=sys.stderr)
@@ -199,9 +213,12 @@ def run(args) -> int:
 
     with pool:
         files = [] if args.no_analysis else write_outputs(out, study, rows, n_final, adaptive,
-                                                          charts=not args.no_charts, pool=pool)
+                                                          charts=None if args.no_charts else args.charts,
+                                                          pool=pool, fits=fits, phases=phases)
+    phases.children_done("analysis processes")
     n_failed = sum(r["status"] == STATUS_FAILED for r in rows)
     print(f"{len(rows)} runs finished ({n_failed} failed); {adaptive['message']}; {time.perf_counter() - t0:.1f} s")
     for p in [out / "runs.csv", out / "study.json", *files]:
         print(f"  wrote {p}")
+    print(f"  {phases.line()}")
     return 0

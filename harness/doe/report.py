@@ -42,21 +42,51 @@ def metric_label(column: str, study) -> str:
 
 
 def _one(args):
-    unit, y, names, seed = args
+    """One metric's analysis (``{"error": ...}`` if undefined) and, for a ``chart`` ``(folder,
+    label, note)``, its PNG drawn right there (:func:`harness.doe.plots.plot_pareto_charts`):
+    ``(result, [png paths])``. ``fits``: GP fits already made on these runs
+    (:func:`harness.doe.gp_fit.shared_fits`)."""
+    from .gp_fit import shared_fits
+
+    unit, y, names, seed, chart, fits = args
     try:
-        return analyse_metric(unit, y, names, seed=seed)
+        with shared_fits(fits):
+            res = analyse_metric(unit, y, names, seed=seed)
     except ValueError as exc:
         return {"names": names, "error": str(exc), "n_runs": int(np.isfinite(y).sum()),
-                "definition": CONTRIBUTION_DEFINITION}
+                "definition": CONTRIBUTION_DEFINITION}, []
+    if chart is None or "indices" not in res:
+        return res, []
+    from .plots import plot_pareto_charts
+
+    folder, label, note = chart
+    return res, plot_pareto_charts(folder, {label: res}, note=note)
+
+
+def key_chart_metrics(study) -> list[str]:
+    """The headline metrics ``--charts key`` draws: per direction the peak-to-peak, the RMS and the
+    mesh order's amplitude (the lowest tracked order of kind "mesh")."""
+    from .metrics import order_slug
+    from .study import headline_metrics
+
+    mesh = min((o.order for o in study.orders if o.kind == "mesh"), default=None)
+    stats = ("p2p", "rms") + (() if mesh is None else (order_slug(mesh) + "_",))
+    return [m for m in headline_metrics(study) if m.rsplit(".", 1)[1].startswith(stats)]
+
+
+CHART_CHOICES = ("key", "all")
 
 
 def analyse(study, rows: list[dict], n: int | None = None, adaptive: dict | None = None,
-            processes: int = 1, pool=None) -> dict:
+            processes: int = 1, pool=None, charts: dict | None = None, fits: dict | None = None) -> dict:
     """contributions.json content over the finished runs of the first ``n`` design points
     (default all): per analysed metric, :func:`harness.doe.contributions.analyse_metric` (or
     ``{"error": ...}`` if undefined), with its label; ``processes`` > 1 analyses the
     metrics in that many spawned processes, ``pool`` (an
-    :class:`harness.doe.analysis_pool.AnalysisPool`) in its processes."""
+    :class:`harness.doe.analysis_pool.AnalysisPool`) in its processes. ``charts``: metric ->
+    ``(folder, label, note)`` of the Pareto/Sobol PNGs to draw where the metric is analysed
+    (their paths in ``out["_charts"]``, metric -> list); ``fits``: GP fits made on the same
+    runs before (:func:`harness.doe.adaptive.batch_check`)."""
     from .adaptive import negligible_metrics
     from .study import HEADLINE_SEAT, NEGLIGIBLE_ORDER_RATIO, analysed_metrics, headline_metrics
 
@@ -69,13 +99,16 @@ def analyse(study, rows: list[dict], n: int | None = None, adaptive: dict | None
             else np.zeros((0, len(names))))
     n_ok = sum(r["status"] == STATUS_OK for r in finished)
     metrics = analysed_metrics(study)
-    jobs = [(unit, np.array([r.get(m, math.nan) for r in finished], dtype=float), names, study.seed)
-            for m in metrics]
+    charts = charts or {}
+    jobs = [(unit, np.array([r.get(m, math.nan) for r in finished], dtype=float), names, study.seed,
+             charts.get(m), fits) for m in metrics]
     if pool is not None:
         results = pool.map(_one, jobs)
     else:
         with AnalysisPool(processes) as own:
             results = own.map(_one, jobs)
+    drawn = {m: paths for m, (_, paths) in zip(metrics, results)}
+    results = [res for res, _ in results]
     out = {"definition": CONTRIBUTION_DEFINITION, "quadratic_anova_definition": QUADRATIC_ANOVA_DEFINITION,
            "inputs": {f.name: {"low": f.low, "high": f.high, "fmu_parameter": f.parameter, "si_per_unit": f.scale}
                       for f in study.factors},
@@ -93,30 +126,48 @@ def analyse(study, rows: list[dict], n: int | None = None, adaptive: dict | None
                 f"negligible order: median amplitude {negligible[m]:.1e} of the channel's RMS (< "
                 f"{NEGLIGIBLE_ORDER_RATIO:g}), at the simulation's periodicity floor; not part of the adaptive target")
         out["metrics"][m] = res
+    out["_charts"] = drawn
     return out
 
 
 def write_outputs(out: Path, study, rows: list[dict], n: int | None = None, adaptive: dict | None = None,
-                  charts: bool = True, processes: int = 1, pool=None) -> list[Path]:
-    """contributions.json, the headline charts and doe_report.html from the rows of runs.csv."""
-    from .study import headline_metrics
-    from .plots import plot_contribution_map, plot_pareto_charts
+                  charts="all", processes: int = 1, pool=None, fits: dict | None = None,
+                  phases=None) -> list[Path]:
+    """contributions.json, the charts and doe_report.html from the rows of runs.csv.
 
-    result = analyse(study, rows, n, adaptive, processes, pool)
-    files = [write_json(out / "contributions.json", result)]
+    ``charts``: "all" (or True) one Pareto/Sobol PNG per headline metric that is not a negligible
+    order, "key" those of :func:`key_chart_metrics`, None (or False) none; the contribution map
+    (every headline metric) with any. The PNGs are drawn in the processes that analyse their
+    metrics. ``fits``: as :func:`analyse`; ``phases``: a :class:`harness.doe.phases.Phases` that
+    gets "analysis" (charts included) and "map + report"."""
+    from contextlib import nullcontext
+
+    from .adaptive import negligible_metrics
+    from .study import headline_metrics
+    from .plots import plot_contribution_map
+
+    mode = "all" if charts is True else (None if charts is False else charts)
+    if mode not in (None, *CHART_CHOICES):
+        raise ValueError(f"charts must be one of {CHART_CHOICES} or None, got {charts!r}")
     note = (adaptive or {}).get("message", "") if (adaptive or {}).get("stopped") == "budget" else ""
     # one chart per headline metric that is not a negligible order (those are in the map)
-    charted = {result["metrics"][m]["label"]: result["metrics"][m] for m in headline_metrics(study)
-               if m in result["metrics"] and "error" not in result["metrics"][m]
-               and "negligible" not in result["metrics"][m]}
-    pngs = []
-    if charts and charted:
-        pngs = plot_pareto_charts(out, charted, note=note)
-        pngs.append(plot_contribution_map(out / "contribution_map.png", result, headline_metrics(study), note=note,
-                                          title=f"Which surface error acts on which order: {study.info['headline_channel']}"
-                                                f", {study.rpm:g} rpm, {study.torque_nm:g} N.m"))
-    files += pngs
-    files.append(write_report(out, study, rows, result, pngs, adaptive or {}))
+    index = {s.run_id for s in study.specs[:study.design_size if n is None else n]}
+    negligible = negligible_metrics(study, [r for r in rows if r["run_id"] in index])
+    wanted = [] if mode is None else key_chart_metrics(study) if mode == "key" else headline_metrics(study)
+    chart_jobs = {m: (out, metric_label(m, study), note) for m in wanted if m not in negligible}
+    with phases.phase("analysis") if phases else nullcontext():
+        result = analyse(study, rows, n, adaptive, processes, pool, charts=chart_jobs, fits=fits)
+    drawn = result.pop("_charts")
+    with phases.phase("map + report") if phases else nullcontext():
+        files = [write_json(out / "contributions.json", result)]
+        pngs = [p for m in headline_metrics(study) for p in drawn.get(m, [])]
+        if any("error" not in result["metrics"].get(m, {"error": ""}) for m in chart_jobs):
+            pngs.append(plot_contribution_map(out / "contribution_map.png", result, headline_metrics(study),
+                                              note=note, title=f"Which surface error acts on which order: "
+                                                               f"{study.info['headline_channel']}, {study.rpm:g} rpm, "
+                                                               f"{study.torque_nm:g} N.m"))
+        files += pngs
+        files.append(write_report(out, study, rows, result, pngs, adaptive or {}))
     return files
 
 

@@ -10,6 +10,7 @@ Method: docs/doe.md.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -124,6 +125,44 @@ def _least_damped_model(model, factors, variables):
     return with_overrides(model, **overrides) if overrides else model
 
 
+MODES_SIDECAR = ".modes-{}.npz"  # beside a cached FMU: <fmu>.modes-<model hash>.npz
+
+
+def study_modal_table(model, fmu_file):
+    """:func:`harness.runup.fmu_model.modal_table` of ``model``, kept beside an FMU of the FMU cache.
+
+    The settling bound needs the structure's modes (the whole structure built and solved in this
+    process, ~10 CPU-s on the default model, before any run starts). The cache's folder names carry
+    the model hash and the ``reducer_fmu`` code digest, so the table is stored beside the FMU under
+    the hash of the model it was computed for (the least-damped one) and read by every later study
+    of that FMU; an FMU elsewhere (``--fmu``) gets no file beside it (its folder is the user's).
+    """
+    import os
+    from pathlib import Path
+
+    from harness.runup import fmu_cache
+
+    fmu_file = Path(fmu_file)
+    side = fmu_file.with_name(fmu_file.name + MODES_SIDECAR.format(model.hash))
+    cached = fmu_file.resolve().is_relative_to(Path(fmu_cache.CACHE_DIR).resolve())
+    if cached and side.exists():
+        try:
+            with np.load(side, allow_pickle=False) as d:
+                return d["frequencies_hz"], [str(t) for t in d["descriptions"]], d["zeta"]
+        except Exception:  # noqa: BLE001 - unreadable (BadZipFile, a torn file): recomputed, written again
+            pass
+    nat_hz, descriptions, zeta = modal_table(model)
+    if cached:
+        tmp = side.with_name(f"{side.name}.{os.getpid()}.tmp")
+        try:
+            with open(tmp, "wb") as f:
+                np.savez(f, frequencies_hz=nat_hz, descriptions=np.asarray(descriptions, dtype=str), zeta=zeta)
+            os.replace(tmp, side)  # whole or not at all: another study may read it now
+        except OSError:
+            tmp.unlink(missing_ok=True)  # a read-only cache: the next study computes it again
+    return nat_hz, descriptions, zeta
+
+
 def study_mesh(variables, mesh: str = "nonlinear") -> tuple[tuple, str]:
     """``(fixed parameters, what)``: the mesh model every run of the study takes, set explicitly
     (FMU parameter ``nonlinear_mesh``) rather than left to the FMU's default.
@@ -221,7 +260,7 @@ def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, 
                   mesh_cycles: int = 46, sample_rate: float = DEFAULT_SAMPLE_RATE, quiet: bool = True,
                   max_samples: int | None = None, design_size: int | None = None,
                   max_order: float | None = None, fmu_kind: str = "python", start: str | None = None,
-                  mesh: str = "nonlinear") -> Study:
+                  mesh: str = "nonlinear", phases=None) -> Study:
     """Design, sampling plan and run specs of one study (builds/caches the FMU if needed).
 
     Parameters are the command's options (rpm, N.m, s, Hz). ``design_size``: runs of the
@@ -230,7 +269,8 @@ def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, 
     ``fmu_path`` is given (:data:`harness.runup.fmu_cache.FMU_KINDS`). ``start``: ``"periodic"`` (each run
     starts on the periodic steady state, FMU parameter ``periodic_start_step``: no settling) or
     ``"settle"`` (the settling time first); default periodic, or settle when ``settling_time`` is given.
-    ``mesh``: the runs' mesh model (:func:`study_mesh`). Raises OptionError or
+    ``mesh``: the runs' mesh model (:func:`study_mesh`). ``phases``: a :class:`harness.doe.phases.Phases`
+    that gets the FMU's build (or cache look-up) as phase "FMU". Raises OptionError or
     :class:`harness.doe.design.StudyError` for options that cannot work.
     """
     from reducer_fmu.fmu.build import read_build_info
@@ -258,7 +298,10 @@ def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, 
     build_from = None if fmu_file else model_path
     _check_operating_point(model, rpm, torque)
     if fmu_file is None:
+        t_fmu = time.perf_counter()
         fmu_file = cached_fmu(build_from, quiet=quiet, kind=fmu_kind)
+        if phases is not None:
+            phases.add("FMU", time.perf_counter() - t_fmu)
     variables = _fmu_variables(fmu_file)
     # a native FMU's build constants (surface errors) are factors too: each run rewrites its
     # resource file (harness.doe.worker)
@@ -286,7 +329,7 @@ def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, 
     # settling: slowest free decay among the modes the FMU integrates
     cutoff = max([_num(variables["cutoff_frequency"].start) or math.inf]
                  + [f.high * f.scale for f in factors if f.parameter == "cutoff_frequency"])
-    nat_hz, descriptions, zeta = modal_table(_least_damped_model(model, factors, variables))
+    nat_hz, descriptions, zeta = study_modal_table(_least_damped_model(model, factors, variables), fmu_file)
     keep = (nat_hz > 0) & (nat_hz <= cutoff)
     tau = np.where(keep, 1.0 / (np.maximum(zeta, 1e-300) * 2 * math.pi * nat_hz), 0.0)
     slowest = int(np.argmax(tau))
