@@ -26,7 +26,9 @@ Then, in one process:
    this one process, one BLAS thread) over the serial study's runs, with the code as it is (the GP
    likelihood written out, :mod:`harness.doe.gp_fit`; the jackknife in closed form) and with the
    path before it (scikit-learn's ``GaussianProcessRegressor.fit``; each jackknife fold
-   refitted), in one run; the chosen surrogates and Q2 must agree.
+   refitted), in one run; the chosen surrogates and Q2 must agree. Then as ``reducer doe`` does it
+   at its last batch: the batch check of the headline metrics, then the analysis reusing the
+   check's GP fits (the results must be identical to fitting afresh).
 
 ``--analysis-only DIR`` does step 3 alone on an existing study folder (its ``runs.csv`` and
 ``study.json``, e.g. a 128-run ``reducer doe``), without building or running the FMU.
@@ -125,11 +127,15 @@ def _before_path():
     return patched()
 
 
-def analysis_timing(unit, columns: dict, names, seed: int = 0) -> dict:
-    """CPU time of the contribution analysis of every column, after then before (one process)."""
+def analysis_timing(unit, columns: dict, names, seed: int = 0, headline=()) -> dict:
+    """CPU time of the contribution analysis of every column, after then before (one process), and
+    as ``reducer doe`` does it at its last batch: the batch check of the ``headline`` columns (fits
+    only, cheapest validated candidate first), then the final analysis reusing the check's GP fits
+    (:func:`harness.doe.gp_fit.shared_fits`)."""
     from threadpoolctl import threadpool_limits
 
     from harness.doe.contributions import analyse_metric
+    from harness.doe.gp_fit import shared_fits
 
     out = {}
     with threadpool_limits(limits=1, user_api="blas"):
@@ -143,20 +149,35 @@ def analysis_timing(unit, columns: dict, names, seed: int = 0) -> dict:
                 with ctx:
                     res = {m: analyse_metric(unit, y, names, seed=seed) for m, y in columns.items()}
             out[name] = (time.process_time() - t0, res)
+        t0 = time.process_time()
+        fits = {}
+        for m in headline:
+            with shared_fits() as made:
+                analyse_metric(unit, columns[m], names, seed=seed, indices=False)
+            fits.update(made)
+        t_check = time.process_time() - t0
+        with shared_fits(fits):
+            res = {m: analyse_metric(unit, y, names, seed=seed) for m, y in columns.items()}
+        out["job"] = (t_check, time.process_time() - t0 - t_check, res, len(fits))
     return out
 
 
-def print_analysis(unit, columns: dict, names) -> bool:
-    t = analysis_timing(unit, columns, names)
+def print_analysis(unit, columns: dict, names, headline=()) -> bool:
+    import json
+
+    t = analysis_timing(unit, columns, names, headline=headline)
     (ta, ra), (tb, rb) = t["after"], t["before"]
     same = all(ra[m]["surrogate"] == rb[m]["surrogate"] for m in columns)
     dq2 = max(abs(ra[m]["Q2"] - rb[m]["Q2"]) for m in columns)
     print(f"analysis of {len(columns)} metrics x {len(unit)} runs, one process, CPU: before {tb:.1f} s "
           f"({tb / len(columns):.2f} s per metric), after {ta:.1f} s ({ta / len(columns):.2f} s per metric): "
           f"{tb / ta:.2f}x; chosen surrogates {'the same' if same else 'DIFFERENT'}, Q2 differ by <= {dq2:.1e}")
-    return same
-
-
+    t_check, t_final, rj, n_fits = t["job"]
+    equal = json.dumps(rj, sort_keys=True) == json.dumps(ra, sort_keys=True)
+    print(f"as reducer doe at its last batch: batch check of {len(headline)} headline metrics {t_check:.1f} s CPU, "
+          f"then the analysis reusing its {n_fits} GP fits {t_final:.1f} s (fitting afresh: {ta:.1f} s); "
+          f"results {'identical' if equal else 'DIFFERENT'}")
+    return same and equal
 def analysis_only(folder: Path) -> int:
     import csv
     import json
@@ -167,7 +188,8 @@ def analysis_only(folder: Path) -> int:
     unit = np.array([[(float(r[f[0]]) - f[1]) / (f[2] - f[1]) for f in factors] for r in rows])
     prefixes = (info["headline_channel"] + ".", "dte.")  # harness.doe.study.analysed_metrics
     cols = {m: np.array([float(r[m]) for r in rows]) for m in rows[0] if m.startswith(prefixes)}
-    return 0 if print_analysis(unit, cols, [f[0] for f in factors]) else 1
+    headline = [m for m in cols if m.startswith(prefixes[0])]
+    return 0 if print_analysis(unit, cols, [f[0] for f in factors], headline) else 1
 
 
 def main(argv=None) -> int:
@@ -262,13 +284,13 @@ def main(argv=None) -> int:
         return 0 if same else 1
 
     # 3. analysis before / after, on the serial study's runs
-    from harness.doe.study import analysed_metrics
+    from harness.doe.study import analysed_metrics, headline_metrics
 
     index = {sp.run_id: i for i, sp in enumerate(study.specs)}
     rows = results["serial"][1]
     unit = study.unit_samples[[index[r["run_id"]] for r in rows]]
     cols = {m: np.array([r[m] for r in rows]) for m in analysed_metrics(study)}
-    same_analysis = print_analysis(unit, cols, [f.name for f in study.factors])
+    same_analysis = print_analysis(unit, cols, [f.name for f in study.factors], headline_metrics(study))
     return 0 if same and same_analysis else 1
 
 
