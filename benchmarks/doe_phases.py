@@ -3,6 +3,9 @@
 Command: ``/usr/bin/time -v python benchmarks/doe_phases.py doe MODEL --rpm 4400 --workers 2 --out DIR``
 (any ``reducer`` arguments). Prints ``PHASES {...}`` (wall seconds per phase) on standard error
 at the end; the command itself runs unchanged. Figures: benchmarks/README.md (issue 24).
+Since ``reducer doe`` prints its own phase split (:mod:`harness.doe.phases`) this script is for
+the code before it; with the current code the Pareto/Sobol PNGs are drawn in the analysis
+processes (inside "contributions"), and "charts" is the contribution map alone.
 """
 import sys
 import time

@@ -103,7 +103,7 @@ def adaptive_study(study: Study, out: Path, backend, *, run_fn=None, retry_faile
     :class:`harness.doe.records.StudyRun` of the last batch. ``analysis=False`` runs the
     first batch only (stopped = "no_analysis"). ``pool``: the processes of the batch checks
     (:class:`harness.doe.analysis_pool.AnalysisPool`; default this process); ``fits``: a dict
-    that gets their GP fits (:func:`batch_check`); ``phases``: a :class:`harness.doe.phases.Phases`
+    that gets the last batch check's GP fits (:func:`batch_check`); ``phases``: a :class:`harness.doe.phases.Phases`
     that gets the phases "runs" and "batch checks".
     """
     from contextlib import nullcontext
@@ -126,6 +126,8 @@ def adaptive_study(study: Study, out: Path, backend, *, run_fn=None, retry_faile
         if not analysis:
             stop = "no_analysis"
             break
+        if fits is not None:
+            fits.clear()  # the final analysis is of the last batch's runs: only its fits can serve
         with phases.phase("batch checks") if phases else nullcontext():
             check = batch_check(study, records.read_runs(out / "runs.csv", study.columns).rows, n, pool, fits)
         history.append(check)
