@@ -99,9 +99,8 @@ def analyse(study, rows: list[dict], n: int | None = None, adaptive: dict | None
             else np.zeros((0, len(names))))
     n_ok = sum(r["status"] == STATUS_OK for r in finished)
     metrics = analysed_metrics(study)
-    charts = charts or {}
     jobs = [(unit, np.array([r.get(m, math.nan) for r in finished], dtype=float), names, study.seed,
-             charts.get(m), fits) for m in metrics]
+             (charts or {}).get(m), fits) for m in metrics]
     if pool is not None:
         results = pool.map(_one, jobs)
     else:
@@ -126,7 +125,8 @@ def analyse(study, rows: list[dict], n: int | None = None, adaptive: dict | None
                 f"negligible order: median amplitude {negligible[m]:.1e} of the channel's RMS (< "
                 f"{NEGLIGIBLE_ORDER_RATIO:g}), at the simulation's periodicity floor; not part of the adaptive target")
         out["metrics"][m] = res
-    out["_charts"] = drawn
+    if charts:
+        out["_charts"] = drawn
     return out
 
 
@@ -157,7 +157,7 @@ def write_outputs(out: Path, study, rows: list[dict], n: int | None = None, adap
     chart_jobs = {m: (out, metric_label(m, study), note) for m in wanted if m not in negligible}
     with phases.phase("analysis") if phases else nullcontext():
         result = analyse(study, rows, n, adaptive, processes, pool, charts=chart_jobs, fits=fits)
-    drawn = result.pop("_charts")
+    drawn = result.pop("_charts", {})
     with phases.phase("map + report") if phases else nullcontext():
         files = [write_json(out / "contributions.json", result)]
         pngs = [p for m in headline_metrics(study) for p in drawn.get(m, [])]
