@@ -4,7 +4,7 @@
 through the FMU, serial or on dask), :mod:`.records` (``runs.csv``, resume),
 :mod:`.metrics`, :mod:`.study`, :mod:`.surrogates`, :mod:`.contributions`,
 :mod:`.adaptive` (the design doubles until the surrogates validate), :mod:`.plots`,
-:mod:`.report`, and the job :mod:`.job`.
+:mod:`.report`, and the job :mod:`.job` (:mod:`.phases`: the phase split it prints).
 """
 import lazy_loader
 
