@@ -34,17 +34,48 @@ def cached_fmu(model_path, cache_dir: Path = CACHE_DIR, quiet: bool = False, kin
         return fmu
     if not quiet:
         print(f"building the {kind} FMU for {model_path} (model hash {model.hash}) ...", file=sys.stderr)
+    # the other kind's FMU of the same model and code carries the same tables (4-10 s of static solves)
+    shared = sibling_tables(target, model, kind)
     if kind == "python":
-        return Path(build_fmu(model_path, target))
+        return Path(build_fmu(model_path, target, **({} if shared is None else {"tables": shared})))
     from reducer_fmu.structure import loaded_tables
 
-    tables = loaded_tables.build_tables(model)  # once, for the build and for the jobs (native_tables)
+    # once, for the build and for the jobs (native_tables)
+    tables = shared if shared is not None else loaded_tables.build_tables(model)
     fmu = Path(build_native_fmu(model_path, target, tables=tables))
     _save_beside(fmu, tables)
     return fmu
 
 
 TABLES_SIDECAR = ".tables.npz"  # beside a cached native FMU: <fmu>.tables.npz
+
+
+def sibling_tables(target: Path, model, kind: str) -> dict | None:
+    """The excitation tables of the cached FMU of the other kind for the same model and code (the
+    python FMU's bundled file, the native FMU's sidecar), or None if there is none readable."""
+    import io
+    import zipfile
+
+    from reducer_fmu.excitation import tables as excitation
+    from reducer_fmu.fmu.build import TABLES_FILE
+
+    target = Path(target)
+    folder = target.with_name(target.name + "-native") if kind == "python" else target.with_name(
+        target.name.removesuffix(f"-{kind}"))
+    try:
+        fmu = next(folder.glob("*.fmu"), None) if folder.is_dir() else None
+        if fmu is None:
+            return None
+        if kind == "python":
+            tables = excitation.load_tables(fmu.with_name(fmu.name + TABLES_SIDECAR))
+            tables.pop("fmu_guid", None)
+        else:
+            with zipfile.ZipFile(fmu) as z:
+                name = next(n for n in z.namelist() if n.endswith("/" + TABLES_FILE))
+                tables = excitation.load_tables(io.BytesIO(z.read(name)))
+    except Exception:  # noqa: BLE001 - missing, torn or foreign: the build computes them
+        return None
+    return tables if str(tables.get("model_hash", "")) == model.hash else None
 
 
 def native_tables(fmu_path, model) -> dict:
