@@ -61,8 +61,8 @@ from . import records as records
 from .adaptive import adaptive_study
 from .analysis_pool import AnalysisPool
 from .backends import LazyBackend, make_backend
-from .phases import Phases
 from .design import StudyError
+from .phases import Phases
 from .study import (DEFAULT_MAX_SAMPLES, DEFAULT_SAMPLES, Study, check_sample_count, factor_count,
                         prepare_study)
 from .worker import STATUS_FAILED
