@@ -76,8 +76,6 @@ def _synthetic_runup(fs=51200.0, duration=1.5, rpm0=2000.0, rpm1=3200.0):
 
 
 def test_table_json_and_plot_peaks_agree_exactly(tmp_path, monkeypatch, no_figures):
-    import matplotlib.axes
-
     from harness.runup import job as runup_job, report as runup_report
     from harness.orders.model_orders import TrackedOrder
     from harness.runup.ramp import format_resonance_table
@@ -98,15 +96,19 @@ def test_table_json_and_plot_peaks_agree_exactly(tmp_path, monkeypatch, no_figur
         best = max(r["peaks"], key=lambda p: p["amplitude_m_per_s2"])
         assert (r["rpm_at_max"], r["max_amplitude_m_per_s2"]) == (best["rpm"], best["amplitude_m_per_s2"])
         assert r["max_amplitude_m_per_s2"] == ana.maxima[0][1][c]
-    # plot: capture every annotation of the order-cut figure
+    # plot: capture every peak label of the order-cut figure (its text and the peak its leader points at)
+    import harness.orders.plots as order_plots
+
     seen = []
-    real = matplotlib.axes.Axes.annotate
+    real = order_plots._label_peaks
 
-    def spy(self, text, xy, *args, **kw):
-        seen.append((self.get_title(), text, tuple(float(v) for v in xy)))
-        return real(self, text, xy, *args, **kw)
+    def spy(ax, rpm, amp, freq):
+        before = len(ax.texts)
+        real(ax, rpm, amp, freq)
+        for t, r, v in zip(ax.texts[before:], rpm, amp):
+            seen.append((ax.get_title(), t.get_text(), (float(r), float(v))))
 
-    monkeypatch.setattr(matplotlib.axes.Axes, "annotate", spy)
+    monkeypatch.setattr(order_plots, "_label_peaks", spy)
     summary = {"scaling": "rms", "sensor_band_hz": None,
                "modes": [{"mode": 1, "frequency_hz": 1000.0, "integrated": True}]}
     runup_report.write_plots(tmp_path, ana, summary)
