@@ -175,6 +175,7 @@ def test_negligible_orders_are_the_small_ones_and_a_bad_fit_of_a_real_order_hold
     assert batch_check(study, rows, 32)["validated"]
 
 
+@pytest.mark.slow  # quick tier: charts of a whole analysis (2.6 CPU-s); the file's contribution tests stay quick
 def test_an_unvalidated_surrogate_gets_no_interval_and_the_map_fits_its_title(tmp_path, monkeypatch):
     """11 runs of 3 factors (fewer than 10 per factor: nothing can be validated): the report's table,
     the Pareto/Sobol charts and the contribution map show the shares without any 95 % interval, the

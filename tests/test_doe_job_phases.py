@@ -135,6 +135,7 @@ def test_key_charts_are_the_headline_p2p_rms_and_mesh_order_per_direction():
     assert key == [f"housing.{HEADLINE_SEAT}.a{d}.{s}_m_s2" for d in "xyz" for s in ("p2p", "rms", "o23_rms")]
 
 
+@pytest.mark.slow  # quick tier: a whole 16-run analysis with its PNGs (3.1 CPU-s); the key-chart list test of this file stays quick
 def test_charts_key_draws_the_key_pngs_and_writes_every_metric(tmp_path):
     study = _study(24, "x", ORDERS[:2])
     files = write_outputs(tmp_path, study, _rows(study), charts="key")

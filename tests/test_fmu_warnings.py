@@ -43,6 +43,7 @@ def test_a_validity_warning_reaches_stderr_of_a_plain_fmpy_script(fmus, kind):
     assert "ran to 0.002" in proc.stdout
 
 
+@pytest.mark.slow  # quick tier: a pythonfmu host (1.9 CPU-s); the warning reaching stderr stays quick
 def test_with_debug_logging_the_logged_percent_survives_fmpys_formatting(fmus):
     """fmpy formats the message (printf) before printing it: the slave's doubled '%' prints as one."""
     proc = _run(fmus["python"], "debug")

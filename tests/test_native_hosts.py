@@ -162,6 +162,7 @@ def _c_host_outputs(c_host, fmu_dirs, tmp_path, steps=300):
 DOCUMENTED_COMPILE = "cc -O2 -std=c99 -fPIC -shared -o binaries/linux64/EVReducer.so sources/*.c -lm"
 
 
+@pytest.mark.slow  # quick tier: a compiler run (2.2 CPU-s); the C host on the native FMU stays quick
 def test_source_only_build_compiles_with_the_documented_command(c_host, unzipped_native, tmp_path):
     """Delete the binary, compile sources/ with the command of docs/fmu.md, get the same outputs."""
     assert f"`{DOCUMENTED_COMPILE}`" in (ROOT / "docs" / "fmu.md").read_text(encoding="utf-8")

@@ -75,6 +75,7 @@ def test_the_fixed_point_is_where_the_settling_goes(dm, core_lib):
     core.close()
 
 
+@pytest.mark.slow  # quick tier: 2.3 CPU-s; the linear case and the C core's fixed point stay quick
 def test_a_nonlinear_run_started_periodic_has_no_transient(nonlinear_dm):
     h = _step_s()
     x, ratio, periods = periodic_start.periodic_state(nonlinear_dm, SPEED, TORQUE, h)

@@ -115,7 +115,7 @@ def smooth_friction_dm(model):
     return dynamics.build_dynamic_model(m, excitation.build_tables(m), mesh_model="linear")
 
 
-@pytest.mark.parametrize("samples_per_rev", [1138, 512])  # 2699.5 and 6000 rpm
+@pytest.mark.parametrize("samples_per_rev", [pytest.param(1138, marks=pytest.mark.slow), 512])  # 2699.5 and 6000 rpm; 1138 slow (2.9 CPU-s), 512 quick
 def test_steady_state_equals_a_time_simulation_at_constant_speed(smooth_friction_dm, samples_per_rev):
     """Independent check: simulate the FMU's model at constant speed over 10 revolutions from the
     periodic orbit of its own step (:func:`_periodic_state`) and take the exact DFT.
