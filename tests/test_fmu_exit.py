@@ -1,7 +1,17 @@
 """The pythonfmu 0.7.0 exit-time fault (issue 13): hosts that exit normally after using the
-pythonfmu FMU, repeated; valgrind sees no invalid access in the FMU's library; refusals are
-visible in a plain fmpy script. The host is ``examples/lowlevel_host.py`` (logging on, bad
-input samples mid-run, terminate, free, normal exit: no ``os._exit``).
+pythonfmu FMU; valgrind sees no invalid access in the FMU's library; refusals are visible in a
+plain fmpy script. The host is ``examples/lowlevel_host.py`` (logging on, bad input samples
+mid-run, terminate, free, normal exit: no ``os._exit``).
+
+Which test catches a broken guard: valgrind, in every run. A guard that is not installed is
+caught by every host (its FMU log says so). A guard that says it is installed but does not work
+(the fault left in place) makes a host abort too rarely for repeated hosts to catch it: with the
+guard switched off, 0 of 130 hosts aborted on 2026-12-22 (60 + 40 two at a time at load 6-9, 30
+one at a time under ``/work/shared/repro/load.sh``; ``python benchmarks/exit_abort_rate.py FMU
+--runs 60 --no-guard``), 2 of 30 on 2026-12-15 (docs/fmu.md). At 2 of 30, 30 hosts would catch
+it in 87 % of runs and 99 % would need 67 hosts; at 0 of 130 no number would. The valgrind run
+shows the invalid access with the guard off in every run (docs/fmu.md), so the hosts here are
+one per kind of bad input, not a repetition.
 """
 from __future__ import annotations
 
@@ -18,7 +28,7 @@ import pytest
 from conftest import ROOT
 
 HOST = ROOT / "examples" / "lowlevel_host.py"
-RUNS = 30
+BAD_INPUTS = ("nan_torque", "neg_speed")
 
 
 def _host(fmu, *extra, env=None, prefix=(), timeout=600):
@@ -27,15 +37,15 @@ def _host(fmu, *extra, env=None, prefix=(), timeout=600):
 
 
 @pytest.mark.slow
-def test_the_reproducer_host_exits_cleanly_30_times(pythonfmu_fmu):
-    """Two at a time (the second core is the load that made the abort frequent)."""
+def test_the_reproducer_host_exits_cleanly(pythonfmu_fmu):
+    """One host per kind of bad input, two at a time; each installs the guard and exits 0 (the
+    module's docstring: why not 30 hosts)."""
     fmu = pythonfmu_fmu
-    cases = ["nan_torque", "neg_speed"] * (RUNS // 2)
     with ThreadPoolExecutor(max_workers=2) as pool:
-        procs = list(pool.map(lambda bad: _host(fmu, "--bad", bad, "--stop-time", "0.002"), cases))
+        procs = list(pool.map(lambda bad: _host(fmu, "--bad", bad, "--stop-time", "0.002"), BAD_INPUTS))
     codes = [p.returncode for p in procs]
     aborts = sum(c == -6 or c == 134 for c in codes)
-    assert codes == [0] * RUNS, f"{aborts} aborts of {RUNS}; exit codes {codes}; last stderr:\n" + \
+    assert codes == [0] * len(BAD_INPUTS), f"{aborts} aborts of {len(BAD_INPUTS)}; exit codes {codes}; stderr:\n" + \
         next((p.stderr[-2000:] for p in procs if p.returncode), "")
     for p in procs:
         assert "freed the instance, host exiting normally" in p.stdout
