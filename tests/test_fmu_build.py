@@ -69,37 +69,48 @@ def test_fmu_contents(built, default_model):
     assert np.array_equal(tables["ste"], built["tables"]["ste"])
 
 
-@pytest.mark.slow
-def test_build_script_prints_the_fmu_path(tmp_path, built, monkeypatch, capsys):
-    proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), str(DEFAULT_MODEL), "--out",
-                           str(tmp_path / "dist")], capture_output=True, text=True, timeout=240, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip() == str(tmp_path / "dist" / "EVReducer.fmu")
-    assert (tmp_path / "dist" / "EVReducer.fmu").is_file()
-    # the native kind into the same folder: its own file; the pythonfmu FMU is untouched. The script's
-    # main in this process, its build given the session's tables (the subprocess above computed its own)
+def _script():
+    """``build_fmu.py`` as a module: its ``main`` runs in this process."""
     import importlib.util
-    from functools import partial
-
-    from reducer_fmu.fmu import native_build
 
     spec = importlib.util.spec_from_file_location("build_fmu_script", ROOT / "build_fmu.py")
     script = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(script)
+    return script
 
-    before = (tmp_path / "dist" / "EVReducer.fmu").read_bytes()
+
+@pytest.mark.slow
+def test_build_script_prints_the_fmu_path(tmp_path, built, monkeypatch, capfd):
+    """The script's main in this process for both kinds, each build given the session's tables (the
+    tables' own computation in a build: test_fmu_parameters' waviness test, which checks that it
+    prints nothing); capfd, not capsys: the C compiler and pythonfmu write to the file descriptors,
+    not to sys.stdout. The script's exit status as a program: the refused model below."""
+    from functools import partial
+
+    from reducer_fmu.fmu import build, native_build
+
+    script = _script()
+    dist = tmp_path / "dist"
+    monkeypatch.setattr(build, "build_fmu", partial(build.build_fmu, tables=built["tables"]))
     monkeypatch.setattr(native_build, "build_native_fmu", partial(native_build.build_native_fmu, tables=built["tables"]))
-    capsys.readouterr()
-    assert script.main([str(DEFAULT_MODEL), "--native", "--out", str(tmp_path / "dist")]) == 0
-    assert capsys.readouterr().out.strip() == str(tmp_path / "dist" / "EVReducer_native.fmu")
-    assert sorted(p.name for p in (tmp_path / "dist").iterdir()) == ["EVReducer.fmu", "EVReducer_native.fmu"]
-    assert (tmp_path / "dist" / "EVReducer.fmu").read_bytes() == before
-    assert read_build_info(tmp_path / "dist" / "EVReducer.fmu")["model_identifier"] == "EVReducer"
+    capfd.readouterr()
+    assert script.main([str(DEFAULT_MODEL), "--out", str(dist)]) == 0
+    out, err = capfd.readouterr()
+    assert out == f"{dist / 'EVReducer.fmu'}\n"  # the only line on stdout
+    assert "modal model check" in err  # the build stages went to stderr
+    assert (dist / "EVReducer.fmu").is_file()
+    # the native kind into the same folder: its own file; the pythonfmu FMU is untouched
+    before = (dist / "EVReducer.fmu").read_bytes()
+    assert script.main([str(DEFAULT_MODEL), "--native", "--out", str(dist)]) == 0
+    assert capfd.readouterr().out == f"{dist / 'EVReducer_native.fmu'}\n"
+    assert sorted(p.name for p in dist.iterdir()) == ["EVReducer.fmu", "EVReducer_native.fmu"]
+    assert (dist / "EVReducer.fmu").read_bytes() == before
+    assert read_build_info(dist / "EVReducer.fmu")["model_identifier"] == "EVReducer"
     bad = tmp_path / "bad.toml"
     bad.write_text("[meta]\nname = 1\n")
     proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), str(bad), "--out", str(tmp_path)],
                           capture_output=True, text=True, timeout=120, cwd=ROOT)
-    assert proc.returncode == 2 and "bad.toml" in proc.stderr
+    assert proc.returncode == 2 and "bad.toml" in proc.stderr and proc.stdout == ""
 
 
 def test_fmpy_validation_finds_no_problem(fmu_path):

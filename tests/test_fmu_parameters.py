@@ -116,9 +116,11 @@ def test_parameters_select_tables_and_model(fmu_path, tmp_path, default_model, b
 
 
 @pytest.mark.slow
-def test_every_waviness_component_is_a_parameter(tmp_path, default_model):
+def test_every_waviness_component_is_a_parameter(tmp_path, default_model, capfd):
     """A model with a waviness spectrum on both members: each component's fields are FMU parameters,
-    and setting them gives the in-process model with the same overrides."""
+    and setting them gives the in-process model with the same overrides. The build computes its
+    own tables here, and writes nothing to stdout (build_fmu.py prints only the FMU's path:
+    test_fmu_build gives its builds the session's tables)."""
     text = DEFAULT_MODEL.read_text()
     text = text.replace("[surface.gear]", "[[surface.pinion.components]]\npp_um = 1.0\nwaves_per_rev = 46\n"
                                           "angle_deg = -10.0\nphase_deg = 30.0\n\n[surface.gear]", 1)
@@ -135,7 +137,9 @@ def test_every_waviness_component_is_a_parameter(tmp_path, default_model):
     names = {p.name: p for p in parameters_for(m)}
     assert names["waviness_2_pp"].key == "surface.pinion.components.0.pp_um"
     assert names["waviness_2_waves_per_rev"].integer and names["gear_waviness_pp"].key == "surface.gear.waviness_pp_um"
+    capfd.readouterr()
     fmu = build_fmu(path, tmp_path / "fmu")
+    assert capfd.readouterr().out == ""
     speed = 3000 * RPM
     spec = {"base": {"params": {}} | _constant(speed, 50.0, 150),
             "changed": {"params": {"waviness_2_pp": 2.0e-6, "waviness_2_angle": math.radians(15.0),
