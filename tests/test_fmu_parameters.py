@@ -60,8 +60,9 @@ def test_parameters_select_tables_and_model(fmu_path, tmp_path, default_model, b
     assert "excitation tables: bundled" in logs["damping"] and "mesh_damping_ratio" in logs["damping"]
     assert "excitation tables: bundled" in logs["te_only"] and "channels te, linear mesh, model" in logs["te_only"]
 
-    # the in-process models of the default structure share its assembly and modes (surface errors,
-    # channels and gain do not enter them; the FMU shares them the same way, reducer_fmu.fmu.configuration)
+    # the in-process models and tables of the default structure share its assembly and modes (surface
+    # errors, channels and gain do not enter them; the FMU shares them the same way,
+    # reducer_fmu.fmu.configuration; the tables built with it equal those built without, bit for bit)
     st, modes = structure_and_modes(default_model)
 
     def model_of(m, tabs, **kw):
@@ -69,7 +70,7 @@ def test_parameters_select_tables_and_model(fmu_path, tmp_path, default_model, b
 
     # channels off: the single-channel model (to 1e-12: the FMU steps in the compiled core), and
     # in process bit for bit the one of tables without channel arrays
-    te_tables = loaded_tables.build_tables(default_model, channels=False)
+    te_tables = loaded_tables.build_tables(default_model, channels=False, structure=st)
     y_te = []
     for tabs in (built["tables"], te_tables):
         dm_te = model_of(default_model, tabs, channels=("te",))
@@ -87,7 +88,7 @@ def test_parameters_select_tables_and_model(fmu_path, tmp_path, default_model, b
 
     # ideal surfaces == in-process model with the same override and freshly built tables
     m_ideal = with_overrides(default_model, **{"surface.pinion.waviness_pp_um": 0.0})
-    dm_ideal = model_of(m_ideal, loaded_tables.build_tables(m_ideal))
+    dm_ideal = model_of(m_ideal, loaded_tables.build_tables(m_ideal, structure=st))
     _, y_ideal, _ = dynamics.simulate(dm_ideal, spec["ideal"]["speed"], spec["ideal"]["torque"], H)
     assert rel_diff(got["ideal"][:, :-1], y_ideal) <= 1e-12
     m_damp = with_overrides(default_model, **{"damping.mesh_damping_ratio": 0.1})
