@@ -8,7 +8,8 @@ file's ``[housing]`` table (:class:`HousingParams`).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
+from functools import cached_property
 
 import numpy as np
 
@@ -116,7 +117,6 @@ class HousingFE:
     """
 
     coordinates: np.ndarray
-    elements: tuple
     master_nodes: np.ndarray
     K: np.ndarray
     M: np.ndarray
@@ -124,6 +124,16 @@ class HousingFE:
     lumped_mass_per_node: float
     total_mass: float
     params: HousingParams
+    _beams: tuple = field(default=(), repr=False)  # (links, L, D, d, E, rho, unit axes): see elements
+
+    @cached_property
+    def elements(self) -> tuple:
+        """The frame's beams (:class:`~reducer_fmu.structure.beam.BeamElement`)."""
+        # made when first read: the matrices come from the arrays, and a calibration builds ~500
+        # housings whose beams nobody reads (making their 128 BeamElements was a third of a build)
+        links, L, D, d, E, rho, axes = self._beams
+        return tuple(BeamElement(tuple(ij), float(Le), float(Do), float(di), float(Ee), self.params.poisson_ratio,
+                                 rho, axis=tuple(ax)) for ij, Le, Do, di, Ee, ax in zip(links, L, D, d, E, axes))
 
 
 # Plate rim, counter-clockwise seen from +z, as (c_a, c_m, c_t): in-plane position
@@ -137,6 +147,69 @@ _N_RIM = _RIM.shape[0]
 # plate grillage: (from, to) with "in"/"out" the seats, "c" the web centre, ints rim nodes
 _PLATE_LINKS = (("in", 1), ("in", 9), ("in", 11), ("out", 3), ("out", 7), ("out", 5),
                 ("in", "c"), ("c", "out"), ("c", 2), ("c", 8))
+
+
+_FRAMES: dict = {}  # _frame's memo: (seat bytes, margin, divisions) -> arrays (read-only)
+
+
+def _frame(seats, plate_margin, wall_divisions):
+    """Nodes, members (links, kinds 0 wall / 1 plate), member vectors, lengths and rotations of the
+    frame on ``seats``: they depend on the geometry only, which a calibration keeps while it varies the
+    stiffness and mass scales, so they are kept for the next build (the same arrays, bit for bit)."""
+    key = (seats.tobytes(), float(plate_margin), int(wall_divisions))
+    if key in _FRAMES:
+        return _FRAMES[key]
+    z_left, z_right = seats[[0, 2], 2].mean(), seats[[1, 3], 2].mean()
+    p_in, p_out = seats[[0, 1], :2].mean(axis=0), seats[[2, 3], :2].mean(axis=0)
+    a = np.linalg.norm(p_out - p_in)
+    if not a > 0:
+        raise ValueError("the input and output seats must not be coaxial")
+    u = (p_out - p_in) / a
+    v = np.array([-u[1], u[0]])  # z x u, in the plate plane
+
+    nd = wall_divisions
+    m = plate_margin
+    s = _RIM[:, 0] * a + _RIM[:, 1] * m
+    t = _RIM[:, 2] * m
+    rim_xy = p_in + s[:, None] * u + t[:, None] * v
+    stations = z_left + (z_right - z_left) * np.arange(nd + 1) / nd
+    # node ids: seats 0-3, web centres 4 (left) and 5 (right), rims 6 + 12 k + r
+    centre_xy = 0.5 * (p_in + p_out)
+    coords = np.vstack([
+        seats,
+        [[*centre_xy, z_left], [*centre_xy, z_right]],
+        np.column_stack([np.tile(rim_xy, (nd + 1, 1)), np.repeat(stations, _N_RIM)]),
+    ])
+    rim = lambda k, r: 6 + _N_RIM * k + (r % _N_RIM)  # noqa: E731
+
+    links, kinds = [], []  # kinds: 0 wall, 1 plate
+    for k in range(nd + 1):
+        plate = k in (0, nd)
+        links += [(rim(k, r), rim(k, r + 1)) for r in range(_N_RIM)]
+        kinds += [1 if plate else 0] * _N_RIM
+    for k in range(nd):
+        links += [(rim(k, r), rim(k + 1, r)) for r in range(_N_RIM)]
+        kinds += [0] * _N_RIM
+    for k, ids in ((0, {"in": 0, "out": 2, "c": 4}), (nd, {"in": 1, "out": 3, "c": 5})):
+        for i, j in _PLATE_LINKS:
+            links.append((ids[i] if isinstance(i, str) else rim(k, i),
+                          ids[j] if isinstance(j, str) else rim(k, j)))
+            kinds.append(1)
+    links = np.array(links)
+    kinds = np.array(kinds)
+
+    vec = coords[links[:, 1]] - coords[links[:, 0]]
+    L = np.linalg.norm(vec, axis=1)
+    if np.any(L < 1e-6):
+        raise ValueError("housing geometry has coincident nodes: check seat_positions and plate_margin")
+    R = np.stack([rotation_matrix(ax) for ax in vec])
+    out = (coords, links, kinds, vec, L, R)
+    for arr in out:
+        arr.flags.writeable = False
+    if len(_FRAMES) >= 16:
+        _FRAMES.clear()
+    _FRAMES[key] = out
+    return out
 
 
 def parametric_housing(seat_positions, params, reduction="guyan"):
@@ -183,69 +256,24 @@ def parametric_housing(seat_positions, params, reduction="guyan"):
     z_left, z_right = seats[[0, 2], 2].mean(), seats[[1, 3], 2].mean()
     if not z_right - z_left > 0:
         raise ValueError("the right seats (rows 1, 3) must lie at larger z than the left seats (rows 0, 2)")
-    p_in, p_out = seats[[0, 1], :2].mean(axis=0), seats[[2, 3], :2].mean(axis=0)
-    a = np.linalg.norm(p_out - p_in)
-    if not a > 0:
-        raise ValueError("the input and output seats must not be coaxial")
-    u = (p_out - p_in) / a
-    v = np.array([-u[1], u[0]])  # z x u, in the plate plane
-
-    nd = int(p.wall_divisions)
-    m = p.plate_margin
-    s = _RIM[:, 0] * a + _RIM[:, 1] * m
-    t = _RIM[:, 2] * m
-    rim_xy = p_in + s[:, None] * u + t[:, None] * v
-    stations = z_left + (z_right - z_left) * np.arange(nd + 1) / nd
-    # node ids: seats 0-3, web centres 4 (left) and 5 (right), rims 6 + 12 k + r
-    centre_xy = 0.5 * (p_in + p_out)
-    coords = np.vstack([
-        seats,
-        [[*centre_xy, z_left], [*centre_xy, z_right]],
-        np.column_stack([np.tile(rim_xy, (nd + 1, 1)), np.repeat(stations, _N_RIM)]),
-    ])
-    rim = lambda k, r: 6 + _N_RIM * k + (r % _N_RIM)  # noqa: E731
-
-    links, kinds = [], []  # kinds: 0 wall, 1 plate
-    for k in range(nd + 1):
-        plate = k in (0, nd)
-        links += [(rim(k, r), rim(k, r + 1)) for r in range(_N_RIM)]
-        kinds += [1 if plate else 0] * _N_RIM
-    for k in range(nd):
-        links += [(rim(k, r), rim(k + 1, r)) for r in range(_N_RIM)]
-        kinds += [0] * _N_RIM
-    for k, ids in ((0, {"in": 0, "out": 2, "c": 4}), (nd, {"in": 1, "out": 3, "c": 5})):
-        for i, j in _PLATE_LINKS:
-            links.append((ids[i] if isinstance(i, str) else rim(k, i),
-                          ids[j] if isinstance(j, str) else rim(k, j)))
-            kinds.append(1)
-    links = np.array(links)
-    kinds = np.array(kinds)
-
-    vec = coords[links[:, 1]] - coords[links[:, 0]]
-    L = np.linalg.norm(vec, axis=1)
-    if np.any(L < 1e-6):
-        raise ValueError("housing geometry has coincident nodes: check seat_positions and plate_margin")
+    coords, links, kinds, vec, L, R = _frame(seats, p.plate_margin, int(p.wall_divisions))
     D = np.where(kinds == 1, p.plate_outer_diameter, p.wall_outer_diameter)
     d = np.where(kinds == 1, p.plate_inner_diameter, p.wall_inner_diameter)
     E = p.youngs_modulus * np.where(kinds == 1, p.plate_stiffness_scale, p.wall_stiffness_scale)
     rho = p.density * p.mass_scale
-    elements = tuple(BeamElement(tuple(ij), float(Le), float(Do), float(di), float(Ee), p.poisson_ratio,
-                                 rho, axis=tuple(ax))
-                     for ij, Le, Do, di, Ee, ax in zip(links, L, D, d, E, vec / L[:, None]))
 
     # matrices of all members at once (same formulas as BeamElement.M/K)
     A, I, J = section_properties(D, d)
     kap = shear_coefficient(D, d, p.poisson_ratio)
     Ml, Kl = local_matrices(L, A, I, J, E, E / (2 * (1 + p.poisson_ratio)), rho, kap)
-    R = np.stack([rotation_matrix(ax) for ax in vec])
     Me, Ke = to_global(Ml, R), to_global(Kl, R)
     n_dof = 6 * coords.shape[0]
     idx = (6 * links[:, :, None] + np.arange(6)).reshape(-1, 12)
-    rows, cols = np.broadcast_to(idx[:, :, None], Ke.shape), np.broadcast_to(idx[:, None, :], Ke.shape)
-    K = np.zeros((n_dof, n_dof))
-    M = np.zeros((n_dof, n_dof))
-    np.add.at(K, (rows, cols), Ke)
-    np.add.at(M, (rows, cols), Me)
+    flat = (n_dof * idx[:, :, None] + idx[:, None, :]).ravel()
+    # bincount sums each entry's members in their order from 0.0, as np.add.at into zeros did (the
+    # same floats), at a fifth of its cost
+    K = np.bincount(flat, weights=Ke.ravel(), minlength=n_dof * n_dof).reshape(n_dof, n_dof)
+    M = np.bincount(flat, weights=Me.ravel(), minlength=n_dof * n_dof).reshape(n_dof, n_dof)
 
     lumped_nodes = np.arange(6, coords.shape[0])
     m_node = p.lumped_mass * p.mass_scale / lumped_nodes.size
@@ -260,7 +288,7 @@ def parametric_housing(seat_positions, params, reduction="guyan"):
         raise ValueError(f"reduction must be 'guyan' or 'irs', got {reduction!r}")
     K_h, M_h, T = reduce(K, M, (6 * masters[:, None] + np.arange(6)).ravel())
     total = float(np.sum(rho * A * L) + p.lumped_mass * p.mass_scale)
-    fe = HousingFE(coordinates=coords, elements=elements, master_nodes=masters, K=K, M=M,
-                   lumped_nodes=lumped_nodes, lumped_mass_per_node=float(m_node), total_mass=total,
-                   params=p)
+    fe = HousingFE(coordinates=coords, master_nodes=masters, K=K, M=M, lumped_nodes=lumped_nodes,
+                   lumped_mass_per_node=float(m_node), total_mass=total, params=p,
+                   _beams=(links, L, D, d, E, rho, vec / L[:, None]))
     return K_h, M_h, T, fe
