@@ -123,6 +123,31 @@ def test_order_segments_need_speed_and_revolutions():
     assert ca.order_segments(t[:40], rpm[:40] * RPM, 2.0, 0.5) == []  # 2 revolutions: fewer than 4 blocks
 
 
+def test_a_trace_the_linear_mesh_cannot_run_is_refused_before_the_fmu_is_built(tmp_path, capsys, monkeypatch):
+    """From the model file: the mesh model is --mesh-model's or the file's [mesh] model, known before the
+    FMU is built, so the refusal costs no build (cached_fmu would fail the test)."""
+    import harness.cycle.job as cycle_job
+    from reducer_fmu.model.schema import load_model
+
+    def no_build(*args, **kwargs):
+        raise AssertionError("the FMU was built for a trace the linear mesh cannot run")
+
+    monkeypatch.setattr(cycle_job, "cached_fmu", no_build)
+    tr = write_trace(tmp_path / "low.csv", [0, 0.01, 0.02, 0.03, 0.04, 0.05], [2000] * 6, [50, 50, 50, 50, 5, 5])
+    out = tmp_path / "out"
+    assert main(["cycle", str(DEFAULT_MODEL), "--input", str(tr), "--out", str(out), "--quiet",
+                 "--mesh-model", "linear"]) == 2
+    err = capsys.readouterr().err
+    assert f"{tr}, line 7" in err and "nonlinear_mesh = false" in err, err
+    # without --mesh-model: the model file's [mesh] model; a linear one refuses the same trace
+    linear = tmp_path / "linear.toml"
+    linear.write_text(DEFAULT_MODEL.read_text().replace('model = "nonlinear"', 'model = "linear"'))
+    assert load_model(linear).mesh.model == "linear"
+    assert main(["cycle", str(linear), "--input", str(tr), "--out", str(out), "--quiet"]) == 2
+    assert f"{tr}, line 7" in capsys.readouterr().err
+    assert not out.exists()
+
+
 @pytest.mark.slow
 def test_a_trace_the_linear_mesh_cannot_run_is_refused_before_the_simulation(tmp_path, capsys, pythonfmu_fmu):
     # 50 N.m, then 5 N.m from 0.04 s (line 7): below the tables' 10 N.m, which the linear mesh does not run

@@ -107,6 +107,12 @@ def check_mesh(trace: drive_trace.Trace, model, mesh_model: str) -> None:
                                      f"true, --mesh-model nonlinear), which goes through zero torque")
 
 
+def file_mesh_model(model) -> str:
+    """The mesh model an FMU built from ``model`` starts with (its [mesh] model; linear without one)."""
+    mesh = getattr(model, "mesh", None)
+    return "nonlinear" if mesh is not None and mesh.model == "nonlinear" else "linear"
+
+
 def fmu_variables(fmu) -> dict:
     """``{name: start}`` of the FMU's variables (start None where it has none)."""
     import fmpy
@@ -191,6 +197,12 @@ def run(args) -> int:
         trace = drive_trace.read_trace(args.input, gap_factor=args.gap_factor)
         model, fmu = model_and_fmu(args.model, args.fmu)
         check_trace(trace, model)
+        # the mesh model is known before anything is built: an FMU's from its parameter's start, the
+        # one to build from the model file's [mesh] model, so a trace it cannot run costs no build
+        if fmu is not None:
+            check_mesh(trace, model, mesh_start(fmu_variables(fmu), args.mesh_model)[1])
+        else:
+            check_mesh(trace, model, args.mesh_model or file_mesh_model(model))
         if not args.sample_rate > 0:
             raise OptionError(f"--sample-rate must be > 0 Hz, got {args.sample_rate:g}")
         sig = drive_trace.resample(trace, args.sample_rate)
