@@ -129,9 +129,23 @@ def test_cli_writes_report(tmp_path, capsys):
     for f in ("excitation.npz", "mesh_stiffness.png", "ste.png", "contact_conditions.png", "waviness_map.png",
               "excitation_channels.png"):
         assert (out / f).stat().st_size > 1000, f
-    # command-line surface override: no waviness -> the STE fluctuation is the modified flanks' alone
+    # command-line surface override: no waviness -> the STE fluctuation is the modified flanks' alone (its
+    # numbers, not its figures: drawn above, closed here)
     out2 = tmp_path / "exc2"
-    assert main(["excitation", str(DEFAULT_MODEL), "--out", str(out2), "--quiet", "--waviness-pp-um", "0"]) == 0
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+
+    from harness.output import plots
+
+    def closed(fig, path, *args, **kwargs):
+        plt.close(fig)
+        Path(path).write_bytes(b"")
+        return Path(path)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(plots, "_save", closed)
+        assert main(["excitation", str(DEFAULT_MODEL), "--out", str(out2), "--quiet", "--waviness-pp-um", "0"]) == 0
     s2 = json.loads((out2 / "excitation.json").read_text())
     smooth = with_overrides(load_model(DEFAULT_MODEL), **{"surface.pinion.waviness_pp_um": 0.0})
     # at the reducer's static misalignment, as the job's tables and summary have it
