@@ -12,7 +12,7 @@ from harness.cycle.job import mesh_start
 from harness.cycle.trace import RPM, Reversal, read_trace, resample
 from harness.runup.ramp import OptionError, model_channels
 
-from conftest import DEFAULT_MODEL, ROOT
+from conftest import DEFAULT_MODEL, ROOT, _kind_fmu
 
 
 def write_trace(path, times, rpm, torque, comment="# test trace"):
@@ -259,11 +259,13 @@ def test_a_flagged_cycle_names_every_order_and_shades_every_plot(tmp_path, pytho
 
 
 @pytest.mark.slow
-def test_shipped_trace_by_default(tmp_path, pythonfmu_fmu, no_figures):
+def test_shipped_trace_by_default(tmp_path, fmu_cache, no_figures):
     # the default FMU's parameters: the default model's nonlinear mesh, no --mesh-model (issue 21); the
-    # claim is the events and the contact, not the figures (conftest.no_figures)
+    # claim is the events and the contact, not the figures (conftest.no_figures). The native FMU: the
+    # pythonfmu one gives these 100000 steps' outputs bit for bit (0.0 difference on every channel,
+    # 2026-12-22) at 1.3x the CPU; the linear runs above take the pythonfmu FMU through the job
     out = tmp_path / "cycle"
-    assert main(["cycle", "--fmu", str(pythonfmu_fmu), "--input", str(ROOT / "models" / "drive_cycle.csv"),
+    assert main(["cycle", "--fmu", str(_kind_fmu(fmu_cache, "native")), "--input", str(ROOT / "models" / "drive_cycle.csv"),
                  "--out", str(out), "--quiet"]) == 0
     s = json.loads((out / "summary.json").read_text())
     assert s["mesh_model"] == "nonlinear"
