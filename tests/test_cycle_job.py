@@ -282,6 +282,29 @@ def test_shipped_trace_by_default(tmp_path, fmu_cache, no_figures):
     assert np.all(np.isfinite([d[n] for n in d.files if n != "units"]))
 
 
+def test_the_csv_is_the_text_fmpy_writes(tmp_path):
+    """cycle.csv: harness.output.nvh_files.write_csv writes fmpy.util.write_csv's text, character for
+    character, on fmpy's kinds of field (float64, Integer, Boolean) and on the values whose text is
+    the hardest (signed zero, inf, nan, the switches to exponent form at 1e-4 and 1e16, subnormals)."""
+    import fmpy.util
+
+    from harness.output.nvh_files import write_csv
+
+    rng = np.random.default_rng(3)
+    special = [0.0, -0.0, np.inf, -np.inf, np.nan, 1e16, 9999999999999998.0, 1e-4, 9.999999999999999e-05,
+               1e-5, 5e-324, 1.7976931348623157e308, 0.1, 1 / 3, 100.0, 1e22, -2.5e-7]
+    res = np.zeros(400, dtype=[("time", float), ("a", float), ("n", np.int32), ("on", np.bool_)])
+    res["time"] = np.arange(400) / 50000.0
+    res["a"] = rng.normal(size=400) * 10.0 ** rng.integers(-30, 30, 400)
+    res["a"][:len(special)] = special
+    res["n"] = rng.integers(-1000, 1000, 400)
+    res["on"] = rng.random(400) > 0.5
+    for rows in (res, res[:0]):
+        fmpy.util.write_csv(tmp_path / "fmpy.csv", rows)
+        write_csv(tmp_path / "ours.csv", rows)
+        assert (tmp_path / "ours.csv").read_text() == (tmp_path / "fmpy.csv").read_text()
+
+
 def test_the_job_does_not_import_the_dynamic_model():
     # the cycle job drives the FMU and reads its outputs, nothing else
     import subprocess

@@ -339,9 +339,7 @@ def write_result_files(out: Path, res, args, model) -> list[Path]:
     np.savez_compressed(out / "cycle.npz", **arrays, units=np.str_(json.dumps(units)))
     files = [out / "cycle.npz"]
     if args.csv:
-        import fmpy.util
-
-        fmpy.util.write_csv(out / "cycle.csv", res)
+        nvh_files.write_csv(out / "cycle.csv", res)  # fmpy.util.write_csv's text, at a third of its CPU
         files.append(out / "cycle.csv")
     if args.mdf:
         chans = {n: (res[n].astype(float), units[n].replace("m/s2", "m/s^2"), n) for n in names if n != "time"}

@@ -7,7 +7,8 @@ import lazy_loader
 # public name -> its module, imported on first use: importing a package costs nothing,
 # and no __init__ imports its own modules (the import contracts see the real edges)
 __getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
-    "nvh_files": ["write_order_cuts_uff", "write_spectra_uff", "read_uff", "write_mdf", "read_mdf"],
+    "nvh_files": ["write_order_cuts_uff", "write_spectra_uff", "read_uff", "write_mdf", "read_mdf",
+                  "write_csv"],
     "report": ["write_report"],
     "progress": ["Progress"],
 })

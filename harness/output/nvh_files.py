@@ -183,3 +183,27 @@ def read_mdf(path, names=None) -> dict:
             s = mdf.get(n)
             out[n] = (np.asarray(s.timestamps), np.asarray(s.samples), s.unit)
     return out
+
+
+def write_csv(path, result) -> Path:
+    """``result`` (a structured array, as fmpy returns) as CSV, the text ``fmpy.util.write_csv`` writes:
+    the quoted field names, then one line per row, each value ``str()`` of its NumPy scalar (a
+    sub-array field: its values ``%.16g``, space-separated). fmpy reads cell by cell through the
+    row's record; here a float64 column goes through Python floats, whose ``repr`` is the text of
+    ``str(np.float64)``: a 0.25 s cycle's 12501 x 32 values in 0.37 CPU-s instead of 1.11."""
+    names = result.dtype.names
+    cols = []
+    for name in names:
+        col = result[name]
+        if col.ndim > 1:
+            cols.append([" ".join(f"{v:.16g}" for v in row.flatten()) for row in col])
+        elif col.dtype == np.float64:
+            cols.append([repr(v) for v in col.tolist()])
+        else:
+            cols.append([str(v) for v in col])
+    path = Path(path)
+    with open(path, "w") as f:
+        f.write(",".join(f'"{n}"' for n in names) + "\n")
+        f.writelines(",".join(row) + "\n" for row in zip(*cols))
+    return path
+
