@@ -12,7 +12,7 @@ from harness.cycle.job import mesh_start
 from harness.cycle.trace import RPM, Reversal, read_trace, resample
 from harness.runup.ramp import OptionError, model_channels
 
-from conftest import DEFAULT_MODEL, ROOT
+from conftest import DEFAULT_MODEL, ROOT, _kind_fmu
 
 
 def write_trace(path, times, rpm, torque, comment="# test trace"):
@@ -121,6 +121,31 @@ def test_order_segments_need_speed_and_revolutions():
     (seg,) = ca.order_segments(t, rpm * RPM, revs_per_block=2.0, hop_revs=0.5, min_rpm=500.0)
     assert seg == (0, 500)
     assert ca.order_segments(t[:40], rpm[:40] * RPM, 2.0, 0.5) == []  # 2 revolutions: fewer than 4 blocks
+
+
+def test_a_trace_the_linear_mesh_cannot_run_is_refused_before_the_fmu_is_built(tmp_path, capsys, monkeypatch):
+    """From the model file: the mesh model is --mesh-model's or the file's [mesh] model, known before the
+    FMU is built, so the refusal costs no build (cached_fmu would fail the test)."""
+    import harness.cycle.job as cycle_job
+    from reducer_fmu.model.schema import load_model
+
+    def no_build(*args, **kwargs):
+        raise AssertionError("the FMU was built for a trace the linear mesh cannot run")
+
+    monkeypatch.setattr(cycle_job, "cached_fmu", no_build)
+    tr = write_trace(tmp_path / "low.csv", [0, 0.01, 0.02, 0.03, 0.04, 0.05], [2000] * 6, [50, 50, 50, 50, 5, 5])
+    out = tmp_path / "out"
+    assert main(["cycle", str(DEFAULT_MODEL), "--input", str(tr), "--out", str(out), "--quiet",
+                 "--mesh-model", "linear"]) == 2
+    err = capsys.readouterr().err
+    assert f"{tr}, line 7" in err and "nonlinear_mesh = false" in err, err
+    # without --mesh-model: the model file's [mesh] model; a linear one refuses the same trace
+    linear = tmp_path / "linear.toml"
+    linear.write_text(DEFAULT_MODEL.read_text().replace('model = "nonlinear"', 'model = "linear"'))
+    assert load_model(linear).mesh.model == "linear"
+    assert main(["cycle", str(linear), "--input", str(tr), "--out", str(out), "--quiet"]) == 2
+    assert f"{tr}, line 7" in capsys.readouterr().err
+    assert not out.exists()
 
 
 @pytest.mark.slow
@@ -234,11 +259,13 @@ def test_a_flagged_cycle_names_every_order_and_shades_every_plot(tmp_path, pytho
 
 
 @pytest.mark.slow
-def test_shipped_trace_by_default(tmp_path, pythonfmu_fmu, no_figures):
+def test_shipped_trace_by_default(tmp_path, fmu_cache, no_figures):
     # the default FMU's parameters: the default model's nonlinear mesh, no --mesh-model (issue 21); the
-    # claim is the events and the contact, not the figures (conftest.no_figures)
+    # claim is the events and the contact, not the figures (conftest.no_figures). The native FMU: the
+    # pythonfmu one gives these 100000 steps' outputs bit for bit (0.0 difference on every channel,
+    # 2026-12-22) at 1.3x the CPU; the linear runs above take the pythonfmu FMU through the job
     out = tmp_path / "cycle"
-    assert main(["cycle", "--fmu", str(pythonfmu_fmu), "--input", str(ROOT / "models" / "drive_cycle.csv"),
+    assert main(["cycle", "--fmu", str(_kind_fmu(fmu_cache, "native")), "--input", str(ROOT / "models" / "drive_cycle.csv"),
                  "--out", str(out), "--quiet"]) == 0
     s = json.loads((out / "summary.json").read_text())
     assert s["mesh_model"] == "nonlinear"
@@ -253,6 +280,29 @@ def test_shipped_trace_by_default(tmp_path, pythonfmu_fmu, no_figures):
     assert 0 < c["contact_loss_time_fraction"] < 0.5
     assert sum(e["impacts"] for e in s["events"]) <= c["impact_count"]
     assert np.all(np.isfinite([d[n] for n in d.files if n != "units"]))
+
+
+def test_the_csv_is_the_text_fmpy_writes(tmp_path):
+    """cycle.csv: harness.output.nvh_files.write_csv writes fmpy.util.write_csv's text, character for
+    character, on fmpy's kinds of field (float64, Integer, Boolean) and on the values whose text is
+    the hardest (signed zero, inf, nan, the switches to exponent form at 1e-4 and 1e16, subnormals)."""
+    import fmpy.util
+
+    from harness.output.nvh_files import write_csv
+
+    rng = np.random.default_rng(3)
+    special = [0.0, -0.0, np.inf, -np.inf, np.nan, 1e16, 9999999999999998.0, 1e-4, 9.999999999999999e-05,
+               1e-5, 5e-324, 1.7976931348623157e308, 0.1, 1 / 3, 100.0, 1e22, -2.5e-7]
+    res = np.zeros(400, dtype=[("time", float), ("a", float), ("n", np.int32), ("on", np.bool_)])
+    res["time"] = np.arange(400) / 50000.0
+    res["a"] = rng.normal(size=400) * 10.0 ** rng.integers(-30, 30, 400)
+    res["a"][:len(special)] = special
+    res["n"] = rng.integers(-1000, 1000, 400)
+    res["on"] = rng.random(400) > 0.5
+    for rows in (res, res[:0]):
+        fmpy.util.write_csv(tmp_path / "fmpy.csv", rows)
+        write_csv(tmp_path / "ours.csv", rows)
+        assert (tmp_path / "ours.csv").read_text() == (tmp_path / "fmpy.csv").read_text()
 
 
 def test_the_job_does_not_import_the_dynamic_model():
