@@ -125,9 +125,7 @@ def plot_order_cuts(path, rpm, amplitude, channel_labels, order: float, scaling:
     if len(channel_labels) != n:
         raise ValueError(f"{n} channels but {len(channel_labels)} labels")
     nrows = int(math.ceil(n / ncols))
-    fig, axes = plt.subplots(nrows, ncols, figsize=(4.4 * ncols, 2.7 * nrows), sharex=True, squeeze=False)
-    # the final layout first: the peak labels' leaders are placed in points (_label_peaks)
-    fig.subplots_adjust(left=0.06, right=0.98, bottom=0.07, top=0.9, hspace=0.38, wspace=0.2)
+    fig, axes = _panel_grid(nrows, ncols)
     for c, ax in enumerate(axes.flat):
         if c >= n:
             ax.set_visible(False)
@@ -194,7 +192,35 @@ def plot_order_cuts(path, rpm, amplitude, channel_labels, order: float, scaling:
     fig.suptitle(title or f"Order {order:g} cut ({'RMS' if scaling == 'rms' else 'peak'})", x=0.02, ha="left")
     if order_note:
         fig.text(0.02, 0.945, order_note, fontsize=9, color="C3", ha="left", va="top")
-    return _save(fig, path, tight=False, dpi=110)
+    return _save(fig, path, tight=False, dpi=110, keep=True)
+
+
+_GRIDS: dict = {}  # (nrows, ncols) -> (figure, axes): this process' order-cut grid, drawn again for the next order
+
+
+def _panel_grid(nrows: int, ncols: int):
+    """The empty ``nrows`` x ``ncols`` grid of order-cut panels, made once per process and emptied for each
+    figure: its axes, axis and tick objects are reused (their creation is a third of a PNG's CPU time on 18
+    panels), and every artist of the previous figure is removed, so the PNG is the one a new grid gives
+    (tests/test_order_plots.py compares the bytes)."""
+    grid = _GRIDS.get((nrows, ncols))
+    if grid is None:
+        fig, axes = plt.subplots(nrows, ncols, figsize=(4.4 * ncols, 2.7 * nrows), sharex=True, squeeze=False)
+        plt.close(fig)  # out of pyplot's figure list: kept here, not there
+        # the final layout first: the peak labels' leaders are placed in points (_label_peaks)
+        fig.subplots_adjust(left=0.06, right=0.98, bottom=0.07, top=0.9, hspace=0.38, wspace=0.2)
+        _GRIDS[(nrows, ncols)] = grid = (fig, axes)
+        return grid
+    fig, axes = grid
+    for ax in axes.flat:
+        for artist in [*ax.lines, *ax.patches, *ax.texts, *ax.collections]:
+            artist.remove()
+        ax.set_xlabel("")  # as a new panel's: the previous figure may have had another channel count
+        ax.set_ylabel("")
+        ax.set_visible(True)
+    for artist in [*fig.legends, *fig.texts]:  # the suptitle too: suptitle() makes a new one
+        artist.remove()
+    return grid
 
 
 def _limit_word(reason: str) -> str:

@@ -14,14 +14,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
-def _save(fig, path, tight: bool = True, dpi: int = 130) -> Path:
-    """Write ``fig`` as PNG and close it; ``tight=False`` keeps a layout the caller set (cheaper
-    for figures with many panels)."""
+def _save(fig, path, tight: bool = True, dpi: int = 130, keep: bool = False) -> Path:
+    """Write ``fig`` as PNG and close it (``keep``: not, the caller draws it again); ``tight=False`` keeps
+    a layout the caller set (cheaper for figures with many panels)."""
     path = Path(path)
     if tight:
         fig.tight_layout()
     fig.savefig(path, dpi=dpi)
-    plt.close(fig)
+    if not keep:
+        plt.close(fig)
     return path
 
 
