@@ -125,9 +125,10 @@ def run(args) -> int:
                            title=f"Steady-state order {tr.order:g} ({tr.label}) at {args.torque:g} N.m, "
                                  f"{args.scaling.upper()}")
             files.append(path)
-        # the data files here while the workers draw; zlib level 1 (harness.runup.result_files.savez): on the
-        # default model 22.63 MB against numpy's level 6's 22.57 MB (the curves' float digits do not deflate)
-        savez(out / "steady_state.npz", rpm=st.rpm, orders=st.orders, amplitude=st.amplitude,
+        # the data files here while the workers draw; not deflated (harness.runup.result_files.savez): on the
+        # default model 23.33 MB against zlib level 1's 22.62 MB and 0.75 CPU-s (the curves' float digits do
+        # not deflate)
+        savez(out / "steady_state.npz", stored=True, rpm=st.rpm, orders=st.orders, amplitude=st.amplitude,
               complex_amplitude=st.complex_amplitude, outputs=np.array(st.outputs),
               labels=np.array([t.label for t in tracked]),
               units=np.str_(json.dumps({"rpm": "rpm", "amplitude": f"m/s2 {args.scaling}"})))

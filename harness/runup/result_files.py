@@ -52,19 +52,25 @@ def recorded_channels(names, all_outputs: bool = False) -> tuple:
     return tuple(n for n in names if all_outputs or n in ("time", "motor_speed") or n.startswith("housing."))
 
 
-def savez(path: Path, compresslevel: int = 1, **arrays) -> Path:
-    """``np.savez_compressed`` at zlib level ``compresslevel`` (the same .npz, read by ``np.load``).
+def savez(path: Path, compresslevel: int = 1, stored=(), **arrays) -> Path:
+    """``np.savez_compressed`` at zlib level ``compresslevel`` (the same .npz, read by ``np.load``); the
+    members named in ``stored`` (``True``: every one) are written without compression.
 
     Level 1 instead of numpy's 6: float32 accelerations (their noise does not compress) come out
     the same size within 0.5 %, the smooth channels as small or smaller, in a quarter to a half of
-    the time (benchmarks/README.md)."""
+    the time (benchmarks/README.md). Stored: for arrays whose float digits deflate by a few per cent
+    only (the steady-state curves: 3 %), a tenth of a second of zlib per 4 MB saved."""
     import zipfile
 
     tmp = path.with_name(path.name + ".part")
     with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=compresslevel,
                          allowZip64=True) as z:
         for name, value in arrays.items():
-            with z.open(name + ".npy", "w", force_zip64=True) as f:
+            member = name + ".npy"
+            if stored is True or name in stored:  # as zipfile names it, but not deflated
+                member = zipfile.ZipInfo(member)
+                member.compress_type = zipfile.ZIP_STORED
+            with z.open(member, "w", force_zip64=True) as f:
                 np.lib.format.write_array(f, np.asanyarray(value), allow_pickle=False)
     tmp.replace(path)
     return path
