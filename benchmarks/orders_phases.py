@@ -36,12 +36,23 @@ def _timed(module, name, phase):
     time_phase(module, name, phase, PHASES)
 
 
+SOLVED = []  # when steady_state_study returned
+
+
 def _time_workers():
     """The PNGs are drawn by forked workers (harness.output.workers) while the job writes its data files:
-    "PNGs + files" is the wall time from the workers' start to the last PNG (the ``with`` block)."""
+    "PNGs + files" is the wall time from the solve's end (the workers, started before the solve, have made
+    their grids of panels meanwhile) to the last PNG (the end of the ``with`` block)."""
     from harness.output import workers
 
     enter, leave = workers.Workers.__enter__, workers.Workers.__exit__
+    study = job.steady_state_study
+
+    def _study(*a, **k):
+        try:
+            return study(*a, **k)
+        finally:
+            SOLVED.append(time.perf_counter())
 
     def _enter(self):
         self._t0 = time.perf_counter()
@@ -51,8 +62,9 @@ def _time_workers():
         try:
             return leave(self, *a)
         finally:
-            PHASES["PNGs (workers) + data files"] += time.perf_counter() - self._t0
+            PHASES["PNGs (workers) + data files"] += time.perf_counter() - max([self._t0, *SOLVED])
     workers.Workers.__enter__, workers.Workers.__exit__ = _enter, _exit
+    job.steady_state_study = _study
 
 
 if __name__ == "__main__":

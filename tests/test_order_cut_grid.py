@@ -45,3 +45,16 @@ def test_each_figure_on_the_reused_grid_is_the_one_a_new_grid_gives(tmp_path, mo
         png = plots.plot_order_cuts(tmp_path / f"reused_{step}.png", *args, **kw).read_bytes()
         assert png == new[k], f"figure {k} at step {step}"
     assert len(plots._GRIDS) == 1  # one grid drew them all
+
+
+def test_a_figure_on_a_prepared_grid_is_the_one_a_new_grid_gives(tmp_path, monkeypatch):
+    """prepare_order_cuts (a worker's, while the job solves) draws the empty grid: the first figure after
+    it is the same PNG."""
+    monkeypatch.setattr(plots, "_GRIDS", {})
+    args, kw = _figures()[0]
+    new = plots.plot_order_cuts(tmp_path / "new.png", *args, **kw).read_bytes()
+    plots._GRIDS.clear()
+    plots.prepare_order_cuts(4, ncols=2)
+    assert len(plots._GRIDS) == 1
+    assert plots.plot_order_cuts(tmp_path / "prepared.png", *args, **kw).read_bytes() == new
+    assert len(plots._GRIDS) == 1  # the prepared grid drew it

@@ -104,43 +104,56 @@ def run(args) -> int:
         from harness.runup.fmu_cache import cached_tables
 
         dm = dynamics.build_dynamic_model(model, cached_tables(model, quiet=args.quiet))
+    from harness.output.workers import Workers
+    from harness.runup.report import _plot as draw  # by name: harness.orders.plots.<name>, looked up where it draws
+
+    # the PNGs (about 1 CPU-s each) in forked processes, in parallel; each makes its grid of panels while
+    # this process solves (a quarter of its first PNG's time)
+    with Workers(args.workers) as workers:
+        if workers.parallel:
+            for _ in range(workers.workers):
+                workers.submit(draw, "prepare_order_cuts", dm.phi_out.shape[0])
+        return _solve_and_write(args, model, dm, tracked, workers, draw, t0)
+
+
+def _solve_and_write(args, model, dm, tracked, workers, draw, t0: float) -> int:
+    """The steady state, its PNGs (drawn by ``workers``) and data files, and the terminal table."""
+    from harness.orders import peaks as order_peaks
+
     res = steady_state_study(model, dm, tracked, args.rpm_from, args.rpm_to, args.rpm_step, args.torque, args.scaling)
     st = res["steady"]
     plotted = list(range(len(tracked))) if args.plots == "all" else key_orders(tracked, st.amplitude)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    from harness.output.workers import Workers
-    from harness.runup.report import _plot as draw  # by name: harness.orders.plots.<name>, looked up where it draws
-
     labels = [f"{c.split('.')[1]} {c.split('.')[2][-1].upper()}" for c in st.outputs]
     files = []
-    with Workers(args.workers) as workers:  # the PNGs (1-2 s of CPU each) in forked processes, in parallel
-        for k in plotted:
-            tr = tracked[k]
-            a = st.amplitude[:, k, :]
-            path = out / f"steady_state_{tr.order:g}.png"
-            workers.submit(draw, "plot_order_cuts", path, st.rpm, a, labels, tr.order, scaling=args.scaling,
-                           peaks=order_peaks.resonance_peaks(st.rpm, a, tr.order),
-                           maxima=order_peaks.cut_maximum(st.rpm, a), curve_label="steady state",
-                           title=f"Steady-state order {tr.order:g} ({tr.label}) at {args.torque:g} N.m, "
-                                 f"{args.scaling.upper()}")
-            files.append(path)
-        # the data files here while the workers draw; not deflated (harness.runup.result_files.savez): on the
-        # default model 23.33 MB against zlib level 1's 22.62 MB and 0.75 CPU-s (the curves' float digits do
-        # not deflate)
-        savez(out / "steady_state.npz", stored=True, rpm=st.rpm, orders=st.orders, amplitude=st.amplitude,
-              complex_amplitude=st.complex_amplitude, outputs=np.array(st.outputs),
-              labels=np.array([t.label for t in tracked]),
-              units=np.str_(json.dumps({"rpm": "rpm", "amplitude": f"m/s2 {args.scaling}"})))
-        summary = {"model": model.source, "model_hash": model.hash, "torque_Nm": args.torque,
-                   "scaling": args.scaling, "rpm_from": args.rpm_from, "rpm_to": args.rpm_to,
-                   "rpm_step": args.rpm_step,
-                   "method": "reducer_fmu.dynamics.steady_state: modal frequency response x Fourier coefficient of "
-                             "the tables",
-                   "peak_estimator": order_peaks.PEAK_ESTIMATOR, "orders": res["orders"],
-                   "natural_frequencies_hz": res["natural_frequencies_hz"], "damping_ratios": res["damping_ratios"],
-                   "plots": args.plots, "plotted_orders": [tracked[k].order for k in plotted]}
-        (out / "steady_state.json").write_text(json.dumps(summary, indent=2) + "\n")
+    for k in plotted:
+        tr = tracked[k]
+        a = st.amplitude[:, k, :]
+        path = out / f"steady_state_{tr.order:g}.png"
+        workers.submit(draw, "plot_order_cuts", path, st.rpm, a, labels, tr.order, scaling=args.scaling,
+                       peaks=order_peaks.resonance_peaks(st.rpm, a, tr.order),
+                       maxima=order_peaks.cut_maximum(st.rpm, a), curve_label="steady state",
+                       title=f"Steady-state order {tr.order:g} ({tr.label}) at {args.torque:g} N.m, "
+                             f"{args.scaling.upper()}")
+        files.append(path)
+    # the data files here while the workers draw; not deflated (harness.runup.result_files.savez): on the
+    # default model 23.33 MB against zlib level 1's 22.62 MB and 0.75 CPU-s (the curves' float digits do
+    # not deflate)
+    savez(out / "steady_state.npz", stored=True, rpm=st.rpm, orders=st.orders, amplitude=st.amplitude,
+          complex_amplitude=st.complex_amplitude, outputs=np.array(st.outputs),
+          labels=np.array([t.label for t in tracked]),
+          units=np.str_(json.dumps({"rpm": "rpm", "amplitude": f"m/s2 {args.scaling}"})))
+    summary = {"model": model.source, "model_hash": model.hash, "torque_Nm": args.torque,
+               "scaling": args.scaling, "rpm_from": args.rpm_from, "rpm_to": args.rpm_to,
+               "rpm_step": args.rpm_step,
+               "method": "reducer_fmu.dynamics.steady_state: modal frequency response x Fourier coefficient of "
+                         "the tables",
+               "peak_estimator": order_peaks.PEAK_ESTIMATOR, "orders": res["orders"],
+               "natural_frequencies_hz": res["natural_frequencies_hz"], "damping_ratios": res["damping_ratios"],
+               "plots": args.plots, "plotted_orders": [tracked[k].order for k in plotted]}
+    (out / "steady_state.json").write_text(json.dumps(summary, indent=2) + "\n")
+    workers.wait()
     mesh = next((s for s in res["orders"] if s["order"] == model.pair.z1), res["orders"][0])
     print(format_resonance_table(mesh["channels"], mesh["order"], args.scaling, f"{mesh['label']}, steady state"))
     for p in [out / "steady_state.npz", out / "steady_state.json", *files]:

@@ -223,6 +223,14 @@ def _panel_grid(nrows: int, ncols: int):
     return grid
 
 
+def prepare_order_cuts(n_channels: int, ncols: int = 3) -> None:
+    """Make this process' grid of order-cut panels for ``n_channels`` before its first figure, and draw it
+    once (that makes its tick objects): a job's worker does it while the job solves, so the first PNG
+    costs what the next ones do. The PNGs are the same (tests/test_order_cut_grid.py)."""
+    fig, _ = _panel_grid(int(math.ceil(n_channels / ncols)), ncols)
+    fig.canvas.draw()
+
+
 def _limit_word(reason: str) -> str:
     """A panel's short note for a reading limit of :func:`harness.runup.analysis.reading_limit`."""
     if reason.startswith("leakage"):
