@@ -74,9 +74,10 @@ def steady_state_study(model, dm, tracked, rpm_from: float, rpm_to: float, rpm_s
 
 def run(args) -> int:
     t0 = time.perf_counter()
-    # scipy and matplotlib: imported once the options parsed, not at start-up
-    from harness.orders import peaks as order_peaks, plots as order_plots  # noqa: F401  (matplotlib before the
-    # workers' fork: they inherit it imported)
+    # scipy: imported once the options parsed, not at start-up, and before the workers' fork (they inherit
+    # it imported: the peaks they are given are harness.orders.peaks objects); matplotlib: by the workers
+    # (harness.orders.plots), while this process builds the modal model and solves
+    from harness.orders import peaks as order_peaks  # noqa: F401
 
     try:
         extra = _parse_orders(args.orders)
@@ -97,22 +98,22 @@ def run(args) -> int:
     except OptionError as exc:
         print(f"reducer orders: error: {exc}", file=sys.stderr)
         return 2
-    if fmu is not None:
-        dm, _ = fmu_dynamic_model(fmu, model)
-    else:
-        from reducer_fmu.dynamics import forced_response as dynamics
-        from harness.runup.fmu_cache import cached_tables
-
-        dm = dynamics.build_dynamic_model(model, cached_tables(model, quiet=args.quiet))
+    from reducer_fmu.dynamics import forced_response as dynamics
     from harness.output.workers import Workers
     from harness.runup.report import _plot as draw  # by name: harness.orders.plots.<name>, looked up where it draws
 
-    # the PNGs (about 1 CPU-s each) in forked processes, in parallel; each makes its grid of panels while
-    # this process solves (a quarter of its first PNG's time)
+    # the PNGs (about 1 CPU-s each) in forked processes, in parallel; each imports matplotlib and makes its
+    # grid of panels while this process builds the modal model and solves (0.5-1 s off the PNGs' start)
     with Workers(args.workers) as workers:
         if workers.parallel:
             for _ in range(workers.workers):
-                workers.submit(draw, "prepare_order_cuts", dm.phi_out.shape[0])
+                workers.submit(draw, "prepare_order_cuts", len(dynamics.acc_output_names(model)))
+        if fmu is not None:
+            dm, _ = fmu_dynamic_model(fmu, model)
+        else:
+            from harness.runup.fmu_cache import cached_tables
+
+            dm = dynamics.build_dynamic_model(model, cached_tables(model, quiet=args.quiet))
         return _solve_and_write(args, model, dm, tracked, workers, draw, t0)
 
 
