@@ -43,8 +43,8 @@ def add_arguments(p) -> None:
     p.add_argument("--scaling", choices=("rms", "peak"), default="rms", help="RMS (default) or peak amplitude")
     p.add_argument("--plots", choices=("key", "all"), default="key",
                    help="PNGs to write: 'key' (default) the mesh orders and the %d other orders with the largest "
-                        "response, the ones an engineer opens first (a PNG of 18 panels costs 1.5-3 s, more "
-                        "than the solve); 'all' one per tracked order. The data files hold every order either way"
+                        "response, the ones an engineer opens first (a PNG of 18 panels costs about 1 CPU-s, "
+                        "more than the solve); 'all' one per tracked order. The data files hold every order either way"
                         % KEY_EXTRA)
     p.add_argument("--workers", type=int, default=None,
                    help="processes drawing the PNGs (default: one per core, at most 2; 1: in this process)")
