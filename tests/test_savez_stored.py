@@ -27,30 +27,3 @@ def test_stored_members_are_not_deflated_and_read_back_exactly(tmp_path, stored)
                 assert info.compress_size == info.file_size
     zeros = zipfile.ZipFile(p).getinfo("z.npy")
     assert (zeros.compress_size == zeros.file_size) == (stored is True or "z" in stored)  # else deflated to ~0
-
-
-def test_runup_npz_stores_the_responses_and_deflates_time_and_speed(tmp_path):
-    """runup.npz: the float32 accelerations (noise: 7 % by zlib) not deflated, time and speed deflated; every
-    channel as the run's record gives it."""
-    import types
-
-    from harness.runup.result_files import write_result_files
-
-    n = 5000
-    res = np.zeros(n, dtype=[("time", "f8"), ("motor_speed", "f8"), ("housing.a.ax", "f8"), ("housing.a.ay", "f8")])
-    res["time"] = np.arange(n) / 25000.0
-    res["motor_speed"] = 60.0 + 100.0 * res["time"]
-    rng = np.random.default_rng(3)
-    res["housing.a.ax"], res["housing.a.ay"] = rng.standard_normal((2, n))
-    args = types.SimpleNamespace(sample_rate=25000.0, record_rate=0.0, csv=False, mdf=False, all_outputs=False)
-    [p] = write_result_files(tmp_path, res, args, None, None)
-    with zipfile.ZipFile(p) as z:
-        kinds = {i.filename[:-4]: i.compress_type for i in z.infolist()}
-    assert kinds["time"] == kinds["motor_speed"] == zipfile.ZIP_DEFLATED
-    assert kinds["housing.a.ax"] == kinds["housing.a.ay"] == zipfile.ZIP_STORED
-    with np.load(p) as z:
-        np.testing.assert_array_equal(z["time"], res["time"])
-        np.testing.assert_array_equal(z["motor_speed"], res["motor_speed"])
-        for c in ("housing.a.ax", "housing.a.ay"):
-            assert z[c].dtype == np.float32
-            np.testing.assert_array_equal(z[c], res[c].astype(np.float32))

@@ -85,11 +85,8 @@ def write_result_files(out: Path, res, args, model, nvh_files) -> list[Path]:
     # time and speed in double precision (the shaft angle integrates the speed); the
     # responses in float32 (7 significant digits, below any measurement's resolution)
     arrays = {n: (res[n] if n in ("time", "motor_speed") else res[n].astype(np.float32)) for n in names}
-    # the float32 responses not deflated: their noise deflates by 7 % only (33.4 -> 35.8 MB on the default
-    # run-up) for 0.9 CPU-s of zlib in the job's files phase; time and speed (to 36 % and 73 %) deflated
     savez(out / "runup.npz", **arrays, units=np.str_(json.dumps({n: unit_of(n) for n in names})),
-          sample_rate_hz=np.float64(args.sample_rate / q),
-          stored=[n for n in names if n not in ("time", "motor_speed")])
+          sample_rate_hz=np.float64(args.sample_rate / q))
     files = [out / "runup.npz"]
     if args.csv:
         import fmpy.util
