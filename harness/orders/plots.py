@@ -200,9 +200,9 @@ _GRIDS: dict = {}  # (nrows, ncols) -> (figure, axes): this process' order-cut g
 
 def _panel_grid(nrows: int, ncols: int):
     """The empty ``nrows`` x ``ncols`` grid of order-cut panels, made once per process and emptied for each
-    figure: its axes, axis and tick objects are reused (their creation is a third of a PNG's CPU time on 18
-    panels), and every artist of the previous figure is removed, so the PNG is the one a new grid gives
-    (tests/test_order_plots.py compares the bytes)."""
+    figure: its axes, axis and tick objects are reused (their creation is three tenths of a PNG's CPU time
+    on 18 panels), and every artist of the previous figure is removed, so the PNG is the one a new grid
+    gives (tests/test_order_cut_grid.py compares the bytes)."""
     grid = _GRIDS.get((nrows, ncols))
     if grid is None:
         fig, axes = plt.subplots(nrows, ncols, figsize=(4.4 * ncols, 2.7 * nrows), sharex=True, squeeze=False)
@@ -225,8 +225,8 @@ def _panel_grid(nrows: int, ncols: int):
 
 def prepare_order_cuts(n_channels: int, ncols: int = 3) -> None:
     """Make this process' grid of order-cut panels for ``n_channels`` before its first figure, and draw it
-    once (that makes its tick objects): a job's worker does it while the job solves, so the first PNG
-    costs what the next ones do. The PNGs are the same (tests/test_order_cut_grid.py)."""
+    once (that makes its tick objects): a job's worker does it while the job solves, so that its first PNG
+    does not pay for them. The PNGs are the same (tests/test_order_cut_grid.py)."""
     fig, _ = _panel_grid(int(math.ceil(n_channels / ncols)), ncols)
     fig.canvas.draw()
 
