@@ -69,17 +69,21 @@ def coarse_model(model):
     return with_overrides(model, **COARSE)
 
 
-def shared(tmp_path_factory, name, make):
+def shared(tmp_path_factory, name, make, wait=True):
     """``make(folder)`` run once per test run, whatever the number of xdist workers; returns ``folder``.
 
     The folder sits in the run's temporary root, which the workers share (``pytest-N/``, beside
     each worker's ``popen-gwK/``); the first worker to get the lock builds, the others wait and
-    reuse. ``make`` must leave complete files only (a ``.done`` mark follows it)."""
+    reuse. ``make`` must leave complete files only (a ``.done`` mark follows it). With
+    ``wait=False`` a lock another worker holds returns None at once (see :func:`fmu_cache`)."""
     base = tmp_path_factory.getbasetemp()
     root = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
     folder = root / f"shared-{name}"
     with open(root / f"shared-{name}.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+        except BlockingIOError:
+            return None
         try:
             if not (folder / ".done").exists():
                 shutil.rmtree(folder, ignore_errors=True)
@@ -144,21 +148,50 @@ def _cache_fmu(cache, kind, tables):
 
     from harness.runup.fmu_cache import cached_fmu
     from reducer_fmu.fmu import build, native_build
+    from reducer_fmu.structure import loaded_tables
 
     with pytest.MonkeyPatch.context() as mp:  # the build the cache calls, given the session's tables
         mp.setattr(build, "build_fmu", partial(build.build_fmu, tables=tables))
         mp.setattr(native_build, "build_native_fmu", partial(native_build.build_native_fmu, tables=tables))
+        # a native build with no python FMU beside it computes the tables itself (cached_fmu)
+        mp.setattr(loaded_tables, "build_tables", lambda m: tables)
         return cached_fmu(DEFAULT_MODEL, cache_dir=cache, quiet=True, kind=kind)
+
+
+def _kind_cache(tmp_path_factory, kind, tables, wait=True):
+    """The run's job FMU cache (``build/fmu-cache`` layout) holding the default model's FMU of
+    ``kind`` only, built once per run (:func:`shared`); None if another worker is building it
+    and ``wait`` is false."""
+    return shared(tmp_path_factory, f"fmu-{kind}", lambda folder: _cache_fmu(folder, kind, tables), wait=wait)
+
+
+@pytest.fixture(scope="session")
+def python_fmu_cache(tmp_path_factory, default_tables):
+    """A job FMU cache holding the default model's pythonfmu FMU only (tests of that FMU alone need
+    not wait for the native build)."""
+    return _kind_cache(tmp_path_factory, "python", default_tables)
 
 
 @pytest.fixture(scope="session")
 def fmu_cache(tmp_path_factory, default_tables):
-    """A job FMU cache (``build/fmu-cache`` layout) holding the default model's FMUs of both kinds."""
-    def make(folder):
-        for kind in ("python", "native"):
-            _cache_fmu(folder, kind, default_tables)
+    """A job FMU cache (``build/fmu-cache`` layout) holding the default model's FMUs of both kinds.
 
-    return shared(tmp_path_factory, "fmu-cache", make)
+    Each kind is built once per run under its own lock; a worker that finds one kind's lock
+    taken builds the other first instead of waiting (the two builds, ~4 and ~5 CPU-s, then run
+    side by side on two workers). The folder links the two kinds' entries."""
+    folders, pending = {}, ["python", "native"]
+    for kind in list(pending):  # the kinds nobody is building now
+        folders[kind] = _kind_cache(tmp_path_factory, kind, default_tables, wait=False)
+        if folders[kind] is not None:
+            pending.remove(kind)
+    for kind in pending:  # then wait for the others
+        folders[kind] = _kind_cache(tmp_path_factory, kind, default_tables)
+    cache = tmp_path_factory.mktemp("fmu-cache")
+    for folder in folders.values():
+        for entry in folder.iterdir():
+            if entry.is_dir():
+                (cache / entry.name).symlink_to(entry, target_is_directory=True)
+    return cache
 
 
 def seed_fmu_cache(fmu_cache, cache_dir, kinds=("python", "native")):
@@ -220,9 +253,9 @@ def _kind_fmu(fmu_cache, kind):
 
 
 @pytest.fixture(scope="session")
-def pythonfmu_fmu(fmu_cache):
+def pythonfmu_fmu(python_fmu_cache):
     """The pythonfmu FMU of the default model (tests copy or extract it, never change it)."""
-    return _kind_fmu(fmu_cache, "python")
+    return _kind_fmu(python_fmu_cache, "python")
 
 
 @pytest.fixture(scope="session")
