@@ -6,15 +6,23 @@ numbers (likelihood, gradient, fitted hyperparameters) and to brute-force refits
 """
 import numpy as np
 import pytest
-from sklearn.gaussian_process import GaussianProcessRegressor
-from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
 
 from harness.doe import gp_fit
 from harness.doe.contributions import anova_on_grid, surrogate_indices, tensor_grid
 from harness.doe.surrogates import fit_candidates
 
 
+# scikit-learn is imported by the tests that use it, not at collection: ~1.4 CPU-s in every
+# process that collects the suite (each xdist worker), most of which run no GP.
+def _regressor(kernel, **kwargs):
+    from sklearn.gaussian_process import GaussianProcessRegressor
+
+    return GaussianProcessRegressor(kernel, **kwargs)
+
+
 def _kernel(k):
+    from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
+
     return (ConstantKernel(1.0, (1e-2, 1e2)) * Matern(np.full(k, 0.7), (0.02, 50.0), nu=2.5)
             + WhiteKernel(1e-4, (1e-10, 1e-1)))
 
@@ -29,7 +37,7 @@ def _data(n=40, k=3, seed=0):
 def test_likelihood_and_gradient_are_scikit_learns():
     x, y = _data()
     kernel = _kernel(3)
-    gp = GaussianProcessRegressor(kernel, alpha=1e-10, optimizer=None).fit(x, y)
+    gp = _regressor(kernel, alpha=1e-10, optimizer=None).fit(x, y)
     d2 = gp_fit.squared_differences(x)
     rng = np.random.default_rng(1)
     bounds = kernel.bounds
@@ -43,7 +51,7 @@ def test_likelihood_and_gradient_are_scikit_learns():
 def test_fit_finds_scikit_learns_optimum():
     x, y = _data(n=48, seed=3)
     kernel = _kernel(3)
-    gp = GaussianProcessRegressor(kernel, alpha=1e-10, n_restarts_optimizer=2, random_state=0).fit(x, y)
+    gp = _regressor(kernel, alpha=1e-10, n_restarts_optimizer=2, random_state=0).fit(x, y)
     theta, lml = gp_fit.fit(x, y, kernel.theta, kernel.bounds, n_restarts=2, seed=0)
     assert lml == pytest.approx(gp.log_marginal_likelihood_value_, abs=1e-6)
     np.testing.assert_allclose(theta, gp.kernel_.theta, atol=1e-3)
