@@ -83,6 +83,6 @@ def test_each_command_parses_its_options_without_heavy_libraries(command, parsed
 
 def test_too_few_doe_samples_are_refused_before_the_heavy_libraries(parsed):
     """A job-level option check (not argparse's) of the DOE comes back as light."""
-    res, err, _ = parsed["doe samples"]
+    res, err, by = parsed["doe samples"]
     assert res["code"] == 2 and "--samples 4 is too few" in err, err
-    assert res["loaded"] == [], res
+    assert res["loaded"] == [], f"{res['loaded']} loaded (first after: {by})"
