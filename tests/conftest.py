@@ -69,6 +69,12 @@ def coarse_model(model):
     return with_overrides(model, **COARSE)
 
 
+def _run_root(tmp_path_factory):
+    """The run's temporary root, which the xdist workers share (``pytest-N/``)."""
+    base = tmp_path_factory.getbasetemp()
+    return base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+
+
 def shared(tmp_path_factory, name, make, wait=True):
     """``make(folder)`` run once per test run, whatever the number of xdist workers; returns ``folder``.
 
@@ -76,8 +82,7 @@ def shared(tmp_path_factory, name, make, wait=True):
     each worker's ``popen-gwK/``); the first worker to get the lock builds, the others wait and
     reuse. ``make`` must leave complete files only (a ``.done`` mark follows it). With
     ``wait=False`` a lock another worker holds returns None at once (see :func:`fmu_cache`)."""
-    base = tmp_path_factory.getbasetemp()
-    root = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+    root = _run_root(tmp_path_factory)
     folder = root / f"shared-{name}"
     with open(root / f"shared-{name}.lock", "w") as lock:
         try:
@@ -207,7 +212,7 @@ def seed_fmu_cache(fmu_cache, cache_dir, kinds=("python", "native")):
 
 
 @pytest.fixture(scope="session")
-def repo_fmu_cache(fmu_cache):
+def repo_fmu_cache(fmu_cache, tmp_path_factory):
     """The jobs' cache of the repository (``build/fmu-cache``, where in-process jobs and jobs run
     with ``cwd=ROOT`` look) seeded with the session's FMUs, under the shared lock (no two workers
     build or copy the same entry)."""
@@ -215,7 +220,7 @@ def repo_fmu_cache(fmu_cache):
 
     cache = ROOT / CACHE_DIR
     cache.mkdir(parents=True, exist_ok=True)
-    with open(Path(fmu_cache).parent / "repo-fmu-cache.lock", "w") as lock:
+    with open(_run_root(tmp_path_factory) / "repo-fmu-cache.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         try:
             seed_fmu_cache(fmu_cache, cache)
