@@ -19,7 +19,8 @@ A native FMU (``build_fmu.py --native``) holds the surface errors as build const
 for each run whose constants differ from the last, the worker writes the extraction's
 resource file for them (:func:`reducer_fmu.fmu.native_build.rewrite_resource`, whole-grid
 tables, no recompiling) and instantiates anew, since the C code reads it at
-``fmi2Instantiate``.
+``fmi2Instantiate``. A run with the bundled model's constants (none of them among its
+parameters) runs on the extracted file as it is.
 
 For a pythonfmu FMU this module imports nothing of :mod:`reducer_fmu` (a pythonfmu slave
 imports the FMU's own bundled copy of the package only if the host has not imported one already). A
@@ -227,7 +228,10 @@ class _Instance:
                           modelIdentifier=md.coSimulation.modelIdentifier)
         self.unzip_dir = unzip_dir
         self.native = _native_build_info(unzip_dir) is not None
-        self.resource_key = None  # the build constants the native resource file holds now
+        # the build constants the native resource file holds now (the key of _native_constants): the
+        # extraction's own file is the build's, of the bundled model, i.e. what the key () writes
+        # (rewrite_resource of that model, bit for bit). None would rebuild its tables on the first run
+        self.resource_key = ()
         self._base = None  # the native FMU's bundled model, read when first needed
         self._instantiate()
 
