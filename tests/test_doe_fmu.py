@@ -24,7 +24,8 @@ from harness.doe import records as records
 from harness.doe import worker as worker
 from harness.doe.study import HEADLINE_SEAT
 
-from conftest import ROOT
+from conftest import ROOT, seed_fmu_cache
+from doe_helpers import doe_modal_table, read_modal_table, seed_modal_table  # noqa: F401 - a fixture
 
 
 # ------------------------------------------------------------------ the real FMU (slow)
@@ -35,15 +36,15 @@ def fmu_file(pythonfmu_fmu):
 
 
 @pytest.fixture(scope="module", autouse=True)
-def modal_tables_once():
+def modal_tables_once(doe_modal_table):
     """prepare_study's modal table (the settling bound: a structure build and modal analysis of
-    the least damped model, 9 CPU-s measured at load 11) once per model content in this process:
-    the tests here prepare 9 studies in-process on 2 models (the CLI's calls and the tests' own).
-    The table is a function of the model alone (keyed by :attr:`Model.hash`, which the damping
-    overrides change); the first call of each model runs the real code."""
+    the least damped model, 9.5 CPU-s) once per model content in this process: the tests here
+    prepare 9 studies in-process (the CLI's calls and the tests' own). The table is a function of
+    the model alone (keyed by :attr:`Model.hash`, which damping overrides change); the session's
+    model's is the run's one (doe_helpers.doe_modal_table), another's the real code's first call."""
     from harness.doe import study
 
-    memo = {}
+    memo = {doe_modal_table[0]: read_modal_table(doe_modal_table)}
 
     def modal_table(model):
         if model.hash not in memo:
@@ -170,19 +171,29 @@ def test_window_holds_the_periodic_steady_state_and_the_fast_paths_change_nothin
     assert outside["status"] == 2 and "operating_point_tables" in outside["log"], outside
 
 
-def _cli(args, **kw):
-    return subprocess.Popen([sys.executable, "-m", "harness.cli", "doe", *map(str, args)], cwd=ROOT,
+def _cli(args, cwd=ROOT, **kw):
+    return subprocess.Popen([sys.executable, "-m", "harness.cli", "doe", *map(str, args)], cwd=cwd,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True, **kw)
 
 
+def _cached_fmu(tmp_path, fmu_cache, doe_modal_table):
+    """The session's pythonfmu FMU in a job FMU cache of ``tmp_path`` (``build/fmu-cache``: a ``reducer
+    doe`` run with ``cwd=tmp_path`` takes it for a cached one) with the study's modal table beside it,
+    as an earlier study leaves it: the subprocess does not compute it again (9.5 CPU-s)."""
+    cache = tmp_path / "build" / "fmu-cache"
+    seed_fmu_cache(fmu_cache, cache, kinds=("python",))
+    seed_modal_table(doe_modal_table, cache)
+    return next(cache.glob("*/EVReducer.fmu"))
+
+
 @pytest.mark.slow
-def test_killed_study_resumes_with_every_run_once(fmu_file, tmp_path):
+def test_killed_study_resumes_with_every_run_once(fmu_file, tmp_path, fmu_cache, doe_modal_table):
     from harness.cli import main
 
     out = tmp_path / "study"
-    args = ["--fmu", fmu_file, "--samples", 11, "--max-samples", 11, "--seed", 4, "--out", out, "--settling-time",
-            0.005, "--quiet", "--no-charts"]
-    proc = _cli([*args, "--workers", 2])
+    args = ["--fmu", _cached_fmu(tmp_path, fmu_cache, doe_modal_table), "--samples", 11, "--max-samples", 11,
+            "--seed", 4, "--out", out, "--settling-time", 0.005, "--quiet", "--no-charts"]
+    proc = _cli([*args, "--workers", 2], cwd=tmp_path)
     csv_path, t0 = out / "runs.csv", time.monotonic()
     try:
         while time.monotonic() - t0 < 180:
@@ -208,32 +219,33 @@ def test_killed_study_resumes_with_every_run_once(fmu_file, tmp_path):
 
 @pytest.mark.slow
 def test_failing_runs_are_recorded_and_the_study_completes(fmu_file, tmp_path, capsys):
-    """mesh_damping_ratio over 0-0.06 with 16 runs (a stratified batch, the fewest a 4-factor study
-    takes): the 8 strata below the model's minimum 0.03 (eq. 32 range) fail at initialisation, the
-    other 8 run. The mesh order alone is tracked (--max-order 23: 12 analysed metrics, not 48): what
-    is checked of the analysis is that it copes with the failed runs, in every metric."""
+    """ra_um over -1.6-1.6 um with 16 runs (a stratified batch): the 8 strata below the model's
+    bound Ra > 0 fail at initialisation, the other 8 run. The mesh order alone is tracked (--max-order
+    23: 12 analysed metrics, not 48): what is checked of the analysis is that it copes with the failed
+    runs, in every metric. (A surface factor: each run with another mesh_damping_ratio, the failing
+    factor before, rebuilt the structure and its static solve in the worker, 20 of this test's 35 CPU-s.)"""
     from harness.cli import main
 
     out = tmp_path / "fail"
     args = ["doe", "--fmu", str(fmu_file), "--samples", "16", "--max-samples", "16", "--out", str(out), "--workers", "0",
-            "--settling-time", "0.005", "--factor", "mesh_damping_ratio=0.0:0.06", "--max-order", "23", "--quiet",
+            "--settling-time", "0.005", "--factor", "ra_um=-1.6:1.6", "--max-order", "23", "--quiet",
             "--no-charts"]
     assert main(args) == 0
     assert "runs outside it will fail" in capsys.readouterr().err
-    study = _study(fmu_file, 16, seed=0, settling_time=0.005, factor_specs=["mesh_damping_ratio=0.0:0.06"],
+    study = _study(fmu_file, 16, seed=0, settling_time=0.005, factor_specs=["ra_um=-1.6:1.6"],
                    max_samples=16, max_order=23)
     assert study.orders and all(o.order == 23 for o in study.orders)
     rows = records.read_runs(out / "runs.csv", study.columns).rows
     assert len(rows) == 16
     for r in rows:
-        if r["mesh_damping_ratio"] < 0.03:
-            assert r["status"] == "failed" and "mesh_damping_ratio" in r["error"], r
+        if r["ra_um"] <= 0.0:
+            assert r["status"] == "failed" and "invalid parameter value (Ra=" in r["error"], r
             assert math.isnan(r[study.metric_names[0]])
         else:
             assert r["status"] == "ok" and all(math.isfinite(r[m]) for m in study.metric_names)
     assert sum(r["status"] == "failed" for r in rows) == 8
     res = json.loads((out / "contributions.json").read_text())
-    # 8 ok runs: no quadratic (15 terms), a GP that does not validate; nothing headlined
+    # 8 ok runs: no quadratic (10 terms), a GP that does not validate; nothing headlined
     assert all(("error" in m or not m["validated"]) and m["definition"] for m in res["metrics"].values())
     assert json.loads((out / "study.json").read_text())["adaptive"]["stopped"] == "budget"
     assert (out / "doe_report.html").exists()
@@ -259,7 +271,7 @@ def _wait_for(predicate, timeout, what, procs=()):
 
 
 @pytest.mark.slow
-def test_real_cluster_with_killed_workers(fmu_file, tmp_path):
+def test_real_cluster_with_killed_workers(fmu_file, tmp_path, fmu_cache, doe_modal_table):
     """`dask scheduler` and two `dask worker` processes from the command line on localhost tcp
     (OS-assigned ports), a study through --scheduler. Mid-study one worker is SIGKILLed (the
     scheduler reschedules its run on the other), then the other one too, and a third worker
@@ -309,8 +321,9 @@ def test_real_cluster_with_killed_workers(fmu_file, tmp_path):
             pids = {names[a]: pid for a, pid in client.run(os.getpid).items()}
         assert sorted(pids) == ["w0", "w1"] and sorted(pids.values()) == sorted(p.pid for p in procs[1:])
         study = _study(fmu_file, n, seed=5, settling_time=0.005, max_samples=n)
-        cli = _cli(["--fmu", fmu_file, "--samples", n, "--max-samples", n, "--seed", 5, "--out", csv_path.parent,
-                    "--settling-time", 0.005, "--scheduler", address, "--quiet", "--no-analysis"], env=env)
+        cli = _cli(["--fmu", _cached_fmu(tmp_path, fmu_cache, doe_modal_table), "--samples", n, "--max-samples", n,
+                    "--seed", 5, "--out", csv_path.parent, "--settling-time", 0.005, "--scheduler", address, "--quiet",
+                    "--no-analysis"], cwd=tmp_path, env=env)
         _wait_for(lambda: recorded() >= 2, 300, "two finished runs", [cli])
         kill(procs[1])  # w0, whatever it was doing
         at_first_kill = recorded()
@@ -342,5 +355,8 @@ def test_real_cluster_with_killed_workers(fmu_file, tmp_path):
                 p.wait(timeout=30)
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
+                # reaped here: a Popen dropped unwaited is reaped by the next Popen of this process
+                # (subprocess._cleanup), which then books this test's CPU to another test
+                p.wait(timeout=30)
         for log in logs:
             log.close()

@@ -15,14 +15,18 @@ import pytest
 from harness.doe import backends, worker
 from harness.doe.study import PERIODIC_START_STEP
 
+from doe_helpers import doe_modal_table, modal_table_given  # noqa: F401 - a fixture
+
 pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
-def study(fmus):
+def study(fmus, doe_modal_table):
+    """The study of the session's pythonfmu FMU, its modal table the run's one (computed once per run)."""
     from harness.doe.study import prepare_study
 
-    return prepare_study(fmu_path=fmus["python"], samples=2, max_samples=2, seed=0)
+    with modal_table_given(doe_modal_table):
+        return prepare_study(fmu_path=fmus["python"], samples=2, max_samples=2, seed=0)
 
 
 def _settled(spec, study, n_time_constants=5.0, fine=False):
