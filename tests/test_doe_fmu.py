@@ -347,10 +347,12 @@ def test_real_cluster_with_killed_workers(fmu_file, tmp_path, fmu_cache, doe_mod
         assert n - at_second_kill - 2 <= on_late <= n - at_second_kill, (on_late, at_second_kill)
         assert {r["worker"] for r in rows[at_second_kill + 2:]} <= late
     finally:
-        for p in procs:
+        # the workers before their scheduler: a dask worker whose scheduler is gone may outlast the 30 s
+        # below in its reconnect (the SIGKILL path; likely the 5.8 CPU-s a suite profile booked to the
+        # next test that started a process, tests/test_doe_job_phases.py's phase split)
+        for p in procs[:0:-1] + procs[:1]:
             if p.poll() is None:
                 os.killpg(p.pid, signal.SIGTERM)
-        for p in procs:
             try:
                 p.wait(timeout=30)
             except subprocess.TimeoutExpired:

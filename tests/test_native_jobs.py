@@ -19,6 +19,7 @@ from reducer_fmu.fmu.native_build import rewrite_resource
 from reducer_fmu.model.schema import with_overrides
 
 from conftest import DEFAULT_MODEL, seed_fmu_cache
+from doe_helpers import doe_modal_table, seed_modal_table  # noqa: F401 - a fixture
 from native_fmu_helpers import _ramp, rel_diff
 
 
@@ -45,8 +46,32 @@ def test_rewritten_resource_equals_the_pythonfmu_recomputation(fmus, model, unzi
         d / "modelDescription.xml").getroot().get("guid")
 
 
+def test_a_native_doe_worker_writes_the_resource_only_for_other_build_constants(fmus, monkeypatch):
+    """The extracted native FMU's resource file is the build's (the bundled model's constants): a worker's
+    first run with those constants (none among its parameters) runs on it as it is, a run with another Ra
+    writes its own, the same Ra again nothing, and the bundled constants after it the bundled model's
+    again. (Each write builds the whole-grid tables, ~15 CPU-s: it is recorded here, not done.)"""
+    from reducer_fmu.fmu import native_build
+
+    from harness.doe import worker
+
+    written = []
+    monkeypatch.setattr(native_build, "rewrite_resource", lambda unzip_dir, model, tables=None: written.append(model))
+    fmu = worker.FmuSource.of(fmus["native"])
+    inst = worker._Instance(*worker._local_fmu(fmu, None), "resource_key_test")
+    spec = worker.RunSpec("a", (), (("mesh_damping_ratio", 0.08),), 460.0, 50.0, 2e-5, 0, 1, ("dte",))
+    other = spec.replace(parameters=spec.parameters + (("Ra", 1.3e-6),))
+    assert inst._native_constants(spec) == [("mesh_damping_ratio", 0.08)] and written == []
+    assert inst._native_constants(other) == [("mesh_damping_ratio", 0.08)]
+    assert len(written) == 1 and written[0].surface.ra == pytest.approx(1.3e-6, rel=1e-12)
+    inst._native_constants(other)
+    assert len(written) == 1
+    inst._native_constants(spec)
+    assert len(written) == 2 and written[1] is inst._native_base()
+
+
 @pytest.mark.slow
-def test_doe_on_the_native_kind_equals_the_python_kind(tmp_path, fmu_cache):
+def test_doe_on_the_native_kind_equals_the_python_kind(tmp_path, fmu_cache, doe_modal_table):
     """``reducer doe --fmu-kind native`` (resource file rewritten per run, no recompiling) gives the
     metrics of ``--fmu-kind python`` for the same design, to the periodic start's own tolerance: the runs
     start on the nonlinear mesh's periodic steady state, a quasi-Newton iteration stopped at a residual of
@@ -55,11 +80,13 @@ def test_doe_on_the_native_kind_equals_the_python_kind(tmp_path, fmu_cache):
     mixed up between runs gives differences of order 1 (the last assertions). Run in ``tmp_path``: the FMU cache
     (``build/fmu-cache`` of the working directory) is this test's own, seeded with the session's FMUs of
     both kinds (built through that cache, conftest.fmu_cache): each job takes its kind's entry and builds
-    none (a native build with its tables cost this test ~30 CPU-s)."""
+    none (a native build with its tables cost this test ~30 CPU-s), and the study's modal table beside
+    each FMU, as an earlier study leaves it (doe_helpers.doe_modal_table: 9.5 CPU-s per job before)."""
     import csv
 
     cache = tmp_path / "build" / "fmu-cache"
     seed_fmu_cache(fmu_cache, cache)
+    seed_modal_table(doe_modal_table, cache)
     entries = sorted(e.name for e in cache.iterdir())
     procs = {k: subprocess.Popen([sys.executable, "-m", "harness.cli", "doe", str(DEFAULT_MODEL), "--fmu-kind", k,
                                   "--samples", "11", "--max-runs", "2", "--no-analysis", "--workers", "0", "--out", str(tmp_path / k), "--quiet"],
