@@ -18,7 +18,8 @@ log.
 A native FMU (``build_fmu.py --native``) holds the surface errors as build constants:
 for each run whose constants differ from the last, the worker writes the extraction's
 resource file for them (:func:`reducer_fmu.fmu.native_build.rewrite_resource`, whole-grid
-tables, no recompiling) and instantiates anew, since the C code reads it at
+tables, no recompiling; the structure's parts of the resource computed once per process and
+structural model) and instantiates anew, since the C code reads it at
 ``fmi2Instantiate``. A run with the bundled model's constants (none of them among its
 parameters) runs on the extracted file as it is.
 
@@ -133,6 +134,7 @@ _INSTANCES: dict[tuple[str, int], "_Instance"] = {}
 _ABANDONED: list = []  # instances after fmi2Error/Fatal: never freed (pythonfmu would crash)
 _TEMP_DIRS: list[str] = []
 _RESOURCE_LOCK = threading.Lock()  # native FMUs: rewriting the resource file and instantiating
+_RESOURCE_REUSE: dict[str, dict] = {}  # extracted native FMU -> rewrite_resource's reuse (its structure's parts)
 
 
 def _cleanup() -> None:
@@ -269,7 +271,8 @@ class _Instance:
             # file between this write and this instantiation (which reads it)
             with _RESOURCE_LOCK:
                 try:
-                    rewrite_resource(self.unzip_dir, with_overrides(base, **overrides) if overrides else base)
+                    rewrite_resource(self.unzip_dir, with_overrides(base, **overrides) if overrides else base,
+                                     reuse=_RESOURCE_REUSE.setdefault(self.unzip_dir, {}))
                 except Exception as exc:  # noqa: BLE001 - a bad parameter set fails this run only
                     raise RunFailed(f"native resource for {dict(constants)}: {exc}") from None
                 self.slave.freeInstance()

@@ -109,17 +109,19 @@ def model_description(vs, guid: str, version: str, model_name: str) -> bytes:
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + tostring(root, encoding="utf-8") + b"\n"
 
 
-def native_model(m, tables: dict, channels=mesh_forces.CHANNELS):
+def native_model(m, tables: dict, channels=mesh_forces.CHANNELS, structure=None, modes=None):
     """The DynamicModel the native FMU carries: with the contact law (the nonlinear mesh's data)
     when the model can have it, so ``nonlinear_mesh`` is tunable; else the linear one.
 
     The linear numbers are the same in both (the mesh-input data are added to the linear
     model); the resource's start mesh model is the model file's (:func:`mesh_model_of`).
+    ``structure``, ``modes``: the model's, when known (as ``build_dynamic_model`` takes them).
     """
     try:
-        return dynamics.build_dynamic_model(m, tables, channels=channels, mesh_model="nonlinear")
+        return dynamics.build_dynamic_model(m, tables, channels=channels, mesh_model="nonlinear",
+                                            structure=structure, modes=modes)
     except ValueError:  # e.g. the study form: no driveline for the motor torque
-        return dynamics.build_dynamic_model(m, tables, channels=channels)
+        return dynamics.build_dynamic_model(m, tables, channels=channels, structure=structure, modes=modes)
 
 
 def mesh_model_of(m) -> str:
@@ -186,23 +188,62 @@ def build_native_fmu(model_path, out_dir="dist", tables: dict | None = None, pro
     return target
 
 
-def rewrite_resource(unzip_dir, model, tables: dict | None = None) -> Path:
+def rewrite_resource(unzip_dir, model, tables: dict | None = None, reuse: dict | None = None) -> Path:
     """Write the resource file of ``model`` (e.g. other surface errors) into an extracted native FMU.
 
     The variable list and GUID stay the build's (same interface); the constants' values,
     tables and modes become ``model``'s. No recompiling.
+
+    ``reuse``: a dict the caller keeps between calls (a DOE worker's). What the resource takes from
+    the structure alone (the structure, its modes, both flanks' static misalignment, the damping
+    basis: ~70 % of a call) is computed into it once per :func:`reducer_fmu.fmu.bundle.structure_key`,
+    the model without its surface errors, which the structure does not read (the pythonfmu slave's
+    caches rest on the same key), and taken from it by the later calls: the same numbers.
     """
     unzip_dir = Path(unzip_dir)
     info = json.loads((unzip_dir / "resources" / BUILD_INFO).read_text(encoding="utf-8"))
     if info.get("kind") != "native":
         raise ValueError(f"{unzip_dir} is not an extracted native reducer FMU")
-    if tables is None:
-        from reducer_fmu.structure import loaded_tables  # the reducer's own misalignment
+    if reuse is None:
+        if tables is None:
+            from reducer_fmu.structure import loaded_tables  # the reducer's own misalignment
 
-        tables = loaded_tables.build_tables(model)
-    dm = native_model(model, tables)
+            tables = loaded_tables.build_tables(model)
+        dm = native_model(model, tables)
+        damping = core_resource.damping_basis(model, dm)
+    else:
+        dm, damping, tables = _reusing_structure(model, tables, reuse)
     vs = iface.variables(model, dm, tables["speed"], tables["torque"], kind="native")
     target = unzip_dir / "resources" / info["resource_file"]
     core_resource.write_core_resource(dm, target, guid=info["guid"], variables=vs,
-                                      damping=core_resource.damping_basis(model, dm), mesh_model=mesh_model_of(model))
+                                      damping=damping, mesh_model=mesh_model_of(model))
     return target
+
+
+def _reusing_structure(model, tables, reuse: dict) -> tuple:
+    """``(modal model, damping basis, tables)`` of ``model`` for :func:`rewrite_resource`, its structure's
+    parts from ``reuse`` (computed into it for a new structure key), as the call without it computes them."""
+    from threadpoolctl import threadpool_limits
+
+    from reducer_fmu.dynamics.modal_model import structure_modes
+    from reducer_fmu.fmu.bundle import structure_key
+    from reducer_fmu.structure import loaded_tables
+    from reducer_fmu.structure.assembly import build_structure
+
+    key = structure_key(model)
+    if reuse.get("key") != key:
+        reuse.clear()
+        with threadpool_limits(limits=1, user_api="blas"):  # as loaded_tables and build_dynamic_model build it
+            st = build_structure(model)
+        reuse.update(key=key, structure=st, modes=structure_modes(st))
+    st = reuse["structure"]
+    if tables is None:
+        if "misalignment" not in reuse:
+            reuse["misalignment"] = {
+                "misalignment_um": loaded_tables.mesh_misalignment_um(model, None, st),
+                "coast_misalignment_um": loaded_tables.mesh_misalignment_um(model, None, st, flank="coast")}
+        tables = loaded_tables.build_tables(model, structure=st, **reuse["misalignment"])
+    dm = native_model(model, tables, structure=st, modes=reuse["modes"])
+    if "damping" not in reuse:
+        reuse["damping"] = core_resource.damping_basis(model, dm, structure=st)
+    return dm, reuse["damping"], tables
