@@ -60,17 +60,28 @@ def simulate_channels(dm: DynamicModel, speed, torque, h: float) -> dict:
         acc[0, j] = outputs(alone, propagator(alone, h), x0, float(speed[0]), float(torque[0]))[:12]
     phi = 0.0
     slot = {c: j for j, c in enumerate(dm.channel_names)}
+    # H's state block is the per-mode 2x2 transition (forced_response.propagator: 4 n of its (2 n)^2
+    # entries): applied per mode, with the input columns and the 12 seat rows as products, it is the
+    # one-matrix step's map at a sixth of its cost (the dense product read all of H every step); the
+    # sums run in another order (results to rounding, ~1e-16 of the largest)
+    H, n2 = prop.H, 2 * n
+    t11, t12 = np.diagonal(H[:n, :n])[:, None].copy(), np.diagonal(H[:n, n:n2])[:, None].copy()
+    t21, t22 = np.diagonal(H[n:n2, :n])[:, None].copy(), np.diagonal(H[n:n2, n:n2])[:, None].copy()
+    H_in, H_acc = np.ascontiguousarray(H[:n2, n2:]), np.ascontiguousarray(H[n2:n2 + 12])
+    U = Z[n2:]
     for k, (s_, T_) in enumerate(zip(speed, torque)):
         check_inputs(dm, float(s_), float(T_))
         rows, w = _columns(dm, float(T_), float(s_))
         angles = phi + (float(s_) * prop.h / prop.m) * dm.sub_steps[:m1]
         cols = list(_all_windows(dm, angles, rows, w)) if dm.n_x else [_table_at(dm, dm.dste_t, angles, rows, w)]
-        Z[:2 * n] = X
+        Z[:n2] = X
         for c, (name, u) in enumerate(zip(owner, cols)):
             if name in slot:
-                Z[2 * n + c * m1:2 * n + (c + 1) * m1, slot[name]] = u
-        R = prop.H @ Z
-        X = R[:2 * n]
-        acc[k + 1] = R[2 * n:2 * n + 12].T
+                Z[n2 + c * m1:n2 + (c + 1) * m1, slot[name]] = u
+        acc[k + 1] = (H_acc @ Z).T
+        eta, vel = X[:n], X[n:]
+        X = H_in @ U
+        X[:n] += t11 * eta + t12 * vel
+        X[n:] += t21 * eta + t22 * vel
         phi = float(angles[-1])
     return {c: acc[:, j] for j, c in enumerate(dm.channel_names)}
