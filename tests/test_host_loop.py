@@ -13,6 +13,11 @@ from harness.runup.simulation import fmu_outputs, simulate
 from conftest import DEFAULT_MODEL
 
 
+def _no_excitation_figures(*args, **kwargs):
+    """The job's excitation-figure piece, none drawn (module level: the job's workers get it pickled)."""
+    return []
+
+
 @pytest.fixture(params=["C", "Python"])
 def loop(request, monkeypatch):
     """Both loops: the compiled one (host_loop.c) and the Python one it falls back to without a compiler."""
@@ -58,10 +63,15 @@ def test_a_refused_input_stops_the_run_where_it_was_refused(fmus, model, loop):
 
 
 @pytest.mark.slow
-def test_a_short_main_job_gives_the_same_results_through_both_fmu_kinds(fmus, tmp_path, no_figures):
+def test_a_short_main_job_gives_the_same_results_through_both_fmu_kinds(fmus, tmp_path, no_figures, monkeypatch):
     """``reducer runup --fmu`` with the native and the pythonfmu FMU of the default model, through the
     same host loop: every order cut's maxima and peaks agree to 1e-12 and the files hold the same samples
-    (float32: to its rounding). The figures are not drawn (conftest.no_figures): the claim is the numbers."""
+    (float32: to its rounding). The figures are not drawn (conftest.no_figures): the claim is the numbers.
+    Nor are the excitation figures computed (their contact analyses: ~1.6 CPU-s a job): they are the
+    model's, read from neither FMU's run."""
+    from harness.runup import report
+
+    monkeypatch.setattr(report, "excitation_figures", _no_excitation_figures)
     summaries, npz = {}, {}
     for kind in ("native", "python"):
         out = tmp_path / kind

@@ -3,8 +3,6 @@ against the steady state (the accuracy the default duration promises) and the fi
 docs/usage.md states."""
 import json
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -16,11 +14,15 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="module")
 def default_run(tmp_path_factory, repo_fmu_cache):
-    """The job in the repository, whose FMU cache holds the session's FMU (conftest.repo_fmu_cache)."""
+    """The job in the repository, whose FMU cache holds the session's FMU (conftest.repo_fmu_cache):
+    the command's own entry point (harness.cli.main) in this process, which has imported what the
+    job imports (a new interpreter would spend ~1.7 CPU-s importing them again)."""
+    from harness.cli import main
+
     out = tmp_path_factory.mktemp("runup_default") / "out"
-    p = subprocess.run([sys.executable, "-m", "harness.cli", "runup", str(DEFAULT_MODEL), "--out", str(out), "--quiet"],
-                       capture_output=True, text=True, timeout=3600, cwd=ROOT)
-    assert p.returncode == 0, p.stderr[-3000:]
+    with pytest.MonkeyPatch.context() as mp:
+        mp.chdir(ROOT)
+        assert main(["runup", str(DEFAULT_MODEL), "--out", str(out), "--quiet"]) == 0
     files = {f.relative_to(out).as_posix(): f.stat().st_size for f in out.rglob("*") if f.is_file()}
     return json.loads((out / "resonances.json").read_text()), files
 

@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from harness.cli import main
-from harness.runup.fmu_model import modal_table
 
 from conftest import DEFAULT_MODEL
 
@@ -39,7 +38,8 @@ def test_bad_options_are_refused_before_any_simulation(tmp_path, capsys, repo_fm
 
 
 @pytest.mark.slow
-def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_path, model, repo_fmu_cache):
+def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_path, model, default_modes,
+                                                                            repo_fmu_cache):
     from harness.output import nvh_files
 
     out = tmp_path / "runup"
@@ -58,7 +58,8 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
     from harness.runup.fmu_model import fmu_dynamic_model
     from harness.runup.ramp import model_channels
 
-    nat, _, zeta = modal_table(model)
+    res, zeta = default_modes["modes"]  # = harness.runup.fmu_model.modal_table(model)
+    nat = res.frequencies_hz
     # the default: the adaptive profile of this sub-range, from the FMU's own model
     dm_fmu, _ = fmu_dynamic_model(summary["fmu"], model)
     _, t_of = sweep.adaptive_profile(dm_fmu, 23, model_channels(model), rpm_from, rpm_to, 50.0, 2.0, step_size=2e-5)
@@ -143,7 +144,7 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
 
 
 @pytest.mark.slow
-def test_waviness_raises_the_waviness_orders_not_the_mesh_order(model, default_tables, core_lib):
+def test_waviness_raises_the_waviness_orders_not_the_mesh_order(model, default_tables, default_modes, core_lib):
     """Raising the pinion waviness from 2.5 to 10 um (the study's range) raises every tracked waviness
     order that stands above the run-up's floor at least 2x, while order 23 changes less than 20 %:
     the default run-up's sweep rate and analysis through the FMU's physics in-process (stepped by the
@@ -151,7 +152,9 @@ def test_waviness_raises_the_waviness_orders_not_the_mesh_order(model, default_t
     crosses the 954-1118 Hz modes). Both cases at the reducer's own static misalignment (the default
     tables'): it depends on the structure and torque only, not on the surface errors
     (reducer_fmu.fmu.configuration._misalignments); without it the pinion's lead-slope correction acts
-    as an uncorrected 3.7 um misalignment on the 10 um case alone."""
+    as an uncorrected 3.7 um misalignment on the 10 um case alone. The waviness is a surface error:
+    the structure and its modes are the default model's (conftest.default_modes, bit for bit what
+    each build would compute, computed once)."""
     from core_runup import simulate_on_core
     from harness.orders import model_orders
     from harness.runup import ramp as runup, job as runup_job
@@ -160,7 +163,8 @@ def test_waviness_raises_the_waviness_orders_not_the_mesh_order(model, default_t
     from reducer_fmu.model.schema import with_overrides
 
     tracked = model_orders.tracked_orders(model)
-    nat, _, zeta = modal_table(model)
+    res, zeta = default_modes["modes"]  # = harness.runup.fmu_model.modal_table(model)
+    nat = res.frequencies_hz
     duration = runup.default_duration(nat, zeta, 23, 600, 6000, revs_per_block=runup_job.CUT_REVS) * 600 / 5400
     sig = runup.input_signal(2400.0, 3000.0, duration, 50.0, 51200.0)
     maxima = {}
@@ -171,7 +175,7 @@ def test_waviness_raises_the_waviness_orders_not_the_mesh_order(model, default_t
             coast_misalignment_um=default_tables["coast_misalignment_um"])
         # the TE channel alone: the claim is the waviness's path through the transmission error (with
         # the load-centre and friction channels on, order 24 of the reducer form rises 1.7x, not 2x)
-        dm = dynamics.build_dynamic_model(m, tables, channels=("te",))
+        dm = dynamics.build_dynamic_model(m, tables, channels=("te",), **default_modes)
         ana = runup_job.analyse(simulate_on_core(core_lib, dm, sig), tracked, "rms", 51200.0, False,
                                 band_hz=3000.0)
         sections = runup_job.order_sections(ana, nat[:dm.n_modes], [""] * dm.n_modes)

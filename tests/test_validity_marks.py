@@ -11,6 +11,11 @@ from harness.output import validity as v
 from conftest import DEFAULT_MODEL
 
 
+def _no_excitation_figures(*args, **kwargs):
+    """The job's excitation-figure piece, none drawn (module level: the job's workers get it pickled)."""
+    return []
+
+
 def test_flagged_spans_are_the_contiguous_flagged_stretches():
     x = np.array([0.0, 1.0, 2.0, 3.0, 4.0, 5.0])
     assert v.flagged_spans(x, [0, 1, 1, 0, 0, 1]) == [(0.5, 2.5), (4.5, 5.0)]
@@ -79,11 +84,16 @@ def test_banner_and_terminal_line_say_where_and_why():
 
 
 @pytest.mark.slow
-def test_a_flagged_runup_shades_every_plot_and_says_so(tmp_path, saved, capsys):
+def test_a_flagged_runup_shades_every_plot_and_says_so(tmp_path, saved, capsys, monkeypatch):
     """10 N.m: the default tables' contact-loss column, flagged at every speed. Every PNG of the run
     (order cuts, map, Campbell, channel cuts) has the shading; the report opens with the banner;
-    the terminal's last line is the warning."""
+    the terminal's last line is the warning. The excitation figures (the contact analysis at the
+    run's torque and two speeds: ~1.6 CPU-s, plotted over the roll angle, not the run's speed) are
+    not computed."""
     from harness.cli import main
+    from harness.runup import report
+
+    monkeypatch.setattr(report, "excitation_figures", _no_excitation_figures)
 
     out = tmp_path / "runup"
     assert main(["runup", str(DEFAULT_MODEL), "--out", str(out), "--torque", "10", "--rpm-from", "2400",
