@@ -16,7 +16,7 @@ import numpy as np
 from .forced_response import initial_state, outputs, propagator
 from .input_checks import check_inputs
 from .modal_model import STATE_SIZE_FIXED, DynamicModel
-from .table_lookup import _all_windows, _columns, _table_at
+from .table_lookup import _columns_of
 
 
 def only_channel(dm: DynamicModel, channel: str) -> DynamicModel:
@@ -37,12 +37,12 @@ def only_channel(dm: DynamicModel, channel: str) -> DynamicModel:
 def simulate_channels(dm: DynamicModel, speed, torque, h: float) -> dict:
     """Seat accelerations of each channel that is on, each channel alone: ``{channel: (n+1, 12)}``.
 
-    One pass: a modal state per channel, all propagated by one product per step with the
-    matrix of :func:`simulate` (each channel's state sees only its own columns). The model
+    One pass: a modal state per channel, all propagated with the matrix of :func:`simulate`
+    (each channel's state sees only its own columns). The model
     is linear in the channels, so the responses add up to that of ``dm`` (to rounding) and
     give each channel's share of the seat response. Rows as :func:`simulate`.
     """
-    # the decomposition is the linear model's (a nonlinear-mesh dm carries it too): its one-matrix step
+    # the decomposition is the linear model's (a nonlinear-mesh dm carries it too): its step
     dm = dataclasses.replace(dm, mesh_model="linear")
     speed = np.asarray(speed, dtype=float)
     torque = np.broadcast_to(np.asarray(torque, dtype=float), speed.shape)
@@ -50,7 +50,6 @@ def simulate_channels(dm: DynamicModel, speed, torque, h: float) -> dict:
     n, m1, n_ch = dm.n_modes, prop.m + 1, len(dm.channel_names)
     # rows of the input vector that belong to each channel: TE's m + 1, then each column's
     owner = ["te"] + list(dm.x_channel)
-    Z = np.zeros((2 * n + m1 * (1 + dm.n_x), n_ch))
     X = np.zeros((2 * n, n_ch))
     acc = np.empty((len(speed) + 1, n_ch, 12))
     for j, c in enumerate(dm.channel_names):
@@ -58,30 +57,47 @@ def simulate_channels(dm: DynamicModel, speed, torque, h: float) -> dict:
         x0 = initial_state(alone, float(speed[0]), float(torque[0]))
         X[:, j] = x0[STATE_SIZE_FIXED:]
         acc[0, j] = outputs(alone, propagator(alone, h), x0, float(speed[0]), float(torque[0]))[:12]
-    phi = 0.0
     slot = {c: j for j, c in enumerate(dm.channel_names)}
+    own = [slot.get(name) for name in owner]  # each table column's channel state (None: that channel is off)
     # H's state block is the per-mode 2x2 transition (forced_response.propagator: 4 n of its (2 n)^2
-    # entries): applied per mode, with the input columns and the 12 seat rows as products, it is the
-    # one-matrix step's map at a sixth of its cost (the dense product read all of H every step); the
-    # sums run in another order (results to rounding, ~1e-16 of the largest)
+    # entries) and the inputs do not depend on the state: the inputs' part of the new states and of
+    # the seat rows are products over a block of steps, and only the per-mode transition runs step by
+    # step. The one-matrix step's map at a fifth of its cost (the dense product read all of H every
+    # step); the sums run in another order (results to rounding, ~1e-15 of the largest)
     H, n2 = prop.H, 2 * n
     t11, t12 = np.diagonal(H[:n, :n])[:, None].copy(), np.diagonal(H[:n, n:n2])[:, None].copy()
     t21, t22 = np.diagonal(H[n:n2, :n])[:, None].copy(), np.diagonal(H[n:n2, n:n2])[:, None].copy()
-    H_in, H_acc = np.ascontiguousarray(H[:n2, n2:]), np.ascontiguousarray(H[n2:n2 + 12])
-    U = Z[n2:]
-    for k, (s_, T_) in enumerate(zip(speed, torque)):
-        check_inputs(dm, float(s_), float(T_))
-        rows, w = _columns(dm, float(T_), float(s_))
-        angles = phi + (float(s_) * prop.h / prop.m) * dm.sub_steps[:m1]
-        cols = list(_all_windows(dm, angles, rows, w)) if dm.n_x else [_table_at(dm, dm.dste_t, angles, rows, w)]
-        Z[:n2] = X
-        for c, (name, u) in enumerate(zip(owner, cols)):
-            if name in slot:
-                Z[n2 + c * m1:n2 + (c + 1) * m1, slot[name]] = u
-        acc[k + 1] = (H_acc @ Z).T
-        eta, vel = X[:n], X[n:]
-        X = H_in @ U
-        X[:n] += t11 * eta + t12 * vel
-        X[n:] += t21 * eta + t22 * vel
-        phi = float(angles[-1])
+    H_in, H_ax, H_au = H[:n2, n2:], H[n2:n2 + 12, :n2], H[n2:n2 + 12, n2:]
+    table = dm.x_t if dm.n_x else dm.dste_t[:, None, :]  # (columns, STE + further, angle), as _all_windows reads
+    # each step's sub-step angles from the pinion angle at its start (a running sum, as step by step)
+    inc = (speed * prop.h / prop.m)[:, None] * dm.sub_steps[:m1]
+    phi = np.concatenate(([0.0], np.cumsum(inc[:-1, -1])))
+    block = 2048
+    for k0 in range(0, len(speed), block):
+        k1 = min(len(speed), k0 + block)
+        for s_, T_ in zip(speed[k0:k1].tolist(), torque[k0:k1].tolist()):
+            check_inputs(dm, s_, T_)
+        rows, w = _columns_of(dm, torque[k0:k1], speed[k0:k1])  # (K, 4) each
+        angles = phi[k0:k1, None] + inc[k0:k1]
+        a0 = np.fmod(angles[:, 0], dm.period) / dm.d_angle
+        i0 = a0.astype(np.intp)
+        rel = (angles - angles[:, :1]) / dm.d_angle + (a0 - i0)[:, None]
+        j = rel.astype(np.intp)
+        at = i0[:, None] + j  # (K, m1): the table position below each sub-step angle
+        lo = np.einsum("kc,kcmx->kmx", w, table[rows[:, :, None], :, at[:, None, :]])
+        hi = np.einsum("kc,kcmx->kmx", w, table[rows[:, :, None], :, at[:, None, :] + 1])
+        u = lo + (rel - j)[:, :, None] * (hi - lo)  # (K, m1, 1 + n_x)
+        U = np.zeros((k1 - k0, m1 * len(owner), n_ch))
+        for c, j_ in enumerate(own):
+            if j_ is not None:
+                U[:, c * m1:(c + 1) * m1, j_] = u[:, :, c]
+        G = H_in @ U  # (K, 2 n, n_ch): the inputs' part of each new state
+        states = np.empty((k1 - k0, n2, n_ch))
+        for i in range(k1 - k0):
+            states[i] = X
+            eta, vel = X[:n], X[n:]
+            X = G[i]
+            X[:n] += t11 * eta + t12 * vel
+            X[n:] += t21 * eta + t22 * vel
+        acc[k0 + 1:k1 + 1] = (H_ax @ states + H_au @ U).transpose(0, 2, 1)
     return {c: acc[:, j] for j, c in enumerate(dm.channel_names)}

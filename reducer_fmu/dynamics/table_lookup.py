@@ -51,6 +51,28 @@ def _columns(dm, torque: float, speed: float):
     return rows, np.array([(1 - wt) * (1 - ws), (1 - wt) * ws, wt * (1 - ws), wt * ws])
 
 
+def _axis_weights_of(axis: tuple, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_axis_weights` of each of ``values``."""
+    v = np.asarray(values, dtype=float)
+    if len(axis) == 1:
+        return np.zeros(v.shape, dtype=np.intp), np.zeros(v.shape)
+    a = np.asarray(axis, dtype=float)
+    i = np.clip(np.searchsorted(a, v, side="right") - 1, 0, len(a) - 2)
+    w = (v - a[i]) / (a[i + 1] - a[i])
+    below, above = v <= a[0], v >= a[-1]
+    return np.where(below, 0, np.where(above, len(a) - 2, i)), np.where(below, 0.0, np.where(above, 1.0, w))
+
+
+def _columns_of(dm, torque: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_columns` of each operating point: rows and weights, (n, 4) each."""
+    it, wt = _axis_weights_of(dm.torque_axis, torque)
+    isp, ws = _axis_weights_of(dm.speed_axis, speed)
+    ns = len(dm.speed_axis)
+    i1, s1 = np.minimum(it + 1, len(dm.torque_axis) - 1), np.minimum(isp + 1, ns - 1)
+    rows = np.stack([it * ns + isp, it * ns + s1, i1 * ns + isp, i1 * ns + s1], axis=1)
+    return rows, np.stack([(1 - wt) * (1 - ws), (1 - wt) * ws, wt * (1 - ws), wt * ws], axis=1)
+
+
 def _table_at(dm, table_t: np.ndarray, angles: np.ndarray, cols, weights) -> np.ndarray:
     """Table value at ``angles`` (increasing from ``angles[0]``): periodic-linear in angle,
     bilinear in (torque, speed).
