@@ -4,7 +4,7 @@ The dynamic model (:mod:`reducer_fmu.dynamics.forced_response`) is linear in its
 (docs/excitation.md), so its response is the sum of the responses to each channel
 alone. :func:`only_channel` gives the model driven by one channel (same modes, tables
 and propagation); :func:`simulate_channels` propagates one modal state per channel in a
-single pass with the model's own one-matrix step, for the channel shares of a run.
+single pass with the model's own step matrix, for the channel shares of a run.
 Units as :mod:`reducer_fmu.dynamics.forced_response` (SI; accelerations m/s2).
 """
 from __future__ import annotations
