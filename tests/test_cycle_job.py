@@ -261,11 +261,11 @@ def test_a_flagged_cycle_names_every_order_and_shades_every_plot(tmp_path, pytho
 @pytest.mark.slow
 def test_shipped_trace_by_default(tmp_path, fmu_cache, no_figures):
     # the default FMU's parameters: the default model's nonlinear mesh, no --mesh-model (issue 21); the
-    # claim is the events and the contact, not the figures (conftest.no_figures). The native FMU: the
-    # pythonfmu one gives these 100000 steps' outputs bit for bit (0.0 difference on every channel,
-    # 2026-12-22) at 1.3x the CPU; the linear runs above take the pythonfmu FMU through the job
+    # claim is the events and the contact, not the figures (conftest.no_figures). The job's default
+    # kind (pythonfmu): the only test of the nonlinear cycle through it (the native FMU gives these
+    # 100000 steps' outputs bit for bit, 0.0 on every channel, 2026-12-22, at 0.78x the CPU)
     out = tmp_path / "cycle"
-    assert main(["cycle", "--fmu", str(_kind_fmu(fmu_cache, "native")), "--input", str(ROOT / "models" / "drive_cycle.csv"),
+    assert main(["cycle", "--fmu", str(_kind_fmu(fmu_cache, "python")), "--input", str(ROOT / "models" / "drive_cycle.csv"),
                  "--out", str(out), "--quiet"]) == 0
     s = json.loads((out / "summary.json").read_text())
     assert s["mesh_model"] == "nonlinear"
