@@ -3,6 +3,7 @@ long in-process run-ups: :func:`harness.runup.ramp.simulate_in_process`'s record
 core instead of the numpy step (equal to 1e-12: tests/test_native_core.py; ~100x cheaper per step)."""
 import numpy as np
 
+from harness.runup.ramp import runup_record
 from reducer_fmu.fmu.native import binding as native_core, resource as core_resource
 
 
@@ -15,11 +16,4 @@ def simulate_on_core(core_lib, dm, signal: np.ndarray, outputs=None) -> np.ndarr
                                            float(t[1] - t[0]))
     finally:
         core.close()
-    names = dm.output_names
-    outputs = tuple(dm.acc_names) if outputs is None else tuple(outputs)
-    res = np.zeros(times.size, dtype=[("time", float), ("motor_speed", float)] + [(n, float) for n in outputs])
-    res["time"] = times
-    res["motor_speed"] = signal["motor_speed"]
-    for n in outputs:
-        res[n] = y[:, names.index(n)]
-    return res
+    return runup_record(dm, signal, times, y, outputs)

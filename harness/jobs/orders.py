@@ -100,7 +100,7 @@ def run(args) -> int:
         return 2
     from reducer_fmu.dynamics import forced_response as dynamics
     from harness.output.workers import Workers
-    from harness.runup.report import _plot as draw  # by name: harness.orders.plots.<name>, looked up where it draws
+    from harness.runup.report import order_plot as draw  # harness.orders.plots.<name>, imported where it draws
 
     # the PNGs (about 1 CPU-s each) in forked processes, in parallel; each imports matplotlib and makes its
     # grid of panels while this process builds the modal model and solves (0.5-1 s off the PNGs' start)

@@ -24,7 +24,7 @@ import lazy_loader
 __getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
     "ramp": ["CHANNELS", "OptionError", "check_options", "default_duration", "mode_rule_constant",
              "input_signal",
-            "simulate_in_process", "resonance_table", "format_resonance_table", "model_channels"],
+            "simulate_in_process", "runup_record", "resonance_table", "format_resonance_table", "model_channels"],
     "settings": ["DEFAULT_SAMPLE_RATE"],
     "fmu_cache": ["cached_fmu"],
     "simulation": ["simulate"],

@@ -285,8 +285,14 @@ def simulate_in_process(dm, signal: np.ndarray, outputs=None) -> np.ndarray:
     from reducer_fmu.dynamics import forced_response as dynamics
 
     t = signal["time"]
-    h = float(t[1] - t[0])
-    times, y, _ = dynamics.simulate(dm, signal["motor_speed"][:-1], signal["motor_torque"][:-1], h)
+    times, y, _ = dynamics.simulate(dm, signal["motor_speed"][:-1], signal["motor_torque"][:-1], float(t[1] - t[0]))
+    return runup_record(dm, signal, times, y, outputs)
+
+
+def runup_record(dm, signal: np.ndarray, times: np.ndarray, y: np.ndarray, outputs=None) -> np.ndarray:
+    """The structured array of :func:`simulate_in_process` from a stepped run-up: ``times`` and the
+    outputs ``y`` (one column per ``dm.output_names``) of ``signal``'s inputs; ``outputs`` default to
+    the acceleration channels."""
     names = dm.output_names
     outputs = tuple(dm.acc_names) if outputs is None else tuple(outputs)
     res = np.zeros(times.size, dtype=[("time", float), ("motor_speed", float)] + [(n, float) for n in outputs])

@@ -125,7 +125,7 @@ def plotted_orders(ana, plots: str = "all") -> list[int]:
     return key_orders(ana.tracked, ana.cut.amplitude if ana.steady is None else ana.steady.amplitude)
 
 
-def _plot(name: str, *args, **kwargs):
+def order_plot(name: str, *args, **kwargs):
     """``harness.orders.plots.<name>(*args, **kwargs)``, imported where it draws (a worker): the job's own
     process needs no matplotlib."""
     from harness.orders import plots as order_plots
@@ -164,7 +164,7 @@ def write_plots(out: Path, ana, summary: dict, db_range=None, shared_y: bool = F
         limited = peak_limits(sec, ana.peaks[k]) if sec else None
         note = order_note(sec) if sec else None
         path = out / f"order_cut_{tr.order:g}.png"
-        draw(_plot, "plot_order_cuts", path, ana.cut.rpm, a, labels, tr.order, scaling=summary["scaling"],
+        draw(order_plot, "plot_order_cuts", path, ana.cut.rpm, a, labels, tr.order, scaling=summary["scaling"],
              peaks=ana.peaks[k], steady=steady, record_rpm=ana.cut.record_rpm, ylim=ylim, maxima=ana.maxima[k],
              title=f"Order {tr.order:g} ({tr.label}) of the housing accelerations, {scaling}, {filt}",
              outside=outside, limited=limited, order_note=note)
@@ -181,7 +181,7 @@ def write_plots(out: Path, ana, summary: dict, db_range=None, shared_y: bool = F
     o_axis, m_rpm, omap = ana.map
     map_label = channel_label(ana.map_channel)
     path = out / "order_map.png"
-    draw(_plot, "plot_order_map", path, o_axis, m_rpm, omap, scaling=summary["scaling"],
+    draw(order_plot, "plot_order_map", path, o_axis, m_rpm, omap, scaling=summary["scaling"],
          channel_label=f"housing {map_label}", tracked=ana.tracked, db_range=db_range,
          record_rpm=ana.cut.record_rpm, outside=outside)
     figures.append((path, (
@@ -193,7 +193,7 @@ def write_plots(out: Path, ana, summary: dict, db_range=None, shared_y: bool = F
     f, c_rpm, camp = ana.campbell
     modes = [m for m in summary["modes"] if m["integrated"] and m["frequency_hz"] <= ana.band_hz]
     path = out / "campbell.png"
-    draw(_plot, "plot_campbell", path, f, c_rpm, camp, natural_freqs_hz=[m["frequency_hz"] for m in modes],
+    draw(order_plot, "plot_campbell", path, f, c_rpm, camp, natural_freqs_hz=[m["frequency_hz"] for m in modes],
          mode_numbers=[m["mode"] for m in modes], tracked=ana.tracked,
          scaling=summary["scaling"], channel_label=f"housing {map_label}", max_frequency_hz=ana.band_hz,
          db_range=db_range, outside=outside)
