@@ -56,7 +56,7 @@ def test_a_native_doe_worker_writes_the_resource_only_for_other_build_constants(
     from harness.doe import worker
 
     written = []
-    monkeypatch.setattr(native_build, "rewrite_resource", lambda unzip_dir, model, tables=None, reuse=None: written.append(model))
+    monkeypatch.setattr(native_build, "rewrite_resource", lambda unzip_dir, model, tables=None: written.append(model))
     fmu = worker.FmuSource.of(fmus["native"])
     inst = worker._Instance(*worker._local_fmu(fmu, None), "resource_key_test")
     spec = worker.RunSpec("a", (), (("mesh_damping_ratio", 0.08),), 460.0, 50.0, 2e-5, 0, 1, ("dte",))

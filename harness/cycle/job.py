@@ -107,12 +107,6 @@ def check_mesh(trace: drive_trace.Trace, model, mesh_model: str) -> None:
                                      f"true, --mesh-model nonlinear), which goes through zero torque")
 
 
-def file_mesh_model(model) -> str:
-    """The mesh model an FMU built from ``model`` starts with (its [mesh] model; linear without one)."""
-    mesh = getattr(model, "mesh", None)
-    return "nonlinear" if mesh is not None and mesh.model == "nonlinear" else "linear"
-
-
 def fmu_variables(fmu) -> dict:
     """``{name: start}`` of the FMU's variables (start None where it has none)."""
     import fmpy
@@ -202,7 +196,7 @@ def run(args) -> int:
         if fmu is not None:
             check_mesh(trace, model, mesh_start(fmu_variables(fmu), args.mesh_model)[1])
         else:
-            check_mesh(trace, model, args.mesh_model or file_mesh_model(model))
+            check_mesh(trace, model, args.mesh_model or model.mesh_model)
         if not args.sample_rate > 0:
             raise OptionError(f"--sample-rate must be > 0 Hz, got {args.sample_rate:g}")
         sig = drive_trace.resample(trace, args.sample_rate)

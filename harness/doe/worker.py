@@ -134,7 +134,6 @@ _INSTANCES: dict[tuple[str, int], "_Instance"] = {}
 _ABANDONED: list = []  # instances after fmi2Error/Fatal: never freed (pythonfmu would crash)
 _TEMP_DIRS: list[str] = []
 _RESOURCE_LOCK = threading.Lock()  # native FMUs: rewriting the resource file and instantiating
-_RESOURCE_REUSE: dict[str, dict] = {}  # extracted native FMU -> rewrite_resource's reuse (its structure's parts)
 
 
 def _cleanup() -> None:
@@ -271,8 +270,7 @@ class _Instance:
             # file between this write and this instantiation (which reads it)
             with _RESOURCE_LOCK:
                 try:
-                    rewrite_resource(self.unzip_dir, with_overrides(base, **overrides) if overrides else base,
-                                     reuse=_RESOURCE_REUSE.setdefault(self.unzip_dir, {}))
+                    rewrite_resource(self.unzip_dir, with_overrides(base, **overrides) if overrides else base)
                 except Exception as exc:  # noqa: BLE001 - a bad parameter set fails this run only
                     raise RunFailed(f"native resource for {dict(constants)}: {exc}") from None
                 self.slave.freeInstance()

@@ -143,6 +143,7 @@ MODELS = LRU()  # (model hash, tables key, cutoff, gain, channels) -> DynamicMod
 STRUCTURES = LRU()  # structure key -> assembled Structure (surface errors do not enter it)
 MODES = LRU()  # structure key -> (modal analysis, damping ratios) of the structure (configuration.dynamic_model)
 MISALIGNMENTS = LRU()  # (structure key, table torques, flank) -> mesh misalignment, um (configuration._misalignments)
+DAMPING_BASES = LRU()  # (structure key, cut-off) -> a native resource's damping basis (native_build.rewrite_resource)
 
 _STRUCTURE_KEYS = frozenset(name for name, _ in STRUCTURE_TABLES + DYNAMICS_TABLES)
 

@@ -104,8 +104,9 @@ def excitation_tables(m, base, resources, changed: list, operating_point: bool, 
 
 def _misalignments(m, base, bundled) -> dict:
     """Both flanks' mesh misalignment (um per table torque) of ``m``'s structure, as the keyword
-    arguments of the table builds: the bundled tables' when the structure is the bundled model's,
-    else its static solve, once per structural model and flank in the process.
+    arguments of the table builds: the ``bundled`` tables' when the structure is the bundled model's
+    ``base`` (``bundled`` None: no such tables), else its static solve, once per structural model and
+    flank in the process.
 
     They depend on the structure and the torques only, not on the surface errors (a DOE run's
     factors), and each static solve (nonlinear bearings at every table torque) cost ~5 - 30 s per run before.
@@ -113,7 +114,7 @@ def _misalignments(m, base, bundled) -> dict:
     from reducer_fmu.structure.loaded_tables import mesh_misalignment_um
 
     key = fmu_bundle.structure_key(m)
-    same = (key == fmu_bundle.structure_key(base)
+    same = (bundled is not None and key == fmu_bundle.structure_key(base)
             and np.array_equal(np.asarray(bundled["torque"]), np.asarray(m.tables.torque, dtype=float)))
     out = {}
     for name, flank in (("misalignment_um", "drive"), ("coast_misalignment_um", "coast")):

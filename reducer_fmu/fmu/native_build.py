@@ -114,7 +114,7 @@ def native_model(m, tables: dict, channels=mesh_forces.CHANNELS, structure=None,
     when the model can have it, so ``nonlinear_mesh`` is tunable; else the linear one.
 
     The linear numbers are the same in both (the mesh-input data are added to the linear
-    model); the resource's start mesh model is the model file's (:func:`mesh_model_of`).
+    model); the resource's start mesh model is the model file's (``Model.mesh_model``).
     ``structure``, ``modes``: the model's, when known (as ``build_dynamic_model`` takes them).
     """
     try:
@@ -122,12 +122,6 @@ def native_model(m, tables: dict, channels=mesh_forces.CHANNELS, structure=None,
                                             structure=structure, modes=modes)
     except ValueError:  # e.g. the study form: no driveline for the motor torque
         return dynamics.build_dynamic_model(m, tables, channels=channels, structure=structure, modes=modes)
-
-
-def mesh_model_of(m) -> str:
-    """The model file's ``[mesh] model`` ("linear" without the table)."""
-    mesh = getattr(m, "mesh", None)
-    return mesh.model if mesh is not None else "linear"
 
 
 def build_native_fmu(model_path, out_dir="dist", tables: dict | None = None, progress=None,
@@ -167,7 +161,7 @@ def build_native_fmu(model_path, out_dir="dist", tables: dict | None = None, pro
         say(f"compiled binaries/linux64/{iface.MODEL_IDENTIFIER}.so: {time.perf_counter() - t0:.2f} s")
         core_resource.write_core_resource(dm, stage / "resources" / core_resource.RESOURCE_NAME, guid=guid,
                                           variables=vs, damping=core_resource.damping_basis(m, dm),
-                                          mesh_model=mesh_model_of(m))
+                                          mesh_model=m.mesh_model)
         model_name = copy_model_file(m, model_path, stage / "resources" / "model")
         info = {"kind": "native", "model_identifier": iface.MODEL_IDENTIFIER, "guid": guid, "model_hash": m.hash,
                 "model_name": m.meta.name, "model_file": f"model/{model_name}", "package_digest": digest,
@@ -188,62 +182,43 @@ def build_native_fmu(model_path, out_dir="dist", tables: dict | None = None, pro
     return target
 
 
-def rewrite_resource(unzip_dir, model, tables: dict | None = None, reuse: dict | None = None) -> Path:
+def rewrite_resource(unzip_dir, model, tables: dict | None = None) -> Path:
     """Write the resource file of ``model`` (e.g. other surface errors) into an extracted native FMU.
 
     The variable list and GUID stay the build's (same interface); the constants' values,
-    tables and modes become ``model``'s. No recompiling.
-
-    ``reuse``: a dict the caller keeps between calls (a DOE worker's). What the resource takes from
-    the structure alone (the structure, its modes, both flanks' static misalignment, the damping
-    basis: ~70 % of a call) is computed into it once per :func:`reducer_fmu.fmu.bundle.structure_key`,
-    the model without its surface errors, which the structure does not read (the pythonfmu slave's
-    caches rest on the same key), and taken from it by the later calls: the same numbers.
+    tables and modes become ``model``'s. No recompiling. What the resource takes from the
+    structure alone (the structure, its modes, both flanks' static misalignment, the damping
+    basis: ~70 % of a call) is computed once per structural model in the process, in
+    :mod:`reducer_fmu.fmu.bundle`'s caches (keyed by :func:`reducer_fmu.fmu.bundle.structure_key`,
+    the model without its surface errors), which the pythonfmu slave's rebuilds use too: a DOE
+    worker's later calls compute only the tables and modal model of their surface errors.
     """
     unzip_dir = Path(unzip_dir)
     info = json.loads((unzip_dir / "resources" / BUILD_INFO).read_text(encoding="utf-8"))
     if info.get("kind") != "native":
         raise ValueError(f"{unzip_dir} is not an extracted native reducer FMU")
-    if reuse is None:
-        if tables is None:
-            from reducer_fmu.structure import loaded_tables  # the reducer's own misalignment
-
-            tables = loaded_tables.build_tables(model)
-        dm = native_model(model, tables)
-        damping = core_resource.damping_basis(model, dm)
-    else:
-        dm, damping, tables = _reusing_structure(model, tables, reuse)
+    dm, damping, tables = _resource_model(model, tables)
     vs = iface.variables(model, dm, tables["speed"], tables["torque"], kind="native")
     target = unzip_dir / "resources" / info["resource_file"]
     core_resource.write_core_resource(dm, target, guid=info["guid"], variables=vs,
-                                      damping=damping, mesh_model=mesh_model_of(model))
+                                      damping=damping, mesh_model=model.mesh_model)
     return target
 
 
-def _reusing_structure(model, tables, reuse: dict) -> tuple:
+def _resource_model(model, tables) -> tuple:
     """``(modal model, damping basis, tables)`` of ``model`` for :func:`rewrite_resource`, its structure's
-    parts from ``reuse`` (computed into it for a new structure key), as the call without it computes them."""
-    from threadpoolctl import threadpool_limits
-
+    parts from the process caches: the numbers the same as computed afresh."""
     from reducer_fmu.dynamics.modal_model import structure_modes
-    from reducer_fmu.fmu.bundle import structure_key
     from reducer_fmu.structure import loaded_tables
-    from reducer_fmu.structure.assembly import build_structure
 
-    key = structure_key(model)
-    if reuse.get("key") != key:
-        reuse.clear()
-        with threadpool_limits(limits=1, user_api="blas"):  # as loaded_tables and build_dynamic_model build it
-            st = build_structure(model)
-        reuse.update(key=key, structure=st, modes=structure_modes(st))
-    st = reuse["structure"]
+    from . import bundle as fmu_bundle, configuration
+
+    key = fmu_bundle.structure_key(model)
+    st = configuration._cached_structure(model)
+    modes, _ = fmu_bundle.MODES.get_or(key, lambda: structure_modes(st))
     if tables is None:
-        if "misalignment" not in reuse:
-            reuse["misalignment"] = {
-                "misalignment_um": loaded_tables.mesh_misalignment_um(model, None, st),
-                "coast_misalignment_um": loaded_tables.mesh_misalignment_um(model, None, st, flank="coast")}
-        tables = loaded_tables.build_tables(model, structure=st, **reuse["misalignment"])
-    dm = native_model(model, tables, structure=st, modes=reuse["modes"])
-    if "damping" not in reuse:
-        reuse["damping"] = core_resource.damping_basis(model, dm, structure=st)
-    return dm, reuse["damping"], tables
+        tables = loaded_tables.build_tables(model, structure=st, **configuration._misalignments(model, None, None))
+    dm = native_model(model, tables, structure=st, modes=modes)
+    damping, _ = fmu_bundle.DAMPING_BASES.get_or((key, repr(dm.cutoff_hz)),
+                                                 lambda: core_resource.damping_basis(model, dm, structure=st))
+    return dm, damping, tables

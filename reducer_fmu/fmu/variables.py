@@ -268,8 +268,7 @@ def parameter_default(p: Parameter, model) -> float | int | bool:
     if p is PERIODIC_START_STEP:
         return 0.0
     if p is NONLINEAR_MESH:
-        mesh = getattr(model, "mesh", None)
-        return mesh is not None and mesh.model == "nonlinear"
+        return model.mesh_model == "nonlinear"
     if p.boolean:
         return p.name.removeprefix("channel_") in dynamics.enabled_channels(model)
     return 1.0

@@ -69,6 +69,12 @@ class Model:
     raw: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
+    def mesh_model(self) -> str:
+        """The file's ``[mesh] model``, "linear" without the table: the mesh model an FMU built from
+        this model starts with (its ``nonlinear_mesh`` parameter)."""
+        return self.mesh.model if self.mesh is not None else "linear"
+
+    @property
     def hash(self) -> str:
         """SHA-256 (16 hex digits) of the model content, independent of comments and order.
 
