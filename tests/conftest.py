@@ -36,6 +36,19 @@ try:  # numpy already imported by a plugin: limit the loaded BLAS too
 except Exception:  # pragma: no cover - threadpoolctl missing or a non-integer setting
     pass
 
+# Bytecode is written in the tests and the processes they start even where the environment
+# says not to (PYTHONDONTWRITEBYTECODE, set on the project's 2-core machine): else every xdist
+# worker and every job, docs or FMU subprocess compiles the project's ~2.5 MB of Python again
+# and pytest rewrites the 115 test modules again (collect-only of the quick tier 7.2 -> 3.4
+# CPU-s per process once cached). The caches are __pycache__ folders beside the sources (git
+# ignores them; the FMU builds and the bundle hash skip them). REDUCER_FMU_TEST_NO_BYTECODE=1 keeps
+# the environment's choice.
+if os.environ.get("PYTHONDONTWRITEBYTECODE") and not os.environ.get("REDUCER_FMU_TEST_NO_BYTECODE"):
+    import sys
+
+    del os.environ["PYTHONDONTWRITEBYTECODE"]
+    sys.dont_write_bytecode = False
+
 from reducer_fmu.excitation.geometry import pair_geometry
 from reducer_fmu.model.schema import load_model
 
