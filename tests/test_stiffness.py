@@ -7,7 +7,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from scipy.integrate import quad
+from scipy.integrate import quad, quad_vec
 from scipy.optimize import brentq
 
 from reducer_fmu.excitation import stiffness as st
@@ -366,7 +366,7 @@ def test_pair_stiffness_is_eq17_and_zero_outside_path(g, mat):
 
 def test_interpolated_grid_matches_direct(g, mat, phi_rev, n_slices):
     """Each slice = mean of eq. 17 over the part of its contact-line span on the path,
-    checked against scipy quad of the direct formula on a sample of slices."""
+    checked against adaptive quadrature (scipy quad_vec) of the direct formula on a sample of slices."""
     grid = contact_grid(g, phi_rev[:300], n_slices)
     on = grid.in_contact
     half = 0.5 * grid.width * math.tan(g.beta_b)
@@ -376,16 +376,26 @@ def test_interpolated_grid_matches_direct(g, mat, phi_rev, n_slices):
     rng = np.random.default_rng(0)
     sample = np.concatenate([rng.choice(idx, 60, replace=False),
                              idx[(grid.weight.ravel()[idx] < 1.0)][:40]])  # partial slices too
+    # every sampled span at once, split at the pitch point (the friction's kink): piece p is
+    # [a_p, b_p] of slice owner[p], mapped onto [0, 1]
+    a, b, owner = [], [], []
+    for n, j in enumerate(sample):
+        ends = [lo.ravel()[j]] + ([0.0] if lo.ravel()[j] < 0 < hi.ravel()[j] else []) + [hi.ravel()[j]]
+        a += ends[:-1]
+        b += ends[1:]
+        owner += [n] * (len(ends) - 1)
+    a, b, owner = np.array(a), np.array(b), np.array(owner)
     mu_fun = lambda s: 0.05 * np.abs(s) / 4e-3
-    for mu_arg, mu_direct in ((None, lambda s: 0.0), (0.05, lambda s: 0.05), (mu_fun, mu_fun)):
+    for mu_arg, mu_direct in ((None, lambda s: 0.0 * s), (0.05, lambda s: 0.05 + 0.0 * s), (mu_fun, mu_fun)):
         k = st.slice_stiffness_on_grid(g, mat, grid, mu_arg)
         assert np.all(k[~on] == 0.0)
-        for j in sample:
-            f = lambda s: float(sst.slice_pair_stiffness(g, mat, np.array([s]), grid.width,
-                                                        mu=np.array([mu_direct(s)]))[0])
-            ref = quad(f, lo.ravel()[j], hi.ravel()[j], points=[0.0] if lo.ravel()[j] < 0 < hi.ravel()[j] else None,
-                       epsrel=1e-10)[0] / (2 * half)
-            assert k.ravel()[j] == pytest.approx(ref, rel=2e-5)
+
+        def f(x):
+            s = a + (b - a) * x
+            return sst.slice_pair_stiffness(g, mat, s, grid.width, mu=mu_direct(s)) * (b - a)
+
+        ref = np.bincount(owner, quad_vec(f, 0.0, 1.0, epsrel=1e-10)[0]) / (2 * half)
+        np.testing.assert_allclose(k.ravel()[sample], ref, rtol=2e-5)
     # mu given as values on the path grid is the same as the callable
     sp = st.path_positions(g)
     assert np.any(sp == 0.0)
