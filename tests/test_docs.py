@@ -5,6 +5,7 @@ calls scripts/doc_tables/; ``--check --cheap`` reruns the cheap blocks (seconds)
 compares. Slow blocks (run-ups, DOEs, sweeps: minutes) are left to
 ``python scripts/refresh_docs.py`` itself.
 """
+import importlib.util
 import os
 import subprocess
 import sys
@@ -27,7 +28,23 @@ def test_cheap_blocks_of_the_repository_are_current():
     assert r.returncode == 0, f"stale or failing doc blocks (run python scripts/refresh_docs.py --cheap):\n{r.stdout}\n{r.stderr}"
 
 
-def test_check_names_the_file_and_block_of_a_changed_number(tmp_path):
+def _refresh_here(monkeypatch, capsys, *args, cwd):
+    """``refresh_docs.main(args)`` in this process, from ``cwd``: ``(exit code, stdout)``.
+
+    The script's modules are this worker's already (a subprocess would import them again,
+    ~0.8 CPU-s each time); its ``sys.path`` edits are undone afterwards. The command itself, as
+    a user runs it, is :func:`test_cheap_blocks_of_the_repository_are_current`'s."""
+    monkeypatch.chdir(cwd)
+    monkeypatch.setattr(sys, "path", list(sys.path))
+    spec = importlib.util.spec_from_file_location("_refresh_docs_under_test", SCRIPT)
+    script = importlib.util.module_from_spec(spec)
+    monkeypatch.setitem(sys.modules, spec.name, script)  # its dataclasses look their module up
+    spec.loader.exec_module(script)
+    rc = script.main([str(a) for a in args])
+    return rc, capsys.readouterr().out
+
+
+def test_check_names_the_file_and_block_of_a_changed_number(tmp_path, monkeypatch, capsys):
     """One number of a cheap table changed in a copy of a doc: check mode exits 1, names file and block, writes nothing."""
     doc = (ROOT / "docs" / "usage.md").read_text()
     row = "| 70 | waviness pinion q=70 | waviness |"
@@ -35,14 +52,14 @@ def test_check_names_the_file_and_block_of_a_changed_number(tmp_path):
     copy = tmp_path / "usage.md"
     edited = doc.replace(row, "| 71 | waviness pinion q=70 | waviness |", 1)
     copy.write_text(edited)
-    r = _refresh("--check", "--cheap", copy, cwd=tmp_path)
-    assert r.returncode == 1, r.stdout + r.stderr
-    assert "usage.md" in r.stdout and "block 'tracked-orders' (cheap) differs" in r.stdout, r.stdout
-    assert "-| 71 |" in r.stdout and "+| 70 |" in r.stdout, r.stdout  # the diff shows the number
+    rc, out = _refresh_here(monkeypatch, capsys, "--check", "--cheap", copy, cwd=tmp_path)
+    assert rc == 1, out
+    assert "usage.md" in out and "block 'tracked-orders' (cheap) differs" in out, out
+    assert "-| 71 |" in out and "+| 70 |" in out, out  # the diff shows the number
     assert copy.read_text() == edited  # check mode rewrites nothing
     # and without --check the same call puts the generated number back
-    r = _refresh("--cheap", copy, cwd=tmp_path)
-    assert r.returncode == 0, r.stdout + r.stderr
+    rc, out = _refresh_here(monkeypatch, capsys, "--cheap", copy, cwd=tmp_path)
+    assert rc == 0, out
     assert copy.read_text() == doc
 
 
