@@ -200,7 +200,12 @@ def modal_analysis(structure: Structure, n_modes: int | None = None, rigid_tol: 
     MPhi = M @ Phi
     ke = Phi * MPhi  # per-DOF kinetic energy fractions, columns sum to 1
     energy = np.stack([ke[d].sum(axis=0) for d in group_dofs(structure)], axis=1)
-    strain_mesh = np.einsum("im,ij,jm->m", Phi, structure.K_mesh, Phi)
+    # the mesh spring's strain energy over the DOFs it couples only (12 of ~500: the full
+    # three-operand einsum is an n^2 loop per mode, 0.18 CPU-s on the default reducer; the
+    # terms dropped are exact zeros, so the sum differs from the full one in rounding only)
+    K_mesh = structure.K_mesh
+    on = np.flatnonzero(np.any(K_mesh != 0.0, axis=0) | np.any(K_mesh != 0.0, axis=1))
+    strain_mesh = np.einsum("im,ij,jm->m", Phi[on], K_mesh[np.ix_(on, on)], Phi[on])
     mesh = np.where(rigid, 0.0, strain_mesh / np.where(rigid, 1.0, w2))
     se = getattr(structure, "superelement", None)
     elastic = None if se is None else housing_elastic_share(se, Phi)
