@@ -23,7 +23,8 @@ assemblies add the mesh damper's ``C_m`` to it.
 from __future__ import annotations
 
 import numpy as np
-import scipy.linalg
+
+from .eigen import generalized_eigh
 
 
 def modal_ratios(damping, frequencies_hz) -> np.ndarray:
@@ -38,7 +39,7 @@ def modal_ratios(damping, frequencies_hz) -> np.ndarray:
 
 def modal_damping_matrix(K, M, damping, rigid_tol: float = 1e-10):
     """``(C_s, omega, zeta)``: the exact modal damping matrix of (K, M) (module docstring)."""
-    w2, Phi = scipy.linalg.eigh(K, M)
+    w2, Phi = generalized_eigh(K, M)
     rigid = np.abs(w2) < rigid_tol * np.abs(w2).max()
     w = np.sqrt(np.where(rigid, 0.0, np.maximum(w2, 0.0)))
     zeta = np.where(rigid, 0.0, modal_ratios(damping, w / (2 * np.pi)))

@@ -1,7 +1,7 @@
 """Modal analysis of the assembled reducer with the mean mesh stiffness (method.md eq. 39).
 
 ``K phi = w^2 M phi`` is solved by :func:`scipy.linalg.eigh` on the dense symmetric
-pair (K, M) (180 DOF: milliseconds). The modes are mass-normalised,
+pair (K, M) (180 DOF: milliseconds; once per process per pair, :mod:`.eigen`). The modes are mass-normalised,
 ``Phi^T M Phi = I`` and ``Phi^T K Phi = diag(w^2)``; a rigid-body mode (|w^2| below
 ``rigid_tol`` times the largest) is reported at 0 Hz.
 
@@ -23,8 +23,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
+from .eigen import generalized_eigh
 from .global_assembly import Structure
 
 # (label, shaft-or-housing group, local DOF indices)
@@ -188,7 +188,7 @@ def modal_analysis(structure: Structure, n_modes: int | None = None, rigid_tol: 
         Eigenvalues with ``|w^2| < rigid_tol max(w^2)`` are rigid-body modes (0 Hz).
     """
     K, M = structure.K, structure.M
-    w2, Phi = scipy.linalg.eigh(K, M)  # all modes: the largest sets the rigid-mode scale
+    w2, Phi = generalized_eigh(K, M)  # all modes: the largest sets the rigid-mode scale
     rigid = np.abs(w2) < rigid_tol * float(np.abs(w2).max())
     if n_modes is not None:
         w2, Phi, rigid = w2[:n_modes], Phi[:, :n_modes], rigid[:n_modes]
