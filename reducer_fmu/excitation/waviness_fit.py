@@ -56,11 +56,19 @@ class _Detrender:
         return (a2 - mean[self.trace] - self.x[:, None] * slope[self.trace]).reshape(a.shape)
 
 
-def _best_single(B: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Least-squares reduction of ``y @ y`` by each pair of columns (cos_j, sin_j) of ``B`` (n, 2k)."""
+def _pair_sums(B: np.ndarray) -> tuple:
+    """The columns (cos_j, sin_j) of ``B`` (n, 2k) and their sums of squares and products."""
     k = B.shape[1] // 2
     c, s = B[:, :k], B[:, k:]
-    cc, ss, cs = (c * c).sum(0), (s * s).sum(0), (c * s).sum(0)
+    return c, s, (c * c).sum(0), (s * s).sum(0), (c * s).sum(0)
+
+
+def _best_single(B: np.ndarray, y: np.ndarray, sums: tuple | None = None) -> np.ndarray:
+    """Least-squares reduction of ``y @ y`` by each pair of columns (cos_j, sin_j) of ``B`` (n, 2k).
+
+    ``sums``: :func:`_pair_sums` of ``B``, when kept from an earlier call (then ``B`` is unused)."""
+    c, s, cc, ss, cs = _pair_sums(B) if sums is None else sums
+    k = cc.size
     cy, sy = c.T @ y, s.T @ y
     det = cc * ss - cs * cs
     ok = det > 1e-30 * np.maximum(cc * ss, 1e-300)
@@ -82,14 +90,22 @@ def _lstsq(B, y):
     return coef, y - B @ coef
 
 
-def _periodogram(u, y, detrend, q_max, geo):
-    """Least-squares reduction of ``sum y^2`` by one plane wave of each q = 0..q_max (profile points)."""
+def _periodogram(u, y, detrend, q_max, geo, blocks=None):
+    """Least-squares reduction of ``sum y^2`` by one plane wave of each q = 0..q_max (profile points).
+
+    Returns ``(reduction, blocks)``: ``blocks`` are the detrended basis columns and their sums,
+    which depend on the points only; pass them back for another ``y`` on the same points (each
+    component's search repeats the periodogram on the residual)."""
+    if blocks is None:
+        blocks = []
+        for q0 in range(1, q_max + 1, 128):  # blocks of q keep the basis matrix small
+            qs = np.arange(q0, min(q0 + 128, q_max + 1))
+            B = detrend(_basis(u, np.zeros_like(u), qs, np.zeros(qs.size), geo))
+            blocks.append((qs, _pair_sums(B)))
     reduction = np.zeros(q_max + 1)
-    for q0 in range(1, q_max + 1, 128):  # blocks of q keep the basis matrix small
-        qs = np.arange(q0, min(q0 + 128, q_max + 1))
-        B = detrend(_basis(u, np.zeros_like(u), qs, np.zeros(qs.size), geo))
-        reduction[qs] = _best_single(B, y)
-    return reduction
+    for qs, sums in blocks:
+        reduction[qs] = _best_single(None, y, sums)
+    return reduction, blocks
 
 
 def _angle_scan(u, z, y, q, detrend, geo):
@@ -240,8 +256,9 @@ def fit_waviness(tr: Traces, max_components: int = 6, q_max: int | None = None) 
     coef, res = np.zeros(0), y.copy()
     first_periodogram = None
     kept = None
+    blocks = None
     for _ in range(max_components):
-        red = _periodogram(tr.u[prof], res[prof], det_prof, q_max, geo)
+        red, blocks = _periodogram(tr.u[prof], res[prof], det_prof, q_max, geo, blocks)
         red[qs] = 0.0
         if first_periodogram is None:
             first_periodogram = red.copy()
