@@ -73,18 +73,21 @@ def build_inputs(model_path, tables: dict | None, say, channels=None, mesh_model
     """
     model_path = Path(model_path).resolve()
     m = load_model(model_path)
-    if tables is None:
-        t0 = time.perf_counter()
-        # at the reducer's own static misalignment (the study form: none)
-        from reducer_fmu.structure import loaded_tables
-
-        tables = loaded_tables.build_tables(m)
-        say(f"excitation tables for model {m.hash}: {time.perf_counter() - t0:.2f} s")
-    elif str(tables["model_hash"]) != m.hash:
+    if tables is not None and str(tables["model_hash"]) != m.hash:
         raise ValueError(f"tables are for model {tables['model_hash']}, {model_path} is {m.hash}")
     t0 = time.perf_counter()
     try:
         structure = configuration.structure_and_modes(m)  # as the slave computes them
+    except (TypeError, AttributeError, ValueError) as exc:  # a model without the structural tables
+        raise ModelError(f"{model_path}: cannot build the FMU's modal model: {exc}") from None
+    if tables is None:
+        t1 = time.perf_counter()
+        # at the reducer's own static misalignment (the study form: none), on the structure above
+        from reducer_fmu.structure import loaded_tables
+
+        tables = loaded_tables.build_tables(m, structure=structure[0])
+        say(f"excitation tables for model {m.hash}: {time.perf_counter() - t1:.2f} s")
+    try:
         dm = dynamics.build_dynamic_model(m, tables, channels=channels, mesh_model=mesh_model,
                                           structure=structure[0], modes=structure[1])
     except (TypeError, AttributeError, ValueError) as exc:  # a model without the structural tables

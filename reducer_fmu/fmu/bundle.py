@@ -142,7 +142,7 @@ TABLES = LRU()  # excitation key (+ operating point) -> tables
 MODELS = LRU()  # (model hash, tables key, cutoff, gain, channels) -> DynamicModel
 STRUCTURES = LRU()  # structure key -> assembled Structure (surface errors do not enter it)
 MODES = LRU()  # structure key -> (modal analysis, damping ratios) of the structure (configuration.dynamic_model)
-MISALIGNMENTS = LRU()  # (structure key, table torques, flank) -> mesh misalignment, um (configuration._misalignments)
+MISALIGNMENTS = LRU()  # (static key, table torques, flank) -> mesh misalignment, um (configuration._misalignments)
 DAMPING_BASES = LRU()  # (structure key, cut-off) -> a native resource's damping basis (native_build.rewrite_resource)
 
 _STRUCTURE_KEYS = frozenset(name for name, _ in STRUCTURE_TABLES + DYNAMICS_TABLES)
@@ -156,6 +156,13 @@ def excitation_key(m) -> str:
 def structure_key(m) -> str:
     """Hash of the model without its surface errors (the structure does not read them)."""
     return model_file.model_hash({k: v for k, v in m.raw.items() if k != "surface"})
+
+
+def static_key(m) -> str:
+    """Hash of the model without its surface errors and its ``[damping]`` table: what the structure's
+    static solve (the bearings' loads, the gear tilt: the tables' misalignment) reads. Damping enters
+    only the damping matrix, never the stiffness or the loads."""
+    return model_file.model_hash({k: v for k, v in m.raw.items() if k not in ("surface", "damping")})
 
 
 def bundle(resources: Path):

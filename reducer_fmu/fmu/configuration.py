@@ -60,9 +60,10 @@ def excitation_tables(m, base, resources, changed: list, operating_point: bool, 
     bundled = fmu_bundle.bundled_tables(resources)
     reuse = (fmu_bundle.excitation_key(m) == fmu_bundle.excitation_key(base)
              and str(bundled["model_hash"]) == base.hash)
-    if reuse and "misalignment_um" in bundled and fmu_bundle.structure_key(m) != fmu_bundle.structure_key(base):
+    if reuse and "misalignment_um" in bundled and fmu_bundle.static_key(m) != fmu_bundle.static_key(base):
         # the tables carry the structure's static gear tilt: a structural change (mounts, housing E,
-        # bearings) that moves it changes them too; one that does not (damping, cut-off) keeps them
+        # bearings) that moves it changes them too; damping, which the static solve does not read
+        # (static_key), keeps them without the solves (~1.5 CPU-s per flank)
         from reducer_fmu.structure.loaded_tables import mesh_misalignment_um
 
         st = _cached_structure(m)
@@ -104,8 +105,9 @@ def excitation_tables(m, base, resources, changed: list, operating_point: bool, 
 
 def _misalignments(m, base, bundled) -> dict:
     """Both flanks' mesh misalignment (um per table torque) of ``m``'s structure, as the keyword
-    arguments of the table builds: the ``bundled`` tables' when the structure is the bundled model's
-    ``base`` (``bundled`` None: no such tables), else its static solve, once per structural model and
+    arguments of the table builds: the ``bundled`` tables' when the structure's static solve is the
+    bundled model's ``base``'s (:func:`reducer_fmu.fmu.bundle.static_key`: e.g. only the damping
+    changed; ``bundled`` None: no such tables), else its static solve, once per static model and
     flank in the process.
 
     They depend on the structure and the torques only, not on the surface errors (a DOE run's
@@ -113,8 +115,8 @@ def _misalignments(m, base, bundled) -> dict:
     """
     from reducer_fmu.structure.loaded_tables import mesh_misalignment_um
 
-    key = fmu_bundle.structure_key(m)
-    same = (bundled is not None and key == fmu_bundle.structure_key(base)
+    key = fmu_bundle.static_key(m)  # the static solve does not read the damping
+    same = (bundled is not None and key == fmu_bundle.static_key(base)
             and np.array_equal(np.asarray(bundled["torque"]), np.asarray(m.tables.torque, dtype=float)))
     out = {}
     for name, flank in (("misalignment_um", "drive"), ("coast_misalignment_um", "coast")):

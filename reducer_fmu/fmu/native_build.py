@@ -137,9 +137,10 @@ def build_native_fmu(model_path, out_dir="dist", tables: dict | None = None, pro
     say = progress or (lambda line: None)
     t_start = time.perf_counter()
     try:  # with the contact law, so that nonlinear_mesh is tunable (native_model)
-        model_path, m, tables, dm, _ = build_inputs(model_path, tables, say, channels=channels, mesh_model="nonlinear")
+        model_path, m, tables, dm, (st, modes) = build_inputs(model_path, tables, say, channels=channels,
+                                                              mesh_model="nonlinear")
     except ModelError:
-        model_path, m, tables, dm, _ = build_inputs(model_path, tables, say, channels=channels)
+        model_path, m, tables, dm, (st, modes) = build_inputs(model_path, tables, say, channels=channels)
     vs = iface.variables(m, dm, tables["speed"], tables["torque"], kind="native")
     digest = package_digest(PACKAGE_DIR)
     guid = native_guid(m.hash, digest, [v.name for v in vs])
@@ -160,7 +161,8 @@ def build_native_fmu(model_path, out_dir="dist", tables: dict | None = None, pro
                         stage / "sources")
         say(f"compiled binaries/linux64/{iface.MODEL_IDENTIFIER}.so: {time.perf_counter() - t0:.2f} s")
         core_resource.write_core_resource(dm, stage / "resources" / core_resource.RESOURCE_NAME, guid=guid,
-                                          variables=vs, damping=core_resource.damping_basis(m, dm),
+                                          variables=vs,
+                                          damping=core_resource.damping_basis(m, dm, structure=st, modes=modes),
                                           mesh_model=m.mesh_model)
         model_name = copy_model_file(m, model_path, stage / "resources" / "model")
         info = {"kind": "native", "model_identifier": iface.MODEL_IDENTIFIER, "guid": guid, "model_hash": m.hash,
@@ -220,5 +222,6 @@ def _resource_model(model, tables) -> tuple:
         tables = loaded_tables.build_tables(model, structure=st, **configuration._misalignments(model, None, None))
     dm = native_model(model, tables, structure=st, modes=modes)
     damping, _ = fmu_bundle.DAMPING_BASES.get_or((key, repr(dm.cutoff_hz)),
-                                                 lambda: core_resource.damping_basis(model, dm, structure=st))
+                                                 lambda: core_resource.damping_basis(model, dm, structure=st,
+                                                                                     modes=modes))
     return dm, damping, tables

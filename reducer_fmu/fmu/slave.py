@@ -149,6 +149,7 @@ class EVReducer(Fmi2Slave):
             setattr(self, p.name, self._defaults[p.name])
         tables = fmu_bundle.bundled_tables(self._res)
         self._vars = iface.variables(base, _OutputNames(base), tables["speed"], tables["torque"])
+        self._output_rows = {}  # value reference -> row of self._y, for get_real
         for v in self._vars:
             self._register(v)
         report, _ = fmu_bundle.package_report(reducer_fmu.__file__, self._res, info)
@@ -178,9 +179,22 @@ class EVReducer(Fmi2Slave):
         else:
             i = v.native[1]
             # dotted names are not attribute paths: nested=False and an explicit getter
-            self.register_variable(Real(v.name, causality=Fmi2Causality.output,
-                                        variability=Fmi2Variability.continuous,
-                                        getter=lambda i=i: self._y[i]), nested=False)
+            var = Real(v.name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous,
+                       getter=lambda i=i: self._y[i])
+            self.register_variable(var, nested=False)
+            self._output_rows[var.value_reference] = i
+
+    def get_real(self, vrs):
+        """The Real values of ``vrs``; outputs only (a host's call every step): read from the output
+        array in one call, the values pythonfmu's getters give. pythonfmu's own loop (a type check and
+        a getter call per value) was most of a host's time per step with the model's ~30 outputs."""
+        rows = self._output_rows
+        try:
+            picked = [rows[vr] for vr in vrs]
+        except (KeyError, TypeError):  # an input or a parameter among them, or an unknown reference
+            return super().get_real(vrs)
+        y = self._y.tolist()
+        return [y[i] for i in picked]
 
     # ---------------------------------------------------------------- model description
     def to_xml(self, model_options=dict()):

@@ -117,7 +117,7 @@ class DampingBasis:
     sens: np.ndarray  # (n_damping, n_modes + 1)
 
 
-def damping_basis(model, dm, structure=None) -> DampingBasis:
+def damping_basis(model, dm, structure=None, modes=None) -> DampingBasis:
     """Sensitivities of the modal damping ratios to the FMU's damping parameters.
 
     The damping matrix ``C = C_s + C_el + c_n V V^T`` is linear in the structural
@@ -127,7 +127,8 @@ def damping_basis(model, dm, structure=None) -> DampingBasis:
     (proportional to the mesh damping ratio); the modes do not depend on C: so each modal
     ratio is affine in the parameters the model has (:func:`reducer_fmu.fmu.variables.parameters_for`),
     and one unit change of each gives the exact slope. With ``rayleigh_from = "coefficients"``
-    the target ratios have no effect (slope 0).
+    the target ratios have no effect (slope 0). ``structure``, ``modes``: the model's and its
+    ``structure_modes``, when known (the build has them: not computed again).
     """
     from threadpoolctl import threadpool_limits
 
@@ -139,10 +140,10 @@ def damping_basis(model, dm, structure=None) -> DampingBasis:
     params = [p for p in iface.parameters_for(model) if p.native == "damping"]  # variables()' order
     with threadpool_limits(limits=1, user_api="blas"):
         st = structure if structure is not None else build_structure(model)
-        res = modal_analysis(st)
+        res, ratios = (modal_analysis(st), None) if modes is None else modes
         c_n = st.mesh.c
         keep = res.frequencies_hz <= dm.cutoff_hz
-        base = modal_damping_ratios(st, res)[keep]
+        base = (modal_damping_ratios(st, res) if ratios is None else ratios)[keep]
         sens, p0 = [], []
         for p in params:
             v0 = iface.parameter_default(p, model)
