@@ -16,6 +16,7 @@ from reducer_fmu.structure import loaded_tables  # as the FMU builds and recompu
 from reducer_fmu.fmu.build import build_fmu
 from reducer_fmu.fmu.configuration import structure_and_modes
 from reducer_fmu.fmu.variables import parameters_for
+from reducer_fmu.structure.assembly import build_structure
 from reducer_fmu.excitation.geometry import pair_geometry
 from reducer_fmu.model.units import RPM
 from reducer_fmu.model.schema import load_model, with_overrides
@@ -26,6 +27,21 @@ from fmu_helpers import H, OUTPUTS, PARAMETER_RUN, rel_diff, run_script
 
 def _constant(speed, torque, n):
     return {"speed": [speed] * n, "torque": [torque] * n}
+
+
+def test_only_the_damping_leaves_the_static_key(default_model):
+    """The FMU keeps the bundled tables' static misalignment when a change leaves the static key
+    (reducer_fmu.fmu.bundle.static_key): the damping parameters do; the mounts and the operating
+    torque (the bearings' static load) do not (that the damping does not move the misalignment is
+    checked by solving in test_parameters_select_tables_and_model)."""
+    from reducer_fmu.fmu.bundle import static_key, structure_key
+
+    damped = with_overrides(default_model, **{"damping.mesh_damping_ratio": 0.1, "damping.modal_ratio": 0.03})
+    assert structure_key(damped) != structure_key(default_model)
+    assert static_key(damped) == static_key(default_model)
+    for key, value in (("mounts.translational_stiffness_n_per_m", [2.0e8, 5.0e8, 5.0e8]),
+                       ("operating.input_torque_nm", 60.0), ("housing.youngs_modulus_pa", 7.0e10)):
+        assert static_key(with_overrides(default_model, **{key: value})) != static_key(default_model), key
 
 
 @pytest.mark.slow
@@ -64,13 +80,25 @@ def test_parameters_select_tables_and_model(fmu_path, tmp_path, default_model, b
     # errors, channels and gain do not enter them; the FMU shares them the same way,
     # reducer_fmu.fmu.configuration; the tables built with it equal those built without, bit for bit)
     st, modes = structure_and_modes(default_model)
+    # and its static misalignments (a static solve per flank and table torque), solved once; a damping
+    # change does not move them (checked at two torques: the FMU keeps the bundled tables for it
+    # without solving, reducer_fmu.fmu.bundle.static_key)
+    misalignments = {"misalignment_um": loaded_tables.mesh_misalignment_um(default_model, None, st),
+                     "coast_misalignment_um": loaded_tables.mesh_misalignment_um(default_model, None, st, flank="coast")}
+    m_damp = with_overrides(default_model, **{"damping.mesh_damping_ratio": 0.1})
+    st_damp = build_structure(m_damp)
+    ends = [0, -1]
+    for key, flank in (("misalignment_um", "drive"), ("coast_misalignment_um", "coast")):
+        solved = loaded_tables.mesh_misalignment_um(m_damp, np.asarray(default_model.tables.torque)[ends], st_damp,
+                                                    flank=flank)
+        assert np.array_equal(solved, misalignments[key][ends]), key
 
     def model_of(m, tabs, **kw):
         return dynamics.build_dynamic_model(m, tabs, structure=st, modes=modes, mesh_model="linear", **kw)
 
     # channels off: the single-channel model (to 1e-12: the FMU steps in the compiled core), and
     # in process bit for bit the one of tables without channel arrays
-    te_tables = loaded_tables.build_tables(default_model, channels=False, structure=st)
+    te_tables = loaded_tables.build_tables(default_model, channels=False, structure=st, **misalignments)
     y_te = []
     for tabs in (built["tables"], te_tables):
         dm_te = model_of(default_model, tabs, channels=("te",))
@@ -88,11 +116,10 @@ def test_parameters_select_tables_and_model(fmu_path, tmp_path, default_model, b
 
     # ideal surfaces == in-process model with the same override and freshly built tables
     m_ideal = with_overrides(default_model, **{"surface.pinion.waviness_pp_um": 0.0})
-    dm_ideal = model_of(m_ideal, loaded_tables.build_tables(m_ideal, structure=st))
+    dm_ideal = model_of(m_ideal, loaded_tables.build_tables(m_ideal, structure=st, **misalignments))
     _, y_ideal, _ = dynamics.simulate(dm_ideal, spec["ideal"]["speed"], spec["ideal"]["torque"], H)
     assert rel_diff(got["ideal"][:, :-1], y_ideal) <= 1e-12
-    m_damp = with_overrides(default_model, **{"damping.mesh_damping_ratio": 0.1})
-    dm_damp = dynamics.build_dynamic_model(m_damp, built["tables"], mesh_model="linear")
+    dm_damp = dynamics.build_dynamic_model(m_damp, built["tables"], mesh_model="linear", structure=st_damp)
     _, y_damp, _ = dynamics.simulate(dm_damp, spec["damping"]["speed"], spec["damping"]["torque"], H)
     assert rel_diff(got["damping"][:, :-1], y_damp) <= 1e-12
     dm_default = model_of(default_model, built["tables"])
@@ -153,13 +180,15 @@ def test_every_waviness_component_is_a_parameter(tmp_path, default_model, capfd)
     # the default parameters load the modal model the build bundled; others build their own
     assert "modal model: bundled" in logs["base"] and "modal model: built in this process" in logs["changed"]
     st, modes = structure_and_modes(m)  # the surface errors do not enter them: one for both models
+    misalignments = {"misalignment_um": loaded_tables.mesh_misalignment_um(m, None, st),  # nor these
+                     "coast_misalignment_um": loaded_tables.mesh_misalignment_um(m, None, st, flank="coast")}
     for name, over, channels in (("base", {}, None), ("changed", {"surface.pinion.components.0.pp_um": 2.0,
                                                                   "surface.pinion.components.0.angle_deg": 15.0,
                                                                   "surface.gear.waviness_pp_um": 1.0},
                                                       ("te", "load_centre"))):
         mm = with_overrides(m, **over) if over else m
-        d = dynamics.build_dynamic_model(mm, loaded_tables.build_tables(mm, structure=st), channels=channels,
-                                         structure=st, modes=modes)
+        d = dynamics.build_dynamic_model(mm, loaded_tables.build_tables(mm, structure=st, **misalignments),
+                                         channels=channels, structure=st, modes=modes)
         _, y, _ = dynamics.simulate(d, spec[name]["speed"], spec[name]["torque"], H)
         assert rel_diff(got[name][:, :-1], y) <= 1e-12, name
     assert rel_diff(got["changed"][:, :12], got["base"][:, :12]) > 1e-3

@@ -17,6 +17,7 @@ import json
 import pickle
 import shutil
 from collections import OrderedDict
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -183,7 +184,7 @@ def bundled_tables(resources: Path):
     ``build_info.json``), not with :func:`reducer_fmu.excitation.tables.load_tables`: importing the
     preprocessor (scipy.ndimage, optimize, spatial, ...) would add ~0.7 s to every
     instantiation whose tables are bundled. FMUs built before that key existed use the
-    preprocessor's reader.
+    preprocessor's reader. Each array is read when first asked for (:class:`BundledTables`).
     """
     bundle(resources)
     entry = _BUNDLES[str(resources)]
@@ -194,8 +195,42 @@ def bundled_tables(resources: Path):
 
             entry[2] = excitation.load_tables(path)
         else:
-            entry[2] = read_tables(path, info["tables_format"])
+            entry[2] = BundledTables(path, info["tables_format"])
     return entry[2]
+
+
+class BundledTables(Mapping):
+    """The excitation tables in an ``.npz`` of format ``table_format``, each array read from the file
+    when first asked for, then kept: the arrays :func:`read_tables` gives.
+
+    An instance needs the speed and torque axes (its variables' ranges) and, when the FMU bundles
+    the modal model of its parameters, no other array: reading and inflating them all (~30 MB) was a
+    tenth of a second of every instantiation (and 1.2 CPU-s of it under valgrind)."""
+
+    def __init__(self, path: Path, table_format: str):
+        self._path = Path(path)
+        with np.load(self._path, allow_pickle=False) as data:
+            self._names = tuple(data.files)
+            self._values = {"format": data["format"]} if "format" in self._names else {}
+        if str(self._values.get("format", "")) != table_format:
+            raise ValueError(f"{path}: not the excitation table file this FMU was built with")
+
+    def __getitem__(self, key):
+        if key not in self._values:
+            if key not in self._names:
+                raise KeyError(key)
+            with np.load(self._path, allow_pickle=False) as data:
+                self._values[key] = data[key]
+        return self._values[key]
+
+    def __contains__(self, key) -> bool:
+        return key in self._names
+
+    def __iter__(self):
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
 
 
 def read_tables(path: Path, table_format: str) -> dict:
