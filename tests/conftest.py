@@ -147,38 +147,42 @@ def housing_60mm(tmp_path_factory):
     return m, solid_geometry(m), fe, system, material
 
 
-def _cache_fmu(cache, kind, tables):
-    """``harness.runup.fmu_cache.cached_fmu`` of the default model into ``cache``, built with ``tables``."""
+def _cache_fmu(cache, kind, tables, modes):
+    """``harness.runup.fmu_cache.cached_fmu`` of the default model into ``cache``, built with ``tables``
+    and the structure and modes ``modes`` (:func:`default_modes`)."""
     from functools import partial
 
     from harness.runup.fmu_cache import cached_fmu
     from reducer_fmu.fmu import build, native_build
     from reducer_fmu.structure import loaded_tables
 
+    given = {"tables": tables, "structure": (modes["structure"], modes["modes"])}
     with pytest.MonkeyPatch.context() as mp:  # the build the cache calls, given the session's tables
-        mp.setattr(build, "build_fmu", partial(build.build_fmu, tables=tables))
-        mp.setattr(native_build, "build_native_fmu", partial(native_build.build_native_fmu, tables=tables))
+        mp.setattr(build, "build_fmu", partial(build.build_fmu, **given))
+        mp.setattr(native_build, "build_native_fmu", partial(native_build.build_native_fmu, **given))
         # a native build with no python FMU beside it computes the tables itself (cached_fmu)
         mp.setattr(loaded_tables, "build_tables", lambda m: tables)
         return cached_fmu(DEFAULT_MODEL, cache_dir=cache, quiet=True, kind=kind)
 
 
-def _kind_cache(tmp_path_factory, kind, tables, wait=True):
+def _kind_cache(request, kind, tables, wait=True):
     """The run's job FMU cache (``build/fmu-cache`` layout) holding the default model's FMU of
-    ``kind`` only, built once per run (:func:`shared`); None if another worker is building it
-    and ``wait`` is false."""
-    return shared(tmp_path_factory, f"fmu-{kind}", lambda folder: _cache_fmu(folder, kind, tables), wait=wait)
+    ``kind`` only, built once per run (:func:`shared`), on the worker's :func:`default_modes` (asked
+    for only when it builds: the worker's later modal models share them); None if another worker
+    is building it and ``wait`` is false."""
+    return shared(request.getfixturevalue("tmp_path_factory"), f"fmu-{kind}", lambda folder: _cache_fmu(
+        folder, kind, tables, request.getfixturevalue("default_modes")), wait=wait)
 
 
 @pytest.fixture(scope="session")
-def python_fmu_cache(tmp_path_factory, default_tables):
+def python_fmu_cache(request, default_tables):
     """A job FMU cache holding the default model's pythonfmu FMU only (tests of that FMU alone need
     not wait for the native build)."""
-    return _kind_cache(tmp_path_factory, "python", default_tables)
+    return _kind_cache(request, "python", default_tables)
 
 
 @pytest.fixture(scope="session")
-def fmu_cache(tmp_path_factory, default_tables):
+def fmu_cache(request, tmp_path_factory, default_tables):
     """A job FMU cache (``build/fmu-cache`` layout) holding the default model's FMUs of both kinds.
 
     Each kind is built once per run under its own lock; a worker that finds one kind's lock
@@ -186,11 +190,11 @@ def fmu_cache(tmp_path_factory, default_tables):
     side by side on two workers). The folder links the two kinds' entries."""
     folders, pending = {}, ["python", "native"]
     for kind in list(pending):  # the kinds nobody is building now
-        folders[kind] = _kind_cache(tmp_path_factory, kind, default_tables, wait=False)
+        folders[kind] = _kind_cache(request, kind, default_tables, wait=False)
         if folders[kind] is not None:
             pending.remove(kind)
     for kind in pending:  # then wait for the others
-        folders[kind] = _kind_cache(tmp_path_factory, kind, default_tables)
+        folders[kind] = _kind_cache(request, kind, default_tables)
     cache = tmp_path_factory.mktemp("fmu-cache")
     for folder in folders.values():
         for entry in folder.iterdir():

@@ -80,19 +80,21 @@ def _script():
 
 
 @pytest.mark.slow
-def test_build_script_prints_the_fmu_path(tmp_path, built, monkeypatch, capfd):
-    """The script's main in this process for both kinds, each build given the session's tables (the
-    tables' own computation in a build: test_fmu_parameters' waviness test, which checks that it
-    prints nothing); capfd, not capsys: the C compiler and pythonfmu write to the file descriptors,
-    not to sys.stdout. The script's exit status as a program: the refused model below."""
+def test_build_script_prints_the_fmu_path(tmp_path, built, default_modes, monkeypatch, capfd):
+    """The script's main in this process for both kinds, each build given the session's tables and
+    structure with its modes (the tables' and the structure's own computation in a build:
+    test_fmu_parameters' waviness test, which checks that it prints nothing); capfd, not capsys: the
+    C compiler and pythonfmu write to the file descriptors, not to sys.stdout. The script's exit
+    status as a program: the refused model below."""
     from functools import partial
 
     from reducer_fmu.fmu import build, native_build
 
     script = _script()
     dist = tmp_path / "dist"
-    monkeypatch.setattr(build, "build_fmu", partial(build.build_fmu, tables=built["tables"]))
-    monkeypatch.setattr(native_build, "build_native_fmu", partial(native_build.build_native_fmu, tables=built["tables"]))
+    given = {"tables": built["tables"], "structure": (default_modes["structure"], default_modes["modes"])}
+    monkeypatch.setattr(build, "build_fmu", partial(build.build_fmu, **given))
+    monkeypatch.setattr(native_build, "build_native_fmu", partial(native_build.build_native_fmu, **given))
     capfd.readouterr()
     assert script.main([str(DEFAULT_MODEL), "--out", str(dist)]) == 0
     out, err = capfd.readouterr()

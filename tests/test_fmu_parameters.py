@@ -45,7 +45,7 @@ def test_only_the_damping_leaves_the_static_key(default_model):
 
 
 @pytest.mark.slow
-def test_parameters_select_tables_and_model(fmu_path, tmp_path, default_model, built):
+def test_parameters_select_tables_and_model(fmu_path, tmp_path, default_model, built, default_modes):
     """Ideal surfaces: recomputed tables, mesh-order spectrum; gain 0: static mesh force;
     a damping change: bundled tables, another modal model. Each equals the in-process model."""
     f_mesh = 1000.0  # Hz: a mesh period of exactly 20 communication steps
@@ -79,7 +79,7 @@ def test_parameters_select_tables_and_model(fmu_path, tmp_path, default_model, b
     # the in-process models and tables of the default structure share its assembly and modes (surface
     # errors, channels and gain do not enter them; the FMU shares them the same way,
     # reducer_fmu.fmu.configuration; the tables built with it equal those built without, bit for bit)
-    st, modes = structure_and_modes(default_model)
+    st, modes = default_modes["structure"], default_modes["modes"]  # as structure_and_modes gives them
     # and its static misalignments (a static solve per flank and table torque), solved once; a damping
     # change does not move them (checked at two torques: the FMU keeps the bundled tables for it
     # without solving, reducer_fmu.fmu.bundle.static_key)

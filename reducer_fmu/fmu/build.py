@@ -63,10 +63,12 @@ def _copy_package(dest: Path) -> None:
         shutil.copy2(f, target)
 
 
-def build_inputs(model_path, tables: dict | None, say, channels=None, mesh_model=None):
+def build_inputs(model_path, tables: dict | None, say, channels=None, mesh_model=None, structure=None):
     """``(resolved model path, model, tables, DynamicModel, (structure, modes))`` of an FMU build (both kinds).
 
-    Computes the tables when ``tables`` is None; ``channels``: the excitation channels of the
+    Computes the tables when ``tables`` is None, and the structure and its modes when ``structure``
+    is None (else it is the model's ``(structure, modes)`` as
+    :func:`reducer_fmu.fmu.configuration.structure_and_modes` gives them); ``channels``: the excitation channels of the
     modal model (default: the model file's switches); ``mesh_model``: the DynamicModel's (default
     the model file's; the native build asks for "nonlinear", which carries the linear model too). Raises ModelError for an invalid model
     or one that cannot make a modal model, ValueError for tables of another model.
@@ -77,7 +79,8 @@ def build_inputs(model_path, tables: dict | None, say, channels=None, mesh_model
         raise ValueError(f"tables are for model {tables['model_hash']}, {model_path} is {m.hash}")
     t0 = time.perf_counter()
     try:
-        structure = configuration.structure_and_modes(m)  # as the slave computes them
+        if structure is None:
+            structure = configuration.structure_and_modes(m)  # as the slave computes them
     except (TypeError, AttributeError, ValueError) as exc:  # a model without the structural tables
         raise ModelError(f"{model_path}: cannot build the FMU's modal model: {exc}") from None
     if tables is None:
@@ -105,7 +108,7 @@ def _bundle_modal_model(stage: Path, m, structure) -> dict:
     return {"modal_model_file": MODAL_MODEL_FILE, "modal_model_key": key}
 
 
-def build_fmu(model_path, out_dir="dist", tables: dict | None = None, progress=None) -> Path:
+def build_fmu(model_path, out_dir="dist", tables: dict | None = None, progress=None, structure=None) -> Path:
     """Build ``<out_dir>/EVReducer.fmu`` for ``model_path`` and return its path.
 
     Parameters
@@ -119,6 +122,9 @@ def build_fmu(model_path, out_dir="dist", tables: dict | None = None, progress=N
         their ``model_hash`` must be the model's. Default: computed here (~1 s).
     progress : callable(str), optional
         Receives one line per build stage.
+    structure : tuple, optional
+        ``(structure, modes)`` of this model as :func:`reducer_fmu.fmu.configuration.structure_and_modes`
+        gives them (e.g. a caller that builds both kinds). Default: computed here (~2 s).
 
     Raises
     ------
@@ -129,7 +135,7 @@ def build_fmu(model_path, out_dir="dist", tables: dict | None = None, progress=N
     """
     say = progress or (lambda line: None)
     t_start = time.perf_counter()
-    model_path, m, tables, _, structure = build_inputs(model_path, tables, say)
+    model_path, m, tables, _, structure = build_inputs(model_path, tables, say, structure=structure)
     digest = package_digest(PACKAGE_DIR)
     module = module_name(m.hash, digest)
     out_dir = Path(out_dir)

@@ -125,11 +125,11 @@ def native_model(m, tables: dict, channels=mesh_forces.CHANNELS, structure=None,
 
 
 def build_native_fmu(model_path, out_dir="dist", tables: dict | None = None, progress=None,
-                     channels=mesh_forces.CHANNELS) -> Path:
+                     channels=mesh_forces.CHANNELS, structure=None) -> Path:
     """Build ``<out_dir>/EVReducer_native.fmu`` (:data:`FMU_NAME`) for ``model_path`` and return its path.
 
     ``channels``: the excitation channels the resource carries (default all, each with its
-    switch parameter).
+    switch parameter); ``tables``, ``structure``: as :func:`reducer_fmu.fmu.build.build_fmu` takes them.
 
     Raises :class:`reducer_fmu.model.schema.ModelError` for an invalid model,
     :class:`reducer_fmu.fmu.native.binding.CompileError` when no C compiler works.
@@ -138,9 +138,10 @@ def build_native_fmu(model_path, out_dir="dist", tables: dict | None = None, pro
     t_start = time.perf_counter()
     try:  # with the contact law, so that nonlinear_mesh is tunable (native_model)
         model_path, m, tables, dm, (st, modes) = build_inputs(model_path, tables, say, channels=channels,
-                                                              mesh_model="nonlinear")
+                                                              mesh_model="nonlinear", structure=structure)
     except ModelError:
-        model_path, m, tables, dm, (st, modes) = build_inputs(model_path, tables, say, channels=channels)
+        model_path, m, tables, dm, (st, modes) = build_inputs(model_path, tables, say, channels=channels,
+                                                              structure=structure)
     vs = iface.variables(m, dm, tables["speed"], tables["torque"], kind="native")
     digest = package_digest(PACKAGE_DIR)
     guid = native_guid(m.hash, digest, [v.name for v in vs])
