@@ -1,6 +1,6 @@
 """The default FMU takes any torque (issue 21): a +50 -> -50 N.m ramp at 3000 rpm runs to the end, both kinds.
 
-Through fmpy in a fresh interpreter, with the default parameters (no ``nonlinear_mesh`` given):
+Through fmpy in a fresh interpreter (a test's runs in one, on one extraction), with the default parameters (no ``nonlinear_mesh`` given):
 the pythonfmu FMU and the native C FMU run through zero torque and on the coast flank to the
 stop time. With the linear override the validity warning reads the flank in contact at |T|:
 none at -50 N.m (the coast flank's 50 N.m columns are valid), and at -10 N.m it names the coast
@@ -21,35 +21,40 @@ from conftest import ROOT
 RUN = textwrap.dedent('''
     import json, sys
     import numpy as np
-    from fmpy import simulate_fmu
-    fmu, out, t_hi, t_lo, T = sys.argv[1], sys.argv[2], float(sys.argv[3]), float(sys.argv[4]), float(sys.argv[5])
-    start = json.loads(sys.argv[6])
+    from fmpy import extract, simulate_fmu
+    fmu, out, runs = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
+    unzipped = extract(fmu)  # one extraction for the runs: the later ones reuse the instance's modal model
     w = 3000 * 2 * np.pi / 60
-    sig = np.array([(0.0, w, t_hi), (0.1 * T, w, t_hi), (0.9 * T, w, t_lo), (T, w, t_lo)],
-                   dtype=[("time", float), ("motor_speed", float), ("motor_torque", float)])
     outs = ["housing.output_bearing.ax", "mesh_force", "mesh_contact", "impact_count"]
-    msgs = []
-    res = simulate_fmu(fmu, stop_time=T, output_interval=2e-5, input=sig, output=outs,
-                       start_values={"motor_torque": t_hi, "motor_speed": w, **start},
-                       logger=lambda *a: msgs.append(a[-1].decode() if isinstance(a[-1], bytes) else str(a[-1])),
-                       debug_logging=True)
-    np.savez(out, time=res["time"], **{k: res[k] for k in outs})
-    print(json.dumps({"messages": msgs}))
+    messages = []
+    for i, (t_hi, t_lo, T, start) in enumerate(runs):
+        sig = np.array([(0.0, w, t_hi), (0.1 * T, w, t_hi), (0.9 * T, w, t_lo), (T, w, t_lo)],
+                       dtype=[("time", float), ("motor_speed", float), ("motor_torque", float)])
+        msgs = []
+        res = simulate_fmu(unzipped, stop_time=T, output_interval=2e-5, input=sig, output=outs,
+                           start_values={"motor_torque": t_hi, "motor_speed": w, **start},
+                           logger=lambda *a: msgs.append(a[-1].decode() if isinstance(a[-1], bytes) else str(a[-1])),
+                           debug_logging=True)
+        np.savez(f"{out}{i}.npz", time=res["time"], **{k: res[k] for k in outs})
+        messages.append(msgs)
+    print(json.dumps({"messages": messages}))
 ''')
 
 
-def _run(fmu, tmp_path, t_hi, t_lo, stop, start=None):
-    out = tmp_path / "r.npz"
-    proc = subprocess.run([sys.executable, "-c", RUN, str(fmu), str(out), str(t_hi), str(t_lo), str(stop),
-                           json.dumps(start or {})], capture_output=True, text=True, timeout=600, cwd=ROOT)
+def _run(fmu, tmp_path, *runs):
+    """Each run ``(t_hi, t_lo, stop, start values)`` in one interpreter: ``[(outputs, messages)]``."""
+    proc = subprocess.run([sys.executable, "-c", RUN, str(fmu), str(tmp_path / "r"), json.dumps(runs)],
+                          capture_output=True, text=True, timeout=600, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    return dict(np.load(out)), json.loads(proc.stdout.splitlines()[-1])["messages"]
+    messages = json.loads(proc.stdout.splitlines()[-1])["messages"]
+    assert len(messages) == len(runs)
+    return [(dict(np.load(tmp_path / f"r{i}.npz")), messages[i]) for i in range(len(runs))]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", ["python", "native"])
 def test_default_fmu_runs_the_torque_reversal_to_the_end(fmus, tmp_path, kind):
-    r, msgs = _run(fmus[kind], tmp_path, 50.0, -50.0, 0.2)
+    [(r, msgs)] = _run(fmus[kind], tmp_path, (50.0, -50.0, 0.2, {}))
     assert r["time"][-1] == pytest.approx(0.2, abs=1e-9), msgs[-3:]  # fmpy stops silently on a discard
     assert np.all(np.isfinite(r["housing.output_bearing.ax"])) and np.all(np.isfinite(r["mesh_force"]))
     assert r["mesh_contact"][1] == 1.0 and r["mesh_contact"][-1] == -1.0
@@ -66,9 +71,10 @@ def test_linear_override_validity_warning_reads_the_coast_flank_at_abs_torque(fm
 
     # -120 N.m: between the coast flank's 100 and 150 N.m columns, both valid (its 50 N.m column is not: the
     # coast flank carries its own static misalignment, -6.3 um, with no correction, and its face end opens)
-    _, msgs = _run(fmus[kind], tmp_path, -120.0, -120.0, 0.002, {"nonlinear_mesh": False})
+    (_, msgs), (_, msgs_10) = _run(fmus[kind], tmp_path, (-120.0, -120.0, 0.002, {"nonlinear_mesh": False}),
+                                   (-10.0, -10.0, 0.002, {"nonlinear_mesh": False}))  # one interpreter
     assert warned(msgs) == []  # before: "table column 10 N.m: contact loss 55 %" at any negative torque
-    _, msgs = _run(fmus[kind], tmp_path, -10.0, -10.0, 0.002, {"nonlinear_mesh": False})
+    msgs = msgs_10
     assert len(warned(msgs)) == 1 and "(coast flank)" in warned(msgs)[0] and "table column 10 N.m" in warned(msgs)[0]
 
 

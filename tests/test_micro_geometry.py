@@ -263,7 +263,8 @@ def test_coast_flank_carries_the_mirror_image_of_the_drive_modifications(model):
 
 
 @pytest.mark.slow
-def test_fmu_takes_a_crowning_parameter_and_recomputes_its_tables(fmu_path, tmp_path, default_model):
+def test_fmu_takes_a_crowning_parameter_and_recomputes_its_tables(fmu_path, tmp_path, default_model, default_modes,
+                                                                   default_tables):
     # the DOE factor's path through the pythonfmu FMU: the parameter -> tables recomputed at the operating point
     # (as a DOE at a fixed point runs it; the whole grid's recomputation: test_fmu_parameters) -> the in-process model
     import json
@@ -285,10 +286,11 @@ def test_fmu_takes_a_crowning_parameter_and_recomputes_its_tables(fmu_path, tmp_
     m = with_overrides(default_model, **{"surface.pinion.modification.lead_crowning_um": 8.0})
     from reducer_fmu.structure import loaded_tables  # as the FMU recomputes them: at the misalignment
 
-    from reducer_fmu.fmu.configuration import structure_and_modes
-
-    st, modes = structure_and_modes(m)  # one assembly for the tables' misalignment and the modal model
-    dm = dynamics.build_dynamic_model(m, loaded_tables.build_tables_at(m, 50.0, speed, structure=st),
+    # the surface errors enter neither the structure and its modes nor its static misalignment: the
+    # default model's (the session's), as the FMU takes them (its bundled tables' misalignment)
+    st, modes = default_modes["structure"], default_modes["modes"]
+    misalignments = {k: default_tables[k] for k in ("misalignment_um", "coast_misalignment_um")}
+    dm = dynamics.build_dynamic_model(m, loaded_tables.build_tables_at(m, 50.0, speed, structure=st, **misalignments),
                                       structure=st, modes=modes)
     _, y, _ = dynamics.simulate(dm, spec["crowned"]["speed"], spec["crowned"]["torque"], H)
     assert rel_diff(got[:, :-1], y) <= 1e-12
