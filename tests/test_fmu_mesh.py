@@ -73,4 +73,4 @@ def test_fmu_linear_mesh_runs_on_the_coast_flank_and_refuses_zero_torque(pythonf
     assert np.all(r["mesh_contact"][1:] == -1.0) and np.all(r["mesh_force"][1:] < 0.0)
     assert np.all(r["impact_count"] == 0)
     assert r0["time"][-1] < 0.1
-    assert "nonlinear_mesh = true" in err0
+    assert "(nonlinear_mesh = true) goes through zero torque" in err0  # the refusal's line, not the warning's
