@@ -26,7 +26,7 @@ def loop(request, monkeypatch):
     if request.param == "C":
         assert host_loop.c_loop() is not None  # the test machine has the native FMU's compiler
     else:
-        monkeypatch.setattr(host_loop, "_C_LOOP", [None])
+        monkeypatch.setattr(host_loop, "_C_LOOP", [None, None])
     return request.param
 
 
@@ -60,6 +60,62 @@ def test_a_refused_input_stops_the_run_where_it_was_refused(fmus, model, loop):
     assert np.isfinite(got[:61]).all() and np.isnan(got[61:]).all()
     with pytest.raises(RuntimeError, match="the FMU stopped at t = 0.0012 s"):
         simulate(fmus["native"], sig, 2e-5, show_progress=False, outputs=("motor_speed", "dte"))
+
+
+def test_at_fmpys_points_the_cycle_records_what_simulate_fmu_records_bit_for_bit(fmus, model, loop):
+    """The cycle's run (harness.cycle.job._simulate_worker: the host loop at fmpy_points with
+    fmpy_inputs) against fmpy.simulate_fmu with the cycle's arguments, on a trace's grid that starts at
+    0.123 s, is sampled off fmpy's points and ends off them (fmpy cuts its last step to the stop time),
+    with a Boolean start value:
+    the same record, byte for byte (time, every output, fmpy's column order); and a refused step (the
+    native FMU answers fmi2Error, on which fmpy raises) stops both at the same time with the same FMU
+    message."""
+    from fmpy import simulate_fmu
+    from fmpy.fmi1 import FMICallException
+
+    from harness.cycle import job as cycle_job
+    from harness.cycle.trace import RPM
+
+    n, rate = 150, 48000.0
+    sig = np.zeros(n, dtype=[("time", float), ("motor_speed", float), ("motor_torque", float)])
+    # samples off fmpy's points (k times the first interval: its inputs interpolated), the last one off the grid
+    sig["time"] = 0.1234567 + np.arange(n) / rate
+    sig["time"][2:-1] += 0.3 / rate * np.sin(np.arange(2, n - 1))
+    sig["time"][-1] = sig["time"][-2] + 0.7 / rate
+    sig["motor_speed"] = np.linspace(2400.0, 2450.0, n) * RPM
+    sig["motor_torque"] = np.linspace(50.0, 80.0, n)
+    outs = ("housing.output_left.ay", "motor_torque", "dte", "motor_speed")  # not in the FMU's order
+    start = {"nonlinear_mesh": False}
+    for refuse in (False, True):
+        if refuse:
+            sig["motor_speed"][60:] = 2000.0  # rad/s, above the tables' top speed
+        messages, last = [], [None]
+
+        def logger(env, instance, status, category, message):
+            if status >= cycle_job.FMI_DISCARD:
+                messages.append(message.decode())
+
+        def step_finished(t, recorder):
+            last[0] = t
+            return True
+
+        try:
+            ref = simulate_fmu(str(fmus["native"]), start_time=float(sig["time"][0]),
+                               stop_time=float(sig["time"][-1]), output_interval=float(sig["time"][1] - sig["time"][0]),
+                               input=sig, output=list(outs), start_values=start, fmi_type="CoSimulation",
+                               debug_logging=True, logger=logger, step_finished=step_finished)
+        except FMICallException:
+            ref = None
+        got, got_messages, reached = cycle_job._simulate_worker(str(fmus["native"]), sig, outs, start, False)
+        assert got_messages == messages
+        if refuse:
+            assert ref is None and reached == last[0] == pytest.approx(0.1234567 + 60 * (sig["time"][1] - sig["time"][0]),
+                                                                       rel=1e-12)
+            assert len(messages) == 1 and "above the excitation tables' top speed" in messages[0]
+            assert got.size == 61 and got["time"][-1] == reached
+        else:
+            assert got.dtype == ref.dtype and got.size == n and got.tobytes() == ref.tobytes()
+            assert reached == float(sig["time"][-1]) == float(ref["time"][-1]) and not messages
 
 
 @pytest.mark.slow

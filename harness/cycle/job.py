@@ -129,46 +129,51 @@ def mesh_start(variables: dict, requested: str | None) -> tuple[dict, str]:
 
 # ---------------------------------------------------------------------------- FMU
 def _simulate_worker(fmu_path: str, sig: np.ndarray, outputs, start_values: dict, show_progress: bool):
-    """fmpy in a fresh process (as the run-up: a pythonfmu FMU must not share a builder's module
-    cache); returns the result (None if fmpy raised), the FMU's log messages at fmi2Discard or above
-    (and fmpy's exception) and the time the run reached."""
+    """The FMU run in a fresh process (as the run-up: a pythonfmu FMU must not share a builder's module
+    cache) through the jobs' host loop (:func:`harness.runup.host_loop.run_fmu`) with the calls and values
+    ``fmpy.simulate_fmu`` makes for this input (its communication points, its interpolated inputs, the
+    FMU's debug logging on), without its 50 us of Python per step. Returns the result as fmpy's (``time``,
+    then ``outputs`` in the FMU's variable order; the rows up to the refused step), the FMU's log messages
+    at fmi2Discard or above and the time the run reached."""
     import fmpy
+
+    from harness.runup.host_loop import INPUTS, fmpy_inputs, fmpy_points, run_fmu
 
     t0, stop = float(sig["time"][0]), float(sig["time"][-1])
     bar = Progress("cycle", "s simulated", enabled=show_progress, fmt=".3f")
-    last = [-math.inf]  # the last time a step finished (progress, and where a failed run stopped)
     messages = []
 
     def logger(env, instance, status, category, message):
         if status >= FMI_DISCARD:
             messages.append(message.decode("utf-8", errors="replace"))
 
-    shown = [-math.inf]
-
-    def step_finished(t, recorder):
-        last[0] = t
-        if show_progress and t - shown[0] >= (stop - t0) / 200:
-            shown[0] = t
-            bar(min(t, stop) - t0, stop - t0)
-        return True
-
-    interval = float(sig["time"][1] - sig["time"][0])
+    md = fmpy.read_model_description(fmu_path)
+    kinds = {v.name: v.type for v in md.modelVariables}
+    names = [v.name for v in md.modelVariables if v.name in set(outputs)]  # fmpy's column order
+    not_real = [n for n in (*names, *start_values) if kinds[n] != ("Boolean" if n in start_values else "Real")]
     try:
-        res = fmpy.simulate_fmu(fmu_path, start_time=t0, stop_time=stop, output_interval=interval, input=sig,
-                                output=list(outputs), start_values=start_values, step_finished=step_finished,
-                                fmi_type="CoSimulation", debug_logging=True, logger=logger)
-    except Exception as exc:  # noqa: BLE001 -- fmpy's FMICallException does not pickle back to the parent
-        # an FMU that answers a refused step with fmi2Error (not fmi2Discard) ends the run here
-        return None, [*messages, f"{type(exc).__name__}: {exc}"], max(last[0], t0)
-    if show_progress:
-        bar(float(res["time"][-1]) - t0, stop - t0)
-    return res, messages, float(res["time"][-1])
+        if not_real:
+            raise ValueError(f"the host loop records Real outputs and sets Boolean parameters, not {not_real}")
+        times = fmpy_points(t0, stop, float(sig["time"][1] - sig["time"][0]))
+        u = fmpy_inputs(sig, times, INPUTS)
+    except ValueError as exc:
+        return None, [f"{type(exc).__name__}: {exc}"], t0
+    values, reached = run_fmu(fmu_path, u["motor_speed"], u["motor_torque"], 0.0, names, times=times,
+                              stop_time=stop, booleans=start_values, logger=logger,
+                              instance_name=md.coSimulation.modelIdentifier,
+                              progress=(lambda t, s: bar(t - t0, s - t0)) if show_progress else None)
+    rows = int(np.searchsorted(times, reached)) + 1  # fmpy's record ends at the last step computed
+    res = np.empty(rows, dtype=[("time", float)] + [(n, float) for n in names])
+    res["time"] = times[:rows]
+    for j, n in enumerate(names):
+        res[n] = values[:rows, j]
+    return res, messages, reached
 
 
 def simulate(fmu, sig: np.ndarray, outputs, start_values: dict, trace: drive_trace.Trace,
              show_progress: bool = True) -> np.ndarray:
     """Run the FMU over ``sig`` (:func:`harness.cycle.trace.resample`); raise :class:`OptionError`
-    with the FMU's message and the trace line if it stopped early (fmpy stops silently on fmi2Discard)."""
+    with the FMU's message and the trace line if it stopped early (a refused step ends the run)."""
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
         res, messages, t = pool.submit(_simulate_worker, str(fmu), sig, tuple(outputs), dict(start_values),

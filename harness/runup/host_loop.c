@@ -27,3 +27,24 @@ long evr_host_steps(void *set_real, void *do_step, void *get_real, void *compone
     }
     return k1;
 }
+
+/* The same steps at given communication points: step k from times[k] for times[k + 1] - times[k]
+ * (the points fmpy.simulate_fmu steps at, harness.runup.host_loop.fmpy_points). */
+__attribute__((visibility("default")))
+long evr_host_steps_at(void *set_real, void *do_step, void *get_real, void *component,
+                       const unsigned int *vr_in, const double *speed, const double *torque,
+                       const unsigned int *vr_out, size_t n_out, double *values, size_t row_stride,
+                       const double *times, long k0, long k1)
+{
+    double u[2];
+    for (long k = k0; k < k1; k++) {
+        u[0] = speed[k];
+        u[1] = torque[k];
+        if (((set_real_fn)set_real)(component, vr_in, 2, u) > 1)
+            return k;
+        if (((do_step_fn)do_step)(component, times[k], times[k + 1] - times[k], 1) > 1)
+            return k;
+        ((get_real_fn)get_real)(component, vr_out, n_out, values + (size_t)(k + 1) * row_stride);
+    }
+    return k1;
+}

@@ -40,7 +40,8 @@ def _raw(fmu, name: str, *argtypes):
     return ctypes.CFUNCTYPE(ctypes.c_int, *argtypes)(addr)
 
 
-def run_fmu(fmu_path, speed, torque, step: float, outputs, progress=None, out=None, booleans=None):
+def run_fmu(fmu_path, speed, torque, step: float, outputs, progress=None, out=None, booleans=None, times=None,
+            stop_time=None, logger=None, instance_name="reducer"):
     """Drive ``fmu_path`` through ``len(speed) - 1`` steps of ``step`` s and record ``outputs``.
 
     Parameters
@@ -53,12 +54,20 @@ def run_fmu(fmu_path, speed, torque, step: float, outputs, progress=None, out=No
         values adjacent (e.g. a view of a structured array's fields): no second copy of the run.
     booleans : optional ``{name: bool}`` of Boolean parameters set before initialisation
         (e.g. ``nonlinear_mesh``).
+    times : optional (n,) communication points: row ``k`` at ``times[k]``, step ``k`` from
+        ``times[k]`` for ``times[k + 1] - times[k]`` (:func:`fmpy_points`); default ``k step``.
+    stop_time : the experiment's stop time (default: the last row's time).
+    logger : optional fmpy logger ``(env, instance, status, category, message)``: the FMU is
+        instantiated with it and with its debug logging on (as ``simulate_fmu(debug_logging=True,
+        logger=...)``).
+    instance_name : the FMU instance's name (the FMU puts it in its messages; fmpy names an
+        instance after its model identifier).
 
     Returns
     -------
     values : ``out`` or a new (n, len(outputs)) float array, row ``k`` at time ``k step`` (row 0
         after initialisation).
-    reached : time (s) of the last row computed: below ``(n - 1) step`` when the FMU
+    reached : time (s) of the last row computed: below the last row's time when the FMU
         returned fmi2Discard or an error (the rows after it are NaN).
     """
     from fmpy import read_model_description
@@ -78,12 +87,19 @@ def run_fmu(fmu_path, speed, torque, step: float, outputs, progress=None, out=No
         with zipfile.ZipFile(fmu_path) as z:
             z.extractall(tmp)
         fmu = FMU2Slave(guid=md.guid, unzipDirectory=tmp, modelIdentifier=md.coSimulation.modelIdentifier,
-                        instanceName="reducer")
-        fmu.instantiate()
+                        instanceName=instance_name)
+        if logger is None:
+            fmu.instantiate()
+        else:
+            fmu.instantiate(callbacks=_callbacks(logger), loggingOn=True)
         try:
             if booleans:  # parameters: set in the instantiated state, before initialisation
                 fmu.setBoolean([refs[k] for k in booleans], [bool(v) for v in booleans.values()])
-            return _loop(fmu, refs, speed, torque, float(step), tuple(outputs), progress, n, out)
+            if times is not None:
+                times = np.ascontiguousarray(times, dtype=float)
+                if times.shape != (n,):
+                    raise ValueError(f"times must have one point per row ({n}), got {times.shape}")
+            return _loop(fmu, refs, speed, torque, float(step), tuple(outputs), progress, n, out, times, stop_time)
         finally:
             fmu.terminate()
             fmu.freeInstance()
@@ -91,14 +107,73 @@ def run_fmu(fmu_path, speed, torque, step: float, outputs, progress=None, out=No
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def _callbacks(logger):
+    """fmi2CallbackFunctions with ``logger``, as ``fmpy.simulate_fmu`` makes them for its ``logger``
+    (its proxy formats the FMU's printf-style message before ``logger`` sees it)."""
+    import fmpy
+    from fmpy import fmi2
+    from fmpy.logging import addLoggerProxy
+
+    callbacks = fmi2.fmi2CallbackFunctions()
+    callbacks.logger = fmi2.fmi2CallbackLoggerTYPE(logger)
+    callbacks.allocateMemory = fmi2.fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+    callbacks.freeMemory = fmi2.fmi2CallbackFreeMemoryTYPE(fmpy.free)
+    addLoggerProxy(ctypes.byref(callbacks))
+    return callbacks
+
+
+def fmpy_points(start: float, stop: float, interval: float) -> np.ndarray:
+    """The communication points ``fmpy.simulate_fmu`` steps a co-simulation FMU that handles variable
+    step sizes through, from ``start`` to ``stop`` at ``output_interval = interval``, with an input
+    that has no time events (its fmpy.simulation.simulateCS loop, the same float operations): each
+    regular point ``start + (k + 1) interval``, the last one cut to ``stop``."""
+    from math import isclose
+
+    points, t, k = [start], start, 0
+    while not (t > stop or isclose(t, stop)):
+        nxt = start + (k + 1) * interval
+        if nxt > stop and not isclose(nxt, stop):
+            nxt = stop
+        t = nxt
+        points.append(t)
+        k += 1
+    return np.array(points)
+
+
+def fmpy_inputs(signal, times, names) -> dict:
+    """The continuous Real inputs ``names`` of ``signal`` (structured array, ``time`` first) at ``times``
+    as ``fmpy.simulate_fmu``'s Input interpolates them (fmpy.simulation.Input.interpolate: hold
+    outside, linear between samples, the same float operations). ``ValueError`` when the signal has
+    time events (two samples whose times fmpy takes as equal): fmpy steps to those, not this grid."""
+    from math import isclose
+
+    t = np.asarray(signal[signal.dtype.names[0]], dtype=float)
+    if any(isclose(a, b) for a, b in zip(t[:-1].tolist(), t[1:].tolist())):
+        raise ValueError("the signal has time events (repeated sample times)")
+    times = np.asarray(times, dtype=float)
+    i0 = np.searchsorted(t, times)
+    inner = (i0 > 0) & (i0 < t.size)
+    lo = np.clip(i0 - 1, 0, t.size - 2)
+    t0, t1 = t[lo], t[lo + 1]
+    w0 = (t1 - times) / (t1 - t0)
+    w1 = 1 - w0
+    out = {}
+    for name in names:
+        v = np.asarray(signal[name], dtype=float)
+        lin = w0 * v[lo] + w1 * v[lo + 1]
+        out[name] = np.where(inner, lin, np.where(i0 == 0, v[0], v[-1]))
+    return out
+
+
 _C_LOOP: list = []
 
 
-def c_loop():
+def c_loop(at: bool = False):
     """The compiled loop (``host_loop.c``) as a ctypes function, built once per source under
-    build/host-loop; None when no C compiler works (the Python loop then runs the same calls)."""
+    build/host-loop; None when no C compiler works (the Python loop then runs the same calls).
+    ``at``: the loop at given communication points (``evr_host_steps_at``)."""
     if _C_LOOP:
-        return _C_LOOP[0]
+        return _C_LOOP[int(at)]
     import hashlib
     from pathlib import Path
 
@@ -112,17 +187,19 @@ def c_loop():
             tmp = lib.with_name(f"{lib.stem}.{os.getpid()}.so")
             compile_library(tmp, sources=[src.name], source_dir=src.parent)
             tmp.replace(lib)
-        fn = ctypes.CDLL(str(lib.resolve())).evr_host_steps
-        c_void, c_size = ctypes.c_void_p, ctypes.c_size_t
-        fn.argtypes = [c_void] * 8 + [c_size, c_void, c_size, ctypes.c_double, ctypes.c_long, ctypes.c_long]
-        fn.restype = ctypes.c_long
+        dll = ctypes.CDLL(str(lib.resolve()))
+        c_void, c_size, c_long = ctypes.c_void_p, ctypes.c_size_t, ctypes.c_long
+        fn, fn_at = dll.evr_host_steps, dll.evr_host_steps_at
+        fn.argtypes = [c_void] * 8 + [c_size, c_void, c_size, ctypes.c_double, c_long, c_long]
+        fn_at.argtypes = [c_void] * 8 + [c_size, c_void, c_size, c_void, c_long, c_long]
+        fn.restype = fn_at.restype = c_long
     except Exception:  # no compiler, or a read-only tree: the Python loop
-        fn = None
-    _C_LOOP.append(fn)
-    return fn
+        fn = fn_at = None
+    _C_LOOP.extend((fn, fn_at))
+    return _C_LOOP[int(at)]
 
 
-def _loop(fmu, refs, speed, torque, h, outputs, progress, n, values=None):
+def _loop(fmu, refs, speed, torque, h, outputs, progress, n, values=None, times=None, stop_time=None):
     c_void, c_size, c_double = ctypes.c_void_p, ctypes.c_size_t, ctypes.c_double
     set_real = _raw(fmu, "fmi2SetReal", c_void, c_void, c_size, c_void)
     get_real = _raw(fmu, "fmi2GetReal", c_void, c_void, c_size, c_void)
@@ -138,39 +215,43 @@ def _loop(fmu, refs, speed, torque, h, outputs, progress, n, values=None):
     comp = fmu.component
     a_vr_in, a_in, a_vr_out = vr_in.ctypes.data, inputs.ctypes.data, vr_out.ctypes.data
     base, stride, n_out = values.ctypes.data, values.strides[0], vr_out.size
-    stop = (n - 1) * h
-    fmu.setupExperiment(startTime=0.0, stopTime=stop)
+    t_at = (lambda k: k * h) if times is None else (lambda k: float(times[k]))
+    stop = t_at(n - 1)
+    fmu.setupExperiment(startTime=t_at(0), stopTime=stop if stop_time is None else float(stop_time))
     fmu.enterInitializationMode()
     inputs[:] = speed[0], torque[0]
     set_real(comp, a_vr_in, 2, a_in)
     fmu.exitInitializationMode()
     get_real(comp, a_vr_out, n_out, base)
     every = max(1, (n - 1) // 200)
-    steps = c_loop()
+    steps = c_loop(at=times is not None)
     if steps is not None:
         speed, torque = np.ascontiguousarray(speed), np.ascontiguousarray(torque)
         fns = [ctypes.cast(getattr(fmu.dll, f), ctypes.c_void_p).value
                for f in ("fmi2SetReal", "fmi2DoStep", "fmi2GetReal")]
+        clock = h if times is None else times.ctypes.data
         for k0 in range(0, n - 1, every):
             k1 = min(n - 1, k0 + every)
             done = steps(*fns, comp, a_vr_in, speed.ctypes.data, torque.ctypes.data, a_vr_out, n_out, base,
-                         stride // 8, h, k0, k1)
+                         stride // 8, clock, k0, k1)
             if done < k1:  # step `done` refused: row `done` is the last one
-                return values, done * h
+                return values, t_at(done)
             if progress is not None:
-                progress(k1 * h, stop)
-        return values, stop if n > 1 else 0.0
+                progress(t_at(k1), stop)
+        return values, stop if n > 1 else t_at(0)
     w, tq = speed.tolist(), torque.tolist()
+    tk = None if times is None else times.tolist()
     for k in range(n - 1):
         inputs[0] = w[k]
         inputs[1] = tq[k]
+        t, dt = (k * h, h) if tk is None else (tk[k], tk[k + 1] - tk[k])
         # an input refused (fmi2Discard or worse, e.g. out of the model's range) or a step refused:
         # row k is the last one
-        if set_real(comp, a_vr_in, 2, a_in) > 1 or do_step(comp, k * h, h, 1) > 1:
-            return values, k * h
+        if set_real(comp, a_vr_in, 2, a_in) > 1 or do_step(comp, t, dt, 1) > 1:
+            return values, t
         get_real(comp, a_vr_out, n_out, base + (k + 1) * stride)
         if progress is not None and k % every == 0:
-            progress((k + 1) * h, stop)
+            progress(t + dt, stop)
     if progress is not None:
         progress(stop, stop)
-    return values, stop if n > 1 else 0.0
+    return values, stop if n > 1 else t_at(0)
