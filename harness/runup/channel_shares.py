@@ -17,7 +17,7 @@ and for each channel alone, the tracked orders' amplitudes are computed one of t
   within 5 % at the default sweep rate.
 * ``time`` (:func:`analyse_channels`): the run-up's inputs through
   :func:`reducer_fmu.dynamics.channel_response.simulate_channels` (one pass, one modal state per
-  channel) in a second process alongside the FMU run, order-tracked like the FMU's output:
+  channel) in a forked worker beside the FMU run, order-tracked like the FMU's output:
   the run-up's own channel shares, transients included; the every-channel set equals the
   FMU's output (the largest difference is reported). A second core for the length of the run.
 
@@ -43,7 +43,7 @@ def label(channel_set) -> str:
 
 
 def analyse_channels(fmu_path, signal: np.ndarray, orders, scaling: str, with_sensor: bool,
-                     sample_rate: float, cut_settings: dict) -> dict:
+                     sample_rate: float, cut_settings: dict, dm=None) -> dict:
     """Order cuts of the cumulative channel sums for the run-up ``signal`` (fmpy input array).
 
     ``orders``: the tracked orders; ``cut_settings``: the run-up's ``revs_per_block``,
@@ -52,14 +52,16 @@ def analyse_channels(fmu_path, signal: np.ndarray, orders, scaling: str, with_se
     (n_blocks, n_orders, 12)} for :func:`cumulative_sets`, ``alone`` {channel: same},
     ``channels``, ``flagged`` (n_blocks,) bool with ``flag_messages`` (validity), and
     ``total_every_16`` (the sum of every channel, every 16th sample, to check against the
-    FMU's result).
+    FMU's result). ``dm``: the FMU's dynamic model when the caller has it
+    (:func:`harness.runup.fmu_model.fmu_dynamic_model` of ``fmu_path``), else built here.
     """
     from reducer_fmu.dynamics import channel_response, forced_response as dynamics
 
     from harness.orders.spectra import track_orders
     from .fmu_model import fmu_dynamic_model, model_from_fmu
 
-    dm, _ = fmu_dynamic_model(fmu_path, model_from_fmu(fmu_path)[0])  # the FMU's tables and parameter defaults
+    if dm is None:  # the FMU's tables and parameter defaults
+        dm, _ = fmu_dynamic_model(fmu_path, model_from_fmu(fmu_path)[0])
     speed, torque = signal["motor_speed"][:-1], signal["motor_torque"][:-1]
     acc = channel_response.simulate_channels(dm, speed, torque, 1.0 / sample_rate)  # rows as the FMU's result
     t = signal["time"]

@@ -23,7 +23,7 @@ each channel's share of the seat response (transmission error, + load centre, + 
 ``channel_cuts.npz``, ``channel_cuts_<O>.png``, ``excitation_channels`` in
 ``resonances.json``), from the steady-state response of each channel by default, or with
 ``--channel-shares time`` from the run-up's own inputs through the FMU's dynamic model in
-a second process alongside the FMU run; speeds outside the linear model's validity are shaded.
+a worker process beside the FMU run; speeds outside the linear model's validity are shaded.
 
 Processing settings (docs/method.md section 8, :mod:`harness.runup.settings`): order cuts
 from Hann blocks of :data:`~harness.runup.settings.CUT_REVS` revolutions every
@@ -174,27 +174,23 @@ def run(args) -> int:
 
     # the native FMU writes its record into shared memory that the workers, forked below, read in the analysis
     record = None if is_pythonfmu(fmu) else shared_record(len(signal), fmu_outputs(channels))
-    workers = Workers(args.workers, shared={"model": model, "dm": dm, "record": record})
+    workers = Workers(args.workers, shared={"model": model, "dm": dm, "record": record, "signal": signal})
     excitation = workers.submit(runup_report.excitation_figures, out, Shared("model"), args.torque,
                                 runup_report.excitation_rpms(vars(args)), misalignment)
     early = None if coast else workers.submit(
         _steady_piece, Shared("dm"), orders, steady_grid(record_rpm_of(signal)), args.torque, args.scaling,
         args.sample_rate, channels, args.channel_shares == "steady")
+    time_shares = None
+    if not coast and args.channel_shares == "time":  # in a worker too, with the FMU's model it inherits
+        cut_settings = {"revs_per_block": CUT_REVS, "hop_revs": CUT_HOP_REVS,
+                        "max_order": 1.1 * max(t.order for t in tracked)}  # as analyse(): the same blocks
+        time_shares = workers.submit(channel_shares.analyse_channels, str(fmu), Shared("signal"),
+                                     [t.order for t in tracked], args.scaling, args.sensor_band, args.sample_rate,
+                                     cut_settings, dm=Shared("dm"))
     try:
-        if coast:
-            res, chan = simulate(fmu, signal, 1.0 / args.sample_rate, show_progress=not args.quiet,
-                                 outputs=fmu_outputs(channels), booleans=mesh_choice[0], record=record), None
-        elif args.channel_shares == "time":
-            cut_settings = {"revs_per_block": CUT_REVS, "hop_revs": CUT_HOP_REVS,
-                            "max_order": 1.1 * max(t.order for t in tracked)}  # as analyse(): the same blocks
-            res, chan = simulate(fmu, signal, 1.0 / args.sample_rate, show_progress=not args.quiet,
-                                 outputs=fmu_outputs(channels), alongside=(channel_shares.analyse_channels,
-                                            (str(fmu), signal, [t.order for t in tracked], args.scaling,
-                                             args.sensor_band, args.sample_rate, cut_settings)),
-                                 booleans=mesh_choice[0], record=record)
-        else:
-            res, chan = simulate(fmu, signal, 1.0 / args.sample_rate, show_progress=not args.quiet,
-                                 outputs=fmu_outputs(channels), booleans=mesh_choice[0], record=record), None
+        res = simulate(fmu, signal, 1.0 / args.sample_rate, show_progress=not args.quiet,
+                       outputs=fmu_outputs(channels), booleans=mesh_choice[0], record=record)
+        chan = None if time_shares is None else time_shares.result()
     except RuntimeError as exc:  # the FMU stopped early (fmi2Discard): its reason is on stderr above
         workers.close(cancel=True)
         print(f"reducer runup: error: {exc}", file=sys.stderr)

@@ -60,14 +60,13 @@ def _simulate_worker(fmu_path: str, signal: np.ndarray, show_progress: bool, out
 
 
 def simulate(fmu_path, signal: np.ndarray, output_interval: float, show_progress: bool = True,
-             outputs=OUTPUTS, alongside=None, booleans=None, record=None):
+             outputs=OUTPUTS, booleans=None, record=None):
     """Run ``fmu_path`` on ``signal`` (time, motor_speed, motor_torque at the communication points,
     ``output_interval`` apart) through the tight host loop (:mod:`harness.runup.host_loop`),
     recording ``outputs`` (:func:`fmu_outputs`); checks it ran to the end.
 
     A pythonfmu FMU runs in a worker process (it must not share the module cache of a builder),
-    the native one in this process. ``alongside``: ``(function, args)`` run in a second worker
-    process at the same time; then ``(result, its result)`` is returned. ``booleans``: Boolean
+    the native one in this process. ``booleans``: Boolean
     parameters set before initialisation (:func:`harness.runup.host_loop.run_fmu`). ``record``: the
     array to fill (:func:`shared_record`, of ``len(signal)`` rows and these ``outputs``) when the FMU
     runs in this process; ignored for a pythonfmu FMU (its record comes back from its process).
@@ -77,23 +76,14 @@ def simulate(fmu_path, signal: np.ndarray, output_interval: float, show_progress
     stop = float(signal["time"][-1])
     if abs(float(signal["time"][1] - signal["time"][0]) - output_interval) > 1e-9 * output_interval:
         raise ValueError("the signal's time step must be the output interval (one row per communication step)")
-    worker = is_pythonfmu(fmu_path)
-    n_workers = int(worker) + int(alongside is not None)
-    extra = None
-    if n_workers:
+    if is_pythonfmu(fmu_path):
         ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx) as pool:
-            other = pool.submit(alongside[0], *alongside[1]) if alongside else None
-            if worker:
-                res, reached = pool.submit(_simulate_worker, str(fmu_path), signal, show_progress,
-                                           tuple(outputs), booleans).result()
-            else:
-                res, reached = _simulate_worker(str(fmu_path), signal, show_progress, tuple(outputs), booleans,
-                                                record)
-            extra = other.result() if other else None
+        with ProcessPoolExecutor(max_workers=1, mp_context=ctx) as pool:
+            res, reached = pool.submit(_simulate_worker, str(fmu_path), signal, show_progress,
+                                       tuple(outputs), booleans).result()
     else:
         res, reached = _simulate_worker(str(fmu_path), signal, show_progress, tuple(outputs), booleans, record)
     if reached < stop - 0.5 * output_interval:
         raise RuntimeError(f"the FMU stopped at t = {reached:.6g} s of {stop:.6g} s "
                            f"(fmi2Discard: see the FMU log; an input left the model's range?)")
-    return (res, extra) if alongside else res
+    return res
