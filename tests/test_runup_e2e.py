@@ -37,6 +37,31 @@ def test_bad_options_are_refused_before_any_simulation(tmp_path, capsys, repo_fm
     assert not out.exists()  # nothing was built or simulated
 
 
+def test_the_fmus_dynamic_model_is_kept_for_the_same_fmu_file_and_model(tmp_path, monkeypatch):
+    """harness.runup.fmu_model.fmu_dynamic_model keeps the latest model: the same FMU file and model hash
+    give the same object (a second job on it in the process builds nothing), a rewritten FMU file or
+    another model a new one."""
+    import os
+    from types import SimpleNamespace
+
+    from harness.runup import fmu_model
+
+    built = []
+    monkeypatch.setattr(fmu_model, "_fmu_dynamic_model", lambda path, m: built.append((path, m.hash)) or object())
+    monkeypatch.setattr(fmu_model, "_LATEST", {})
+    fmu = tmp_path / "a.fmu"
+    fmu.write_bytes(b"1")
+    a, b = SimpleNamespace(hash="a"), SimpleNamespace(hash="b")
+    first = fmu_model.fmu_dynamic_model(fmu, a)
+    assert fmu_model.fmu_dynamic_model(str(fmu), a) is first and len(built) == 1
+    assert fmu_model.fmu_dynamic_model(fmu, b) is not first and len(built) == 2
+    fmu.write_bytes(b"2")  # the same size, rewritten later (a rebuilt FMU)
+    st = os.stat(fmu)
+    os.utime(fmu, ns=(st.st_atime_ns, st.st_mtime_ns + 1000))
+    fmu_model.fmu_dynamic_model(fmu, b)
+    assert len(built) == 3
+
+
 @pytest.mark.slow
 def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_path, model, default_modes,
                                                                             repo_fmu_cache):

@@ -58,13 +58,30 @@ def model_and_fmu(model_path, fmu_path=None):
     return load_model(model_path), None
 
 
+_LATEST: dict = {}  # the latest fmu_dynamic_model: {"key": ..., "value": (dm, tables)}
+
+
 def fmu_dynamic_model(fmu_path, model):
     """The FMU's modal model, built in-process from the tables and parameter defaults it carries.
 
     Used for the steady-state reference and the mode table, so both describe exactly what
     the FMU integrates. A native FMU carries its tables only inside its binary resource
     file: they are recomputed from its bundled model by the preprocessor that wrote it.
+    The latest one is kept for the same FMU file (path, size, modification time) and model
+    hash: a second job in the process on that FMU (e.g. ``reducer cycle`` after ``reducer runup``)
+    does not build it again (~1 CPU-s). Both are read-only.
     """
+    import os
+
+    st = os.stat(fmu_path)
+    key = (os.path.realpath(fmu_path), st.st_size, st.st_mtime_ns, model.hash)
+    if _LATEST.get("key") != key:
+        _LATEST.clear()  # one model at a time
+        _LATEST.update(key=key, value=_fmu_dynamic_model(fmu_path, model))
+    return _LATEST["value"]
+
+
+def _fmu_dynamic_model(fmu_path, model):
     import fmpy
 
     from reducer_fmu.dynamics import forced_response as dynamics

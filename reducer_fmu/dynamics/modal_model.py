@@ -379,10 +379,12 @@ def modal_damping_ratios(structure, modal) -> np.ndarray:
     """Modal damping ratios from the diagonal of ``Phi^T C Phi`` (rigid modes: 0).
 
     The mesh damper makes C non-proportional; its off-diagonal modal coupling is
-    neglected, as decoupled modal integration needs.
+    neglected, as decoupled modal integration needs. ``C Phi`` by BLAS, then the column sums: a
+    three-operand einsum ran the n_dof^2 n_modes products in one unblocked loop (0.2 CPU-s of the
+    default model's 1 s build; the values agree to 4e-15 of the largest).
     """
     omega = np.sqrt(modal.omega2)
-    c = np.einsum("im,ij,jm->m", modal.Phi, structure.C, modal.Phi)
+    c = np.einsum("im,im->m", modal.Phi, structure.C @ modal.Phi)
     return np.divide(c, 2.0 * omega, out=np.zeros_like(c), where=omega > 0)
 
 
