@@ -48,7 +48,7 @@ import numpy as np
 
 from . import forced_response as dynamics
 from .input_checks import check_inputs
-from .table_lookup import _columns
+from .table_lookup import _columns_of
 
 TWO_PI = 2.0 * math.pi
 #: orders whose ``O P / (2 pi)`` is this close to an integer count as harmonics of the period
@@ -224,9 +224,8 @@ def steady_state_orders(dm, orders, speeds, torque: float, scaling: str = "rms",
     # blend weights of the 4 table columns around each operating point, as the FMU
     n_cols = chans[0].table.shape[1]
     weights = np.zeros((speeds.size, n_cols))
-    for i, s in enumerate(speeds):
-        cols, w = _columns(dm, float(torque), float(s))
-        np.add.at(weights[i], cols, w)
+    cols, w = _columns_of(dm, np.full(speeds.size, float(torque)), speeds)  # (n_speeds, 4), as _columns at each
+    np.add.at(weights, (np.repeat(np.arange(speeds.size), cols.shape[1]), cols.ravel()), w.ravel())
     coef = np.stack([weights @ fourier_coefficients(c.table, dm.period, orders).T for c in chans])  # (ch, sp, ord)
     if step_size is not None:
         m = dynamics.propagator(dm, float(step_size)).m
