@@ -2,9 +2,10 @@
 
 ``reducer cycle [MODEL | --fmu PATH] --input trace.csv --out DIR`` reads the trace
 (:mod:`harness.cycle.trace`: layout, checks, resampling), builds or loads the FMU as the
-run-up does (:func:`harness.runup.fmu_model.model_and_fmu`, ``--fmu-kind``), drives it with
-fmpy on a uniform communication grid (default :data:`harness.runup.settings.DEFAULT_SAMPLE_RATE`,
-50 kHz) and writes to DIR:
+run-up does (:func:`harness.runup.fmu_model.model_and_fmu`, ``--fmu-kind``), drives it on a uniform
+communication grid (default :data:`harness.runup.settings.DEFAULT_SAMPLE_RATE`, 50 kHz) through the
+jobs' host loop with the calls and values ``fmpy.simulate_fmu`` makes (:func:`_simulate_worker`) and
+writes to DIR:
 
 * ``cycle.npz``: every recorded FMU output over time (the speed and torque inputs, the
   housing accelerations, the scalar outputs, the mesh-contact outputs (docs/fmu.md) when
