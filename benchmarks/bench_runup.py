@@ -66,7 +66,7 @@ def _loop_cost(fmu_path: str, steps: int, outputs, python_loop: bool = False) ->
     from harness.runup.ramp import input_signal
 
     if python_loop:
-        host_loop._C_LOOP[:] = [None]
+        host_loop._C_LOOP[:] = [None, None]
 
     duration = steps / RATE_HZ
     sig = input_signal(2400.0, 2400.0 + 600.0 * duration, duration, 50.0, RATE_HZ)
