@@ -8,7 +8,8 @@
 * :mod:`.options`: the command-line options and their parsing;
 * :mod:`.fmu_cache`: the FMU built once per model and code;
 * :mod:`.fmu_model`: the model bundled in an FMU, the FMU's dynamic model, the modal table;
-* :mod:`.host_loop`: the FMI host loop (one setReal, doStep, getReal per step; compiled loop);
+* :mod:`.host_loop`: the FMI host loop (one setReal, doStep, getReal per step; compiled loop), also
+  at fmpy's communication points with fmpy's interpolated inputs (the cycle's run);
 * :mod:`.simulation`: the FMU run through the host loop (pythonfmu in a worker process), its
   outputs and units;
 * :mod:`.analysis`: order cuts, peaks, steady state, map, Campbell, resonances.json's sections;
@@ -28,7 +29,7 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(__name__, submod_attrs={
     "settings": ["DEFAULT_SAMPLE_RATE"],
     "fmu_cache": ["cached_fmu"],
     "simulation": ["simulate"],
-    "host_loop": ["run_fmu"],
+    "host_loop": ["run_fmu", "fmpy_points", "fmpy_inputs"],
     "sweep": ["adaptive_profile", "profile_signal"],
     "analysis": ["analyse"],
     "job": ["run"],
