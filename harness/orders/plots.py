@@ -18,6 +18,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.patches import Rectangle  # noqa: E402
 
 from harness.output.plots import _save  # noqa: E402  (one PNG writer for every harness plot)
 from harness.output import validity as validity_marks  # noqa: E402
@@ -87,9 +88,9 @@ def _gap_shading(ax, rpm, record_rpm):
         return
     lo, hi = record_rpm
     for a, b in ((lo, rpm[0]), (rpm[-1], hi)):
-        if b - a > 0:
-            ax.axvspan(a, b, color="0.88", zorder=0, lw=0)
-    ax.set_xlim(lo, hi)
+        if b - a > 0:  # axvspan's rectangle, without its data-limit bookkeeping (the caller sets the limits)
+            ax.add_artist(Rectangle((a, 0.0), b - a, 1.0, transform=ax.get_xaxis_transform(which="grid"),
+                                    color="0.88", zorder=0, lw=0))
 
 
 def plot_order_cuts(path, rpm, amplitude, channel_labels, order: float, scaling: str = "rms",
@@ -126,6 +127,9 @@ def plot_order_cuts(path, rpm, amplitude, channel_labels, order: float, scaling:
         raise ValueError(f"{n} channels but {len(channel_labels)} labels")
     nrows = int(math.ceil(n / ncols))
     fig, axes = _panel_grid(nrows, ncols)
+    # the panels share x: one call sets every panel's final limits (before the labels are spread in them);
+    # a call per panel set all of them each time
+    axes.flat[0].set_xlim(*(record_rpm if record_rpm is not None else (rpm[0], rpm[-1])))
     for c, ax in enumerate(axes.flat):
         if c >= n:
             ax.set_visible(False)
@@ -135,8 +139,6 @@ def plot_order_cuts(path, rpm, amplitude, channel_labels, order: float, scaling:
         ax.set_title(channel_labels[c], fontsize=9, y=1.0)
         _gap_shading(ax, rpm, record_rpm)
         validity_marks.shade(ax, outside)
-        if record_rpm is None:
-            ax.set_xlim(rpm[0], rpm[-1])  # final limits before the labels are spread in them
         ax.plot(rpm, a[:, c], lw=1.1, color="C0", label=curve_label if c == 0 else None, zorder=2)
         if steady is not None:  # dashed, above the run-up: visible where the two agree
             ax.plot(steady[0], np.asarray(steady[1])[:, c], color="0.15", lw=1.0, ls=(0, (3, 2)),

@@ -5,6 +5,7 @@ units written on its axes (deg, um, mm, 1e8 N/m) and returns the path.
 """
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import matplotlib
@@ -14,13 +15,36 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
+PNG_LEVEL = 3  # zlib level of the harness' PNGs (benchmarks/README.md, "Round 6: figures")
+
+
 def _save(fig, path, tight: bool = True, dpi: int = 130, keep: bool = False) -> Path:
     """Write ``fig`` as PNG and close it (``keep``: not, the caller draws it again); ``tight=False`` keeps
-    a layout the caller set (cheaper for figures with many panels)."""
+    a layout the caller set (cheaper for figures with many panels).
+
+    The figure is drawn as ``savefig`` draws it (the same pixels) and written as an RGB PNG at zlib level
+    :data:`PNG_LEVEL` when it is opaque, as every harness figure is: matplotlib writes RGBA at level 6,
+    whose encoding was a fifth of an order-cut PNG's CPU time; RGB at level 3 takes half of it, and the
+    files are 6 % smaller (the alpha channel, 255 everywhere, deflated too)."""
+    from PIL import Image, PngImagePlugin
+
     path = Path(path)
     if tight:
         fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
+    raw = io.BytesIO()
+    dpi0 = fig.dpi
+    fig.dpi = dpi  # as savefig(dpi=dpi) draws: the canvas' size below is the drawn one
+    try:
+        fig.savefig(raw, format="rgba", dpi=dpi)
+        size = fig.canvas.get_width_height(physical=True)
+    finally:
+        fig.dpi = dpi0
+    image = Image.frombuffer("RGBA", size, raw.getbuffer(), "raw", "RGBA", 0, 1)
+    if image.getextrema()[3] == (255, 255):
+        image = image.convert("RGB")
+    info = PngImagePlugin.PngInfo()  # savefig's own metadata
+    info.add_text("Software", f"Matplotlib version{matplotlib.__version__}, https://matplotlib.org/")
+    image.save(path, format="png", compress_level=PNG_LEVEL, pnginfo=info, dpi=(dpi, dpi))
     if not keep:
         plt.close(fig)
     return path

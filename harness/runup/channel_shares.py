@@ -269,7 +269,9 @@ def plot_cumulative_cuts(path, ana: dict, order: float, order_index: int, channe
         arts = validity_marks.shade(ax, spans)
         if arts:
             arts[0].set_label(validity_marks.LABEL)
-        ax.set_title(channel_labels[c], fontsize=9)
+        # y given: matplotlib skips placing the title clear of the tick labels (as the order cuts' panels,
+        # harness.orders.plots): ticks are at the bottom, so the place is the same
+        ax.set_title(channel_labels[c], fontsize=9, y=1.0)
         ax.grid(alpha=0.3)
     for ax in axes[-1]:
         ax.set_xlabel("pinion speed (rpm)")
