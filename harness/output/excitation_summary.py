@@ -128,7 +128,9 @@ def _channel_summary(ctx, op, torque) -> dict:
             / math.cos(g.beta_b)}
 
 
-def write_plots(model, out: Path, curves: dict) -> list[Path]:
+def write_plots(model, out: Path, curves: dict, waviness_map: bool = True) -> list[Path]:
+    """The excitation plots at the model's operating point; ``waviness_map=False``: without the flank's
+    waviness map (it does not depend on the operating point)."""
     ctx, op, ideal, cond = curves["ctx"], curves["op"], curves["ideal"], curves["cond"]
     g = ctx.g
     label = f"{model.operating.torque:g} N.m, {model.operating.speed / RPM:g} rpm"
@@ -142,6 +144,8 @@ def write_plots(model, out: Path, curves: dict) -> list[Path]:
     fn = model.operating.torque / (g.rb1 * math.cos(g.beta_b))
     files.append(plots.plot_channels(out / "excitation_channels.png", ctx.phi, op["lc_face"] / fn,
                                      op["lc_path"] / fn, op["friction_force"], g.mesh_angle, label))
+    if not waviness_map:
+        return files
     rho, z, eps = waviness.flank_map(g, model.surface, member=1, tooth=0, n_profile=120, n_axial=80)
     # contact lines of pinion tooth 0 at successive instants (geometry.py conventions)
     rho0 = g.rb1 * math.tan(g.alpha_wt) + g.s_start

@@ -50,6 +50,20 @@ def _save(fig, path, tight: bool = True, dpi: int = 130, keep: bool = False) -> 
     return path
 
 
+def _title(ax, text: str, **kwargs):
+    """``ax.set_title(text)`` at the place matplotlib's search would give it, without the search.
+
+    At each draw (and each tight layout) matplotlib moves an axes' title clear of an x axis at the top
+    and of the y axis' offset text, measuring the y tick labels for it: a tenth of a small figure's time.
+    With the x axis at the bottom and no offset text (the data's final limits: call it last), the place
+    is ``y=1.0`` and is given, so the figure is the same (the PNGs' bytes, benchmarks/README.md round 6)."""
+    fmt = ax.yaxis.get_major_formatter()
+    fmt.set_locs(ax.yaxis.get_majorticklocs())
+    clear = (ax.xaxis.get_ticks_position() == "bottom" and ax.xaxis.get_label_position() == "bottom"
+             and not fmt.get_offset())
+    return ax.set_title(text, **({"y": 1.0} if clear else {}), **kwargs)
+
+
 def plot_mesh_stiffness(path, phi, km_friction, km_dry, mesh_angle, label_op: str, n_cycles: int = 3):
     """km over a few mesh cycles vs pinion roll angle, with and without friction."""
     sel = phi < n_cycles * mesh_angle
@@ -61,9 +75,9 @@ def plot_mesh_stiffness(path, phi, km_friction, km_dry, mesh_angle, label_op: st
         ax.axvline(np.degrees(c * mesh_angle), color="0.85", lw=0.8, zorder=0)
     ax.set_xlabel("pinion roll angle (deg); grey lines: one mesh cycle = one base pitch")
     ax.set_ylabel("mesh stiffness km (1e8 N/m)")
-    ax.set_title("Time-varying mesh stiffness (eq. 20)")
     ax.legend()
     ax.grid(alpha=0.3)
+    _title(ax, "Time-varying mesh stiffness (eq. 20)")
     return _save(fig, path)
 
 
@@ -75,9 +89,9 @@ def plot_ste(path, phi, ste_wavy, ste_ideal, label_op: str):
     ax.plot(deg, ste_ideal * 1e6, lw=1.2, label="ideal surfaces")
     ax.set_xlabel("pinion roll angle (deg)")
     ax.set_ylabel("loaded STE along the line of action (um)")
-    ax.set_title(f"Loaded static transmission error (eqs. 22-25), {label_op}")
     ax.legend()
     ax.grid(alpha=0.3)
+    _title(ax, f"Loaded static transmission error (eqs. 22-25), {label_op}")
     return _save(fig, path)
 
 
@@ -92,7 +106,7 @@ def plot_contact_conditions(path, s, mu, sr, film_parameter, label_op: str):
         ax.axvline(0.0, color="k", lw=0.8, ls="--")
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3)
-    axes[0].set_title(f"Contact conditions along the path, {label_op} (dashed: pitch point)")
+    _title(axes[0], f"Contact conditions along the path, {label_op} (dashed: pitch point)")
     axes[-1].set_xlabel("position on the line of action from the pitch point towards the pinion tip (mm)")
     return _save(fig, path)
 
@@ -114,7 +128,7 @@ def plot_waviness_map(path, rho, z, eps, contact_lines, title: str):
     ax.set_aspect("equal")
     ax.set_xlabel("axial position across the face width (mm)")
     ax.set_ylabel("roll distance on the flank (mm)")
-    ax.set_title(title)
+    _title(ax, title)
     return _save(fig, path)
 
 
@@ -133,6 +147,6 @@ def plot_channels(path, phi, centroid_face, centroid_path, friction_force, mesh_
             ax.axvline(np.degrees(c * mesh_angle), color="0.85", lw=0.8, zorder=0)
         ax.set_ylabel(lab)
         ax.grid(alpha=0.3)
-    axes[0].set_title(f"Excitation channels beyond the TE, {label_op} (docs/excitation.md)")
+    _title(axes[0], f"Excitation channels beyond the TE, {label_op} (docs/excitation.md)")
     axes[-1].set_xlabel("pinion roll angle (deg); grey lines: one mesh cycle")
     return _save(fig, path)

@@ -12,6 +12,7 @@ outside that validity, the report opens with a banner (:mod:`harness.output.vali
 from __future__ import annotations
 
 import re
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -275,17 +276,20 @@ def excitation_figures(out: Path, model, torque: float, rpms, misalignment_um=No
     exc_dir = out / "excitation"
     exc_dir.mkdir(exist_ok=True)
     figures = []
-    for i, rpm in enumerate(rpms):
+    surface = None  # the waviness map: the surface does not depend on the operating point
+    for rpm in rpms:
         # the excitation summary is the drive flank's: a coast run (torque < 0) shows it at |T|, and says so
         m = with_overrides(model, **{"operating.input_torque_nm": abs(torque), "operating.input_speed_rpm": rpm})
         sub = exc_dir / f"{rpm:g}rpm"
         sub.mkdir(exist_ok=True)
         _, curves = excitation_summary.summarise(m, misalignment_um=misalignment_um)
-        for p in excitation_summary.write_plots(m, sub, curves):
-            if p.stem == "waviness_map" and i > 0:
-                continue  # the surface does not depend on the operating point
+        for p in excitation_summary.write_plots(m, sub, curves, waviness_map=surface is None):
+            if p.stem == "waviness_map":
+                surface = p
             figures.append((p, _EXCITATION_CAPTIONS.get(p.stem, p.stem).format(T=abs(torque), rpm=rpm)
                             + (" Drive flank at |T|: the run is on the coast flank." if torque < 0 else "")))
+        if surface is not None and surface.parent != sub:  # each speed's folder has it, drawn once (same bytes)
+            shutil.copyfile(surface, sub / surface.name)
     return figures
 
 
