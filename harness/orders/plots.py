@@ -170,12 +170,10 @@ def plot_order_cuts(path, rpm, amplitude, channel_labels, order: float, scaling:
             keep = keep[np.argsort(peaks.rpm[keep])]
             ax.plot(peaks.rpm[keep], peaks.amplitude[keep], "v", color="C3", ms=4, zorder=3)
             _label_peaks(ax, peaks.rpm[keep], peaks.amplitude[keep], peaks.frequency_hz[keep])
-        ax.grid(alpha=0.3)
         if c % ncols == 0:
             ax.set_ylabel(_amp_label(scaling, unit), fontsize=8)
         if c >= n - ncols:
             ax.set_xlabel("pinion speed (rpm)", fontsize=8)
-        ax.tick_params(labelsize=7)
     handles, labels = axes.flat[0].get_legend_handles_labels()
     if record_rpm is not None:
         handles.append(plt.Rectangle((0, 0), 1, 1, color="0.88"))
@@ -211,6 +209,9 @@ def _panel_grid(nrows: int, ncols: int):
         plt.close(fig)  # out of pyplot's figure list: kept here, not there
         # the final layout first: the peak labels' leaders are placed in points (_label_peaks)
         fig.subplots_adjust(left=0.06, right=0.98, bottom=0.07, top=0.9, hspace=0.38, wspace=0.2)
+        for ax in axes.flat:  # every figure's grid lines and tick label size (nothing on the grid changes them)
+            ax.grid(alpha=0.3)
+            ax.tick_params(labelsize=7)
         _GRIDS[(nrows, ncols)] = grid = (fig, axes)
         return grid
     fig, axes = grid
