@@ -58,7 +58,7 @@ def _wrap(module, name, label=None):
 
 def _piece_name(function, args):
     name = getattr(function, "__name__", str(function))
-    if name == "_plot" and args:  # report._plot("plot_order_cuts", path, ...)
+    if name == "order_plot" and args:  # report.order_plot("plot_order_cuts", path, ...)
         return f"{args[0]} {Path(str(args[1])).name}"
     return name
 

@@ -12,6 +12,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.layout_engine import PlaceHolderLayoutEngine  # noqa: E402
 import numpy as np  # noqa: E402
 
 
@@ -31,6 +32,10 @@ def _save(fig, path, tight: bool = True, dpi: int = 130, keep: bool = False) -> 
     path = Path(path)
     if tight:
         fig.tight_layout()
+    if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):
+        # what tight_layout() leaves: an engine that does nothing, but savefig draws a figure that has an
+        # engine twice (the first time without output, for the layout): a third of such a figure's time
+        fig.set_layout_engine(None)
     raw = io.BytesIO()
     dpi0 = fig.dpi
     fig.dpi = dpi  # as savefig(dpi=dpi) draws: the canvas' size below is the drawn one
