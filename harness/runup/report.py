@@ -12,7 +12,6 @@ outside that validity, the report opens with a banner (:mod:`harness.output.vali
 from __future__ import annotations
 
 import re
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -289,7 +288,7 @@ def excitation_figures(out: Path, model, torque: float, rpms, misalignment_um=No
             figures.append((p, _EXCITATION_CAPTIONS.get(p.stem, p.stem).format(T=abs(torque), rpm=rpm)
                             + (" Drive flank at |T|: the run is on the coast flank." if torque < 0 else "")))
         if surface is not None and surface.parent != sub:  # each speed's folder has it, drawn once (same bytes)
-            shutil.copyfile(surface, sub / surface.name)
+            (sub / surface.name).write_bytes(surface.read_bytes())
     return figures
 
 
