@@ -283,8 +283,7 @@ def excitation_figures(out: Path, model, torque: float, rpms, misalignment_um=No
         sub.mkdir(exist_ok=True)
         _, curves = excitation_summary.summarise(m, misalignment_um=misalignment_um)
         for p in excitation_summary.write_plots(m, sub, curves, waviness_map=surface is None):
-            if p.stem == "waviness_map":
-                surface = p
+            surface = p if p.stem == "waviness_map" else surface
             figures.append((p, _EXCITATION_CAPTIONS.get(p.stem, p.stem).format(T=abs(torque), rpm=rpm)
                             + (" Drive flank at |T|: the run is on the coast flank." if torque < 0 else "")))
         if surface is not None and surface.parent != sub:  # each speed's folder has it, drawn once (same bytes)
