@@ -18,6 +18,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.patches import Rectangle  # noqa: E402
 
 from harness.output.plots import _save  # noqa: E402  (one PNG writer for every harness plot)
 from harness.output import validity as validity_marks  # noqa: E402
@@ -87,9 +88,9 @@ def _gap_shading(ax, rpm, record_rpm):
         return
     lo, hi = record_rpm
     for a, b in ((lo, rpm[0]), (rpm[-1], hi)):
-        if b - a > 0:
-            ax.axvspan(a, b, color="0.88", zorder=0, lw=0)
-    ax.set_xlim(lo, hi)
+        if b - a > 0:  # axvspan's rectangle, without its data-limit bookkeeping (the caller sets the limits)
+            ax.add_artist(Rectangle((a, 0.0), b - a, 1.0, transform=ax.get_xaxis_transform(which="grid"),
+                                    color="0.88", zorder=0, lw=0))
 
 
 def plot_order_cuts(path, rpm, amplitude, channel_labels, order: float, scaling: str = "rms",
@@ -126,6 +127,9 @@ def plot_order_cuts(path, rpm, amplitude, channel_labels, order: float, scaling:
         raise ValueError(f"{n} channels but {len(channel_labels)} labels")
     nrows = int(math.ceil(n / ncols))
     fig, axes = _panel_grid(nrows, ncols)
+    # the panels share x: one call sets every panel's final limits (before the labels are spread in them);
+    # a call per panel set all of them each time
+    axes.flat[0].set_xlim(*(record_rpm if record_rpm is not None else (rpm[0], rpm[-1])))
     for c, ax in enumerate(axes.flat):
         if c >= n:
             ax.set_visible(False)
@@ -135,8 +139,6 @@ def plot_order_cuts(path, rpm, amplitude, channel_labels, order: float, scaling:
         ax.set_title(channel_labels[c], fontsize=9, y=1.0)
         _gap_shading(ax, rpm, record_rpm)
         validity_marks.shade(ax, outside)
-        if record_rpm is None:
-            ax.set_xlim(rpm[0], rpm[-1])  # final limits before the labels are spread in them
         ax.plot(rpm, a[:, c], lw=1.1, color="C0", label=curve_label if c == 0 else None, zorder=2)
         if steady is not None:  # dashed, above the run-up: visible where the two agree
             ax.plot(steady[0], np.asarray(steady[1])[:, c], color="0.15", lw=1.0, ls=(0, (3, 2)),
@@ -168,12 +170,10 @@ def plot_order_cuts(path, rpm, amplitude, channel_labels, order: float, scaling:
             keep = keep[np.argsort(peaks.rpm[keep])]
             ax.plot(peaks.rpm[keep], peaks.amplitude[keep], "v", color="C3", ms=4, zorder=3)
             _label_peaks(ax, peaks.rpm[keep], peaks.amplitude[keep], peaks.frequency_hz[keep])
-        ax.grid(alpha=0.3)
         if c % ncols == 0:
             ax.set_ylabel(_amp_label(scaling, unit), fontsize=8)
         if c >= n - ncols:
             ax.set_xlabel("pinion speed (rpm)", fontsize=8)
-        ax.tick_params(labelsize=7)
     handles, labels = axes.flat[0].get_legend_handles_labels()
     if record_rpm is not None:
         handles.append(plt.Rectangle((0, 0), 1, 1, color="0.88"))
@@ -209,6 +209,9 @@ def _panel_grid(nrows: int, ncols: int):
         plt.close(fig)  # out of pyplot's figure list: kept here, not there
         # the final layout first: the peak labels' leaders are placed in points (_label_peaks)
         fig.subplots_adjust(left=0.06, right=0.98, bottom=0.07, top=0.9, hspace=0.38, wspace=0.2)
+        for ax in axes.flat:  # every figure's grid lines and tick label size (nothing on the grid changes them)
+            ax.grid(alpha=0.3)
+            ax.tick_params(labelsize=7)
         _GRIDS[(nrows, ncols)] = grid = (fig, axes)
         return grid
     fig, axes = grid
