@@ -50,30 +50,50 @@ def log_marginal_likelihood(theta, d2, y, alpha: float = 1e-10, gradient: bool =
     """``(log p(y | theta), d/d theta)`` of the kernel (module docstring) at the runs whose
     :func:`squared_differences` are ``d2``; ``(-inf, 0)`` if ``K`` is not positive definite,
     as scikit-learn."""
-    from scipy import linalg
+    from scipy.linalg import lapack
 
     theta = np.asarray(theta, dtype=float)
     c, length, noise = math.exp(theta[0]), np.exp(theta[1:-1]), math.exp(theta[-1])
     n = len(y)
-    scaled = d2 / (length**2)[:, None, None]
-    s = scaled.sum(axis=0)
-    r5 = SQRT5 * np.sqrt(s)
-    e = np.exp(-r5)
-    m = (1.0 + r5 + 5.0 * s / 3.0) * e
-    k = c * m
-    k[np.diag_indices(n)] += noise + alpha
-    try:
-        chol = linalg.cholesky(k, lower=True, check_finite=False)
-    except linalg.LinAlgError:
+    # per input and added in input order: the same values as ``d2 / l^2[:, None, None]`` and
+    # ``.sum(axis=0)``, which numpy reduces slowly over the short leading axis (~15x the adds)
+    scaled = np.empty_like(d2)
+    for j, l2 in enumerate(length**2):
+        np.divide(d2[j], l2, out=scaled[j])
+    s = scaled[0].copy()
+    for j in range(1, len(scaled)):
+        s += scaled[j]
+    # the formulas' operations in their order, in place (the temporaries of these
+    # (n, n) arrays cost as much as the arithmetic)
+    r5 = np.sqrt(s)
+    r5 *= SQRT5  # SQRT5 * sqrt(s)
+    e = np.negative(r5)
+    np.exp(e, out=e)  # exp(-r5)
+    s *= 5.0
+    s /= 3.0  # 5 s / 3 (s no longer needed)
+    m = r5 + 1.0
+    m += s  # (1 + r5) + 5 s / 3
+    m *= e
+    k = m * c
+    k.flat[::n + 1] += noise + alpha
+    # LAPACK's potrf/potrs as scipy.linalg.cholesky / cho_solve call them (same results),
+    # without their argument handling (~10 % of an evaluation)
+    chol, info = lapack.dpotrf(k, lower=1, clean=1)
+    if info > 0:  # not positive definite: cholesky's LinAlgError
         return -math.inf, np.zeros_like(theta)
-    a = linalg.cho_solve((chol, True), y, check_finite=False)
+    a, _ = lapack.dpotrs(chol, y, lower=1)
     lml = -0.5 * float(y @ a) - float(np.log(np.diag(chol)).sum()) - 0.5 * n * math.log(2.0 * math.pi)
     if not gradient:
         return lml, None
-    w = np.outer(a, a) - linalg.cho_solve((chol, True), np.eye(n), check_finite=False)
+    w = np.outer(a, a)
+    w -= lapack.dpotrs(chol, np.eye(n).T, lower=1, overwrite_b=1)[0]  # K^-1 (eye.T: Fortran order, no copy)
     grad = np.empty_like(theta)
     grad[0] = 0.5 * c * float(np.sum(w * m))
-    g = w * ((5.0 / 3.0) * (1.0 + r5) * e)
+    g = r5  # (5/3) (1 + r5) exp(-r5) w, r5 no longer needed
+    g += 1.0
+    g *= 5.0 / 3.0
+    g *= e
+    g *= w
     grad[1:-1] = 0.5 * c * np.einsum("jab,ab->j", scaled, g)
     grad[-1] = 0.5 * noise * float(np.trace(w))
     return lml, grad

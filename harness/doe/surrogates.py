@@ -217,6 +217,26 @@ def _matern_features(length, nu: float, n_features: int, rng):
 _JITTER = 1e-10  # scikit-learn's alpha: added to the kernel's diagonal
 
 
+def latent_cross(xp, x, c: float, length) -> np.ndarray:
+    """``k(xp, x)`` of ``C * Matern(nu = 5/2, length)``: scikit-learn's ``(C * Matern)(xp, x)``
+    value for value (its operations in its order), in place: its temporaries and the
+    constant kernel's full matrix were ~60 % of the cost of the grids' predictions."""
+    from scipy.spatial.distance import cdist
+
+    length = np.squeeze(length).astype(float)
+    k = cdist(np.atleast_2d(xp) / length, np.atleast_2d(x) / length, metric="euclidean")
+    k *= math.sqrt(5)
+    sq = np.square(k)  # scikit-learn's K**2
+    sq /= 3.0
+    e = np.negative(k)
+    np.exp(e, out=e)
+    k += 1.0
+    k += sq
+    k *= e
+    k *= c  # ConstantKernel's full matrix times the Matern's
+    return k
+
+
 def _gp_surrogate(x, y, log: bool, seed: int, n_restarts: int = 2, n_features: int = 500) -> Surrogate:
     from scipy import linalg
     from sklearn.gaussian_process import GaussianProcessRegressor
@@ -248,7 +268,9 @@ def _gp_surrogate(x, y, log: bool, seed: int, n_restarts: int = 2, n_features: i
     back = np.exp if log else (lambda v: v)
     y_loo = back(t - sd * loo_s)
     q2 = q2_score(y, y_loo) if np.all(np.isfinite(y_loo)) else math.nan
-    latent = kf.k1  # C * Matern: the latent function's kernel
+
+    def latent(xp, xs):  # C * Matern: the latent function's kernel, kf.k1
+        return latent_cross(xp, xs, c, length)
 
     def predict(xp):
         xp = np.atleast_2d(xp)
@@ -271,8 +293,18 @@ def _gp_surrogate(x, y, log: bool, seed: int, n_restarts: int = 2, n_features: i
             blk = xp[s:s + 2048]
             cross = latent(blk, x)
             mean = cross @ alpha
-            draw = scale * np.cos(blk @ w.T + b) @ weights + cross @ v
-            out[s:s + 2048] = mean[:, None] + root * (draw - mean[:, None])
+            # scale cos(blk w^T + b) weights + cross v, then mean + root (draw - mean), in
+            # place (the same operations; the (2048, 500) temporaries cost as much as the cos)
+            feat = blk @ w.T
+            feat += b
+            np.cos(feat, out=feat)
+            feat *= scale
+            draw = feat @ weights
+            draw += cross @ v
+            draw -= mean[:, None]
+            draw *= root
+            draw += mean[:, None]
+            out[s:s + 2048] = draw
         return back(mu + sd * out)
 
     theta_names = [h.name for h in kernel.hyperparameters for _ in range(h.n_elements)]
