@@ -64,8 +64,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
-from scipy.interpolate import make_interp_spline
 
 TWO_PI = 2.0 * math.pi
 RPM_PER_RAD_S = 60.0 / TWO_PI
@@ -151,6 +149,8 @@ class AntiAliasDesign:
         """FIR coefficients (odd length, symmetric, unit DC gain)."""
         if self.numtaps == 0:
             return np.ones(1)
+        from scipy import signal  # not at import: a DOE worker reads orders off its window, no filter
+
         return signal.firwin(self.numtaps, self.cutoff_hz, window=("kaiser", self.beta),
                              fs=self.sample_rate_hz)
 
@@ -209,6 +209,7 @@ def anti_alias_design(samples_per_rev: int, speed_min: float, speed_max: float,
     if f_stop >= nyq:
         numtaps, beta = 0, 0.0
     else:
+        from scipy import signal
         numtaps, beta = signal.kaiserord(attenuation_db, (f_stop - f_pass) / nyq)
         numtaps += 1 - numtaps % 2  # odd: integer group delay, so centring is exact
     return AntiAliasDesign(s, float(max_order), float(speed_min), float(speed_max), float(sample_rate_hz),
@@ -231,6 +232,7 @@ def anti_alias_filter(x, design: AntiAliasDesign):
     pad = ((p, p),) + ((0, 0),) * (x.ndim - 1)
     xp = np.pad(x, pad, mode="reflect", reflect_type="odd")
     kernel = h.reshape((-1,) + (1,) * (x.ndim - 1))
+    from scipy import signal
     return signal.oaconvolve(xp, kernel, mode="valid", axes=0)
 
 
@@ -255,6 +257,7 @@ def _filtered_segment(x, h, lo: int, hi: int):
     if right.any():
         seg[right] = 2.0 * x[n - 1] - x[2 * (n - 1) - idx[right]]
     kernel = h.reshape((-1,) + (1,) * (x.ndim - 1))
+    from scipy import signal
     return signal.oaconvolve(seg, kernel, mode="valid", axes=0)
 
 
@@ -305,6 +308,8 @@ def resample_angle(t, x, angle, samples_per_rev: int, max_order: float | None = 
     step = TWO_PI / samples_per_rev
     m = int(math.floor((angle[-1] - angle[0]) / step * (1 + 1e-12))) + 1
     angle_grid = angle[0] + step * np.arange(m)
+    from scipy.interpolate import make_interp_spline
+
     t_at_angle = make_interp_spline(angle, t, k=3)(angle_grid)
     np.clip(t_at_angle, t[0], t[-1], out=t_at_angle)
     n = t.size

@@ -40,7 +40,6 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy import signal
 
 from .angle_domain import RPM_PER_RAD_S, TWO_PI, _as_signal, resample_angle, samples_per_rev_for, shaft_angle
 
@@ -54,6 +53,16 @@ def _check_scaling(scaling: str) -> None:
 
 
 # --------------------------------------------------------------------------- block spectra
+def _get_window(window, nperseg: int) -> np.ndarray:
+    """:func:`scipy.signal.get_window` (periodic form); the boxcar of a DOE window (ones, as
+    scipy's) without importing scipy.signal, ~0.8 CPU-s in each DOE worker process."""
+    if isinstance(window, str) and window == "boxcar":
+        return np.ones(nperseg)
+    from scipy import signal
+
+    return signal.get_window(window, nperseg, fftbins=True)
+
+
 def _frame_spectra(x, nperseg: int, hop: int, window):
     """Windowed rfft of overlapping frames of ``x`` along axis 0.
 
@@ -64,7 +73,7 @@ def _frame_spectra(x, nperseg: int, hop: int, window):
     """
     if x.shape[0] < nperseg:
         raise ValueError(f"record of {x.shape[0]} samples is shorter than one block of {nperseg}")
-    w = signal.get_window(window, nperseg, fftbins=True)
+    w = _get_window(window, nperseg)
     starts = np.arange(0, x.shape[0] - nperseg + 1, hop)
     frames = np.lib.stride_tricks.sliding_window_view(x, nperseg, axis=0)[starts]  # (nf, [nch,] N)
     z = np.fft.rfft(frames * w, axis=-1) / w.sum()
@@ -191,7 +200,7 @@ def order_amplitudes(x_res, samples_per_rev: int, orders, revs_per_block: float,
     hop = nperseg if hop_revs is None else _hop_samples(samples_per_rev, hop_revs)
     if x.shape[0] < nperseg:
         raise ValueError(f"record of {x.shape[0]} samples is shorter than one block of {nperseg}")
-    w = signal.get_window(window, nperseg, fftbins=True)
+    w = _get_window(window, nperseg)
     n = np.arange(nperseg)
     kernel = (w / w.sum())[:, None] * np.exp(-1j * TWO_PI / samples_per_rev * np.outer(n, o))  # (N, n_orders)
     # the real and imaginary parts side by side: one real matrix product per chunk (a complex
