@@ -25,7 +25,7 @@ from harness.doe import worker as worker
 from harness.doe.study import HEADLINE_SEAT
 
 from conftest import ROOT, seed_fmu_cache
-from doe_helpers import doe_modal_table, read_modal_table, seed_modal_table  # noqa: F401 - a fixture
+from doe_helpers import doe_modal_table, doe_worker, read_modal_table, seed_modal_table  # noqa: F401 - fixtures
 
 
 # ------------------------------------------------------------------ the real FMU (slow)
@@ -68,8 +68,9 @@ def _sorted_rows(path, study):
 
 
 @pytest.mark.slow
-def test_dask_two_workers_give_the_serial_values(fmu_file, tmp_path):
-    """Serial worker process against a 2-worker dask cluster reached by its scheduler address
+def test_dask_two_workers_give_the_serial_values(fmu_file, tmp_path, doe_worker):
+    """Serial worker process (the session's, doe_helpers.doe_worker: a state another test's runs left
+    in it would show here too) against a 2-worker dask cluster reached by its scheduler address
     (the --scheduler path; the CLI's own LocalCluster path runs in the kill test). 4 runs on 2
     workers, so at least one instance runs twice (the cost is the cluster's start, not the runs): a
     mix-up of runs between the paths, of parameters, or state left over by fmi2Reset in an
@@ -81,7 +82,7 @@ def test_dask_two_workers_give_the_serial_values(fmu_file, tmp_path):
     study = _study(fmu_file, 4, settling_time=0.005, max_samples=4)
     out = {}
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        for name, make in (("serial", backends.ProcessBackend),
+        for name, make in (("serial", doe_worker),
                            ("dask", lambda: backends.DaskBackend(scheduler=cluster.scheduler_address))):
             path = tmp_path / name / "runs.csv"
             path.parent.mkdir()
@@ -132,7 +133,7 @@ def step_outside_the_tables(fmu, spec):
 
 
 @pytest.mark.slow
-def test_window_holds_the_periodic_steady_state_and_the_fast_paths_change_nothing(fmu_file):
+def test_window_holds_the_periodic_steady_state_and_the_fast_paths_change_nothing(fmu_file, doe_worker):
     """Settled per the model (5 time constants), 2 revolutions: the 2nd revolution alone has the
     same p2p/RMS/orders (periodicity; the residual transient is ~e^-5 of the start's); a run
     repeated after another one in the same instance (fmi2Reset) is bit-identical; the FMU's
@@ -147,13 +148,10 @@ def test_window_holds_the_periodic_steady_state_and_the_fast_paths_change_nothin
     unsettled = a.replace(n_settle=0)
     full = a.replace(parameters=tuple(p for p in a.parameters if p[0] != "operating_point_tables"))
     fine = a.replace(settle_step_s=a.step_s, n_settle=a.n_settle * m)
-    backend = backends.ProcessBackend()
-    try:
-        res = [r for _, r in backend.results(worker.simulate_run, study.fmu,
-                                             [a, study.specs[1], a, b, unsettled, full, fine])]
-        outside = next(backend.results(step_outside_the_tables, study.fmu, [a]))[1]
-    finally:
-        backend.close()
+    backend = doe_worker  # the session's worker: its instance may have run other studies' runs before
+    res = [r for _, r in backend.results(worker.simulate_run, study.fmu,
+                                         [a, study.specs[1], a, b, unsettled, full, fine])]
+    outside = next(backend.results(step_outside_the_tables, study.fmu, [a]))[1]
     assert all(r["status"] == "ok" for r in res), [r["error"] for r in res]
     ra = _metrics(res[0])
     np.testing.assert_array_equal(_metrics(res[2]), ra)

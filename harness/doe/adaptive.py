@@ -126,6 +126,8 @@ def adaptive_study(study: Study, out: Path, backend, *, run_fn=None, retry_faile
         if not analysis:
             stop = "no_analysis"
             break
+        if n == sizes[-1] and hasattr(backend, "close_soon"):
+            backend.close_soon()  # no run follows the last batch: the workers leave during its check
         if fits is not None:
             fits.clear()  # the final analysis is of the last batch's runs: only its fits can serve
         with phases.phase("batch checks") if phases else nullcontext():

@@ -281,13 +281,55 @@ def make_backend(workers: int = 2, scheduler: str | None = None):
 
 class LazyBackend:
     """A backend started by ``factory()`` at its first run and kept across calls (the
-    batches of an adaptive study share one cluster); :meth:`close` closes it if started."""
+    batches of an adaptive study share one cluster); :meth:`close` closes it if started.
+
+    :meth:`start_soon` starts it in a thread now (a local cluster's worker processes then spawn
+    and import while the caller prepares the study: ~3 s of a 128-run study's wall on 2 cores),
+    :meth:`close_soon` closes it in a thread (after a study's last runs, while their analysis
+    runs); the first run, :meth:`close` and :attr:`started` wait for such a thread, and an
+    error of the start is raised at the first run, as without it."""
 
     def __init__(self, factory):
         self._factory, self._backend = factory, None
+        self._thread, self._error = None, None
+
+    def _in_thread(self, target) -> None:
+        import threading
+
+        self._wait()
+
+        def call():
+            try:
+                target()
+            except BaseException as exc:  # noqa: BLE001 - raised in the caller by _wait
+                self._error = exc
+
+        self._thread = threading.Thread(target=call, name="reducer-doe-backend", daemon=True)
+        self._thread.start()
+
+    def _wait(self) -> None:
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+        if self._error is not None:
+            exc, self._error = self._error, None
+            raise exc
+
+    def start_soon(self) -> None:
+        if self._backend is None and self._thread is None:
+            def start():
+                self._backend = self._factory()
+            self._in_thread(start)
+
+    def close_soon(self) -> None:
+        self._wait()
+        backend, self._backend = self._backend, None
+        if backend is not None:
+            self._in_thread(backend.close)
 
     @property
     def started(self) -> bool:
+        self._wait()
         return self._backend is not None
 
     @property
@@ -295,11 +337,15 @@ class LazyBackend:
         return self._backend.description if self._backend is not None else "(not started)"
 
     def results(self, fn, fmu, specs):
+        self._wait()
         if self._backend is None:
             self._backend = self._factory()
         return self._backend.results(fn, fmu, specs)
 
     def close(self) -> None:
-        if self._backend is not None:
-            self._backend.close()
-            self._backend = None
+        try:
+            self._wait()
+        finally:
+            if self._backend is not None:
+                backend, self._backend = self._backend, None
+                backend.close()

@@ -149,22 +149,30 @@ def run(args) -> int:
     t0 = time.perf_counter()
     phases = Phases()
     out = Path(args.out)
+    backend = LazyBackend(lambda: make_backend(args.workers, args.scheduler))
     try:
         check_sample_count(args.samples, factor_count(args.factor))  # before the FMU is even built
+        # a new study on a dask cluster: its workers start while the study's modal table and design are
+        # made (a resumed one may have no run left: its cluster starts at its first run, if any)
+        eager = bool(args.workers or args.scheduler) and not (out / "runs.csv").exists()
         t_prep = time.perf_counter()
         study = prepare_study(args.model, args.fmu, args.rpm, args.torque, args.samples, args.seed, args.factor,
                               args.settling_time_constants, args.settling_time, args.mesh_cycles,
                               args.sample_rate, quiet=args.quiet, max_samples=args.max_samples,
                               design_size=_earlier_design_size(out / "study.json"), max_order=args.max_order,
                               fmu_kind=args.fmu_kind, start=args.start,
-                              mesh=args.mesh, phases=phases)
+                              mesh=args.mesh, phases=phases, ready=backend.start_soon if eager else None)
         phases.add("preparation", time.perf_counter() - t_prep - phases.wall.get("FMU", 0.0))
         check_sample_count(args.samples, len(study.factors))
         out.mkdir(parents=True, exist_ok=True)
         records.check_study_file(out / "study.json", study.identity)
     except (OptionError, StudyError) as exc:
+        backend.close()
         print(f"reducer doe: error: {exc}", file=sys.stderr)
         return 2
+    except BaseException:
+        backend.close()
+        raise
     for w in study.warnings:
         print(f"reducer doe: warning: {w}", file=sys.stderr)
     study.info["design"]["size"] = study.design_size
@@ -180,7 +188,6 @@ def run(args) -> int:
               f"{start} + {inf['window']['duration_s'] * 1e3:.1f} ms "
               f"window at {inf['window']['sample_rate_hz']:.0f} Hz; orders "
               f"{', '.join(format(o.order, 'g') for o in study.orders)}", file=sys.stderr)
-    backend = LazyBackend(lambda: make_backend(args.workers, args.scheduler))
     # the batch checks and the contributions share one pool of analysis processes
     pool = AnalysisPool(max(1, args.workers))
     fits = {}  # the batch checks' GP fits, reused by the final analysis of the same runs

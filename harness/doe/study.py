@@ -260,7 +260,7 @@ def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, 
                   mesh_cycles: int = 46, sample_rate: float = DEFAULT_SAMPLE_RATE, quiet: bool = True,
                   max_samples: int | None = None, design_size: int | None = None,
                   max_order: float | None = None, fmu_kind: str = "python", start: str | None = None,
-                  mesh: str = "nonlinear", phases=None) -> Study:
+                  mesh: str = "nonlinear", phases=None, ready=None) -> Study:
     """Design, sampling plan and run specs of one study (builds/caches the FMU if needed).
 
     Parameters are the command's options (rpm, N.m, s, Hz). ``design_size``: runs of the
@@ -270,7 +270,9 @@ def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, 
     starts on the periodic steady state, FMU parameter ``periodic_start_step``: no settling) or
     ``"settle"`` (the settling time first); default periodic, or settle when ``settling_time`` is given.
     ``mesh``: the runs' mesh model (:func:`study_mesh`). ``phases``: a :class:`harness.doe.phases.Phases`
-    that gets the FMU's build (or cache look-up) as phase "FMU". Raises OptionError or
+    that gets the FMU's build (or cache look-up) as phase "FMU". ``ready()`` is called once the options
+    are checked against the FMU (built, its factors resolved), before the modal table and the design
+    (``reducer doe`` starts its cluster there, not for a mistyped factor). Raises OptionError or
     :class:`harness.doe.design.StudyError` for options that cannot work.
     """
     from reducer_fmu.fmu.build import read_build_info
@@ -324,6 +326,8 @@ def prepare_study(model_path=DEFAULT_MODEL, fmu_path=None, rpm: float = 4400.0, 
     missing = [c for c in channels if c not in variables]
     if missing:
         raise OptionError(f"{fmu_file}: no output(s) {missing} (not a reducer FMU?)")
+    if ready is not None:
+        ready()
     units = {c: variables[c].unit or "" for c in channels}
 
     # settling: slowest free decay among the modes the FMU integrates
