@@ -72,18 +72,3 @@ def modal_table_given(doe_modal_table):
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(study, "modal_table", modal_table)
         yield
-
-
-# ------------------------------------------------------------------ one serial DOE worker for the run
-@pytest.fixture(scope="session")
-def doe_worker():
-    """One spawned DOE worker process (:class:`harness.doe.backends.ProcessBackend`) for the in-process
-    runs of the session's FMUs (tests/test_doe_fmu.py, tests/test_doe_periodic.py), as a study's worker:
-    each FMU kind is instantiated and its process caches (structure, modes, tables) built once per run,
-    later runs reuse the instance with fmi2Reset (bit-identical: test_doe_fmu's window test). Each
-    worker's start and first run cost ~2.5 CPU-s; 3 of them before."""
-    from harness.doe import backends
-
-    be = backends.ProcessBackend()
-    yield be
-    be.close()

@@ -25,7 +25,7 @@ from harness.doe import worker as worker
 from harness.doe.study import HEADLINE_SEAT
 
 from conftest import ROOT, seed_fmu_cache
-from doe_helpers import doe_modal_table, doe_worker, read_modal_table, seed_modal_table  # noqa: F401 - fixtures
+from doe_helpers import doe_modal_table, read_modal_table, seed_modal_table  # noqa: F401 - a fixture
 
 
 # ------------------------------------------------------------------ the real FMU (slow)
@@ -67,41 +67,6 @@ def _sorted_rows(path, study):
     return sorted(records.read_runs(path, study.columns).rows, key=lambda r: r["run_id"])
 
 
-@pytest.mark.slow
-def test_dask_two_workers_give_the_serial_values(fmu_file, tmp_path, doe_worker):
-    """Serial worker process (the session's, doe_helpers.doe_worker: a state another test's runs left
-    in it would show here too) against a 2-worker dask cluster reached by its scheduler address
-    (the --scheduler path; the CLI's own LocalCluster path runs in the kill test). 4 runs on 2
-    workers, so at least one instance runs twice (the cost is the cluster's start, not the runs): a
-    mix-up of runs between the paths, of parameters, or state left over by fmi2Reset in an
-    instance's second run still moves the metrics by orders of magnitude more than the 1e-9 below
-    (no reset planted: 168 of 672 metrics off); the 4 points of the Latin hypercube differ in every
-    factor, so the spread check still sees the factors reach the FMU."""
-    from distributed import LocalCluster
-
-    study = _study(fmu_file, 4, settling_time=0.005, max_samples=4)
-    out = {}
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        for name, make in (("serial", doe_worker),
-                           ("dask", lambda: backends.DaskBackend(scheduler=cluster.scheduler_address))):
-            path = tmp_path / name / "runs.csv"
-            path.parent.mkdir()
-            res = records.run_study(study.specs, study.fmu, path, study.columns, study.metric_names, make)
-            assert res.ran == 4 and res.failed == 0
-            out[name] = _sorted_rows(path, study)
-    assert [r["run_id"] for r in out["serial"]] == [r["run_id"] for r in out["dask"]] == sorted(
-        s.run_id for s in study.specs)
-    a = np.array([[r[m] for m in study.metric_names] for r in out["serial"]])
-    b = np.array([[r[m] for m in study.metric_names] for r in out["dask"]])
-    assert np.all(np.isfinite(a)) and np.all(a > 0)
-    # same FMU, same inputs, same BLAS threads: equal up to round-off; any mix-up of runs,
-    # parameters or state left over by fmi2Reset is orders of magnitude larger
-    np.testing.assert_allclose(b, a, rtol=1e-9, atol=0)
-    assert len({r["worker"] for r in out["dask"]}) == 2 and len({r["worker"] for r in out["serial"]}) == 1
-    # the runs differ from each other: the factors reach the FMU
-    assert np.ptp(a[:, study.metric_names.index(f"housing.{HEADLINE_SEAT}.ax.rms_m_s2")]) > 0
-
-
 def _metrics(res):
     return np.array(res["metrics"])
 
@@ -130,43 +95,6 @@ def step_outside_the_tables(fmu, spec):
     except FMICallException as exc:
         return {"status": int(exc.status), "log": inst.problems(1)}
     return {"status": 0, "log": inst.problems(1)}
-
-
-@pytest.mark.slow
-def test_window_holds_the_periodic_steady_state_and_the_fast_paths_change_nothing(fmu_file, doe_worker):
-    """Settled per the model (5 time constants), 2 revolutions: the 2nd revolution alone has the
-    same p2p/RMS/orders (periodicity; the residual transient is ~e^-5 of the start's); a run
-    repeated after another one in the same instance (fmi2Reset) is bit-identical; the FMU's
-    operating-point tables give bit-identical metrics to its full tables; settling in steps of
-    one mesh cycle agrees with settling at the output rate; the tables refuse other inputs."""
-    study = _study(fmu_file, 2, max_samples=2, start="settle")  # the periodic start: tests/test_doe_periodic.py
-    a = study.specs[0]
-    assert ("operating_point_tables", True) in a.parameters
-    m = study.plan.samples_per_mesh_cycle
-    half = a.n_window // 2
-    b = a.replace(n_settle=a.n_settle + half // m, n_window=half)  # skip one revolution of settle steps
-    unsettled = a.replace(n_settle=0)
-    full = a.replace(parameters=tuple(p for p in a.parameters if p[0] != "operating_point_tables"))
-    fine = a.replace(settle_step_s=a.step_s, n_settle=a.n_settle * m)
-    backend = doe_worker  # the session's worker: its instance may have run other studies' runs before
-    res = [r for _, r in backend.results(worker.simulate_run, study.fmu,
-                                         [a, study.specs[1], a, b, unsettled, full, fine])]
-    outside = next(backend.results(step_outside_the_tables, study.fmu, [a]))[1]
-    assert all(r["status"] == "ok" for r in res), [r["error"] for r in res]
-    ra = _metrics(res[0])
-    np.testing.assert_array_equal(_metrics(res[2]), ra)
-    assert not np.allclose(_metrics(res[1]), ra)  # another point differs
-    k = 2 + len(study.orders)
-    _close_per_channel(_metrics(res[3]), ra, k, 1e-3)  # measured: 3e-5
-    # without the settling the start transient is in the window: the check can see it, i.e. it
-    # moves a metric by several times the periodicity tolerance above (measured: 96 % with the
-    # transmission-error channel alone, 5.6 % of p2p/RMS with the load-centre and friction channels
-    # on: the transient is as large pointwise, but it moves the window's p2p and RMS less)
-    assert np.max(np.abs(_metrics(res[4]) / ra - 1)) > 3e-2
-    np.testing.assert_array_equal(_metrics(res[5]), ra)  # full tables: the same numbers
-    assert res[0]["fmu_init_s"] < res[5]["fmu_init_s"]
-    _close_per_channel(_metrics(res[6]), ra, k, 1e-3)
-    assert outside["status"] == 2 and "operating_point_tables" in outside["log"], outside
 
 
 def _cli(args, cwd=ROOT, **kw):
@@ -360,3 +288,89 @@ def test_real_cluster_with_killed_workers(fmu_file, tmp_path, fmu_cache, doe_mod
                 p.wait(timeout=30)
         for log in logs:
             log.close()
+
+
+# ------------------------------------------------------------------ one serial worker, the file's last two tests
+@pytest.fixture(scope="module")
+def doe_worker():
+    """One spawned DOE worker process (:class:`harness.doe.backends.ProcessBackend`) for the two tests
+    below, as a study's worker: the FMU is instantiated and its process caches (structure, modes,
+    tables) built once, the later runs reuse the instance with fmi2Reset (a state one test's runs left
+    in it would show in the other's comparisons too). A worker's start and first run cost ~2.5 CPU-s.
+    Its CPU is booked when it is waited for, at the module's end: these two tests are the file's last,
+    so it lands on the window test."""
+    be = backends.ProcessBackend()
+    yield be
+    be.close()
+
+
+@pytest.mark.slow
+def test_dask_two_workers_give_the_serial_values(fmu_file, tmp_path, doe_worker):
+    """Serial worker process (the module's, shared with the window test below) against a 2-worker
+    dask cluster reached by its scheduler address (the --scheduler path; the CLI's own LocalCluster
+    path runs in the kill test). 4 runs on 2
+    workers, so at least one instance runs twice (the cost is the cluster's start, not the runs): a
+    mix-up of runs between the paths, of parameters, or state left over by fmi2Reset in an
+    instance's second run still moves the metrics by orders of magnitude more than the 1e-9 below
+    (no reset planted: 168 of 672 metrics off); the 4 points of the Latin hypercube differ in every
+    factor, so the spread check still sees the factors reach the FMU."""
+    from distributed import LocalCluster
+
+    study = _study(fmu_file, 4, settling_time=0.005, max_samples=4)
+    out = {}
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        for name, make in (("serial", doe_worker),
+                           ("dask", lambda: backends.DaskBackend(scheduler=cluster.scheduler_address))):
+            path = tmp_path / name / "runs.csv"
+            path.parent.mkdir()
+            res = records.run_study(study.specs, study.fmu, path, study.columns, study.metric_names, make)
+            assert res.ran == 4 and res.failed == 0
+            out[name] = _sorted_rows(path, study)
+    assert [r["run_id"] for r in out["serial"]] == [r["run_id"] for r in out["dask"]] == sorted(
+        s.run_id for s in study.specs)
+    a = np.array([[r[m] for m in study.metric_names] for r in out["serial"]])
+    b = np.array([[r[m] for m in study.metric_names] for r in out["dask"]])
+    assert np.all(np.isfinite(a)) and np.all(a > 0)
+    # same FMU, same inputs, same BLAS threads: equal up to round-off; any mix-up of runs,
+    # parameters or state left over by fmi2Reset is orders of magnitude larger
+    np.testing.assert_allclose(b, a, rtol=1e-9, atol=0)
+    assert len({r["worker"] for r in out["dask"]}) == 2 and len({r["worker"] for r in out["serial"]}) == 1
+    # the runs differ from each other: the factors reach the FMU
+    assert np.ptp(a[:, study.metric_names.index(f"housing.{HEADLINE_SEAT}.ax.rms_m_s2")]) > 0
+
+
+@pytest.mark.slow
+def test_window_holds_the_periodic_steady_state_and_the_fast_paths_change_nothing(fmu_file, doe_worker):
+    """Settled per the model (5 time constants), 2 revolutions: the 2nd revolution alone has the
+    same p2p/RMS/orders (periodicity; the residual transient is ~e^-5 of the start's); a run
+    repeated after another one in the same instance (fmi2Reset) is bit-identical; the FMU's
+    operating-point tables give bit-identical metrics to its full tables; settling in steps of
+    one mesh cycle agrees with settling at the output rate; the tables refuse other inputs."""
+    study = _study(fmu_file, 2, max_samples=2, start="settle")  # the periodic start: tests/test_doe_periodic.py
+    a = study.specs[0]
+    assert ("operating_point_tables", True) in a.parameters
+    m = study.plan.samples_per_mesh_cycle
+    half = a.n_window // 2
+    b = a.replace(n_settle=a.n_settle + half // m, n_window=half)  # skip one revolution of settle steps
+    unsettled = a.replace(n_settle=0)
+    full = a.replace(parameters=tuple(p for p in a.parameters if p[0] != "operating_point_tables"))
+    fine = a.replace(settle_step_s=a.step_s, n_settle=a.n_settle * m)
+    backend = doe_worker  # the module's worker: its instance ran the dask test's serial runs before
+    res = [r for _, r in backend.results(worker.simulate_run, study.fmu,
+                                         [a, study.specs[1], a, b, unsettled, full, fine])]
+    outside = next(backend.results(step_outside_the_tables, study.fmu, [a]))[1]
+    assert all(r["status"] == "ok" for r in res), [r["error"] for r in res]
+    ra = _metrics(res[0])
+    np.testing.assert_array_equal(_metrics(res[2]), ra)
+    assert not np.allclose(_metrics(res[1]), ra)  # another point differs
+    k = 2 + len(study.orders)
+    _close_per_channel(_metrics(res[3]), ra, k, 1e-3)  # measured: 3e-5
+    # without the settling the start transient is in the window: the check can see it, i.e. it
+    # moves a metric by several times the periodicity tolerance above (measured: 96 % with the
+    # transmission-error channel alone, 5.6 % of p2p/RMS with the load-centre and friction channels
+    # on: the transient is as large pointwise, but it moves the window's p2p and RMS less)
+    assert np.max(np.abs(_metrics(res[4]) / ra - 1)) > 3e-2
+    np.testing.assert_array_equal(_metrics(res[5]), ra)  # full tables: the same numbers
+    assert res[0]["fmu_init_s"] < res[5]["fmu_init_s"]
+    _close_per_channel(_metrics(res[6]), ra, k, 1e-3)
+    assert outside["status"] == 2 and "operating_point_tables" in outside["log"], outside

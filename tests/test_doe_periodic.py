@@ -12,10 +12,10 @@ import math
 import numpy as np
 import pytest
 
-from harness.doe import worker
+from harness.doe import backends, worker
 from harness.doe.study import PERIODIC_START_STEP
 
-from doe_helpers import doe_modal_table, doe_worker, modal_table_given  # noqa: F401 - fixtures
+from doe_helpers import doe_modal_table, modal_table_given  # noqa: F401 - a fixture
 
 pytestmark = pytest.mark.slow
 
@@ -39,11 +39,12 @@ def _settled(spec, study, n_time_constants=5.0, fine=False):
 
 
 @pytest.fixture(scope="module")
-def backend(doe_worker):
-    """The session's spawned DOE worker (doe_helpers.doe_worker), as a study's: each FMU kind is
-    instantiated (its process caches built) once, and reused with fmi2Reset (bit-identical:
-    tests/test_doe_fmu.py)."""
-    return doe_worker
+def backend():
+    """One spawned worker for the module, as a study's: each FMU kind is instantiated (its process
+    caches built) once, and reused with fmi2Reset (bit-identical: tests/test_doe_fmu.py)."""
+    be = backends.ProcessBackend()
+    yield be
+    be.close()
 
 
 def _run(backend, fmu, specs):
