@@ -203,3 +203,49 @@ def test_another_study_in_the_folder_is_refused(tmp_path):
     with pytest.raises(StudyError, match="not in this design"):
         records.run_study(specs, worker.FmuSource("x", "0"), tmp_path / "runs.csv", COLUMNS,
                          ["dte.p2p_m", "dte.rms_m"], backends.InlineBackend(), run_fn=FakeRuns())
+
+
+def test_a_backend_started_or_closed_in_a_thread_is_waited_for():
+    """LazyBackend.start_soon runs the factory in a thread: the first run waits for it (one backend,
+    made once), an error of the start reaches the first run; close_soon closes in a thread and close
+    waits for it (reducer doe starts its cluster while it prepares the study, closes it during the
+    last check)."""
+    import threading
+
+    go, log = threading.Event(), []
+
+    class Slow:
+        description = "slow"
+
+        def __init__(self):
+            go.wait(5)  # the start takes a while: the first run must wait for it, not make another
+            log.append("made")
+
+        def results(self, fn, fmu, specs):
+            return [(s, fn(fmu, s)) for s in specs]
+
+        def close(self):
+            go.wait(5)
+            log.append("closed")
+
+    lazy = backends.LazyBackend(Slow)
+    lazy.start_soon()
+    lazy.start_soon()  # already starting: nothing more
+    threading.Timer(0.2, go.set).start()
+    assert lazy.results(lambda fmu, s: s * 2, None, [1, 2]) == [(1, 2), (2, 4)]
+    assert log == ["made"] and lazy.started
+    go.clear()
+    lazy.close_soon()
+    assert log == ["made"]  # handed to the thread, which waits for go
+    threading.Timer(0.2, go.set).start()
+    lazy.close()
+    assert log == ["made", "closed"] and not lazy.started
+
+    def broken():
+        raise StudyError("no cluster")
+
+    lazy = backends.LazyBackend(broken)
+    lazy.start_soon()
+    with pytest.raises(StudyError, match="no cluster"):
+        lazy.results(lambda fmu, s: s, None, [1])
+    lazy.close()  # the error was raised once: nothing left to close
