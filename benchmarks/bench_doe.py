@@ -30,6 +30,8 @@ Then, in one process:
    at its last batch: the batch check of the headline metrics, then the analysis reusing the
    check's GP fits (the results must be identical to fitting afresh).
 
+``--job-path DIR`` times the last-batch analysis alone as the job does it and prints the digest of
+its results (to compare checkouts: ``python CHECKOUT/benchmarks/bench_doe.py --job-path DIR``).
 ``--analysis-only DIR`` does step 3 alone on an existing study folder (its ``runs.csv`` and
 ``study.json``, e.g. a 128-run ``reducer doe``), without building or running the FMU.
 
@@ -192,6 +194,51 @@ def analysis_only(folder: Path) -> int:
     return 0 if print_analysis(unit, cols, [f[0] for f in factors], headline) else 1
 
 
+def job_path(folder: Path) -> int:
+    """``--job-path DIR``: the CPU of the study's last-batch analysis as ``reducer doe`` does it (the
+    batch check of the headline metrics, then every analysed metric reusing the check's GP fits), in
+    this one process, and the SHA-256 of the results' JSON (every number; compare two checkouts)."""
+    import csv
+    import hashlib
+    import json
+
+    from threadpoolctl import threadpool_limits
+
+    from harness.doe.contributions import analyse_metric
+    from harness.doe.gp_fit import shared_fits
+
+    info = json.loads((folder / "study.json").read_text(encoding="utf-8"))
+    factors = info["identity"]["factors"]
+    rows = [r for r in csv.DictReader((folder / "runs.csv").open(encoding="utf-8")) if r["status"] == "ok"]
+    unit = np.array([[(float(r[f[0]]) - f[1]) / (f[2] - f[1]) for f in factors] for r in rows])
+    prefixes = (info["headline_channel"] + ".", "dte.")  # harness.doe.study.analysed_metrics
+    cols = {m: np.array([float(r[m]) for r in rows]) for m in rows[0] if m.startswith(prefixes)}
+    names = [f[0] for f in factors]
+
+    def analysed(m, **kw):
+        try:
+            return analyse_metric(unit, cols[m], names, **kw)
+        except ValueError as exc:  # no variance, as the job records it
+            return str(exc)
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        analysed(next(iter(cols)))  # imports, first-call costs
+        t0, fits = time.process_time(), {}
+        for m in (m for m in cols if m.startswith(prefixes[0])):
+            with shared_fits() as made:
+                analysed(m, indices=False)
+            fits.update(made)
+        t1 = time.process_time()
+        with shared_fits(fits):
+            res = {m: analysed(m) for m in cols}
+        t2 = time.process_time()
+    digest = hashlib.sha256(json.dumps(res, sort_keys=True, default=float).encode()).hexdigest()
+    print(f"{len(rows)} runs, {len(cols)} metrics, one process: batch check {t1 - t0:.1f} CPU-s, analysis "
+          f"reusing its {len(fits)} GP fits {t2 - t1:.1f} CPU-s, together {t2 - t0:.1f} CPU-s; results sha256 "
+          f"{digest[:16]}")
+    return 0
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("model", nargs="?", default=str(ROOT / "models" / "ev_reducer.toml"))
@@ -200,7 +247,11 @@ def main(argv=None) -> int:
     p.add_argument("--before", type=int, default=8, help="runs of the per-run comparison (default 8)")
     p.add_argument("--analysis-only", metavar="DIR", help="time the analysis of the study in DIR only (step 3)")
     p.add_argument("--no-analysis", action="store_true", help="skip step 3 (the analysis timing)")
+    p.add_argument("--job-path", metavar="DIR", help="time the last-batch analysis of the study in DIR as the job "
+                   "does it (check, then analysis reusing its fits) and print the results' digest")
     args = p.parse_args(argv)
+    if args.job_path:
+        return job_path(Path(args.job_path))
     if args.analysis_only:
         return analysis_only(Path(args.analysis_only))
 
