@@ -77,3 +77,36 @@ def test_readme_test_command_is_the_one_ci_runs():
     assert ci[-1] == command, f".ci/run ends with {ci[-1]!r}, not the README's {command!r}"
     extras = (ROOT / "pyproject.toml").read_text()
     assert '"pytest-xdist' in extras, "-n 2 needs pytest-xdist in the test extras"
+
+
+def _cited_tests(text: str) -> list[tuple[str, str | None]]:
+    """``(path, test name or None)`` of every ``tests/test_*.py[::name]`` a text cites; a name ending in
+    ``*`` (a family of tests) is kept with its star."""
+    import re
+
+    return [(m.group(1), m.group(2)) for m in re.finditer(r"(tests/test_\w+\.py)(?:::(\w+\*?))?", text)]
+
+
+def test_every_test_the_docs_cite_exists():
+    """A doc that names a test file (and test) sends the reader to it: files renamed or split leave the
+    reference behind (docs/fmu.md cited tests/test_native_fmu.py five times after its split)."""
+    import re
+
+    missing = []
+    for doc in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        for path, name in _cited_tests(doc.read_text()):
+            target = ROOT / path
+            if not target.is_file():
+                missing.append(f"{doc.name}: {path}")
+            elif name is not None:
+                end = "" if name.endswith("*") else r"\b"
+                pattern = r"^\s*(?:async\s+)?def " + re.escape(name.rstrip("*")) + end
+                if not re.search(pattern, target.read_text(), flags=re.M):
+                    missing.append(f"{doc.name}: {path}::{name}")
+    assert not missing, "\n".join(missing)
+
+
+def test_cited_tests_parser():
+    text = "see `tests/test_a.py::test_b` and `tests/test_c.py::test_d_*`, or tests/test_e.py."
+    assert _cited_tests(text) == [("tests/test_a.py", "test_b"), ("tests/test_c.py", "test_d_*"),
+                                  ("tests/test_e.py", None)]
