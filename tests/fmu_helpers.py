@@ -164,3 +164,47 @@ def rel_diff(a, b) -> float:
     scale = np.max(np.abs(b), axis=0)
     scale[scale == 0.0] = 1.0
     return float(np.max(np.max(np.abs(a - b), axis=0) / scale))
+
+
+# a test's torque ramps in one interpreter, on one extraction (the later runs reuse the instance's modal model)
+TORQUE_RAMPS = textwrap.dedent('''
+    import json, sys
+    import numpy as np
+    from fmpy import extract, simulate_fmu
+    fmu, out, runs = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
+    unzipped = extract(fmu)
+    w = 3000 * 2 * np.pi / 60
+    messages = []
+    for i, run in enumerate(runs):
+        print(f"=== run {i}", file=sys.stderr, flush=True)
+        (t_a, t_b, stop), (t_hi, t_lo) = run["times"], run["torques"]
+        sig = np.array([(0.0, w, t_hi), (t_a, w, t_hi), (t_b, w, t_lo), (stop, w, t_lo)],
+                       dtype=[("time", float), ("motor_speed", float), ("motor_torque", float)])
+        msgs = []
+        res = simulate_fmu(unzipped, stop_time=stop, output_interval=2e-5, input=sig, output=run["outputs"],
+                           start_values={"motor_torque": t_hi, "motor_speed": w, **run["start"]},
+                           logger=lambda *a: msgs.append(a[-1].decode() if isinstance(a[-1], bytes) else str(a[-1])),
+                           debug_logging=True)
+        np.savez(f"{out}{i}.npz", time=res["time"], **{k: res[k] for k in run["outputs"]})
+        messages.append(msgs)
+    print(json.dumps({"messages": messages}))
+''')
+
+
+def torque_ramps(fmu, folder, outputs, *runs, timeout=600):
+    """Each run ``(t_a, t_b, stop, t_hi, t_lo, start_values)`` at 3000 rpm through ``fmpy.simulate_fmu``
+    (2e-5 s steps, debug logging): ``t_hi`` N.m until ``t_a``, a ramp to ``t_lo`` at ``t_b``, held to
+    ``stop`` (s); all of a test's runs in one fresh interpreter on one extraction.
+    Returns ``[(outputs by name with 'time', logged messages, the run's stderr)]``."""
+    import json
+    from pathlib import Path
+
+    specs = [{"times": [t_a, t_b, stop], "torques": [t_hi, t_lo], "start": start, "outputs": list(outputs)}
+             for t_a, t_b, stop, t_hi, t_lo, start in runs]
+    proc = subprocess.run([sys.executable, "-c", TORQUE_RAMPS, str(fmu), str(Path(folder) / "r"), json.dumps(specs)],
+                          capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    messages = json.loads(proc.stdout.splitlines()[-1])["messages"]
+    errs = proc.stderr.split("=== run ")[1:]
+    assert len(errs) == len(runs) == len(messages)
+    return [(dict(np.load(Path(folder) / f"r{i}.npz")), messages[i], errs[i]) for i in range(len(runs))]

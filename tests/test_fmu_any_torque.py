@@ -8,47 +8,18 @@ flank, in both kinds alike.
 """
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
-import textwrap
-
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from fmu_helpers import torque_ramps
 
-RUN = textwrap.dedent('''
-    import json, sys
-    import numpy as np
-    from fmpy import extract, simulate_fmu
-    fmu, out, runs = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
-    unzipped = extract(fmu)  # one extraction for the runs: the later ones reuse the instance's modal model
-    w = 3000 * 2 * np.pi / 60
-    outs = ["housing.output_bearing.ax", "mesh_force", "mesh_contact", "impact_count"]
-    messages = []
-    for i, (t_hi, t_lo, T, start) in enumerate(runs):
-        sig = np.array([(0.0, w, t_hi), (0.1 * T, w, t_hi), (0.9 * T, w, t_lo), (T, w, t_lo)],
-                       dtype=[("time", float), ("motor_speed", float), ("motor_torque", float)])
-        msgs = []
-        res = simulate_fmu(unzipped, stop_time=T, output_interval=2e-5, input=sig, output=outs,
-                           start_values={"motor_torque": t_hi, "motor_speed": w, **start},
-                           logger=lambda *a: msgs.append(a[-1].decode() if isinstance(a[-1], bytes) else str(a[-1])),
-                           debug_logging=True)
-        np.savez(f"{out}{i}.npz", time=res["time"], **{k: res[k] for k in outs})
-        messages.append(msgs)
-    print(json.dumps({"messages": messages}))
-''')
+OUTS = ["housing.output_bearing.ax", "mesh_force", "mesh_contact", "impact_count"]
 
 
 def _run(fmu, tmp_path, *runs):
-    """Each run ``(t_hi, t_lo, stop, start values)`` in one interpreter: ``[(outputs, messages)]``."""
-    proc = subprocess.run([sys.executable, "-c", RUN, str(fmu), str(tmp_path / "r"), json.dumps(runs)],
-                          capture_output=True, text=True, timeout=600, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    messages = json.loads(proc.stdout.splitlines()[-1])["messages"]
-    assert len(messages) == len(runs)
-    return [(dict(np.load(tmp_path / f"r{i}.npz")), messages[i]) for i in range(len(runs))]
+    """Each run ``(t_hi, t_lo, stop, start values)``, its ramp over the middle 80 %: ``[(outputs, messages)]``."""
+    return [(r, m) for r, m, _ in torque_ramps(fmu, tmp_path, OUTS, *[(0.1 * T, 0.9 * T, T, hi, lo, start)
+                                                                      for hi, lo, T, start in runs])]
 
 
 @pytest.mark.slow

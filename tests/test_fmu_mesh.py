@@ -7,50 +7,18 @@ with a message that names the nonlinear mesh.
 """
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
-import textwrap
-
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from fmu_helpers import torque_ramps
 
-RUN = textwrap.dedent('''
-    import json, sys
-    import numpy as np
-    from fmpy import extract, simulate_fmu
-    fmu, out, runs = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
-    unzipped = extract(fmu)  # one extraction for the runs: the later ones reuse the instance's modal model
-    H, T = 2e-5, 0.1
-    w = 3000 * 2 * np.pi / 60
-    outs = ["housing.output_bearing.ax", "mesh_force", "dte", "mesh_contact", "contact_loss_time", "impact_count"]
-    messages = []
-    for i, (nonlinear, t_lo, t_hi) in enumerate(runs):
-        print(f"=== run {i}", file=sys.stderr, flush=True)
-        sig = np.array([(0.0, w, t_hi), (0.02, w, t_hi), (T - 0.03, w, t_lo), (T, w, t_lo)],
-                       dtype=[("time", float), ("motor_speed", float), ("motor_torque", float)])
-        msgs = []
-        res = simulate_fmu(unzipped, stop_time=T, output_interval=H, input=sig, output=outs,
-                           start_values={"nonlinear_mesh": nonlinear, "motor_torque": t_hi, "motor_speed": w},
-                           logger=lambda *a: msgs.append(a[-1].decode() if isinstance(a[-1], bytes) else str(a[-1])),
-                           debug_logging=True)
-        np.savez(f"{out}{i}.npz", time=res["time"], **{k: res[k] for k in outs})
-        messages.append(msgs)
-    print(json.dumps({"messages": messages}))
-''')
+OUTS = ["housing.output_bearing.ax", "mesh_force", "dte", "mesh_contact", "contact_loss_time", "impact_count"]
 
 
 def _run(fmu, tmp_path, *runs):
-    """Each run ``(nonlinear, t_lo, t_hi)`` in one interpreter: ``[(outputs, messages, stderr)]``."""
-    proc = subprocess.run([sys.executable, "-c", RUN, str(fmu), str(tmp_path / "r"), json.dumps(runs)],
-                          capture_output=True, text=True, timeout=300, cwd=ROOT)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    messages = json.loads(proc.stdout.splitlines()[-1])["messages"]
-    errs = proc.stderr.split("=== run ")[1:]
-    assert len(errs) == len(runs) == len(messages)
-    return [(dict(np.load(tmp_path / f"r{i}.npz")), messages[i], errs[i]) for i in range(len(runs))]
+    """Each run ``(nonlinear, t_lo, t_hi)`` over 0.1 s, its ramp from 0.02 to 0.07 s: ``[(outputs, messages, stderr)]``."""
+    return torque_ramps(fmu, tmp_path, OUTS, *[(0.02, 0.07, 0.1, hi, lo, {"nonlinear_mesh": nonlinear})
+                                               for nonlinear, lo, hi in runs])
 
 
 @pytest.mark.slow
