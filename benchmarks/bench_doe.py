@@ -180,7 +180,9 @@ def print_analysis(unit, columns: dict, names, headline=()) -> bool:
           f"then the analysis reusing its {n_fits} GP fits {t_final:.1f} s (fitting afresh: {ta:.1f} s); "
           f"results {'identical' if equal else 'DIFFERENT'}")
     return same and equal
-def analysis_only(folder: Path) -> int:
+def _study_columns(folder: Path):
+    """``(factors, unit design (n, k), {metric: values} of the analysed metrics, their prefixes)`` of a
+    study folder's successful runs."""
     import csv
     import json
 
@@ -190,6 +192,11 @@ def analysis_only(folder: Path) -> int:
     unit = np.array([[(float(r[f[0]]) - f[1]) / (f[2] - f[1]) for f in factors] for r in rows])
     prefixes = (info["headline_channel"] + ".", "dte.")  # harness.doe.study.analysed_metrics
     cols = {m: np.array([float(r[m]) for r in rows]) for m in rows[0] if m.startswith(prefixes)}
+    return factors, unit, cols, prefixes
+
+
+def analysis_only(folder: Path) -> int:
+    factors, unit, cols, prefixes = _study_columns(folder)
     headline = [m for m in cols if m.startswith(prefixes[0])]
     return 0 if print_analysis(unit, cols, [f[0] for f in factors], headline) else 1
 
@@ -198,7 +205,6 @@ def job_path(folder: Path) -> int:
     """``--job-path DIR``: the CPU of the study's last-batch analysis as ``reducer doe`` does it (the
     batch check of the headline metrics, then every analysed metric reusing the check's GP fits), in
     this one process, and the SHA-256 of the results' JSON (every number; compare two checkouts)."""
-    import csv
     import hashlib
     import json
 
@@ -207,12 +213,7 @@ def job_path(folder: Path) -> int:
     from harness.doe.contributions import analyse_metric
     from harness.doe.gp_fit import shared_fits
 
-    info = json.loads((folder / "study.json").read_text(encoding="utf-8"))
-    factors = info["identity"]["factors"]
-    rows = [r for r in csv.DictReader((folder / "runs.csv").open(encoding="utf-8")) if r["status"] == "ok"]
-    unit = np.array([[(float(r[f[0]]) - f[1]) / (f[2] - f[1]) for f in factors] for r in rows])
-    prefixes = (info["headline_channel"] + ".", "dte.")  # harness.doe.study.analysed_metrics
-    cols = {m: np.array([float(r[m]) for r in rows]) for m in rows[0] if m.startswith(prefixes)}
+    factors, unit, cols, prefixes = _study_columns(folder)
     names = [f[0] for f in factors]
 
     def analysed(m, **kw):
@@ -233,7 +234,7 @@ def job_path(folder: Path) -> int:
             res = {m: analysed(m) for m in cols}
         t2 = time.process_time()
     digest = hashlib.sha256(json.dumps(res, sort_keys=True, default=float).encode()).hexdigest()
-    print(f"{len(rows)} runs, {len(cols)} metrics, one process: batch check {t1 - t0:.1f} CPU-s, analysis "
+    print(f"{len(unit)} runs, {len(cols)} metrics, one process: batch check {t1 - t0:.1f} CPU-s, analysis "
           f"reusing its {len(fits)} GP fits {t2 - t1:.1f} CPU-s, together {t2 - t0:.1f} CPU-s; results sha256 "
           f"{digest[:16]}")
     return 0

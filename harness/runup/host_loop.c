@@ -8,6 +8,22 @@ typedef int (*set_real_fn)(void *, const unsigned int *, size_t, const double *)
 typedef int (*do_step_fn)(void *, double, double, int);
 typedef int (*get_real_fn)(void *, const unsigned int *, size_t, double *);
 
+/* One communication step k from t over dt: the two inputs, doStep, the outputs into row k + 1 of values.
+ * Returns nonzero if the FMU refused the input or the step (status above fmi2Warning). */
+static inline int host_step(void *set_real, void *do_step, void *get_real, void *component,
+                            const unsigned int *vr_in, const double *speed, const double *torque,
+                            const unsigned int *vr_out, size_t n_out, double *values, size_t row_stride,
+                            long k, double t, double dt)
+{
+    double u[2] = {speed[k], torque[k]};
+    if (((set_real_fn)set_real)(component, vr_in, 2, u) > 1)
+        return 1;
+    if (((do_step_fn)do_step)(component, t, dt, 1) > 1)
+        return 1;
+    ((get_real_fn)get_real)(component, vr_out, n_out, values + (size_t)(k + 1) * row_stride);
+    return 0;
+}
+
 /* Returns k1, or the first step whose input or step the FMU refused (status above fmi2Warning). */
 __attribute__((visibility("default")))
 long evr_host_steps(void *set_real, void *do_step, void *get_real, void *component,
@@ -15,16 +31,10 @@ long evr_host_steps(void *set_real, void *do_step, void *get_real, void *compone
                     const unsigned int *vr_out, size_t n_out, double *values, size_t row_stride,
                     double h, long k0, long k1)
 {
-    double u[2];
-    for (long k = k0; k < k1; k++) {
-        u[0] = speed[k];
-        u[1] = torque[k];
-        if (((set_real_fn)set_real)(component, vr_in, 2, u) > 1)
+    for (long k = k0; k < k1; k++)
+        if (host_step(set_real, do_step, get_real, component, vr_in, speed, torque, vr_out, n_out, values,
+                      row_stride, k, (double)k * h, h))
             return k;
-        if (((do_step_fn)do_step)(component, (double)k * h, h, 1) > 1)
-            return k;
-        ((get_real_fn)get_real)(component, vr_out, n_out, values + (size_t)(k + 1) * row_stride);
-    }
     return k1;
 }
 
@@ -36,15 +46,9 @@ long evr_host_steps_at(void *set_real, void *do_step, void *get_real, void *comp
                        const unsigned int *vr_out, size_t n_out, double *values, size_t row_stride,
                        const double *times, long k0, long k1)
 {
-    double u[2];
-    for (long k = k0; k < k1; k++) {
-        u[0] = speed[k];
-        u[1] = torque[k];
-        if (((set_real_fn)set_real)(component, vr_in, 2, u) > 1)
+    for (long k = k0; k < k1; k++)
+        if (host_step(set_real, do_step, get_real, component, vr_in, speed, torque, vr_out, n_out, values,
+                      row_stride, k, times[k], times[k + 1] - times[k]))
             return k;
-        if (((do_step_fn)do_step)(component, times[k], times[k + 1] - times[k], 1) > 1)
-            return k;
-        ((get_real_fn)get_real)(component, vr_out, n_out, values + (size_t)(k + 1) * row_stride);
-    }
     return k1;
 }
