@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import subprocess
-import sys
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -71,7 +69,7 @@ def test_a_native_doe_worker_writes_the_resource_only_for_other_build_constants(
 
 
 @pytest.mark.slow
-def test_doe_on_the_native_kind_equals_the_python_kind(tmp_path, fmu_cache, doe_modal_table):
+def test_doe_on_the_native_kind_equals_the_python_kind(tmp_path, fmu_cache, doe_modal_table, monkeypatch):
     """``reducer doe --fmu-kind native`` (resource file rewritten per run, no recompiling) gives the
     metrics of ``--fmu-kind python`` for the same design, to the periodic start's own tolerance: the runs
     start on the nonlinear mesh's periodic steady state, a quasi-Newton iteration stopped at a residual of
@@ -81,24 +79,27 @@ def test_doe_on_the_native_kind_equals_the_python_kind(tmp_path, fmu_cache, doe_
     (``build/fmu-cache`` of the working directory) is this test's own, seeded with the session's FMUs of
     both kinds (built through that cache, conftest.fmu_cache): each job takes its kind's entry and builds
     none (a native build with its tables cost this test ~30 CPU-s), and the study's modal table beside
-    each FMU, as an earlier study leaves it (doe_helpers.doe_modal_table: 9.5 CPU-s per job before)."""
+    each FMU, as an earlier study leaves it (doe_helpers.doe_modal_table: 9.5 CPU-s per job before).
+    Each job is the command's own entry point (harness.cli.main) in this process, which has imported
+    what the job's driver imports (a ``python -m harness.cli`` per job cost ~2 CPU-s more each); the runs
+    themselves happen in each job's spawned worker process (``--workers 0``), not here."""
     import csv
+
+    from harness.cli import main
 
     cache = tmp_path / "build" / "fmu-cache"
     seed_fmu_cache(fmu_cache, cache)
     seed_modal_table(doe_modal_table, cache)
     entries = sorted(e.name for e in cache.iterdir())
-    procs = {k: subprocess.Popen([sys.executable, "-m", "harness.cli", "doe", str(DEFAULT_MODEL), "--fmu-kind", k,
-                                  "--samples", "11", "--max-runs", "2", "--no-analysis", "--workers", "0", "--out", str(tmp_path / k), "--quiet"],
-                                 cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-             for k in ("native", "python")}
-    for k, p in procs.items():
-        out, err = p.communicate(timeout=600)
-        assert p.returncode == 0, (k, err[-3000:])
+    monkeypatch.chdir(tmp_path)
+    kinds = ("native", "python")
+    for k in kinds:
+        assert main(["doe", str(DEFAULT_MODEL), "--fmu-kind", k, "--samples", "11", "--max-runs", "2",
+                     "--no-analysis", "--workers", "0", "--out", str(tmp_path / k), "--quiet"]) == 0, k
     assert len(list(cache.glob("*-native/EVReducer_native.fmu"))) == 1
     assert sorted(e.name for e in cache.iterdir()) == entries  # nothing built: each kind's entry served
     rows = {}
-    for k in procs:
+    for k in kinds:
         with open(tmp_path / k / "runs.csv", newline="") as f:
             rows[k] = list(csv.DictReader(f))
     assert len(rows["native"]) == len(rows["python"]) == 2
