@@ -64,9 +64,31 @@ def test_the_fmus_dynamic_model_is_kept_for_the_same_fmu_file_and_model(tmp_path
 
 @pytest.mark.slow
 def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_path, model, default_modes,
-                                                                            repo_fmu_cache):
+                                                                            repo_fmu_cache, monkeypatch):
+    """``--plots all`` draws order 23's cut (the order the peaks below are read on) as the job draws it; the
+    other tracked orders' figures are built by the job on the same path and counted, not rendered: their
+    files hold the number of panels with curves the figure had (rendering 9 more PNGs of 18 panels cost
+    ~0.9 CPU-s each; what a drawn order-cut PNG holds is test_order_cut_grid's and the order 23 file's
+    here; that every PNG of a --plots all run-up is written and shaded, test_validity_marks')."""
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+
+    import harness.orders.plots as order_plots
     from harness.output import nvh_files
 
+    real_save = order_plots._save
+
+    def counted(fig, path, *args, **kwargs):  # in the job's forked drawing workers too (set before they fork)
+        path = Path(path)
+        if not path.name.startswith("order_cut_") or path.name == "order_cut_23.png":
+            return real_save(fig, path, *args, **kwargs)
+        path.write_text(f"{sum(1 for ax in fig.axes if ax.get_visible() and ax.lines)} panels")
+        if not kwargs.get("keep"):
+            plt.close(fig)
+        return path
+
+    monkeypatch.setattr(order_plots, "_save", counted)
     out = tmp_path / "runup"
     # a sub-range at the default sweep rate: order 23 crosses the 954 Hz (housing on mounts),
     # 1050 Hz and 1118 Hz (output shaft bending) modes
@@ -76,8 +98,9 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
                  "--channel-shares", "time", "--spectra", "--plots", "all"]) == 0
     orders = [1, 22, 23, 24, 46, 47, 69, 70, 92, 93]
     for name in ("runup.npz", "runup.csv", "runup.mf4", "order_cuts.uff", "spectra.uff", "resonances.json",
-                 *(f"order_cut_{o}.png" for o in orders), "order_map.png", "campbell.png", "report.html"):
+                 "order_cut_23.png", "order_map.png", "campbell.png", "report.html"):
         assert (out / name).stat().st_size > 1000, name
+    assert (out / "order_cut_23.png").read_bytes().startswith(b"\x89PNG")
     summary = json.loads((out / "resonances.json").read_text())
     from harness.runup import sweep
     from harness.runup.fmu_model import fmu_dynamic_model
@@ -108,6 +131,9 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
     channels = model_channels(model)
     n_ch = len(channels)
     assert n_ch == 12 + 3 * len(model.sensors) and len(model.sensors) >= 1
+    for o in orders:  # every tracked order's figure, a panel with curves per channel
+        if o != 23:
+            assert (out / f"order_cut_{o}.png").read_text() == f"{n_ch} panels", o
     assert summary["channels"] == sections[23]["channels"]
     assert [r["channel"] for r in summary["channels"]] == list(channels)
     for s in summary["orders"]:
