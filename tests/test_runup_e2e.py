@@ -67,9 +67,10 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
                                                                             repo_fmu_cache, monkeypatch):
     """``--plots all`` draws order 23's cut (the order the peaks below are read on) as the job draws it; the
     other tracked orders' figures are built by the job on the same path and counted, not rendered: their
-    files hold the number of panels with curves the figure had (rendering 9 more PNGs of 18 panels cost
-    ~0.9 CPU-s each; what a drawn order-cut PNG holds is test_order_cut_grid's and the order 23 file's
-    here; that every PNG of a --plots all run-up is written and shaded, test_validity_marks')."""
+    files hold the number of panels with curves the figure had (rendering those 9 PNGs of 18 panels cost
+    this test ~7 CPU-s, 19.9 -> 13.0; what a drawn order-cut PNG holds is test_order_cut_grid's and the
+    order 23 file's here; that every PNG of a --plots all run-up is written and shaded,
+    test_validity_marks')."""
     from pathlib import Path
 
     import matplotlib.pyplot as plt
