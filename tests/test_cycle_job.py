@@ -169,13 +169,18 @@ def test_a_trace_the_linear_mesh_cannot_run_is_refused_before_the_simulation(tmp
 
 
 @pytest.mark.slow
-def test_short_positive_cycle_end_to_end_linear(tmp_path, pythonfmu_fmu, model):
+def test_short_positive_cycle_end_to_end_linear(tmp_path, fmu_cache, model):
+    """The job's files and numbers on a short linear trace, through the session's native FMU: the same host
+    loop as the pythonfmu kind's (harness.runup.host_loop, fmpy's points and inputs), at ~1/4 of its CPU per
+    step (its 12500 steps: 6.0 -> 3.3 CPU-s). The pythonfmu kind's cycle runs in the flagged cycle below
+    (linear) and on the shipped trace (nonlinear)."""
+    fmu = _kind_fmu(fmu_cache, "native")
     times = np.round(np.arange(0, 0.2501, 0.005), 3)
     rpm = np.interp(times, [0, 0.25], [2400, 2600])
     torque = np.interp(times, [0, 0.1, 0.25], [50, 90, 40])
     tr = write_trace(tmp_path / "pos.csv", times, rpm, torque)
     out = tmp_path / "cycle"
-    assert main(["cycle", "--fmu", str(pythonfmu_fmu), "--input", str(tr), "--out", str(out), "--quiet",
+    assert main(["cycle", "--fmu", str(fmu), "--input", str(tr), "--out", str(out), "--quiet",
                  "--mesh-model", "linear", "--csv", "--mdf"]) == 0
     locs = ca.locations(model_channels(model))
     for name in ("cycle.npz", "cycle.csv", "cycle.mf4", "summary.json", "order_cuts.npz", "order_cut_23.png",
