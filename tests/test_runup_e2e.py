@@ -70,12 +70,15 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
     files hold the number of panels with curves the figure had (rendering those 9 PNGs of 18 panels cost
     this test ~7 CPU-s, 19.9 -> 13.0; what a drawn order-cut PNG holds is test_order_cut_grid's and the
     order 23 file's here; that every PNG of a --plots all run-up is written and shaded,
-    test_validity_marks')."""
+    test_validity_marks'). The excitation figures (the contact analyses at the run's two ends) are built the
+    same way and counted (drawing them cost ~1.6 CPU-s; they are drawn by test_excitation's job, through the
+    same harness.output.excitation_summary.write_plots, and by test_runup_default's job)."""
     from pathlib import Path
 
     import matplotlib.pyplot as plt
 
     import harness.orders.plots as order_plots
+    import harness.output.plots as figure_plots
     from harness.output import nvh_files
 
     real_save = order_plots._save
@@ -90,6 +93,17 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
         return path
 
     monkeypatch.setattr(order_plots, "_save", counted)
+    real_figure_save = figure_plots._save
+
+    def excitation_counted(fig, path, *args, **kwargs):  # the excitation figures: built and counted, not drawn
+        path = Path(path)
+        if path.parent.parent.name != "excitation":  # the channel cuts: drawn
+            return real_figure_save(fig, path, *args, **kwargs)
+        path.write_text(f"{sum(1 for ax in fig.axes if ax.lines or ax.collections)} axes with data")
+        plt.close(fig)
+        return path
+
+    monkeypatch.setattr(figure_plots, "_save", excitation_counted)
     out = tmp_path / "runup"
     # a sub-range at the default sweep rate: order 23 crosses the 954 Hz (housing on mounts),
     # 1050 Hz and 1118 Hz (output shaft bending) modes
@@ -190,6 +204,10 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
     html = (out / "report.html").read_text()
     linked = re.findall(r'<img alt="[^"]*" src="([^"]+)"', html)  # the PNGs beside it, linked
     assert len(linked) >= 10 + 2 + 4 and all((out / src).is_file() for src in linked)
+    # the excitation figures at the run's two ends (5 each, the waviness map once): each built with its data
+    excitation = [src for src in linked if src.startswith("excitation/")]
+    assert len(excitation) == 9 and all(re.fullmatch(r"[1-9]\d* axes with data", (out / src).read_text())
+                                        for src in excitation), excitation
     for text in ("Modes of the structure", "Order 70: waviness pinion q=70", "ASSUMPTION", "Processing",
                  "Hann blocks of 2 revolutions", "Validity of the linear model", "steady state"):
         assert text in html, text
