@@ -274,7 +274,7 @@ def test_orders_job_writes_the_key_pngs_by_default_and_every_png_on_request(tmp_
     from harness.cli import main
 
     common = ["orders", "--rpm-from", "2000", "--rpm-to", "2400", "--rpm-step", "20", "--max-order", "30",
-              "--orders", "50,70,71", "--quiet"]
+              "--orders", "50,70,71", "--quiet", "--workers", "1"]
     assert main([*common, "--out", str(tmp_path / "key")]) == 0
     assert main([*common, "--out", str(tmp_path / "all"), "--plots", "all"]) == 0
     key = json.loads((tmp_path / "key" / "steady_state.json").read_text())
