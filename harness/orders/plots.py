@@ -174,6 +174,11 @@ def plot_order_cuts(path, rpm, amplitude, channel_labels, order: float, scaling:
             ax.set_ylabel(_amp_label(scaling, unit), fontsize=8)
         if c >= n - ncols:
             ax.set_xlabel("pinion speed (rpm)", fontsize=8)
+    for ax in axes.flat:
+        # an axis label is placed clear of its tick labels at each draw, measuring them again (a tenth of
+        # the PNG's time on 18 panels); an empty one draws nothing where it is: left unplaced (the same pixels)
+        ax.xaxis._autolabelpos = bool(ax.xaxis.label.get_text())
+        ax.yaxis._autolabelpos = bool(ax.yaxis.label.get_text())
     handles, labels = axes.flat[0].get_legend_handles_labels()
     if record_rpm is not None:
         handles.append(plt.Rectangle((0, 0), 1, 1, color="0.88"))
