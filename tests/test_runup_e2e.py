@@ -247,7 +247,7 @@ def test_waviness_raises_the_waviness_orders_not_the_mesh_order(model, default_t
         # the load-centre and friction channels on, order 24 of the reducer form rises 1.7x, not 2x)
         dm = dynamics.build_dynamic_model(m, tables, channels=("te",), **default_modes)
         ana = runup_job.analyse(simulate_on_core(core_lib, dm, sig), tracked, "rms", 51200.0, False,
-                                band_hz=3000.0)
+                                band_hz=3000.0, spectra=False)  # the order cuts; not every channel's spectra
         sections = runup_job.order_sections(ana, nat[:dm.n_modes], [""] * dm.n_modes)
         maxima[pp] = {s["order"]: max(s["channels"], key=lambda r: r["max_amplitude_m_per_s2"]) for s in sections}
     ratios = {o: maxima[10.0][o]["max_amplitude_m_per_s2"] / maxima[2.5][o]["max_amplitude_m_per_s2"]

@@ -190,7 +190,8 @@ def test_slow_sweep_converges_to_the_steady_state(default_dm, core_lib):
         duration = full_ramp_s * (hi - lo) / 5400.0
         sig = runup.input_signal(lo, hi, duration, 50.0, FS)
         res = simulate_on_core(core_lib, dm, sig, CHANNELS)
-        ana = analyse(res, tracked, "rms", FS, False, dm=dm, torque=50.0, band_hz=3000.0)
+        ana = analyse(res, tracked, "rms", FS, False, dm=dm, torque=50.0, band_hz=3000.0,
+                      spectra=False)  # the cut and the steady state; not every channel's spectra
         # the comparison starts 50 rpm into the ramp: the run starts quasi-static, not in the steady
         # state, and a crossing next to the start (the default model's 1050 Hz mode at 2738 rpm)
         # would read its start-up transient (50 rpm: 0.3 s at the slow rate, > 30 decay times of
