@@ -171,9 +171,10 @@ def test_a_trace_the_linear_mesh_cannot_run_is_refused_before_the_simulation(tmp
 @pytest.mark.slow
 def test_short_positive_cycle_end_to_end_linear(tmp_path, fmu_cache, model):
     """The job's files and numbers on a short linear trace, through the session's native FMU: the same host
-    loop as the pythonfmu kind's (harness.runup.host_loop, fmpy's points and inputs), at ~1/4 of its CPU per
-    step (its 12500 steps: 6.0 -> 3.3 CPU-s). The pythonfmu kind's cycle runs in the flagged cycle below
-    (linear) and on the shipped trace (nonlinear)."""
+    loop as the pythonfmu kind's (harness.runup.host_loop, fmpy's points and inputs), without the pythonfmu
+    FMU's Python slave in the run's process and its dearer step (4.4 - 7.6 -> 3.3 - 4.7 CPU-s, alternated
+    runs at load 3 - 5, benchmarks/README.md round 7). The pythonfmu kind's cycle runs in the flagged cycle
+    below (linear) and on the shipped trace (nonlinear)."""
     fmu = _kind_fmu(fmu_cache, "native")
     times = np.round(np.arange(0, 0.2501, 0.005), 3)
     rpm = np.interp(times, [0, 0.25], [2400, 2600])
