@@ -190,7 +190,8 @@ def test_slow_sweep_converges_to_the_steady_state(default_dm, core_lib):
         duration = full_ramp_s * (hi - lo) / 5400.0
         sig = runup.input_signal(lo, hi, duration, 50.0, FS)
         res = simulate_on_core(core_lib, dm, sig, CHANNELS)
-        ana = analyse(res, tracked, "rms", FS, False, dm=dm, torque=50.0, band_hz=3000.0)
+        ana = analyse(res, tracked, "rms", FS, False, dm=dm, torque=50.0, band_hz=3000.0,
+                      spectra=False)  # the cut and the steady state; not every channel's spectra
         # the comparison starts 50 rpm into the ramp: the run starts quasi-static, not in the steady
         # state, and a crossing next to the start (the default model's 1050 Hz mode at 2738 rpm)
         # would read its start-up transient (50 rpm: 0.3 s at the slow rate, > 30 decay times of
@@ -213,11 +214,29 @@ def test_slow_sweep_converges_to_the_steady_state(default_dm, core_lib):
 
 
 @pytest.mark.slow
-def test_orders_job_writes_the_steady_state(tmp_path, capsys):
+def test_orders_job_writes_the_steady_state(tmp_path, capsys, monkeypatch):
+    """The job's files; its PNGs are drawn by its forked workers, order 70's as the job draws it, order 23's
+    built on the same path and counted (its panels with curves), not rendered (~1 CPU-s)."""
     import json
+    from pathlib import Path
 
+    import matplotlib.pyplot as plt
+
+    import harness.orders.plots as order_plots
     from harness.cli import main
 
+    real_save = order_plots._save
+
+    def counted(fig, path, *args, **kwargs):  # in the job's forked workers too (set before they fork)
+        path = Path(path)
+        if path.name != "steady_state_23.png":
+            return real_save(fig, path, *args, **kwargs)
+        path.write_text(f"{sum(1 for ax in fig.axes if ax.get_visible() and ax.lines)} panels")
+        if not kwargs.get("keep"):
+            plt.close(fig)
+        return path
+
+    monkeypatch.setattr(order_plots, "_save", counted)
     out = tmp_path / "ss"
     assert main(["orders", "--out", str(out), "--rpm-from", "2000", "--rpm-to", "3000", "--rpm-step", "5",
                  "--max-order", "30", "--orders", "70", "--quiet"]) == 0
@@ -240,6 +259,7 @@ def test_orders_job_writes_the_steady_state(tmp_path, capsys):
     data = np.load(out / "steady_state.npz")
     assert data["amplitude"].shape == (201, 2, len(channels)) and list(data["outputs"]) == list(channels)
     assert (out / "steady_state_70.png").stat().st_size > 10000
+    assert (out / "steady_state_23.png").read_text() == f"{len(channels)} panels"
     assert main(["orders", "--out", str(out), "--torque", "500"]) == 2
     assert "outside the model's excitation tables" in capsys.readouterr().err
 
@@ -274,7 +294,7 @@ def test_orders_job_writes_the_key_pngs_by_default_and_every_png_on_request(tmp_
     from harness.cli import main
 
     common = ["orders", "--rpm-from", "2000", "--rpm-to", "2400", "--rpm-step", "20", "--max-order", "30",
-              "--orders", "50,70,71", "--quiet"]
+              "--orders", "50,70,71", "--quiet", "--workers", "1"]
     assert main([*common, "--out", str(tmp_path / "key")]) == 0
     assert main([*common, "--out", str(tmp_path / "all"), "--plots", "all"]) == 0
     key = json.loads((tmp_path / "key" / "steady_state.json").read_text())
