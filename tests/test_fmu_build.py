@@ -44,6 +44,52 @@ def test_build_refuses_tables_of_another_model(tmp_path, built):
         build_fmu(DEFAULT_MODEL, tmp_path, tables=tables)
 
 
+def test_a_compile_is_reused_from_the_cache_for_the_same_inputs(tmp_path, monkeypatch):
+    """compile_library's cache (the builds' C core and FMU binary): the same sources, headers, flags and
+    compiler give the cached bytes without running the compiler, from any folder; a changed header or
+    macro compiles again; ``cache=False`` always compiles."""
+    from reducer_fmu.fmu.native import binding
+
+    monkeypatch.setenv("REDUCER_FMU_CACHE", str(tmp_path / "cache"))
+    runs = []
+    real_run = subprocess.run
+
+    def counted(cmd, *args, **kwargs):
+        if "-o" in cmd:
+            runs.append(cmd)
+        return real_run(cmd, *args, **kwargs)
+
+    monkeypatch.setattr(binding.subprocess, "run", counted)
+    src = {"lib.c": '#include "lib.h"\n__attribute__((visibility("default"))) int evr_answer(void) { return ANSWER + EXTRA; }\n',
+           "lib.h": "#define ANSWER 42\n#ifndef EXTRA\n#define EXTRA 0\n#endif\n"}
+    for folder in ("a", "b"):
+        for name, text in src.items():
+            (tmp_path / folder / name).parent.mkdir(exist_ok=True)
+            (tmp_path / folder / name).write_text(text)
+
+    def build(folder, out, **kw):
+        return binding.compile_library(tmp_path / out / "lib.so", ["lib.c"], tmp_path / folder, **kw).read_bytes()
+
+    first = build("a", "1")
+    assert len(runs) == 1
+    assert build("b", "2") == first and len(runs) == 1  # another folder, the same inputs: the cache
+    assert (tmp_path / "2" / "lib.so").stat().st_mode == (tmp_path / "1" / "lib.so").stat().st_mode
+    assert build("a", "3", cache=False) == first and len(runs) == 2
+    build("a", "4", defines=("EXTRA=1",))
+    assert len(runs) == 3
+    (tmp_path / "b" / "lib.h").write_text(src["lib.h"].replace("42", "43"))
+    build("b", "5")
+    assert len(runs) == 4
+    assert ctypes_answer(tmp_path / "5" / "lib.so") == 43 and ctypes_answer(tmp_path / "4" / "lib.so") == 43
+    assert ctypes_answer(tmp_path / "2" / "lib.so") == 42
+
+
+def ctypes_answer(lib) -> int:
+    import ctypes
+
+    return ctypes.CDLL(str(lib)).evr_answer()
+
+
 # ----------------------------------------------------------------- build and description
 def test_fmu_contents(built, default_model):
     path = built["path"]

@@ -14,7 +14,9 @@ them after each call, copy them to keep them.
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import sys
@@ -51,17 +53,71 @@ def compile_command(sources, output, include_dir=SOURCE_DIR) -> list[str]:
     return [compiler(), *CFLAGS, f"-I{include_dir}", "-o", str(output), *map(str, sources), "-lm"]
 
 
-def compile_library(output, sources=CORE_SOURCES, source_dir=SOURCE_DIR, defines=()) -> Path:
+def compile_library(output, sources=CORE_SOURCES, source_dir=SOURCE_DIR, defines=(), cache=True) -> Path:
     """Compile ``sources`` (names in ``source_dir``) into the shared library ``output``
-    (``defines``: extra ``-D`` macros, e.g. the benchmark's ``EVR_NULL_STEP``)."""
+    (``defines``: extra ``-D`` macros, e.g. the benchmark's ``EVR_NULL_STEP``).
+
+    ``cache``: reuse the library an earlier call compiled from the same inputs (:func:`compile_key`:
+    the compiler, the flags, the sources and the headers beside them) from the cache folder
+    (``$REDUCER_FMU_CACHE`` or ``~/.cache/reducer-fmu``, ``native/``): a compile of the core or of
+    the FMU's binary takes 2.5-3 CPU-s, and the compiler gives the same bytes for the same inputs."""
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)
-    cmd = compile_command([Path(source_dir) / s for s in sources], output, source_dir)
+    paths = [str(Path(source_dir) / s) for s in sources]
+    cmd = compile_command(paths, output, source_dir)
     cmd[1:1] = [f"-D{d}" for d in defines]
+    entry = None
+    if cache:  # the key takes the options, not the paths (the sources enter by name and content)
+        flags = [a for a in cmd[1:] if a not in {"-o", str(output), f"-I{source_dir}", *paths}]
+        entry = cache_folder() / f"{output.stem}-{compile_key(cmd[0], flags, sources, source_dir)}{output.suffix}"
+        if entry.is_file():
+            shutil.copy(entry, output)  # the bytes and the mode of the compiler's output
+            return output
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise CompileError(f"{' '.join(cmd)} failed:\n{proc.stdout}{proc.stderr}")
+    if entry is not None:
+        try:  # a reader sees a whole file or none (the rename); a cache that cannot be written is no cache
+            entry.parent.mkdir(parents=True, exist_ok=True)
+            partial = entry.with_name(f".{entry.name}.{os.getpid()}.tmp")
+            shutil.copy(output, partial)
+            os.replace(partial, entry)
+        except OSError:
+            pass
     return output
+
+
+def cache_folder() -> Path:
+    """The compiled libraries' cache: ``native/`` in the housing cache's folder
+    (:func:`reducer_fmu.structure.solid.superelement_lookup.cache_dir`, the same rule; not imported:
+    its module loads scipy)."""
+    base = os.environ.get("REDUCER_FMU_CACHE")
+    return (Path(base) if base else Path.home() / ".cache" / "reducer-fmu") / "native"
+
+
+_COMPILERS: dict = {}  # compiler command -> what identifies it
+
+
+def compile_key(cc: str, flags, sources, source_dir) -> str:
+    """SHA-256 (24 hex digits) of what a compile's output depends on: the compiler (its resolved path,
+    ``--version`` and the machine), ``flags`` (the command's options and macros), the sources' names
+    and contents, and every header in ``source_dir`` (the sources' includes). Not the folder: the
+    build copies the sources to a stage, and the output is the same from any folder."""
+    if cc not in _COMPILERS:
+        path = shutil.which(cc) or cc
+        try:
+            version = subprocess.run([path, "--version"], capture_output=True, text=True).stdout
+        except OSError:
+            version = ""
+        _COMPILERS[cc] = f"{os.path.realpath(path)}\0{version}\0{platform.machine()}"
+    h = hashlib.sha256(_COMPILERS[cc].encode())
+    h.update("\0".join(flags).encode())
+    source_dir = Path(source_dir)
+    headers = sorted(p.name for p in source_dir.glob("*.h"))
+    for name in [*sources, *headers]:
+        h.update(f"\0{name}\0".encode())
+        h.update((source_dir / name).read_bytes())
+    return h.hexdigest()[:24]
 
 
 _LIBS: dict = {}
