@@ -3,7 +3,7 @@ model; a coarse-mesh reducer-form model for the housing tests; and, built once p
 xdist worker) for the FMU test modules, the default model's excitation tables, its pythonfmu FMU,
 its modal model, the compiled core and its native FMU.
 
-Built housings go to a per-session cache folder (REDUCER_FMU_CACHE), never to the user's. BLAS
+Built housings and compiled libraries go to a per-run cache folder (REDUCER_FMU_CACHE), never to the user's. BLAS
 runs on one thread (below), in the tests and in the hosts they start.
 
 The expensive session objects (the default tables, ~30 CPU-s; each FMU build, ~15 CPU-s with the
@@ -21,7 +21,15 @@ from pathlib import Path
 
 import pytest
 
-os.environ["REDUCER_FMU_CACHE"] = tempfile.mkdtemp(prefix="reducer_fmu_test_cache_")
+# One folder per test run, shared by its xdist workers (their PYTEST_XDIST_TESTRUNUID): a housing or a
+# compiled library (reducer_fmu.fmu.native.binding.compile_library) one worker made, the other
+# reuses; both caches write a file under a temporary name, then rename it.
+_RUN = os.environ.get("PYTEST_XDIST_TESTRUNUID")
+if _RUN:
+    os.environ["REDUCER_FMU_CACHE"] = os.path.join(tempfile.gettempdir(), f"reducer_fmu_test_cache_{_RUN}")
+    os.makedirs(os.environ["REDUCER_FMU_CACHE"], exist_ok=True)
+else:
+    os.environ["REDUCER_FMU_CACHE"] = tempfile.mkdtemp(prefix="reducer_fmu_test_cache_")
 # One BLAS thread in the tests and the hosts they start (set before numpy loads; a value the
 # caller set wins). The suite's matrices are small (180-DOF study model, reduced housings, a
 # few thousand FE DOF): a second OpenBLAS thread only hands off and spin-waits, which on this
