@@ -3,7 +3,8 @@ logging on, a few bad input samples in the middle of the run, then terminate, fr
 normal interpreter exit (no ``os._exit``).
 
 usage: ``python examples/lowlevel_host.py FMU [--bad nan_torque|neg_speed|none]
-[--stop-time S] [--rate HZ]``
+[--stop-time S] [--rate HZ]`` (FMU: the ``.fmu`` file, or a folder it was extracted to, as
+``fmpy.simulate_fmu`` takes)
 
 Prints every FMU log message, the count of each step status and the outputs after the
 bad samples; exits 0 when the host ran to its end. With pythonfmu 0.7.0 this very host
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 
 from fmpy import extract, read_model_description
@@ -29,7 +31,7 @@ STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pendi
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("fmu")
+    p.add_argument("fmu", help="the FMU, or a folder it was extracted to")
     p.add_argument("--bad", choices=("nan_torque", "neg_speed", "none"), default="nan_torque")
     p.add_argument("--stop-time", type=float, default=0.02, help="s (default 0.02)")
     p.add_argument("--rate", type=float, default=50000.0, help="communication rate, Hz (default 50000, the FMU's)")
@@ -41,7 +43,7 @@ def main(argv=None) -> int:
     bad = {"nan_torque": (good[0], math.nan), "neg_speed": (-100.0, good[1]), "none": good}[args.bad]
     md = read_model_description(args.fmu)
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    unzipped = extract(args.fmu)
+    unzipped = args.fmu if os.path.isdir(args.fmu) else extract(args.fmu)
     fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
                     instanceName="host")
     fmu.instantiate(loggingOn=True)  # fmpy's default logger prints every message

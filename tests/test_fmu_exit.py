@@ -15,12 +15,14 @@ one per kind of bad input, not a repetition.
 """
 from __future__ import annotations
 
+import compileall
 import os
 import re
 import shutil
 import subprocess
 import sys
 import textwrap
+import zipfile
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
@@ -84,17 +86,23 @@ def test_valgrind_log_parser():
 
 
 @pytest.mark.slow
-def test_valgrind_sees_no_invalid_access_in_the_fmu_library(pythonfmu_fmu):
-    fmu = pythonfmu_fmu
+def test_valgrind_sees_no_invalid_access_in_the_fmu_library(pythonfmu_fmu, tmp_path):
+    """The host on the FMU extracted here, its bundled package's bytecode compiled here too: under
+    valgrind the host would compile those ~110 modules itself (~3 CPU-s of valgrind's ~17) and inflate
+    the archive; the library, its loading, the steps and the exit under test are the same."""
     valgrind = shutil.which("valgrind")
     if valgrind is None:
         pytest.skip("valgrind not installed (apt-get install valgrind; .ci/run installs it)")
+    fmu = tmp_path / "fmu"
+    with zipfile.ZipFile(pythonfmu_fmu) as z:
+        z.extractall(fmu)
+    assert compileall.compile_dir(fmu / "resources", quiet=1)
     # PYTHONMALLOC=malloc: Python objects too are valgrind's blocks. Only the faulting stack is
     # needed, so no allocation/free stacks are recorded (--keep-stacktraces=none: 20 % faster),
     # and the claim is invalid access, not leaks: no leak scan of the heap at exit
-    # (--leak-check=no; the invalid read happens inside exit(), before that scan). ~100 CPU-s
-    # whatever the BLAS thread count (measured 1 and 2), but valgrind gets a small share of a busy
-    # machine: 10 min of wall time seen, hence the longer limit.
+    # (--leak-check=no; the invalid read happens inside exit(), before that scan). ~15 CPU-s on
+    # 2026-12-22, but valgrind gets a small share of a busy machine: 10 min of wall time seen, hence
+    # the longer limit.
     env = dict(os.environ, PYTHONMALLOC="malloc")
     p = _host(fmu, "--stop-time", "0.0005", env=env, timeout=2400,
               prefix=(valgrind, "--undef-value-errors=no", "--error-limit=no", "--keep-stacktraces=none",
