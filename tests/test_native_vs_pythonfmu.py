@@ -15,6 +15,7 @@ import zipfile
 import numpy as np
 import pytest
 
+from harness.runup.ramp import input_signal
 from reducer_fmu.dynamics import forced_response as dynamics
 from reducer_fmu.fmu import variables as iface
 from reducer_fmu.model.units import RPM
@@ -76,87 +77,74 @@ def test_same_interface_as_the_pythonfmu_fmu(fmus, model):
     assert not any(n.endswith(".py") for n in names)  # no Python in the native FMU
 
 
-# the opening of the scripts below: an instance in initialisation mode, its value references
-# and its Real outputs' value references
-OPEN_FMU = textwrap.dedent('''
-    import json, sys, numpy as np
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave, fmi2Integer, fmi2Real, fmi2True, fmi2ValueReference
-    def open_fmu(fmu, name):
-        md = read_model_description(fmu)
-        vr = {v.name: v.valueReference for v in md.modelVariables}
-        outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
-        f = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier="EVReducer", instanceName=name)
-        f.instantiate(loggingOn=False)
-        f.setupExperiment(startTime=0.0)
-        f.enterInitializationMode()
-        return f, vr, outs
-''')
-
-# the run-up job's input (harness.runup.ramp.input_signal), the FMI calls fmpy.simulate_fmu makes
-# (inputs at t_k, doStep(t_k, h), outputs) through fmpy's FMI functions on preallocated
-# arrays: half of the host's time per step with FMU2Slave's list arguments
-RUNUP = OPEN_FMU + textwrap.dedent('''
-    from harness.runup.ramp import input_signal
-    fmu, out, rate = sys.argv[1], sys.argv[2], 50000.0
-    sig = input_signal(600.0, 6000.0, float(sys.argv[3]), 50.0, rate)
-    f, vr, outs = open_fmu(fmu, "runup")
-    f.setReal([vr["motor_speed"], vr["motor_torque"]], [float(sig["motor_speed"][0]), float(sig["motor_torque"][0])])
-    f.exitInitializationMode()
-    h, n = 1.0 / rate, min(len(sig) - 1, int(sys.argv[4]) if len(sys.argv) > 4 else len(sig))
-    vr_in, u = (fmi2ValueReference * 2)(vr["motor_speed"], vr["motor_torque"]), (fmi2Real * 2)()
-    vr_out, y_k = (fmi2ValueReference * len(outs))(*outs), (fmi2Real * len(outs))()
-    vr_status, status = (fmi2ValueReference * 1)(vr["status"]), (fmi2Integer * 1)()
-    c, set_real, do_step, get_real, get_int = f.component, f.fmi2SetReal, f.fmi2DoStep, f.fmi2GetReal, f.fmi2GetInteger
-    y, worst = np.empty((n + 1, len(outs))), 0
-    get_real(c, vr_out, len(outs), y_k)
-    y[0] = y_k
-    for k in range(n):
-        u[0], u[1] = sig["motor_speed"][k], sig["motor_torque"][k]
-        set_real(c, vr_in, 2, u)
-        do_step(c, k * h, h, fmi2True)  # fmpy raises on a refusal
-        get_real(c, vr_out, len(outs), y_k)
-        y[k + 1] = y_k
-        get_int(c, vr_status, 1, status)
-        worst = max(worst, status[0])
-    refused = f.getInteger([vr["refused_steps"]])[0]
-    f.terminate(); f.freeInstance()
-    np.savez(out, y=y, worst_status=worst, refused=refused)
+# the run-up job's host loop (harness.runup.host_loop.run_fmu: the FMI calls fmpy.simulate_fmu makes,
+# inputs at t_k, doStep(t_k, h), the Real outputs, in a compiled loop) on the inputs in argv[2], with
+# every FMU log message kept: the warnings and refusals a sweep must not have
+RUNUP = textwrap.dedent('''
+    import sys, numpy as np
+    from fmpy import read_model_description
+    from harness.runup.host_loop import run_fmu
+    fmu, inputs, out = sys.argv[1:4]
+    md = read_model_description(fmu)
+    outs = [v.name for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    u = np.load(inputs)
+    statuses = []
+    y, reached = run_fmu(fmu, u["speed"], u["torque"], float(u["h"]), outs,
+                         logger=lambda env, instance, status, category, message: statuses.append(status))
+    np.savez(out, y=y, reached=reached, worst_status=max(statuses, default=0))
 ''')
 
 
 RUNUP_STEPS = 100_000  # a 2 s sweep at 50 kHz
-NUMPY_STEPS = 10_000  # the same speed range in 0.2 s, for the numpy path (~0.6 ms a step)
+INTERVAL_STEPS = 700  # the numpy path's sweep (~0.6 ms a step): steps between two speed columns
+
+
+def numpy_sweep(speed_columns, rpm_from=600.0, rpm_to=6000.0):
+    """The run-up's speed range (rad/s at each step), INTERVAL_STEPS from each table speed column (or
+    the range's ends) to the next."""
+    cuts = [rpm_from * RPM, *(c for c in speed_columns if rpm_from * RPM < c < rpm_to * RPM), rpm_to * RPM]
+    return np.concatenate([np.linspace(a, b, INTERVAL_STEPS, endpoint=False) for a, b in zip(cuts[:-1], cuts[1:])]
+                          + [cuts[-1:]])
 
 
 @pytest.mark.slow
-def test_native_equals_pythonfmu_over_the_runup_speed_range(fmus, model, tmp_path):
+def test_native_equals_pythonfmu_over_the_runup_speed_range(fmus, model, default_tables, tmp_path):
     """The run-up job's speed range and load (600 -> 6000 rpm at 50 N.m, 50 kHz) with every excitation
     channel on (the default model's): the native FMU and the pythonfmu FMU (compiled core) agree to
     1e-12 over a 2 s sweep; the native FMU and the pythonfmu FMU without its core (numpy path) agree
-    to 1e-12 over a 0.2 s sweep of the same range; the sensors' outputs are there and filled.
+    to 1e-12 over a sweep of the same range with INTERVAL_STEPS between each two speed columns; no FMU
+    logs a warning or refuses a step; the sensors' outputs are there and filled.
 
-    The sweeps are short (RUNUP_STEPS, NUMPY_STEPS), not the job's default duration (~17 s, 0.85 M
-    steps: minutes on the pythonfmu FMU): the kinds step the same equations, so a difference between
-    them shows in the first steps that reach it. What a sweep can reach that a few steps cannot is
-    its speed range (every speed column of the tables, 500-6000 rpm: interpolation, the column
-    switches) and many pinion revolutions (the mesh phase wrapped ~110 times in 2 s, ~11 in 0.2 s).
-    The numpy path (~0.6 ms a step) runs the faster sweep: each interval between the speed columns
-    (600-1000-2000-4000-6000 rpm) still gets >= 700 steps (a 1e-6 speed error planted in the numpy
-    path above 4000 rpm moved the outputs by 2e-3)."""
+    The sweeps are short (RUNUP_STEPS, 4 x INTERVAL_STEPS), not the job's default duration (~17 s,
+    0.85 M steps: minutes on the pythonfmu FMU): the kinds step the same equations, so a difference
+    between them shows in the first steps that reach it. What a sweep can reach that a few steps
+    cannot is its speed range (every speed column of the tables, 500-6000 rpm: interpolation, the
+    column switches) and many pinion revolutions (the mesh phase wrapped ~110 times in the 2 s sweep,
+    twice in the numpy path's 0.056 s). The numpy path runs the shorter sweep, at the same number of
+    steps in each interval between the speed columns (600-1000-2000-4000-6000 rpm): the job's linear
+    ramp in 10 000 steps gave the first interval 740 and the last 3700 (a 1e-6 speed error planted in
+    the numpy path above 4000 rpm moves the outputs by 3.4e-4 here, 2e-3 in those 10 000 steps)."""
     _, nat = _variables(fmus["native"])
     assert all(nat[f"channel_{c}"][1] == "parameter" for c in dynamics.mesh_forces.CHANNELS)
     assert dynamics.enabled_channels(model) == dynamics.mesh_forces.CHANNELS
 
-    runs = {"native": ("native", RUNUP_STEPS), "python": ("python", RUNUP_STEPS),
-            "native_fast": ("native", NUMPY_STEPS), "numpy": ("numpy", NUMPY_STEPS)}
-    procs = {k: start(RUNUP, fmus[kind], tmp_path / f"{k}.npz", n / 50000.0) for k, (kind, n) in runs.items()}
+    h = 1.0 / 50000.0
+    ramp = input_signal(600.0, 6000.0, RUNUP_STEPS * h, 50.0, 1.0 / h)
+    sweeps = {"runup": ramp["motor_speed"], "numpy": numpy_sweep(default_tables["speed"])}
+    assert sweeps["numpy"].size == 4 * INTERVAL_STEPS + 1  # the columns 1000, 2000, 4000 rpm between the ends
+    for name, speed in sweeps.items():
+        np.savez(tmp_path / f"{name}_inputs.npz", speed=speed, torque=np.full(speed.size, 50.0), h=h)
+    runs = {"native": ("native", "runup"), "python": ("python", "runup"),
+            "native_fast": ("native", "numpy"), "numpy": ("numpy", "numpy")}
+    procs = {k: start(RUNUP, fmus[kind], tmp_path / f"{sweep}_inputs.npz", tmp_path / f"{k}.npz")
+             for k, (kind, sweep) in runs.items()}
     for p in procs.values():
         finish(p, timeout=900)
     r = {k: np.load(tmp_path / f"{k}.npz") for k in procs}
-    for k, (_, n) in runs.items():
-        assert r[k]["y"].shape[0] == n + 1, k  # ran to the end
-        assert r[k]["worst_status"] == 0 and r[k]["refused"] == 0, k
+    for k, (_, sweep) in runs.items():
+        n = sweeps[sweep].size - 1
+        assert r[k]["y"].shape[0] == n + 1 and float(r[k]["reached"]) == n * h, k  # ran to the end
+        assert r[k]["worst_status"] == 0, k  # no warning, no refusal in the FMU's log
     assert rel_diff(r["native"]["y"], r["python"]["y"]) <= 1e-12
     d = rel_diff(r["native_fast"]["y"], r["numpy"]["y"])
     print(f"native vs pythonfmu (numpy path) over the run-up's speed range: {d:.3g}")
