@@ -112,8 +112,56 @@ def _cached_fmu(tmp_path, fmu_cache, doe_modal_table):
     return next(cache.glob("*/EVReducer.fmu"))
 
 
+# ------------------------------------------------------------------ one serial worker for the module
+@pytest.fixture(scope="module")
+def doe_worker():
+    """One spawned DOE worker process (:class:`harness.doe.backends.ProcessBackend`) for the module's
+    serial runs (the jobs' ``--workers 0`` runs through :func:`jobs_on_the_module_worker`, the dask
+    test's serial reference, the window test), as a study's worker: the FMU is instantiated and its
+    process caches (structure, modes, tables) built once, the later runs reuse the instance with
+    fmi2Reset (a state one test's runs left in it would show in the later comparisons too). A worker's
+    start and first run cost ~2 CPU-s. Its CPU is booked when it is waited for, at the module's end."""
+    be = backends.ProcessBackend()
+    yield be
+    be.close()
+
+
+class _Borrowed:
+    """A job's serial backend that is the module's worker: the job's ``close`` leaves it running."""
+
+    def __init__(self, backend):
+        self._backend = backend
+        self.description = backend.description
+
+    def results(self, fn, fmu, specs):
+        return self._backend.results(fn, fmu, specs)
+
+    def close(self) -> None:
+        pass
+
+
+@pytest.fixture
+def jobs_on_the_module_worker(doe_worker, monkeypatch):
+    """``reducer doe --workers 0`` (harness.cli.main in this process) runs on the module's worker
+    instead of a worker process of its own (the spawn, the imports and the FMU's first run once for
+    the module, not once per job); the other backends are the job's own."""
+    from harness.doe import job
+
+    real = job.make_backend
+
+    def make_backend(workers=2, scheduler=None):
+        return _Borrowed(doe_worker) if workers == 0 and not scheduler else real(workers, scheduler)
+
+    monkeypatch.setattr(job, "make_backend", make_backend)
+    return doe_worker
+
+
 @pytest.mark.slow
-def test_killed_study_resumes_with_every_run_once(fmu_file, tmp_path, fmu_cache, doe_modal_table):
+def test_killed_study_resumes_with_every_run_once(fmu_file, tmp_path, fmu_cache, doe_modal_table,
+                                                  jobs_on_the_module_worker):
+    """``reducer doe --workers 2`` (its own LocalCluster) SIGKILLed with its cluster after 2 of 11 runs;
+    the same command with ``--workers 0`` (on the module's worker) resumes it: the finished runs kept
+    as they were, every run of the design once, all ok."""
     from harness.cli import main
 
     out = tmp_path / "study"
@@ -144,12 +192,13 @@ def test_killed_study_resumes_with_every_run_once(fmu_file, tmp_path, fmu_cache,
 
 
 @pytest.mark.slow
-def test_failing_runs_are_recorded_and_the_study_completes(fmu_file, tmp_path, capsys):
+def test_failing_runs_are_recorded_and_the_study_completes(fmu_file, tmp_path, capsys, jobs_on_the_module_worker):
     """ra_um over -1.6-1.6 um with 16 runs (a stratified batch): the 8 strata below the model's
     bound Ra > 0 fail at initialisation, the other 8 run. The mesh order alone is tracked (--max-order
     23: 12 analysed metrics, not 48): what is checked of the analysis is that it copes with the failed
     runs, in every metric. (A surface factor: each run with another mesh_damping_ratio, the failing
-    factor before, rebuilt the structure and its static solve in the worker, 20 of this test's 35 CPU-s.)"""
+    factor before, rebuilt the structure and its static solve in the worker, 20 of this test's 35 CPU-s.)
+    The job's runs are on the module's worker (:func:`jobs_on_the_module_worker`)."""
     from harness.cli import main
 
     out = tmp_path / "fail"
@@ -196,87 +245,60 @@ def _wait_for(predicate, timeout, what, procs=()):
     pytest.fail(f"timed out waiting for {what}")
 
 
-@pytest.mark.slow
-def test_real_cluster_with_killed_workers(fmu_file, tmp_path, fmu_cache, doe_modal_table):
-    """`dask scheduler` and two `dask worker` processes from the command line on localhost tcp
-    (OS-assigned ports), a study through --scheduler. Mid-study one worker is SIGKILLed (the
-    scheduler reschedules its run on the other), then the other one too, and a third worker
-    joins the empty cluster: every run is recorded exactly once and ok. The third worker gets
-    the FMU from the scheduler's worker plugin; data held only by the killed workers (a
-    scattered FMU) would be lost and its runs cancelled."""
-    dask_cli = str(Path(sys.executable).with_name("dask"))
-    env = {**os.environ, **backends.WORKER_ENVIRON}
-    env.pop("MALLOC_TRIM_THRESHOLD_", None)
-    sched_file = tmp_path / "scheduler.json"
-    logs = []
+# ------------------------------------------------------------------ a cluster from the command line
+class CliCluster:
+    """`dask scheduler` and `dask worker` processes from the command line on localhost tcp (OS-assigned
+    ports), as a user starts a cluster: the workers with :data:`harness.doe.backends.WORKER_ENVIRON`,
+    no nanny, named ``w<k>``, each a process group of its own."""
 
-    def start(args, name):
-        log = open(tmp_path / f"{name}.log", "wb")
-        logs.append(log)
-        return subprocess.Popen([dask_cli, *args], cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
-                                start_new_session=True)
-
-    def start_worker(k):
-        return start(["worker", "--scheduler-file", str(sched_file), "--nthreads", "1", "--no-nanny",
-                      "--no-dashboard", "--name", f"w{k}", "--local-directory", str(tmp_path / f"w{k}")],
-                     f"worker{k}")
-
-    def kill(victim):
-        os.kill(victim.pid, signal.SIGKILL)
-        victim.wait(timeout=30)
-
-    n = 12
-    csv_path = tmp_path / "study" / "runs.csv"
-
-    def recorded():
-        return csv_path.read_bytes().count(b"\n") - 1 if csv_path.exists() else 0
-
-    procs = [start(["scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-                    "--scheduler-file", str(sched_file)], "scheduler")]
-    try:
-        _wait_for(lambda: sched_file.exists() and sched_file.stat().st_size > 0, 60, "the scheduler file", procs)
+    def __init__(self, folder: Path):
+        self.folder, self.procs, self.workers, self._logs = folder, [], {}, []
+        self.env = {**os.environ, **backends.WORKER_ENVIRON}
+        self.env.pop("MALLOC_TRIM_THRESHOLD_", None)
+        sched_file = folder / "scheduler.json"
+        self.sched_file = sched_file
+        self.scheduler = self._start(["scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                                      "--scheduler-file", str(sched_file)], "scheduler")
+        _wait_for(lambda: sched_file.exists() and sched_file.stat().st_size > 0, 60, "the scheduler file",
+                  [self.scheduler])
         time.sleep(0.2)
-        address = json.loads(sched_file.read_text())["address"]
-        assert address.startswith("tcp://127.0.0.1:") and not address.endswith(":8786")
-        procs += [start_worker(0), start_worker(1)]
+        self.address = json.loads(sched_file.read_text())["address"]
+
+    def _start(self, args, name):
+        log = open(self.folder / f"{name}.log", "wb")
+        self._logs.append(log)
+        p = subprocess.Popen([str(Path(sys.executable).with_name("dask")), *args], cwd=ROOT, env=self.env,
+                             stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        self.procs.append(p)
+        return p
+
+    def start_worker(self, k: int):
+        self.workers[f"w{k}"] = self._start(["worker", "--scheduler-file", str(self.sched_file), "--nthreads", "1",
+                                             "--no-nanny", "--no-dashboard", "--name", f"w{k}", "--local-directory",
+                                             str(self.folder / f"w{k}")], f"worker{k}")
+        return self.workers[f"w{k}"]
+
+    def live_workers(self, n: int) -> dict:
+        """``{name: process}`` of ``n`` running workers, started if fewer run (a test before may have
+        killed some), each seen by the scheduler under its name and pid."""
         from distributed import Client
 
-        with Client(address, timeout=60) as client:
-            client.wait_for_workers(2, timeout=120)
+        live = {k: p for k, p in self.workers.items() if p.poll() is None}
+        while len(live) < n:
+            k = len(self.workers)
+            live[f"w{k}"] = self.start_worker(k)
+        with Client(self.address, timeout=60) as client:
+            client.wait_for_workers(n, timeout=120)
             names = {a: w["name"] for a, w in client.scheduler_info()["workers"].items()}
             pids = {names[a]: pid for a, pid in client.run(os.getpid).items()}
-        assert sorted(pids) == ["w0", "w1"] and sorted(pids.values()) == sorted(p.pid for p in procs[1:])
-        study = _study(fmu_file, n, seed=5, settling_time=0.005, max_samples=n)
-        cli = _cli(["--fmu", _cached_fmu(tmp_path, fmu_cache, doe_modal_table), "--samples", n, "--max-samples", n,
-                    "--seed", 5, "--out", csv_path.parent, "--settling-time", 0.005, "--scheduler", address, "--quiet",
-                    "--no-analysis"], cwd=tmp_path, env=env)
-        _wait_for(lambda: recorded() >= 2, 300, "two finished runs", [cli])
-        kill(procs[1])  # w0, whatever it was doing
-        at_first_kill = recorded()
-        _wait_for(lambda: recorded() > at_first_kill, 300, "a run after the first kill", [cli])
-        kill(procs[2])  # w1: no worker left
-        at_second_kill = recorded()
-        assert at_second_kill < n, "the second kill must come mid-study"
-        procs.append(start_worker(2))
-        stdout, stderr = cli.communicate(timeout=600)
-        assert cli.returncode == 0, stderr.decode()[-3000:]
-        rows = records.read_runs(csv_path, study.columns).rows
-        ids = [r["run_id"] for r in rows]
-        assert len(ids) == len(set(ids)) == n and set(ids) == {s.run_id for s in study.specs}
-        assert all(r["status"] == "ok" for r in rows), [r["error"] for r in rows if r["error"]]
-        host = os.uname().nodename
-        late = {f"{host}:{procs[3].pid}"}
-        assert {r["worker"] for r in rows} <= {f"{host}:{p.pid}" for p in procs[1:]}
-        # the runs recorded after the second kill ran on the late worker, but for at most one
-        # result each killed worker had already sent
-        on_late = sum(r["worker"] in late for r in rows)
-        assert n - at_second_kill - 2 <= on_late <= n - at_second_kill, (on_late, at_second_kill)
-        assert {r["worker"] for r in rows[at_second_kill + 2:]} <= late
-    finally:
+        assert pids == {k: p.pid for k, p in live.items()}, (pids, live)
+        return live
+
+    def close(self) -> None:
         # the workers before their scheduler: a dask worker whose scheduler is gone may outlast the 30 s
         # below in its reconnect (the SIGKILL path; likely the 5.8 CPU-s a suite profile booked to the
         # next test that started a process, tests/test_doe_job_phases.py's phase split)
-        for p in procs[:0:-1] + procs[:1]:
+        for p in self.procs[:0:-1] + self.procs[:1]:
             if p.poll() is None:
                 os.killpg(p.pid, signal.SIGTERM)
             try:
@@ -286,46 +308,43 @@ def test_real_cluster_with_killed_workers(fmu_file, tmp_path, fmu_cache, doe_mod
                 # reaped here: a Popen dropped unwaited is reaped by the next Popen of this process
                 # (subprocess._cleanup), which then books this test's CPU to another test
                 p.wait(timeout=30)
-        for log in logs:
+        for log in self._logs:
             log.close()
 
 
-# ------------------------------------------------------------------ one serial worker, the file's last two tests
 @pytest.fixture(scope="module")
-def doe_worker():
-    """One spawned DOE worker process (:class:`harness.doe.backends.ProcessBackend`) for the two tests
-    below, as a study's worker: the FMU is instantiated and its process caches (structure, modes,
-    tables) built once, the later runs reuse the instance with fmi2Reset (a state one test's runs left
-    in it would show in the other's comparisons too). A worker's start and first run cost ~2.5 CPU-s.
-    Its CPU is booked when it is waited for, at the module's end: these two tests are the file's last,
-    so it lands on the window test."""
-    be = backends.ProcessBackend()
-    yield be
-    be.close()
+def cli_cluster(tmp_path_factory):
+    """One command-line cluster (:class:`CliCluster`) for the dask test and the killed-workers test, the
+    file's last: the dask test's two workers are those the other test then kills (each a worker start,
+    its imports and the FMU's first run, ~2.5 CPU-s, fewer than with a cluster of its own). Its CPU is
+    booked when its processes are waited for, at the module's end."""
+    cluster = CliCluster(tmp_path_factory.mktemp("cli-cluster"))
+    try:
+        yield cluster
+    finally:
+        cluster.close()
 
 
 @pytest.mark.slow
-def test_dask_two_workers_give_the_serial_values(fmu_file, tmp_path, doe_worker):
+def test_dask_two_workers_give_the_serial_values(fmu_file, tmp_path, doe_worker, cli_cluster):
     """Serial worker process (the module's, shared with the window test below) against a 2-worker
-    dask cluster reached by its scheduler address (the --scheduler path; the CLI's own LocalCluster
-    path runs in the kill test). 4 runs on 2
-    workers, so at least one instance runs twice (the cost is the cluster's start, not the runs): a
+    dask cluster reached by its scheduler address (the --scheduler path: the module's command-line
+    cluster, whose workers the killed-workers test kills afterwards; the CLI's own LocalCluster path
+    runs in the killed-study test). 4 runs on 2
+    workers, so at least one instance runs twice (the cost is the workers' start, not the runs): a
     mix-up of runs between the paths, of parameters, or state left over by fmi2Reset in an
     instance's second run still moves the metrics by orders of magnitude more than the 1e-9 below
     (no reset planted: 168 of 672 metrics off); the 4 points of the Latin hypercube differ in every
     factor, so the spread check still sees the factors reach the FMU."""
-    from distributed import LocalCluster
-
     study = _study(fmu_file, 4, settling_time=0.005, max_samples=4)
+    dask_pids = {p.pid for p in cli_cluster.live_workers(2).values()}
     out = {}
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        for name, make in (("serial", doe_worker),
-                           ("dask", lambda: backends.DaskBackend(scheduler=cluster.scheduler_address))):
-            path = tmp_path / name / "runs.csv"
-            path.parent.mkdir()
-            res = records.run_study(study.specs, study.fmu, path, study.columns, study.metric_names, make)
-            assert res.ran == 4 and res.failed == 0
-            out[name] = _sorted_rows(path, study)
+    for name, make in (("serial", doe_worker), ("dask", lambda: backends.DaskBackend(scheduler=cli_cluster.address))):
+        path = tmp_path / name / "runs.csv"
+        path.parent.mkdir()
+        res = records.run_study(study.specs, study.fmu, path, study.columns, study.metric_names, make)
+        assert res.ran == 4 and res.failed == 0
+        out[name] = _sorted_rows(path, study)
     assert [r["run_id"] for r in out["serial"]] == [r["run_id"] for r in out["dask"]] == sorted(
         s.run_id for s in study.specs)
     a = np.array([[r[m] for m in study.metric_names] for r in out["serial"]])
@@ -334,7 +353,9 @@ def test_dask_two_workers_give_the_serial_values(fmu_file, tmp_path, doe_worker)
     # same FMU, same inputs, same BLAS threads: equal up to round-off; any mix-up of runs,
     # parameters or state left over by fmi2Reset is orders of magnitude larger
     np.testing.assert_allclose(b, a, rtol=1e-9, atol=0)
-    assert len({r["worker"] for r in out["dask"]}) == 2 and len({r["worker"] for r in out["serial"]}) == 1
+    host = os.uname().nodename
+    assert {r["worker"] for r in out["dask"]} == {f"{host}:{pid}" for pid in dask_pids}
+    assert len({r["worker"] for r in out["serial"]}) == 1
     # the runs differ from each other: the factors reach the FMU
     assert np.ptp(a[:, study.metric_names.index(f"housing.{HEADLINE_SEAT}.ax.rms_m_s2")]) > 0
 
@@ -374,3 +395,57 @@ def test_window_holds_the_periodic_steady_state_and_the_fast_paths_change_nothin
     assert res[0]["fmu_init_s"] < res[5]["fmu_init_s"]
     _close_per_channel(_metrics(res[6]), ra, k, 1e-3)
     assert outside["status"] == 2 and "operating_point_tables" in outside["log"], outside
+
+
+@pytest.mark.slow
+def test_real_cluster_with_killed_workers(fmu_file, tmp_path, fmu_cache, doe_modal_table, cli_cluster):
+    """`dask scheduler` and two `dask worker` processes from the command line on localhost tcp
+    (OS-assigned ports; the module's cluster, whose workers ran the dask test's runs before), a study
+    through --scheduler. Mid-study one worker is SIGKILLed (the scheduler reschedules its run on the
+    other), then the other one too, and a third worker joins the empty cluster: every run is recorded
+    exactly once and ok. The third worker gets the FMU from the scheduler's worker plugin; data held
+    only by the killed workers (a scattered FMU) would be lost and its runs cancelled."""
+    def kill(victim):
+        os.kill(victim.pid, signal.SIGKILL)
+        victim.wait(timeout=30)
+
+    n = 12
+    csv_path = tmp_path / "study" / "runs.csv"
+
+    def recorded():
+        return csv_path.read_bytes().count(b"\n") - 1 if csv_path.exists() else 0
+
+    address = cli_cluster.address
+    assert address.startswith("tcp://127.0.0.1:") and not address.endswith(":8786")
+    first = list(cli_cluster.live_workers(2).values())
+    study = _study(fmu_file, n, seed=5, settling_time=0.005, max_samples=n)
+    cli = _cli(["--fmu", _cached_fmu(tmp_path, fmu_cache, doe_modal_table), "--samples", n, "--max-samples", n,
+                "--seed", 5, "--out", csv_path.parent, "--settling-time", 0.005, "--scheduler", address, "--quiet",
+                "--no-analysis"], cwd=tmp_path, env=cli_cluster.env)
+    try:
+        _wait_for(lambda: recorded() >= 2, 300, "two finished runs", [cli])
+        kill(first[0])  # whatever it was doing
+        at_first_kill = recorded()
+        _wait_for(lambda: recorded() > at_first_kill, 300, "a run after the first kill", [cli])
+        kill(first[1])  # no worker left
+        at_second_kill = recorded()
+        assert at_second_kill < n, "the second kill must come mid-study"
+        late_worker = cli_cluster.start_worker(len(cli_cluster.workers))
+        stdout, stderr = cli.communicate(timeout=600)
+    finally:
+        if cli.poll() is None:
+            os.killpg(cli.pid, signal.SIGKILL)
+            cli.wait(timeout=30)
+    assert cli.returncode == 0, stderr.decode()[-3000:]
+    rows = records.read_runs(csv_path, study.columns).rows
+    ids = [r["run_id"] for r in rows]
+    assert len(ids) == len(set(ids)) == n and set(ids) == {s.run_id for s in study.specs}
+    assert all(r["status"] == "ok" for r in rows), [r["error"] for r in rows if r["error"]]
+    host = os.uname().nodename
+    late = {f"{host}:{late_worker.pid}"}
+    assert {r["worker"] for r in rows} <= {f"{host}:{p.pid}" for p in (*first, late_worker)}
+    # the runs recorded after the second kill ran on the late worker, but for at most one
+    # result each killed worker had already sent
+    on_late = sum(r["worker"] in late for r in rows)
+    assert n - at_second_kill - 2 <= on_late <= n - at_second_kill, (on_late, at_second_kill)
+    assert {r["worker"] for r in rows[at_second_kill + 2:]} <= late
