@@ -397,14 +397,48 @@ def test_window_holds_the_periodic_steady_state_and_the_fast_paths_change_nothin
     assert outside["status"] == 2 and "operating_point_tables" in outside["log"], outside
 
 
+class _Running:
+    """A job run in a thread of this process, polled as a process is (:func:`_wait_for`)."""
+
+    def __init__(self, target, args):
+        import threading
+
+        self.args, self.returncode, self.error = args, None, None
+
+        def call():
+            try:
+                self.returncode = target(args)
+            except BaseException as exc:  # noqa: BLE001 - re-raised by the test
+                self.error = exc
+                self.returncode = -1
+
+        self._thread = threading.Thread(target=call, name="reducer-doe-study", daemon=True)
+        self._thread.start()
+
+    def poll(self):
+        return None if self._thread.is_alive() else self.returncode
+
+    def wait(self, timeout):
+        self._thread.join(timeout)
+        if self._thread.is_alive():
+            pytest.fail(f"{self.args} still running after {timeout} s")
+        if self.error is not None:
+            raise self.error
+        return self.returncode
+
+
 @pytest.mark.slow
-def test_real_cluster_with_killed_workers(fmu_file, tmp_path, fmu_cache, doe_modal_table, cli_cluster):
+def test_real_cluster_with_killed_workers(fmu_file, tmp_path, cli_cluster, capsys):
     """`dask scheduler` and two `dask worker` processes from the command line on localhost tcp
     (OS-assigned ports; the module's cluster, whose workers ran the dask test's runs before), a study
     through --scheduler. Mid-study one worker is SIGKILLed (the scheduler reschedules its run on the
     other), then the other one too, and a third worker joins the empty cluster: every run is recorded
     exactly once and ok. The third worker gets the FMU from the scheduler's worker plugin; data held
-    only by the killed workers (a scattered FMU) would be lost and its runs cancelled."""
+    only by the killed workers (a scattered FMU) would be lost and its runs cancelled. The study is the
+    command's entry point (harness.cli.main) in a thread of this process, which has imported what it
+    imports (a ``python -m harness.cli`` of its own cost ~2 CPU-s more); its runs are the cluster's."""
+    from harness.cli import main
+
     def kill(victim):
         os.kill(victim.pid, signal.SIGKILL)
         victim.wait(timeout=30)
@@ -419,24 +453,18 @@ def test_real_cluster_with_killed_workers(fmu_file, tmp_path, fmu_cache, doe_mod
     assert address.startswith("tcp://127.0.0.1:") and not address.endswith(":8786")
     first = list(cli_cluster.live_workers(2).values())
     study = _study(fmu_file, n, seed=5, settling_time=0.005, max_samples=n)
-    cli = _cli(["--fmu", _cached_fmu(tmp_path, fmu_cache, doe_modal_table), "--samples", n, "--max-samples", n,
-                "--seed", 5, "--out", csv_path.parent, "--settling-time", 0.005, "--scheduler", address, "--quiet",
-                "--no-analysis"], cwd=tmp_path, env=cli_cluster.env)
-    try:
-        _wait_for(lambda: recorded() >= 2, 300, "two finished runs", [cli])
-        kill(first[0])  # whatever it was doing
-        at_first_kill = recorded()
-        _wait_for(lambda: recorded() > at_first_kill, 300, "a run after the first kill", [cli])
-        kill(first[1])  # no worker left
-        at_second_kill = recorded()
-        assert at_second_kill < n, "the second kill must come mid-study"
-        late_worker = cli_cluster.start_worker(len(cli_cluster.workers))
-        stdout, stderr = cli.communicate(timeout=600)
-    finally:
-        if cli.poll() is None:
-            os.killpg(cli.pid, signal.SIGKILL)
-            cli.wait(timeout=30)
-    assert cli.returncode == 0, stderr.decode()[-3000:]
+    job = _Running(main, ["doe", "--fmu", str(fmu_file), "--samples", str(n), "--max-samples", str(n), "--seed", "5",
+                          "--out", str(csv_path.parent), "--settling-time", "0.005", "--scheduler", address,
+                          "--quiet", "--no-analysis"])
+    _wait_for(lambda: recorded() >= 2, 300, "two finished runs", [job])
+    kill(first[0])  # whatever it was doing
+    at_first_kill = recorded()
+    _wait_for(lambda: recorded() > at_first_kill, 300, "a run after the first kill", [job])
+    kill(first[1])  # no worker left
+    at_second_kill = recorded()
+    assert at_second_kill < n, "the second kill must come mid-study"
+    late_worker = cli_cluster.start_worker(len(cli_cluster.workers))
+    assert job.wait(timeout=600) == 0, capsys.readouterr().err[-3000:]
     rows = records.read_runs(csv_path, study.columns).rows
     ids = [r["run_id"] for r in rows]
     assert len(ids) == len(set(ids)) == n and set(ids) == {s.run_id for s in study.specs}
