@@ -2,8 +2,10 @@
 window and the fast paths (fmi2Reset, the operating-point tables, settling in mesh cycles),
 a killed study resumed, failing runs recorded, a real cluster with killed workers.
 
-The FMU is the session's (built once per test run); its simulations run in spawned worker
-processes, never in pytest's.
+The FMU is the session's (built once per test run); its simulations run in worker processes,
+never in pytest's: the module's serial worker (:func:`doe_worker`, also under the jobs' ``--workers
+0``), the module's command-line cluster (:func:`cli_cluster`, the dask and killed-workers tests) and
+the killed study's own LocalCluster. A worker's start, imports and first FMU run cost ~2 CPU-s.
 """
 from __future__ import annotations
 
