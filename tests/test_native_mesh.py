@@ -9,7 +9,8 @@ slave stepping the nonlinear mesh in the compiled core.
 
 The default model's tables carry both flanks (the coast flank's own tables and contact law,
 its load-centre and friction columns). FMU runs go through fresh interpreters (as in
-tests/test_native_fmu.py); the FMUs are the session's (tests/test_native_fmu.py ``fmus``).
+tests/test_native_fmu.py); the FMUs, the compiled core, the structure and its modes are the
+session's (tests/conftest.py).
 """
 from __future__ import annotations
 
@@ -40,9 +41,9 @@ def reversal(n_hold=200, n_ramp=2000, n_after=1000):
 
 
 @pytest.fixture(scope="module")
-def dm_nl(model, default_tables):
+def dm_nl(model, default_tables, default_modes):
     assert "coast_ste" in default_tables and "coast_law_eps" in default_tables  # both flanks' tables
-    return dynamics.build_dynamic_model(model, default_tables, mesh_model="nonlinear")
+    return dynamics.build_dynamic_model(model, default_tables, mesh_model="nonlinear", **default_modes)
 
 
 @pytest.fixture(scope="module")
@@ -50,11 +51,6 @@ def dm_lin(dm_nl):
     # the linear mesh model of the same build: its coast flank uses the mesh input's vectors
     # and not the contact law (reducer_fmu.dynamics.both_flanks.with_flanks builds the same mesh input)
     return dataclasses.replace(dm_nl, mesh_model="linear")
-
-
-@pytest.fixture(scope="module")
-def core_lib(tmp_path_factory):
-    return native_core.compile_library(tmp_path_factory.mktemp("mesh_core") / native_core.LIBRARY_NAME)
 
 
 def _both(dm, core_lib, torque, h=H, mesh_model=None):
