@@ -71,6 +71,20 @@ def k_mesh(model):
     return assembly.mean_mesh_stiffness(model)
 
 
+def test_the_objectives_mass_and_stiffness_are_the_structures_bit_for_bit(model, k_mesh):
+    """The calibration's eigenproblem (assembly.mass_and_stiffness: no damping) is build_structure's M
+    and K byte for byte, with the housing built or given, at scattered parameters."""
+    rng = np.random.default_rng(11)
+    v0 = calibration.parameter_values(model, DEFAULT_PARAMETERS)
+    for _ in range(3):
+        m = calibration.apply_parameters(model, DEFAULT_PARAMETERS, v0 * 3.0 ** rng.uniform(-1, 1, v0.size))
+        st = assembly.build_structure(m, k_mesh=k_mesh)
+        housing = assembly.housing_matrices(m, assembly.seat_positions(m))
+        for given in (None, housing):
+            M, K = assembly.mass_and_stiffness(m, k_mesh=k_mesh, housing=given)
+            assert M.tobytes() == st.M.tobytes() and K.tobytes() == st.K.tobytes()
+
+
 def test_short_calibration_recovers_from_a_perturbed_start(model, k_mesh):
     """Three parameters of the calibrated model knocked off by 1.6-2.5x; a local search brings
     the frequencies back within the goal (a solution is known to exist: the shipped values)."""

@@ -18,7 +18,7 @@ from reducer_fmu import _lazy
 # public name -> its module, imported on first use: importing a package costs nothing,
 # and no __init__ imports its own modules (the import contracts see the real edges)
 __getattr__, __dir__, __all__ = _lazy.attach(__name__, submod_attrs={
-    "assembly": ["build_structure"],
+    "assembly": ["build_structure", "mass_and_stiffness"],
     "global_assembly": ["Structure", "SEAT_ORDER"],
     "mesh_stiffness": ["mean_mesh_stiffness"],
     "modal": ["modal_analysis", "ModalResult", "describe"],

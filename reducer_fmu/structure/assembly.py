@@ -130,6 +130,48 @@ def build_structure(model, k_mesh: float | None = None, mounts: bool = True,
         return build_reducer_structure(model, k_mesh=k_mesh, mounts=mounts, superelement=superelement)
     if superelement is not None:
         raise ValueError("a superelement housing needs [structure].form = \"reducer\"")
+    a = _study_assembly(model, k_mesh, mounts, housing, damping=True)
+    M, K_s, C_el, K_mesh, mesh, n = a["M"], a["K_s"], a["C_el"], a["K_mesh"], a["mesh"], a["n"]
+    C_mesh = np.zeros_like(K_mesh)
+    ix = np.ix_(mesh.dof_map(), mesh.dof_map())
+    C_mesh[ix] = mesh.C()
+
+    K = K_s + K_mesh
+    C_s, (alpha, beta) = structural_damping(model, M, K_s, K_mesh)
+    C = C_s + C_el + C_mesh
+    groups = {"input shaft": np.arange(0, n), "output shaft": np.arange(n, 2 * n), "housing": a["seat_nodes"]}
+    return Structure(M=_sym(M), K=_sym(K), C=_sym(C), K_mesh=K_mesh, C_mesh=C_mesh, mesh=mesh,
+                     coordinates=a["coords"], node_groups=groups, pinion_node=a["gear_nodes"][0],
+                     gear_node=a["gear_nodes"][1], seat_nodes=a["seat_nodes"],
+                     bearing_nodes=np.array(a["bearing_nodes"]), k_mesh_transverse=a["k_t"],
+                     rayleigh=(float(alpha), float(beta)), elements=tuple(a["elements"]) + (mesh,),
+                     geometry=a["g"], acc_outputs=seat_outputs(a["seat_nodes"]))
+
+
+def mass_and_stiffness(model, k_mesh: float | None = None,
+                       housing: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(M, K)`` of :func:`build_structure` (mounted), bit for bit, without its damping.
+
+    For eigenvalue searches (a calibration solves ~1500 of these): the study form skips the
+    damping (the elements' and the mesh's C, the structural damping, their symmetrisation) and
+    the Structure's bookkeeping: 1.5 - 1.7 instead of 4.4 - 5.2 CPU-ms for the study model. The
+    reducer form builds the whole structure."""
+    _require(model, ("structure", "shafts", "gear_blanks", "bearings", "housing", "mounts", "damping"))
+    if model.structure.form == "reducer":
+        st = build_structure(model, k_mesh=k_mesh)
+        return st.M, st.K
+    a = _study_assembly(model, k_mesh, True, housing, damping=False)
+    return _sym(a["M"]), _sym(a["K_s"] + a["K_mesh"])
+
+
+def _sym(A):
+    return 0.5 * (A + A.T)  # remove round-off asymmetry
+
+
+def _study_assembly(model, k_mesh, mounts, housing, damping: bool) -> dict:
+    """The study form's element assembly: M, K_s (structure without the mesh), C_el (None without
+    ``damping``), K_mesh and what the Structure records; shared by :func:`build_structure` and
+    :func:`mass_and_stiffness`, so that both sum the same floats in the same order."""
     g = pair_geometry(model.pair)
     st = model.structure
     n = st.nodes_per_shaft
@@ -160,25 +202,14 @@ def build_structure(model, k_mesh: float | None = None, mounts: bool = True,
         elements += [Bearing((int(s),), km) for s in seat_nodes]
 
     beams = sum(isinstance(e, ShaftElement) for e in elements)
-    M, K_s, C_el = assemble(elements[beams:], n_dof)
+    M, K_s, C_el = assemble(elements[beams:], n_dof, damping=damping)
     add_blocks(M, K_s, shaft_blocks, n)
 
     k_t = mean_mesh_stiffness(model, g) if k_mesh is None else float(k_mesh)
     mesh = mesh_element(g, k_t, model.damping.zeta_m, tuple(polar), tuple(gear_nodes),
                         st.mounting_angle, st.pinion_hand, pinion_centre=centres[0])
-    K_mesh, C_mesh = (np.zeros((n_dof, n_dof)) for _ in range(2))
-    ix = np.ix_(mesh.dof_map(), mesh.dof_map())
-    K_mesh[ix] = mesh.K()
-    C_mesh[ix] = mesh.C()
-
-    K = K_s + K_mesh
-    C_s, (alpha, beta) = structural_damping(model, M, K_s, K_mesh)
-    C = C_s + C_el + C_mesh
-    sym = lambda A: 0.5 * (A + A.T)  # noqa: E731 - remove round-off asymmetry
-    groups = {"input shaft": np.arange(0, n), "output shaft": np.arange(n, 2 * n), "housing": seat_nodes}
-    return Structure(M=sym(M), K=sym(K), C=sym(C), K_mesh=K_mesh, C_mesh=C_mesh, mesh=mesh,
-                     coordinates=coords, node_groups=groups, pinion_node=gear_nodes[0],
-                     gear_node=gear_nodes[1], seat_nodes=seat_nodes,
-                     bearing_nodes=np.array(bearing_nodes), k_mesh_transverse=k_t,
-                     rayleigh=(float(alpha), float(beta)), elements=tuple(elements) + (mesh,), geometry=g,
-                     acc_outputs=seat_outputs(seat_nodes))
+    K_mesh = np.zeros((n_dof, n_dof))
+    K_mesh[np.ix_(mesh.dof_map(), mesh.dof_map())] = mesh.K()
+    return {"M": M, "K_s": K_s, "C_el": C_el, "K_mesh": K_mesh, "mesh": mesh, "n": n, "g": g,
+            "elements": elements, "gear_nodes": gear_nodes, "bearing_nodes": bearing_nodes,
+            "seat_nodes": seat_nodes, "coords": coords, "k_t": k_t}

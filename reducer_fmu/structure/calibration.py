@@ -42,7 +42,7 @@ from scipy.stats import qmc
 from threadpoolctl import threadpool_limits
 
 from reducer_fmu.model.schema import Model
-from .assembly import build_structure, housing_matrices
+from .assembly import housing_matrices, mass_and_stiffness
 from .gear_train import seat_positions
 from .mesh_stiffness import mean_mesh_stiffness
 from .model_parameters import (BEARING_PARAMETERS, Parameter, _bearing_keys, _split_key, apply_parameters,
@@ -76,8 +76,8 @@ DEFAULT_PARAMETERS = BEARING_PARAMETERS + (
 # ---------------------------------------------------------------------- objective
 def elastic_frequencies(model: Model, k_mesh: float, housing=None, n: int | None = None) -> np.ndarray:
     """Natural frequencies (Hz) of the elastic modes (rigid ones dropped), ascending."""
-    s = build_structure(model, k_mesh=k_mesh, housing=housing)
-    w2 = scipy.linalg.eigvalsh(s.K, s.M)
+    M, K = mass_and_stiffness(model, k_mesh=k_mesh, housing=housing)
+    w2 = scipy.linalg.eigvalsh(K, M)
     w2 = w2[w2 > 1e-10 * w2.max()]
     f = np.sqrt(w2) / (2.0 * math.pi)
     return f if n is None else f[:n]

@@ -86,15 +86,18 @@ class Structure:
         return 6 * int(node) + DOF_NAMES.index(name)
 
 
-def assemble(elements, n_dof: int):
-    """Scatter-add every element's ``M(), K(), C()`` into global (n_dof, n_dof) arrays."""
-    M, K, C = (np.zeros((n_dof, n_dof)) for _ in range(3))
+def assemble(elements, n_dof: int, damping: bool = True):
+    """Scatter-add every element's ``M(), K(), C()`` into global (n_dof, n_dof) arrays
+    (``C`` None without ``damping``: M and K are the same either way)."""
+    M, K = np.zeros((n_dof, n_dof)), np.zeros((n_dof, n_dof))
+    C = np.zeros((n_dof, n_dof)) if damping else None
     for el in elements:
         idx = el.dof_map()
         ix = np.ix_(idx, idx)
         M[ix] += el.M()
         K[ix] += el.K()
-        C[ix] += el.C()
+        if damping:
+            C[ix] += el.C()
     return M, K, C
 
 
