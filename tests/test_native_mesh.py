@@ -64,7 +64,7 @@ def _both(dm, core_lib, torque, h=H, mesh_model=None):
     return y, yc[:, :-1], x, xc  # the C core's last output is pinion_angle, not in dm.output_names
 
 
-@pytest.mark.slow  # quick tier: the C core against numpy through a reversal (3.6 CPU-s); the linear coast-and-back and nonlinear drive cases of this file stay quick
+@pytest.mark.slow  # 1.4 CPU-s (3.6 with its own core build, round 6); the linear coast-and-back and nonlinear drive cases of this file are quick
 # ----------------------------------------------------------------- C core against numpy
 def test_c_core_equals_numpy_through_a_torque_reversal(dm_nl, core_lib):
     torque = reversal()
