@@ -14,6 +14,7 @@ them after each call, copy them to keep them.
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import os
 import shutil
 import subprocess
@@ -51,16 +52,47 @@ def compile_command(sources, output, include_dir=SOURCE_DIR) -> list[str]:
     return [compiler(), *CFLAGS, f"-I{include_dir}", "-o", str(output), *map(str, sources), "-lm"]
 
 
+# compile_library's memo: the inputs' key -> (the library's bytes, its mode). The compiler's output
+# does not depend on the output path (the same bytes at any path, checked), so a process building
+# several FMUs (a test session, a build script making both kinds) compiles each source set once.
+_COMPILED: dict = {}
+_COMPILER_ENV = ("CPATH", "C_INCLUDE_PATH", "LIBRARY_PATH", "GCC_EXEC_PREFIX", "COMPILER_PATH")
+
+
+def _inputs_key(cmd, output: Path, source_dir) -> tuple:
+    """What the compile reads: the command (the output path left out), the bytes of every source
+    and header in ``source_dir``, the compiler binary (path, size, modification time) and the
+    compiler's environment variables."""
+    h = hashlib.sha256()
+    d = Path(source_dir)
+    for path in sorted({*d.glob("*.h"), *(Path(a) for a in cmd if a.endswith(".c"))}):
+        h.update(str(path).encode() + b"\0" + path.read_bytes() + b"\0")
+    cc = Path(shutil.which(cmd[0]) or cmd[0]).resolve()
+    st = cc.stat()
+    return (tuple("<output>" if a == str(output) else a for a in cmd), h.hexdigest(), str(cc), st.st_size,
+            st.st_mtime_ns, tuple(os.environ.get(v) for v in _COMPILER_ENV))
+
+
 def compile_library(output, sources=CORE_SOURCES, source_dir=SOURCE_DIR, defines=()) -> Path:
     """Compile ``sources`` (names in ``source_dir``) into the shared library ``output``
-    (``defines``: extra ``-D`` macros, e.g. the benchmark's ``EVR_NULL_STEP``)."""
+    (``defines``: extra ``-D`` macros, e.g. the benchmark's ``EVR_NULL_STEP``). The same inputs
+    again in this process (:func:`_inputs_key`) give the first compile's bytes without compiling."""
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)
     cmd = compile_command([Path(source_dir) / s for s in sources], output, source_dir)
     cmd[1:1] = [f"-D{d}" for d in defines]
+    key = _inputs_key(cmd, output, source_dir)
+    if key in _COMPILED:
+        data, mode = _COMPILED[key]
+        tmp = output.with_name(f".{output.name}.{os.getpid()}.tmp")
+        tmp.write_bytes(data)
+        os.chmod(tmp, mode)
+        os.replace(tmp, output)  # a new file, as the linker makes: a library loaded from the old one stays intact
+        return output
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise CompileError(f"{' '.join(cmd)} failed:\n{proc.stdout}{proc.stderr}")
+    _COMPILED[key] = (output.read_bytes(), output.stat().st_mode & 0o7777)
     return output
 
 
