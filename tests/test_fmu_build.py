@@ -80,6 +80,9 @@ def test_a_compile_is_reused_from_the_cache_for_the_same_inputs(tmp_path, monkey
     (tmp_path / "b" / "lib.h").write_text(src["lib.h"].replace("42", "43"))
     build("b", "5")
     assert len(runs) == 4
+    (tmp_path / "a" / "lib.c").write_text(src["lib.c"] + "/* a comment is a change of the source */\n")
+    build("a", "6")
+    assert len(runs) == 5
     assert ctypes_answer(tmp_path / "5" / "lib.so") == 43 and ctypes_answer(tmp_path / "4" / "lib.so") == 43
     assert ctypes_answer(tmp_path / "2" / "lib.so") == 42
 

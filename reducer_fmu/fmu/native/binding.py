@@ -71,7 +71,11 @@ def compile_library(output, sources=CORE_SOURCES, source_dir=SOURCE_DIR, defines
         flags = [a for a in cmd[1:] if a not in {"-o", str(output), f"-I{source_dir}", *paths}]
         entry = cache_folder() / f"{output.stem}-{compile_key(cmd[0], flags, sources, source_dir)}{output.suffix}"
         if entry.is_file():
-            shutil.copy(entry, output)  # the bytes and the mode of the compiler's output
+            # a new file renamed over the output, as the linker makes one: a process that has the old
+            # library loaded keeps it intact (copying into it would change its mapped pages)
+            partial = output.with_name(f".{output.name}.{os.getpid()}.tmp")
+            shutil.copy(entry, partial)  # the bytes and the mode of the compiler's output
+            os.replace(partial, output)
             return output
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
@@ -96,11 +100,13 @@ def cache_folder() -> Path:
 
 
 _COMPILERS: dict = {}  # compiler command -> what identifies it
+# the variables by which gcc finds headers, libraries and its own parts outside the command line
+_COMPILER_ENV = ("CPATH", "C_INCLUDE_PATH", "LIBRARY_PATH", "GCC_EXEC_PREFIX", "COMPILER_PATH")
 
 
 def compile_key(cc: str, flags, sources, source_dir) -> str:
     """SHA-256 (24 hex digits) of what a compile's output depends on: the compiler (its resolved path,
-    ``--version`` and the machine), ``flags`` (the command's options and macros), the sources' names
+    ``--version``, the machine and the environment variables it reads), ``flags`` (the command's options and macros), the sources' names
     and contents, and every header in ``source_dir`` (the sources' includes). Not the folder: the
     build copies the sources to a stage, and the output is the same from any folder."""
     if cc not in _COMPILERS:
@@ -111,6 +117,7 @@ def compile_key(cc: str, flags, sources, source_dir) -> str:
             version = ""
         _COMPILERS[cc] = f"{os.path.realpath(path)}\0{version}\0{platform.machine()}"
     h = hashlib.sha256(_COMPILERS[cc].encode())
+    h.update("\0".join(f"{v}={os.environ.get(v)}" for v in _COMPILER_ENV).encode())
     h.update("\0".join(flags).encode())
     source_dir = Path(source_dir)
     headers = sorted(p.name for p in source_dir.glob("*.h"))
