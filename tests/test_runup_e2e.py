@@ -73,37 +73,18 @@ def test_short_runup_writes_every_file_and_peaks_sit_on_natural_frequencies(tmp_
     test_validity_marks'). The excitation figures (the contact analyses at the run's two ends) are built the
     same way and counted (drawing them cost ~1.6 CPU-s; they are drawn by test_excitation's job, through the
     same harness.output.excitation_summary.write_plots, and by test_runup_default's job)."""
-    from pathlib import Path
-
-    import matplotlib.pyplot as plt
-
     import harness.orders.plots as order_plots
     import harness.output.plots as figure_plots
     from harness.output import nvh_files
 
-    real_save = order_plots._save
+    from figure_helpers import count_instead_of_drawing, panels_with_curves
 
-    def counted(fig, path, *args, **kwargs):  # in the job's forked drawing workers too (set before they fork)
-        path = Path(path)
-        if not path.name.startswith("order_cut_") or path.name == "order_cut_23.png":
-            return real_save(fig, path, *args, **kwargs)
-        path.write_text(f"{sum(1 for ax in fig.axes if ax.get_visible() and ax.lines)} panels")
-        if not kwargs.get("keep"):
-            plt.close(fig)
-        return path
-
-    monkeypatch.setattr(order_plots, "_save", counted)
-    real_figure_save = figure_plots._save
-
-    def excitation_counted(fig, path, *args, **kwargs):  # the excitation figures: built and counted, not drawn
-        path = Path(path)
-        if path.parent.parent.name != "excitation":  # the channel cuts: drawn
-            return real_figure_save(fig, path, *args, **kwargs)
-        path.write_text(f"{sum(1 for ax in fig.axes if ax.lines or ax.collections)} axes with data")
-        plt.close(fig)
-        return path
-
-    monkeypatch.setattr(figure_plots, "_save", excitation_counted)
+    count_instead_of_drawing(monkeypatch, order_plots,
+                             lambda path: path.name.startswith("order_cut_") and path.name != "order_cut_23.png",
+                             panels_with_curves)
+    # the excitation figures: built and counted, not drawn (the channel cuts are drawn)
+    count_instead_of_drawing(monkeypatch, figure_plots, lambda path: path.parent.parent.name == "excitation",
+                             lambda fig: f"{sum(1 for ax in fig.axes if ax.lines or ax.collections)} axes with data")
     out = tmp_path / "runup"
     # a sub-range at the default sweep rate: order 23 crosses the 954 Hz (housing on mounts),
     # 1050 Hz and 1118 Hz (output shaft bending) modes

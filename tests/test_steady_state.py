@@ -218,25 +218,14 @@ def test_orders_job_writes_the_steady_state(tmp_path, capsys, monkeypatch):
     """The job's files; its PNGs are drawn by its forked workers, order 70's as the job draws it, order 23's
     built on the same path and counted (its panels with curves), not rendered (~1 CPU-s)."""
     import json
-    from pathlib import Path
-
-    import matplotlib.pyplot as plt
 
     import harness.orders.plots as order_plots
     from harness.cli import main
 
-    real_save = order_plots._save
+    from figure_helpers import count_instead_of_drawing, panels_with_curves
 
-    def counted(fig, path, *args, **kwargs):  # in the job's forked workers too (set before they fork)
-        path = Path(path)
-        if path.name != "steady_state_23.png":
-            return real_save(fig, path, *args, **kwargs)
-        path.write_text(f"{sum(1 for ax in fig.axes if ax.get_visible() and ax.lines)} panels")
-        if not kwargs.get("keep"):
-            plt.close(fig)
-        return path
-
-    monkeypatch.setattr(order_plots, "_save", counted)
+    count_instead_of_drawing(monkeypatch, order_plots, lambda path: path.name == "steady_state_23.png",
+                             panels_with_curves)
     out = tmp_path / "ss"
     assert main(["orders", "--out", str(out), "--rpm-from", "2000", "--rpm-to", "3000", "--rpm-step", "5",
                  "--max-order", "30", "--orders", "70", "--quiet"]) == 0
