@@ -106,9 +106,10 @@ _COMPILER_ENV = ("CPATH", "C_INCLUDE_PATH", "LIBRARY_PATH", "GCC_EXEC_PREFIX", "
 
 def compile_key(cc: str, flags, sources, source_dir) -> str:
     """SHA-256 (24 hex digits) of what a compile's output depends on: the compiler (its resolved path,
-    ``--version``, the machine and the environment variables it reads), ``flags`` (the command's options and macros), the sources' names
-    and contents, and every header in ``source_dir`` (the sources' includes). Not the folder: the
-    build copies the sources to a stage, and the output is the same from any folder."""
+    ``--version``, the machine and the environment variables it reads), ``flags`` (the command's
+    options and macros), the sources' names and contents, and every header in ``source_dir`` (the
+    sources' includes). Not the folder: the build copies the sources to a stage, and the output is
+    the same from any folder."""
     if cc not in _COMPILERS:
         path = shutil.which(cc) or cc
         try:
