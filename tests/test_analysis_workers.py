@@ -39,29 +39,3 @@ def test_groups_tracked_in_workers_equal_tracked_here():
     # each channel's own order-23 amplitude (1 + c, RMS 0.707 (1 + c)) from its own group
     mid = here.cut.amplitude[here.cut.rpm.size // 2, 0, :]
     assert mid == pytest.approx((1.0 + np.arange(len(channels))) / np.sqrt(2.0), rel=0.02)
-
-
-@pytest.mark.parametrize("parallel", [False, True])
-def test_the_order_map_is_the_map_channels_own_whatever_its_group(parallel):
-    """The order map is read on the tracking's resampling of the map channel (harness.orders.spectra._track):
-    the same values as order_map on that channel alone, with the channel in a later group, tracked here
-    (with workers: this process tracks the map channel's group)."""
-    from harness.orders.spectra import order_map
-    from harness.runup.analysis import MAP_HOP_REVS, MAP_REVS
-
-    channels = tuple(f"housing.seat{c // 3}.a{'xyz'[c % 3]}" for c in range(2 * CHANNEL_GROUP + 1))
-    rec = _record(channels, int(0.5 * RATE))
-    tracked = [TrackedOrder(23.0, "mesh", "mesh"), TrackedOrder(46.0, "mesh 2", "mesh")]
-    map_channel = channels[CHANNEL_GROUP + 2]
-    want = order_map(rec["time"], rec[map_channel], rec["motor_speed"], max_order=1.1 * 46.0,
-                     revs_per_block=MAP_REVS, hop_revs=MAP_HOP_REVS, scaling="rms")
-    args = (rec, tracked, "rms", RATE, False, map_channel)
-    if parallel:
-        if not Workers(2).parallel:
-            pytest.skip("no fork on this platform")
-        with Workers(2, shared={"record": rec}) as workers:
-            got = analyse(*args, band_hz=2000.0, channels=channels, spectra=False, workers=workers,
-                          shared_record="record").map
-    else:
-        got = analyse(*args, band_hz=2000.0, channels=channels, spectra=False).map
-    assert all(np.array_equal(g, w) for g, w in zip(got, want))

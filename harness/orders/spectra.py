@@ -312,14 +312,6 @@ def track_orders(t, x, speed, orders, samples_per_rev: int | None = None, revs_p
     max_order : highest order kept alias-free; default ``1.1 * max(orders)``.
     attenuation_db : alias rejection of the anti-alias FIR, dB.
     """
-    return _track(t, x, speed, orders, samples_per_rev, revs_per_block, hop_revs, window, scaling, max_order,
-                  attenuation_db)[0]
-
-
-def _track(t, x, speed, orders, samples_per_rev, revs_per_block, hop_revs, window, scaling, max_order,
-           attenuation_db, column: int | None = None):
-    """:func:`track_orders`' cut and, for ``column`` (of ``x``), that channel's angular resampling as
-    :func:`_resampled` gives it (the same values: the resampling runs column by column), else None."""
     _check_scaling(scaling)
     o = np.atleast_1d(np.asarray(orders, dtype=float))
     if o.size == 0 or np.any(o <= 0):
@@ -329,14 +321,13 @@ def _track(t, x, speed, orders, samples_per_rev, revs_per_block, hop_revs, windo
     if o.max() > max_order:
         raise ValueError(f"order {o.max():g} is above max_order {max_order:g}")
     t, speed, s, grid, x_res, t_at = _resampled(t, x, speed, max_order, samples_per_rev, attenuation_db)
-    one = None if column is None else (t, speed, s, grid, np.ascontiguousarray(x_res[:, column]), t_at)
     nperseg = _block_length(s, revs_per_block)
     starts, amp = order_amplitudes(x_res, s, o, revs_per_block, hop_revs, window, scaling)
     settings = BlockSettings(int(s), float(revs_per_block), float(hop_revs), str(window), scaling, float(max_order))
     return OrderCut(o, _rpm_at(starts + 0.5 * nperseg, grid, t_at, t, speed), _rpm_at(starts, grid, t_at, t, speed),
                     _rpm_at(starts + nperseg - 1, grid, t_at, t, speed),
                     (float(speed[0] * RPM_PER_RAD_S), float(speed[-1] * RPM_PER_RAD_S)), amp, settings,
-                    np.interp(grid[0] + (starts + 0.5 * nperseg) * (grid[1] - grid[0]), grid, t_at)), one
+                    np.interp(grid[0] + (starts + 0.5 * nperseg) * (grid[1] - grid[0]), grid, t_at))
 
 
 def blocks_at_resolution(rpm, step: float) -> np.ndarray:
@@ -423,13 +414,7 @@ def order_map(t, x, speed, max_order: float, samples_per_rev: int | None = None,
     amplitude : (n_orders, n_blocks[, n_channels]) array: ORDER FIRST, then rpm (ready
         for ``pcolormesh(rpm, orders, amplitude)``); RMS or peak, unit of ``x``.
     """
-    return _map_of(_resampled(t, x, speed, max_order, samples_per_rev, attenuation_db), max_order, revs_per_block,
-                   hop_revs, window, scaling)
-
-
-def _map_of(resampled, max_order: float, revs_per_block: float, hop_revs: float, window, scaling: str):
-    """:func:`order_map` of a signal resampled already (:func:`_resampled`'s tuple, e.g. :func:`_track`'s)."""
-    t, speed, s, grid, x_res, t_at = resampled
+    t, speed, s, grid, x_res, t_at = _resampled(t, x, speed, max_order, samples_per_rev, attenuation_db)
     nperseg = _block_length(s, revs_per_block)
     z, starts, _ = _frame_spectra(x_res, nperseg, _hop_samples(s, hop_revs), window)
     orders = np.fft.rfftfreq(nperseg, d=1.0 / s)

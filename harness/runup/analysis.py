@@ -81,16 +81,13 @@ def steady_reference(dm, orders, grid_rpm, torque: float, scaling: str, sample_r
                                step_size=1.0 / sample_rate, outputs=channels)
 
 
-def _tracked_group(res, names, keep, with_sensor: bool, sample_rate: float, orders, scaling: str, max_order: float,
-                   column: int | None = None):
-    """The order cuts of the channels ``names`` of ``res`` (speed > 0 rows ``keep``, or None: all); with
-    ``column``, ``(cut, resampled)``: also that channel's angular resampling (``spectra._track``)."""
+def _tracked_group(res, names, keep, with_sensor: bool, sample_rate: float, orders, scaling: str, max_order: float):
+    """The order cuts of the channels ``names`` of ``res`` (speed > 0 rows ``keep``, or None: all)."""
     t, speed = (res["time"], res["motor_speed"]) if keep is None else (res["time"][keep], res["motor_speed"][keep])
     a = np.column_stack([res[c] if keep is None else res[c][keep] for c in names])
     a = sensor_band(a, sample_rate) if with_sensor else a
-    cut, resampled = order_spectra._track(t, a, speed, orders, None, CUT_REVS, CUT_HOP_REVS, "hann", scaling,
-                                          max_order, 100.0, column)
-    return cut if column is None else (cut, resampled)
+    return order_spectra.track_orders(t, a, speed, orders, revs_per_block=CUT_REVS, hop_revs=CUT_HOP_REVS,
+                                      scaling=scaling, max_order=max_order)
 
 
 def analyse(res: np.ndarray, tracked, scaling: str, sample_rate: float, with_sensor: bool,
@@ -127,23 +124,13 @@ def analyse(res: np.ndarray, tracked, scaling: str, sample_rate: float, with_sen
     # that is held besides the record (every channel at once: ~330 MB more on the default run-up)
     groups = [channels[i:i + CHANNEL_GROUP] for i in range(0, len(channels), CHANNEL_GROUP)]
     piece = (None if not trim else keep, with_sensor, sample_rate, orders, scaling, max_order)
-    # this process tracks the map channel's group and keeps that channel's angular resampling for the order
-    # map (the map's blocks are read on the same resampled signal: resampling it again cost ~0.4 CPU-s)
-    mine = next((i for i, g in enumerate(groups) if map_channel in g), None)
-    column = None if mine is None else groups[mine].index(map_channel)
-    mine = 0 if mine is None else mine
     if workers is not None and workers.parallel and shared_record is not None:
         from harness.output.workers import Shared
 
-        others = {i: workers.submit(_tracked_group, Shared(shared_record), g, *piece)
-                  for i, g in enumerate(groups) if i != mine}
-        own = _tracked_group(res, groups[mine], *piece, column=column)
-        cuts = [own if i == mine else others[i].result() for i in range(len(groups))]
+        others = [workers.submit(_tracked_group, Shared(shared_record), g, *piece) for g in groups[1:]]
+        cuts = [_tracked_group(res, groups[0], *piece)] + [f.result() for f in others]
     else:
-        cuts = [_tracked_group(res, g, *piece, column=column if i == mine else None) for i, g in enumerate(groups)]
-    map_resampled = None
-    if column is not None:
-        cuts[mine], map_resampled = cuts[mine]
+        cuts = [_tracked_group(res, g, *piece) for g in groups]
     cut = replace(cuts[0], amplitude=np.concatenate([c.amplitude for c in cuts], axis=2))
     del cuts
     peaks = [order_peaks.resonance_peaks(cut.rpm, cut.amplitude[:, k, :], o) for k, o in enumerate(orders)]
@@ -158,12 +145,8 @@ def analyse(res: np.ndarray, tracked, scaling: str, sample_rate: float, with_sen
         steady_peaks = [order_peaks.resonance_peaks(steady.rpm, steady.amplitude[:, k, :], o)
                         for k, o in enumerate(orders)]
     x_map = stacked([map_channel])[:, 0]
-    if map_resampled is not None:  # order_map(t, x_map, ...) on the tracking's resampling: the same values
-        o_axis, m_rpm, omap = order_spectra._map_of(map_resampled, max_order, MAP_REVS, MAP_HOP_REVS, "hann", scaling)
-    else:
-        o_axis, m_rpm, omap = order_spectra.order_map(t, x_map, speed, max_order=max_order, revs_per_block=MAP_REVS,
-                                                      hop_revs=MAP_HOP_REVS, scaling=scaling)
-    del map_resampled
+    o_axis, m_rpm, omap = order_spectra.order_map(t, x_map, speed, max_order=max_order, revs_per_block=MAP_REVS,
+                                                  hop_revs=MAP_HOP_REVS, scaling=scaling)
     nseg = int(round(sample_rate / SPECTRUM_RESOLUTION_HZ))
     band = band_hz if band_hz is not None else 0.5 * sample_rate
     camp = campbell(t, x_map, speed, nperseg=nseg, scaling=scaling, max_frequency_hz=band)
