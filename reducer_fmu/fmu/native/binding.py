@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from reducer_fmu._cache_folder import cache_dir
+
 SOURCE_DIR = Path(__file__).resolve().parent
 # one concept per .c file, each with its own header; a file calls only the files below it
 # (model <- contact laws <- mesh step <- core <- FMI layer <- FMU state: tests/test_native_sources.py)
@@ -69,34 +71,30 @@ def compile_library(output, sources=CORE_SOURCES, source_dir=SOURCE_DIR, defines
     entry = None
     if cache:  # the key takes the options, not the paths (the sources enter by name and content)
         flags = [a for a in cmd[1:] if a not in {"-o", str(output), f"-I{source_dir}", *paths}]
-        entry = cache_folder() / f"{output.stem}-{compile_key(cmd[0], flags, sources, source_dir)}{output.suffix}"
+        key = compile_key(cmd[0], flags, sources, source_dir)
+        entry = cache_dir() / "native" / f"{output.stem}-{key}{output.suffix}"
         if entry.is_file():
-            # a new file renamed over the output, as the linker makes one: a process that has the old
-            # library loaded keeps it intact (copying into it would change its mapped pages)
-            partial = output.with_name(f".{output.name}.{os.getpid()}.tmp")
-            shutil.copy(entry, partial)  # the bytes and the mode of the compiler's output
-            os.replace(partial, output)
+            _copy_whole(entry, output)  # a new file, as the linker makes one
             return output
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise CompileError(f"{' '.join(cmd)} failed:\n{proc.stdout}{proc.stderr}")
     if entry is not None:
-        try:  # a reader sees a whole file or none (the rename); a cache that cannot be written is no cache
+        try:  # a cache that cannot be written is no cache
             entry.parent.mkdir(parents=True, exist_ok=True)
-            partial = entry.with_name(f".{entry.name}.{os.getpid()}.tmp")
-            shutil.copy(output, partial)
-            os.replace(partial, entry)
+            _copy_whole(output, entry)
         except OSError:
             pass
     return output
 
 
-def cache_folder() -> Path:
-    """The compiled libraries' cache: ``native/`` in the housing cache's folder
-    (:func:`reducer_fmu.structure.solid.superelement_lookup.cache_dir`, the same rule; not imported:
-    its module loads scipy)."""
-    base = os.environ.get("REDUCER_FMU_CACHE")
-    return (Path(base) if base else Path.home() / ".cache" / "reducer-fmu") / "native"
+def _copy_whole(src: Path, dst: Path) -> None:
+    """``src``'s bytes and mode as a new file renamed over ``dst``: a reader sees a whole file or none,
+    and a process that has the old ``dst`` loaded keeps it intact (copying into it would change its
+    mapped pages)."""
+    partial = dst.with_name(f".{dst.name}.{os.getpid()}.tmp")
+    shutil.copy(src, partial)
+    os.replace(partial, dst)
 
 
 _COMPILERS: dict = {}  # compiler command -> what identifies it

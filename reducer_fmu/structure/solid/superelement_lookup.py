@@ -11,21 +11,15 @@ minutes at the default mesh) and writes the cache. Returned at the model's E and
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
+from reducer_fmu._cache_folder import cache_dir
 from reducer_fmu.excitation.geometry import pair_geometry
 from reducer_fmu.structure.gear_train import seat_positions, shaft_centres
 from .housing_build import build_solid, solid_spec
 from .housing_solid import SolidHousingGeometry
 from .superelement import Superelement, input_hash
 from .superelement_io import read_superelement, save_npz, stored_hash
-
-
-def cache_dir() -> Path:
-    """The cache folder of built housings (module docstring)."""
-    base = os.environ.get("REDUCER_FMU_CACHE")
-    return Path(base) if base else Path.home() / ".cache" / "reducer-fmu"
 
 
 _MEMO: dict = {}  # input hash -> Superelement at its reference E, rho (this process)
