@@ -15,29 +15,6 @@ def test_the_study_form_has_no_misalignment():
     assert loaded_tables.mesh_misalignment_um(load_model(STUDY)) is None
 
 
-def test_the_static_solve_runs_on_one_blas_thread_whatever_the_callers_count(monkeypatch):
-    """A job's own process may run BLAS on every core: the static solve takes one thread (a second
-    only spin-waits on its small products, and the misalignment is then the same on any machine)."""
-    import types
-
-    from threadpoolctl import threadpool_info, threadpool_limits
-
-    seen = []
-
-    def lead_slope(static, torques, V=None):
-        seen.append([p["num_threads"] for p in threadpool_info() if p.get("user_api") == "blas"])
-        return np.ones_like(torques)
-
-    monkeypatch.setattr(loaded_tables, "lead_slope_um", lead_slope)
-    model = types.SimpleNamespace(structure=types.SimpleNamespace(form="reducer", pinion_hand="left"),
-                                  tables=types.SimpleNamespace(torque=[50.0, 100.0]))
-    with threadpool_limits(limits=2, user_api="blas"):
-        outside = [p["num_threads"] for p in threadpool_info() if p.get("user_api") == "blas"]
-        got = loaded_tables.mesh_misalignment_um(model, structure=types.SimpleNamespace(static=object()))
-    assert got.shape == (2,) and seen and all(n == 1 for n in seen[0])
-    assert any(n == 2 for n in outside) or not outside  # the caller's count stays 2 (where BLAS is seen)
-
-
 @pytest.mark.slow
 def test_the_tables_carry_the_static_tilt_and_it_moves_the_load_centre_its_way():
     m = load_model(DEFAULT_MODEL)

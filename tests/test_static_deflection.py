@@ -63,6 +63,33 @@ def test_simply_supported_shaft_against_the_beam_formulas():
     assert sd.lead_slope(sm, q) == pytest.approx(0.02 * q[6 * k + 3], rel=1e-9)
 
 
+def test_the_static_solve_runs_on_one_blas_thread_whatever_the_callers_count(monkeypatch):
+    """A job's own process may run BLAS on every core: the static solve takes one thread (a second
+    only spin-waits on its small solves, and the state is then the same on any machine) and gives
+    the caller's count back."""
+    import scipy.linalg
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    def blas_threads():
+        return [p["num_threads"] for p in threadpool_info() if p.get("user_api") == "blas"]
+
+    seen, real = [], scipy.linalg.solve
+
+    def solve(*args, **kwargs):
+        seen.append(blas_threads())
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(scipy.linalg, "solve", solve)
+    sm, F, _ = _beam_model()
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = blas_threads()
+        state = sd.solve(sm, 40.0)
+        after = blas_threads()
+    assert state.W[0][1] == pytest.approx(-F * (L - A_LOAD) / L, rel=1e-6)
+    assert seen and all(n == 1 for threads in seen for n in threads), seen
+    assert after == before and (not before or 2 in before)
+
+
 @pytest.fixture(scope="module")
 def structure():
     return assembly.build_structure(load_model(ROOT / "models" / "ev_reducer.toml"))

@@ -57,13 +57,7 @@ def mesh_misalignment_um(model, torques=None, structure=None, flank: str = "driv
                               pinion_centre=st.coordinates[st.pinion_node])
     elif flank != "drive":
         raise ValueError(f"flank must be 'drive' or 'coast', got {flank!r}")
-    from threadpoolctl import threadpool_limits
-
-    # one BLAS thread, as the structure build: the static solves' small dense products gain no time
-    # from a second thread, which spin-waits (2.8 - 3.1 against 1.4 CPU-s for both flanks of the
-    # default model at the same wall time, 2 cores), and the result is the same at any machine's count
-    with threadpool_limits(limits=1, user_api="blas"):
-        return helix_sign(model.structure.pinion_hand) * lead_slope_um(st.static, torques, V=V)
+    return helix_sign(model.structure.pinion_hand) * lead_slope_um(st.static, torques, V=V)
 
 
 def _misalignments(model, torques, structure, kwargs) -> dict:

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+from threadpoolctl import threadpool_limits
 
 from .ball_bearing import BallBearing, load_and_stiffness, released, stiffness_6x6
 
@@ -142,6 +143,15 @@ def solve(sm: StaticModel, torque: float, tol: float = 1e-10, max_iter: int = 60
     Diagonal bearings only: one linear solve. Converged when the residual force is below
     ``tol`` of the applied load. ``V``: the loaded flank's mesh vector (:func:`mesh_load`).
     """
+    # one BLAS thread whatever the caller's (a job's own process runs at the machine's count): a
+    # second thread gains no time on these small solves and spin-waits (both flanks' misalignment of
+    # the default model: 2.8 - 3.1 against 1.4 CPU-s at the same wall time, 2 cores), and the state
+    # is then the same on any machine, as the structure build's
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _newton(sm, torque, tol, max_iter, V)
+
+
+def _newton(sm: StaticModel, torque: float, tol: float, max_iter: int, V) -> StaticState:
     f = mesh_load(sm, torque, V)
     K_nb = _torsion_held(sm)
     K0 = K_nb.copy()
